@@ -1,0 +1,270 @@
+"""Point-foot contact of the planar biped: stance dynamics, plastic impact, foot and angle helpers.
+
+Pinocchio is used at this edge only; everything returned is a numpy array or a small frozen dataclass.
+
+Conventions (see robots/planar_biped.urdf):
+- Motion in the world x-z plane, gravity along -z. A planar vector is the pair (x, z): x is the tangential
+  (forward) component, z the normal (up) component.
+- q, v, a have shape (nv,) = (5,) for the biped (nq == nv: every joint is prismatic or revolute).
+- A contact force is the ground's force ON the foot, f = (f_t, f_n) [N], entering the dynamics as
+  M a + h = tau + J^T f, where J (2, nv) maps v to the foot's (x, z) velocity.
+- An absolute angle is a link's angle from the vertical, positive toward +x (right-handed about +y) [rad].
+"""
+
+from __future__ import annotations
+
+import difflib
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+__all__ = [
+    "SOLVERS",
+    "BipedLayout",
+    "ContactSolution",
+    "ImpactSolution",
+    "PointContact",
+    "absolute_angle_jacobian",
+    "absolute_angles",
+    "foot_drift",
+    "foot_jacobian",
+    "foot_position",
+    "foot_velocity",
+    "frame_id",
+]
+
+logger = logging.getLogger(__name__)
+
+PLANE_ROWS = (0, 2)  # rows (x, z) of a world-aligned 3D linear quantity
+LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+# "kkt": the exact 2-row solve built from Pinocchio's frame Jacobian and drift acceleration.
+# "pinocchio": constraintDynamics with a CONTACT_3D constraint (rank-deficient on a planar model, hence the proximal
+#   settings below: the default ProximalSettings() returns NaN) and impulseDynamics with the 2-row Jacobian.
+SOLVERS = ("kkt", "pinocchio")
+PROXIMAL_ACCURACY = 1e-12  # absolute accuracy of the proximal iterations
+PROXIMAL_MU = 1e-8  # proximal regularization
+PROXIMAL_MAX_ITER = 50
+
+STANCE_LEGS = ("left", "right")
+JOINT_NAMES = ("base_x", "base_z", "base_pitch", "left_hip", "right_hip")
+
+
+def _check_vector(name: str, x, size: int) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.shape != (size,):
+        raise ValueError(f"Expected {name} with shape ({size},), got shape {x.shape}")
+    return x
+
+
+def frame_id(model: pin.Model, name: str) -> int:
+    """Index of the frame called `name`; raises ValueError listing close matches (Pinocchio returns nframes)."""
+    names = [f.name for f in model.frames]
+    if name not in names:
+        close = difflib.get_close_matches(name, names, n=3)
+        hint = f" Did you mean {close}?" if close else ""
+        raise ValueError(f"Frame {name!r} not in model {model.name!r}.{hint} Valid frames: {names}")
+    return model.getFrameId(name)
+
+
+def foot_position(model: pin.Model, data: pin.Data, q: np.ndarray, foot_id: int) -> np.ndarray:
+    """World (x, z) position [m] of frame `foot_id`, shape (2,). Updates `data` kinematics."""
+    pin.framesForwardKinematics(model, data, _check_vector("q", q, model.nq))
+    return data.oMf[foot_id].translation[list(PLANE_ROWS)].copy()
+
+
+def foot_velocity(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, foot_id: int) -> np.ndarray:
+    """World (x, z) velocity [m/s] of the point at frame `foot_id`, shape (2,)."""
+    pin.forwardKinematics(model, data, _check_vector("q", q, model.nq), _check_vector("v", v, model.nv))
+    return pin.getFrameVelocity(model, data, foot_id, LWA).linear[list(PLANE_ROWS)].copy()
+
+
+def foot_jacobian(model: pin.Model, data: pin.Data, q: np.ndarray, foot_id: int) -> np.ndarray:
+    """Jacobian (2, nv) mapping v to the world (x, z) velocity of the point at frame `foot_id`."""
+    J = pin.computeFrameJacobian(model, data, _check_vector("q", q, model.nq), foot_id, LWA)
+    return J[list(PLANE_ROWS), :].copy()
+
+
+def foot_drift(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, foot_id: int) -> np.ndarray:
+    """Drift acceleration dJ/dt v [m/s^2], shape (2,): the foot point's world (x, z) acceleration when a = 0."""
+    q = _check_vector("q", q, model.nq)
+    v = _check_vector("v", v, model.nv)
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    return pin.getFrameClassicalAcceleration(model, data, foot_id, LWA).linear[list(PLANE_ROWS)].copy()
+
+
+@dataclass(frozen=True)
+class BipedLayout:
+    """Indices of the biped's joints in q and v (nq == nv), read from the model by joint name."""
+
+    base_x: int
+    base_z: int
+    base_pitch: int
+    left_hip: int
+    right_hip: int
+    nv: int
+
+    @classmethod
+    def from_model(cls, model: pin.Model) -> BipedLayout:
+        names = list(model.names)
+        missing = [n for n in JOINT_NAMES if n not in names]
+        if missing:
+            raise ValueError(f"Model {model.name!r} lacks joints {missing}; it has {names[1:]}")
+        if model.nq != model.nv:
+            raise ValueError(f"Expected nq == nv for the planar biped, got nq={model.nq}, nv={model.nv}")
+        idx = {n: model.joints[model.getJointId(n)].idx_v for n in JOINT_NAMES}
+        return cls(nv=model.nv, **idx)
+
+    def hip_index(self, leg: str) -> int:
+        """Index in q of the hip joint of `leg` ('left' or 'right')."""
+        _check_leg(leg)
+        return self.left_hip if leg == "left" else self.right_hip
+
+
+def _check_leg(leg: str) -> None:
+    if leg not in STANCE_LEGS:
+        raise ValueError(f"Unknown leg {leg!r}; valid legs: {list(STANCE_LEGS)}")
+
+
+def absolute_angle_jacobian(layout: BipedLayout, stance: str) -> np.ndarray:
+    """Constant matrix A (3, nv) with theta = A q, theta = (stance leg, swing leg, torso) absolute angles [rad].
+
+    theta_leg = base_pitch + hip of that leg, theta_torso = base_pitch. A is also d(theta)/dq and maps v to
+    d(theta)/dt.
+    """
+    swing = "right" if stance == "left" else "left"
+    A = np.zeros((3, layout.nv))
+    A[:, layout.base_pitch] = 1.0
+    A[0, layout.hip_index(stance)] = 1.0
+    A[1, layout.hip_index(swing)] = 1.0
+    return A
+
+
+def absolute_angles(layout: BipedLayout, q: np.ndarray, stance: str) -> np.ndarray:
+    """Absolute angles (stance leg, swing leg, torso) from the vertical [rad], shape (3,)."""
+    return absolute_angle_jacobian(layout, stance) @ _check_vector("q", q, layout.nv)
+
+
+@dataclass(frozen=True)
+class ContactSolution:
+    """Forward dynamics with the foot pinned: a (nv,) generalized acceleration, force (2,) = (f_t, f_n) [N]."""
+
+    a: np.ndarray
+    force: np.ndarray
+
+    @property
+    def tangential(self) -> float:
+        """Ground force along +x on the foot [N]."""
+        return float(self.force[0])
+
+    @property
+    def normal(self) -> float:
+        """Ground force along +z on the foot [N]; a real (unilateral) contact needs it positive."""
+        return float(self.force[1])
+
+    @property
+    def friction_ratio(self) -> float:
+        """|f_t| / f_n, the friction coefficient needed to avoid slipping; inf if f_n <= 0."""
+        return abs(self.tangential) / self.normal if self.normal > 0 else float("inf")
+
+
+@dataclass(frozen=True)
+class ImpactSolution:
+    """Plastic impact: v_plus (nv,) post-impact velocity, impulse (2,) = (p_t, p_n) [N s] of the ground on the foot."""
+
+    v_plus: np.ndarray
+    impulse: np.ndarray
+
+
+class PointContact:
+    """One foot as a bilateral point contact in the x-z plane (no slip, no lift-off; the caller checks f_n > 0).
+
+    Owns a pin.Data, so results do not alias the caller's buffers.
+
+    Args:
+        model: the planar biped (or any model with nq == nv whose foot moves in the x-z plane).
+        foot: name of the foot frame, e.g. "left_foot".
+        solver: one of SOLVERS; "kkt" and "pinocchio" agree to ~1e-12 (see tests/test_contact.py).
+    """
+
+    def __init__(self, model: pin.Model, foot: str, solver: str):
+        if solver not in SOLVERS:
+            close = difflib.get_close_matches(solver, SOLVERS, n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ValueError(f"Unknown contact solver {solver!r}.{hint} Valid solvers: {list(SOLVERS)}")
+        if model.nq != model.nv:
+            raise ValueError(f"PointContact needs nq == nv, got nq={model.nq}, nv={model.nv}")
+        self.model = model
+        self.data = model.createData()
+        self.foot = foot
+        self.foot_id = frame_id(model, foot)
+        self.solver = solver
+        if solver == "pinocchio":
+            frame = model.frames[self.foot_id]
+            cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement, LWA)
+            self._constraint_models = pin.StdVec_RigidConstraintModel()
+            self._constraint_models.append(cm)
+            self._constraint_datas = pin.StdVec_RigidConstraintData()
+            self._constraint_datas.append(cm.createData())
+            pin.initConstraintDynamics(model, self.data, self._constraint_models, self._constraint_datas)
+            self._prox = pin.ProximalSettings(PROXIMAL_ACCURACY, PROXIMAL_MU, PROXIMAL_MAX_ITER)
+
+    def dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> ContactSolution:
+        """Accelerations and contact force with this foot's acceleration held at zero.
+
+        Args:
+            q: (nv,) configuration [m, rad]; v: (nv,) velocity [m/s, rad/s]; tau: (nv,) generalized force [N, N m].
+        """
+        q = _check_vector("q", q, self.model.nq)
+        v = _check_vector("v", v, self.model.nv)
+        tau = _check_vector("tau", tau, self.model.nv)
+        if self.solver == "kkt":
+            return self._dynamics_kkt(q, v, tau)
+        return self._dynamics_pinocchio(q, v, tau)
+
+    def _dynamics_kkt(self, q, v, tau) -> ContactSolution:
+        m, d, nv = self.model, self.data, self.model.nv
+        M = pin.crba(m, d, q).copy()  # full symmetric in Python
+        h = pin.nonLinearEffects(m, d, q, v).copy()
+        J = foot_jacobian(m, d, q, self.foot_id)
+        gamma = foot_drift(m, d, q, v, self.foot_id)
+        # [M  -J^T] [a]   [tau - h]
+        # [J   0  ] [f] = [-gamma ]      (foot acceleration J a + gamma = 0)
+        K = np.block([[M, -J.T], [J, np.zeros((2, 2))]])
+        sol = np.linalg.solve(K, np.concatenate([tau - h, -gamma]))
+        return ContactSolution(a=sol[:nv], force=sol[nv:])
+
+    def _dynamics_pinocchio(self, q, v, tau) -> ContactSolution:
+        a = pin.constraintDynamics(
+            self.model, self.data, q, v, tau, self._constraint_models, self._constraint_datas, self._prox
+        ).copy()
+        if not np.all(np.isfinite(a)):
+            raise FloatingPointError(f"constraintDynamics returned {a} at q={q}, v={v}, tau={tau}")
+        if self._prox.absolute_residual > 1e3 * PROXIMAL_ACCURACY:
+            logger.warning(
+                "constraintDynamics stopped after %d iterations with residual %.3g",
+                self._prox.iter,
+                self._prox.absolute_residual,
+            )
+        f3 = self._constraint_datas[0].contact_force.linear  # ground on foot, world-aligned (LWA)
+        return ContactSolution(a=a, force=f3[list(PLANE_ROWS)].copy())
+
+    def impact(self, q: np.ndarray, v: np.ndarray) -> ImpactSolution:
+        """Plastic impact of this foot (restitution 0): the post-impact velocity leaves the foot at rest.
+
+        Only this foot receives an impulse (the other foot is assumed to lift off):
+        M (v_plus - v) = J^T p,  J v_plus = 0.
+        """
+        q = _check_vector("q", q, self.model.nq)
+        v = _check_vector("v", v, self.model.nv)
+        m, d, nv = self.model, self.data, self.model.nv
+        J = foot_jacobian(m, d, q, self.foot_id)
+        if self.solver == "pinocchio":
+            v_plus = pin.impulseDynamics(m, d, q, v, J, 0.0, 0.0).copy()
+            return ImpactSolution(v_plus=v_plus, impulse=np.asarray(d.impulse_c).copy())
+        M = pin.crba(m, d, q).copy()
+        K = np.block([[M, -J.T], [J, np.zeros((2, 2))]])
+        sol = np.linalg.solve(K, np.concatenate([M @ v, np.zeros(2)]))
+        return ImpactSolution(v_plus=sol[:nv], impulse=sol[nv:])
