@@ -1,0 +1,282 @@
+"""fel.contact against independent point-mass kinematics of the planar biped, derived here.
+
+Floating coordinates q = (x, z, pitch, left_hip, right_hip); absolute angles th_T = pitch, th_L = pitch + left_hip,
+th_R = pitch + right_hip (from the vertical, positive toward +x). With h = (x, z) the hip, e(th) = (sin th, cos th)
+and n(th) = de/dth = (cos th, -sin th), the point masses of the URDF header are
+    hip    M_H at h                     velocity h_dot                          (turns with the torso)
+    torso  M_T at h + l e(th_T)         velocity h_dot + l th_T_dot n(th_T)
+    leg    m   at h - (r/2) e(th_leg)   velocity h_dot - (r/2) th_leg_dot n(th_leg)
+    foot       at h - r e(th_leg)       velocity h_dot - r th_leg_dot n(th_leg)
+and accelerations follow with d/dt [th_dot n(th)] = th_ddot n(th) - th_dot^2 e(th).
+Each point mass also carries the rotational inertia J0 about y.
+
+Planar angular momentum about a point P (about +y; +y is the rotation that takes +z toward +x):
+    L_P = sum_i m_i [ (z_i - P_z) v_xi - (x_i - P_x) v_zi ] + sum_i J0 th_i_dot.
+Energy: E = sum_i m_i (|v_i|^2 / 2 + g z_i) + sum_i J0 th_i_dot^2 / 2.
+"""
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from fel.contact import (
+    BipedLayout,
+    PointContact,
+    absolute_angles,
+    foot_drift,
+    foot_jacobian,
+    foot_position,
+    foot_velocity,
+)
+
+URDF = "robots/planar_biped.urdf"
+M_LEG, M_HIP, M_TORSO = 15.0, 10.0, 40.0  # [kg], as stated in the URDF header
+R, L = 1.0, 0.5  # [m] leg length, hip-to-torso-mass distance
+J0 = 1e-6  # [kg m^2]
+G = 9.81  # [m/s^2]
+LEGS = ("left", "right")
+HIP_INDEX = {"left": 3, "right": 4}
+
+
+@pytest.fixture(scope="module")
+def model():
+    return pin.buildModelFromUrdf(URDF)
+
+
+# ---------------------------------------------------------------- independent kinematics
+def e(th):
+    return np.array([np.sin(th), np.cos(th)])
+
+
+def n(th):
+    return np.array([np.cos(th), -np.sin(th)])
+
+
+def angles(q):
+    """Absolute angles {torso, left, right} [rad] and their rates from q or v (linear, same map)."""
+    return {"torso": q[2], "left": q[2] + q[3], "right": q[2] + q[4]}
+
+
+def link_point(q, v, a, which, arm):
+    """Position, velocity, acceleration (each (2,); acceleration None if a is None) of the point h + arm e(th_which)."""
+    th, td = angles(q)[which], angles(v)[which]
+    pos = q[:2] + arm * e(th)
+    vel = v[:2] + arm * td * n(th)
+    acc = None if a is None else a[:2] + arm * (angles(a)[which] * n(th) - td**2 * e(th))
+    return pos, vel, acc
+
+
+def point_masses(q, v, a=None):
+    """List of (mass, position, velocity, acceleration or None, angular rate) of the four bodies."""
+    bodies = [(M_HIP, 0.0, "torso"), (M_TORSO, L, "torso"), (M_LEG, -R / 2, "left"), (M_LEG, -R / 2, "right")]
+    return [(m, *link_point(q, v, a, which, arm), angles(v)[which]) for m, arm, which in bodies]
+
+
+def foot_kinematics(q, v, a, leg):
+    """Closed-form foot position, velocity and acceleration (each (2,)); a may be None."""
+    return link_point(q, v, a, leg, -R)
+
+
+def angular_momentum(q, v, point):
+    return sum(
+        m * ((p[1] - point[1]) * vel[0] - (p[0] - point[0]) * vel[1]) + J0 * w for m, p, vel, _, w in point_masses(q, v)
+    )
+
+
+def linear_momentum(q, v):
+    return sum(m * vel for m, _, vel, _, _ in point_masses(q, v))
+
+
+def energy(q, v):
+    return sum(m * (vel @ vel / 2 + G * p[1]) + J0 * w**2 / 2 for m, p, vel, _, w in point_masses(q, v))
+
+
+def random_states(n_states, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n_states):
+        q = np.concatenate([rng.uniform(-2, 2, 1), rng.uniform(0.5, 1.5, 1), rng.uniform(-0.8, 0.8, 3)])
+        v = rng.uniform(-2, 2, 5)
+        tau = rng.uniform(-300, 300, 5)
+        yield q, v, tau
+
+
+# ---------------------------------------------------------------- kinematic helpers
+@pytest.mark.parametrize("leg", LEGS)
+def test_foot_kinematics_match_closed_form(model, leg):
+    data = model.createData()
+    fid = model.getFrameId(f"{leg}_foot")
+    for q, v, _ in random_states(20, seed=10):
+        p, vel, acc0 = foot_kinematics(q, v, np.zeros(5), leg)
+        np.testing.assert_allclose(foot_position(model, data, q, fid), p, atol=1e-12)
+        np.testing.assert_allclose(foot_velocity(model, data, q, v, fid), vel, atol=1e-12)
+        np.testing.assert_allclose(foot_jacobian(model, data, q, fid) @ v, vel, atol=1e-12)
+        np.testing.assert_allclose(foot_drift(model, data, q, v, fid), acc0, atol=1e-12)
+
+
+@pytest.mark.parametrize("stance", LEGS)
+def test_absolute_angles_from_geometry(model, stance):
+    """Angles from the atan2 of the link vectors (lower end to upper end) measured on Pinocchio's frames."""
+    swing = "right" if stance == "left" else "left"
+    layout = BipedLayout.from_model(model)
+    data = model.createData()
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        q = rng.uniform(-1.2, 1.2, 5)
+        pin.framesForwardKinematics(model, data, q)
+        pos = {f: data.oMf[model.getFrameId(f)].translation for f in ("hip", "torso_top", "left_foot", "right_foot")}
+
+        def from_vertical(lower, upper):
+            d = pos[upper] - pos[lower]
+            return np.arctan2(d[0], d[2])
+
+        expected = [
+            from_vertical(f"{stance}_foot", "hip"),
+            from_vertical(f"{swing}_foot", "hip"),
+            from_vertical("hip", "torso_top"),
+        ]
+        np.testing.assert_allclose(absolute_angles(layout, q, stance), expected, atol=1e-12)
+
+
+# ---------------------------------------------------------------- constrained dynamics
+@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+@pytest.mark.parametrize("stance", LEGS)
+def test_stance_foot_acceleration_is_zero(model, stance, solver):
+    contact = PointContact(model, f"{stance}_foot", solver=solver)
+    for q, v, tau in random_states(50, seed=12):
+        sol = contact.dynamics(q, v, tau)
+        _, _, acc = foot_kinematics(q, v, sol.a, stance)
+        assert np.max(np.abs(acc)) < 1e-9
+
+
+@pytest.mark.parametrize("stance", LEGS)
+def test_kkt_and_pinocchio_solvers_agree(model, stance):
+    kkt = PointContact(model, f"{stance}_foot", solver="kkt")
+    prox = PointContact(model, f"{stance}_foot", solver="pinocchio")
+    for q, v, tau in random_states(50, seed=13):
+        s1, s2 = kkt.dynamics(q, v, tau), prox.dynamics(q, v, tau)
+        np.testing.assert_allclose(s1.a, s2.a, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(s1.force, s2.force, rtol=0, atol=1e-8)  # forces ~1e3 N
+
+
+@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+@pytest.mark.parametrize("stance", LEGS)
+def test_contact_force_balances_linear_momentum(model, stance, solver):
+    """Newton for the whole robot: f = sum m_i a_i + m_total g e_z, with only internal hip torques and a pure moment
+    on the base (neither changes the linear momentum)."""
+    contact = PointContact(model, f"{stance}_foot", solver=solver)
+    for q, v, tau in random_states(30, seed=14):
+        tau[:2] = 0.0
+        sol = contact.dynamics(q, v, tau)
+        rate = sum(m * acc for m, _, _, acc, _ in point_masses(q, v, sol.a))
+        expected = rate + np.array([0.0, (2 * M_LEG + M_HIP + M_TORSO) * G])
+        np.testing.assert_allclose(sol.force, expected, rtol=0, atol=1e-8)
+        assert sol.tangential == sol.force[0] and sol.normal == sol.force[1]
+
+
+def test_standing_still_force_is_weight(model):
+    """Upright at rest, no torque: the stance foot carries the whole weight, 80 kg * g, with no friction."""
+    contact = PointContact(model, "left_foot", solver="kkt")
+    q = np.array([0.0, R, 0.0, 0.0, 0.0])
+    sol = contact.dynamics(q, np.zeros(5), np.zeros(5))
+    np.testing.assert_allclose(sol.force, [0.0, 80.0 * G], atol=1e-9)
+    assert sol.friction_ratio == pytest.approx(0.0, abs=1e-12)
+
+
+# ---------------------------------------------------------------- impact
+def impact_states(n_states, seed):
+    """Pre-impact states: stance (left) foot at the origin, right foot landing at the ground (straight legs at +-th,
+    so both feet touch), stance foot at rest, swing foot moving down and forward; plus fully random states."""
+    rng = np.random.default_rng(seed)
+    for _ in range(n_states):
+        th1 = rng.uniform(0.05, 0.4)
+        th = np.array([th1, -th1, rng.uniform(-0.5, 0.8)])  # stance, swing, torso
+        thd = rng.uniform(-2, 2, 3)
+        q = np.array([R * np.sin(th1), R * np.cos(th1), th[2], th[0] - th[2], th[1] - th[2]])
+        v = np.array([R * np.cos(th1) * thd[0], -R * np.sin(th1) * thd[0], thd[2], thd[0] - thd[2], thd[1] - thd[2]])
+        yield q, v
+        q_r, v_r, _ = next(random_states(1, seed=int(rng.integers(1 << 31))))
+        yield q_r, v_r
+
+
+@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+def test_impact_stops_landing_foot_and_conserves_angular_momentum(model, solver):
+    landing = PointContact(model, "right_foot", solver=solver)
+    for q, v in impact_states(20, seed=15):
+        imp = landing.impact(q, v)
+        foot, _, _ = foot_kinematics(q, v, None, "right")
+        _, foot_vel_after, _ = foot_kinematics(q, imp.v_plus, None, "right")
+        assert np.max(np.abs(foot_vel_after)) < 1e-12
+        l_before, l_after = angular_momentum(q, v, foot), angular_momentum(q, imp.v_plus, foot)
+        assert abs(l_after - l_before) < 1e-10 * max(1.0, abs(l_before))
+        np.testing.assert_allclose(linear_momentum(q, imp.v_plus) - linear_momentum(q, v), imp.impulse, atol=1e-10)
+
+
+def test_impact_solvers_agree(model):
+    kkt = PointContact(model, "left_foot", solver="kkt")
+    pino = PointContact(model, "left_foot", solver="pinocchio")
+    for q, v in impact_states(20, seed=16):
+        i1, i2 = kkt.impact(q, v), pino.impact(q, v)
+        np.testing.assert_allclose(i1.v_plus, i2.v_plus, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(i1.impulse, i2.impulse, rtol=0, atol=1e-9)
+
+
+# ---------------------------------------------------------------- passive pinned walker
+def test_passive_pinned_walker_conserves_energy_rk4(model):
+    """No torque, stance foot pinned: RK4 at dt = 1 ms over 0.5 s keeps E (~1e3 J) to 1e-7 J and the foot in place.
+
+    The passive walker collapses (the torso passes 1 rad within 0.5 s); later the swing leg whips at ~27 rad/s and RK4
+    at 1 ms drifts ~5e-4 J by 1 s (~4e-5 J at 0.5 ms: 4th order), so the horizon stops before that.
+    Measured at 0.5 s: |dE| ~ 2e-9 J, foot drift ~ 4e-12 m."""
+    contact = PointContact(model, "left_foot", solver="kkt")
+    th1, th2, th3 = 0.1, -0.15, 0.05
+    thd = np.array([0.3, -0.5, 0.2])
+    q = np.array([R * np.sin(th1), R * np.cos(th1), th3, th1 - th3, th2 - th3])
+    v = np.array([R * np.cos(th1) * thd[0], -R * np.sin(th1) * thd[0], thd[2], thd[0] - thd[2], thd[1] - thd[2]])
+    zero = np.zeros(5)
+
+    def f(x):
+        return np.concatenate([x[5:], contact.dynamics(x[:5], x[5:], zero).a])
+
+    x, dt = np.concatenate([q, v]), 1e-3
+    e0 = energy(q, v)
+    worst = 0.0
+    for _ in range(500):
+        k1 = f(x)
+        k2 = f(x + dt / 2 * k1)
+        k3 = f(x + dt / 2 * k2)
+        k4 = f(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        worst = max(worst, abs(energy(x[:5], x[5:]) - e0))
+    assert worst < 1e-7
+    foot, foot_vel, _ = foot_kinematics(x[:5], x[5:], None, "left")
+    assert np.max(np.abs(foot)) < 1e-10 and np.max(np.abs(foot_vel)) < 1e-10
+    assert abs(absolute_angles(BipedLayout.from_model(model), x[:5], "left")[2] - th3) > 1.0  # it really moved
+
+
+# ---------------------------------------------------------------- errors
+def test_unknown_solver_lists_valid_ones(model):
+    with pytest.raises(ValueError, match=r"Unknown contact solver 'kk'.*Did you mean 'kkt'.*\['kkt', 'pinocchio'\]"):
+        PointContact(model, "left_foot", solver="kk")
+
+
+def test_unknown_foot_suggests_close_frame(model):
+    with pytest.raises(ValueError, match=r"Frame 'left_fot'.*Did you mean.*'left_foot'"):
+        PointContact(model, "left_fot", solver="kkt")
+
+
+def test_wrong_shape_is_reported(model):
+    contact = PointContact(model, "left_foot", solver="kkt")
+    with pytest.raises(ValueError, match=r"Expected tau with shape \(5,\), got shape \(2,\)"):
+        contact.dynamics(np.zeros(5), np.zeros(5), np.zeros(2))
+
+
+def test_unknown_stance_leg(model):
+    with pytest.raises(ValueError, match=r"Unknown leg 'middle'"):
+        absolute_angles(BipedLayout.from_model(model), np.zeros(5), "middle")
+
+
+def test_friction_ratio_infinite_without_normal_force():
+    from fel.contact import ContactSolution
+
+    assert ContactSolution(a=np.zeros(5), force=np.array([1.0, -2.0])).friction_ratio == float("inf")
+    assert ContactSolution(a=np.zeros(5), force=np.array([-3.0, 6.0])).friction_ratio == pytest.approx(0.5)
