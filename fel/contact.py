@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import difflib
 import logging
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +31,7 @@ __all__ = [
     "absolute_angles",
     "foot_drift",
     "foot_jacobian",
+    "foot_jacobian_and_drift",
     "foot_position",
     "foot_velocity",
     "frame_id",
@@ -37,13 +39,19 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-PLANE_ROWS = (0, 2)  # rows (x, z) of a world-aligned 3D linear quantity
+PLANE = slice(0, 3, 2)  # rows (x, z) of a world-aligned 3D linear quantity
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-# "kkt": the exact 2-row solve built from Pinocchio's frame Jacobian and drift acceleration.
-# "pinocchio": constraintDynamics with a CONTACT_3D constraint (rank-deficient on a planar model, hence the proximal
-#   settings below: the default ProximalSettings() returns NaN) and impulseDynamics with the 2-row Jacobian.
-SOLVERS = ("kkt", "pinocchio")
+# "kkt": the 2-row constraint (x, z) from Pinocchio's frame Jacobian J and drift dJ/dt v, solved exactly by
+#   pin.forwardDynamics(q, v, tau, J, drift, damping=0) (Cholesky of M, then the 2x2 Schur complement; J has full row
+#   rank).
+# "proximal": pin.constraintDynamics with a CONTACT_3D RigidConstraintModel. On a planar model its y row is empty, so
+#   the problem is rank-deficient: the default ProximalSettings() returns NaN, the settings below converge in ~4
+#   iterations to the "kkt" answer within ~1e-12. Measured per dynamics call (Python glue included): kkt ~30 us,
+#   proximal ~20 us; impact ~12 us.
+# Impacts use pin.impulseDynamics with the 2-row Jacobian for both solvers: its constraint-model overload does not
+#   iterate in pin 4.1.0 (iter 0) and is off by O(mu) (2.4e-6 in velocity at mu = 1e-8).
+SOLVERS = ("kkt", "proximal")
 PROXIMAL_ACCURACY = 1e-12  # absolute accuracy of the proximal iterations
 PROXIMAL_MU = 1e-8  # proximal regularization
 PROXIMAL_MAX_ITER = 50
@@ -72,19 +80,19 @@ def frame_id(model: pin.Model, name: str) -> int:
 def foot_position(model: pin.Model, data: pin.Data, q: np.ndarray, foot_id: int) -> np.ndarray:
     """World (x, z) position [m] of frame `foot_id`, shape (2,). Updates `data` kinematics."""
     pin.framesForwardKinematics(model, data, _check_vector("q", q, model.nq))
-    return data.oMf[foot_id].translation[list(PLANE_ROWS)].copy()
+    return data.oMf[foot_id].translation[PLANE].copy()
 
 
 def foot_velocity(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, foot_id: int) -> np.ndarray:
     """World (x, z) velocity [m/s] of the point at frame `foot_id`, shape (2,)."""
     pin.forwardKinematics(model, data, _check_vector("q", q, model.nq), _check_vector("v", v, model.nv))
-    return pin.getFrameVelocity(model, data, foot_id, LWA).linear[list(PLANE_ROWS)].copy()
+    return pin.getFrameVelocity(model, data, foot_id, LWA).linear[PLANE].copy()
 
 
 def foot_jacobian(model: pin.Model, data: pin.Data, q: np.ndarray, foot_id: int) -> np.ndarray:
     """Jacobian (2, nv) mapping v to the world (x, z) velocity of the point at frame `foot_id`."""
     J = pin.computeFrameJacobian(model, data, _check_vector("q", q, model.nq), foot_id, LWA)
-    return J[list(PLANE_ROWS), :].copy()
+    return J[PLANE, :].copy()
 
 
 def foot_drift(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, foot_id: int) -> np.ndarray:
@@ -92,7 +100,18 @@ def foot_drift(model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, f
     q = _check_vector("q", q, model.nq)
     v = _check_vector("v", v, model.nv)
     pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
-    return pin.getFrameClassicalAcceleration(model, data, foot_id, LWA).linear[list(PLANE_ROWS)].copy()
+    return pin.getFrameClassicalAcceleration(model, data, foot_id, LWA).linear[PLANE].copy()
+
+
+def foot_jacobian_and_drift(
+    model: pin.Model, data: pin.Data, q: np.ndarray, v: np.ndarray, foot_id: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """foot_jacobian and foot_drift from one kinematics pass: J (2, nv) and dJ/dt v (2,) [m/s^2]."""
+    pin.forwardKinematics(model, data, q, v, np.zeros(model.nv))
+    pin.computeJointJacobians(model, data)  # uses the kinematics above, leaves data.v and data.a
+    J = pin.getFrameJacobian(model, data, foot_id, LWA)[PLANE, :].copy()
+    drift = pin.getFrameClassicalAcceleration(model, data, foot_id, LWA).linear[PLANE].copy()
+    return J, drift
 
 
 @dataclass(frozen=True)
@@ -186,7 +205,7 @@ class PointContact:
     Args:
         model: the planar biped (or any model with nq == nv whose foot moves in the x-z plane).
         foot: name of the foot frame, e.g. "left_foot".
-        solver: one of SOLVERS; "kkt" and "pinocchio" agree to ~1e-12 (see tests/test_contact.py).
+        solver: one of SOLVERS (see the comment there); "kkt" and "proximal" agree to ~1e-12 (tests/test_contact.py).
     """
 
     def __init__(self, model: pin.Model, foot: str, solver: str):
@@ -201,7 +220,7 @@ class PointContact:
         self.foot = foot
         self.foot_id = frame_id(model, foot)
         self.solver = solver
-        if solver == "pinocchio":
+        if solver == "proximal":
             frame = model.frames[self.foot_id]
             cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement, LWA)
             self._constraint_models = pin.StdVec_RigidConstraintModel()
@@ -221,50 +240,31 @@ class PointContact:
         v = _check_vector("v", v, self.model.nv)
         tau = _check_vector("tau", tau, self.model.nv)
         if self.solver == "kkt":
-            return self._dynamics_kkt(q, v, tau)
-        return self._dynamics_pinocchio(q, v, tau)
-
-    def _dynamics_kkt(self, q, v, tau) -> ContactSolution:
-        m, d, nv = self.model, self.data, self.model.nv
-        M = pin.crba(m, d, q).copy()  # full symmetric in Python
-        h = pin.nonLinearEffects(m, d, q, v).copy()
-        J = foot_jacobian(m, d, q, self.foot_id)
-        gamma = foot_drift(m, d, q, v, self.foot_id)
-        # [M  -J^T] [a]   [tau - h]
-        # [J   0  ] [f] = [-gamma ]      (foot acceleration J a + gamma = 0)
-        K = np.block([[M, -J.T], [J, np.zeros((2, 2))]])
-        sol = np.linalg.solve(K, np.concatenate([tau - h, -gamma]))
-        return ContactSolution(a=sol[:nv], force=sol[nv:])
-
-    def _dynamics_pinocchio(self, q, v, tau) -> ContactSolution:
-        a = pin.constraintDynamics(
-            self.model, self.data, q, v, tau, self._constraint_models, self._constraint_datas, self._prox
-        ).copy()
-        if not np.all(np.isfinite(a)):
-            raise FloatingPointError(f"constraintDynamics returned {a} at q={q}, v={v}, tau={tau}")
-        if self._prox.absolute_residual > 1e3 * PROXIMAL_ACCURACY:
-            logger.warning(
-                "constraintDynamics stopped after %d iterations with residual %.3g",
-                self._prox.iter,
-                self._prox.absolute_residual,
-            )
-        f3 = self._constraint_datas[0].contact_force.linear  # ground on foot, world-aligned (LWA)
-        return ContactSolution(a=a, force=f3[list(PLANE_ROWS)].copy())
+            J, drift = foot_jacobian_and_drift(self.model, self.data, q, v, self.foot_id)
+            a = pin.forwardDynamics(self.model, self.data, q, v, tau, J, drift, 0.0).copy()
+        else:
+            a = pin.constraintDynamics(
+                self.model, self.data, q, v, tau, self._constraint_models, self._constraint_datas, self._prox
+            ).copy()
+            if self._prox.iter >= self._prox.max_iter:
+                logger.warning("constraintDynamics did not converge in %d iterations at q=%s", self._prox.iter, q)
+        if not math.isfinite(a.sum()):
+            raise FloatingPointError(f"{self.solver} contact dynamics returned {a} at q={q}, v={v}, tau={tau}")
+        # lambda_c: the ground's force on the foot, world-aligned (2 rows for "kkt", 3 for "proximal")
+        f = self.data.lambda_c
+        return ContactSolution(a=a, force=(f if f.shape == (2,) else f[PLANE]).copy())
 
     def impact(self, q: np.ndarray, v: np.ndarray) -> ImpactSolution:
         """Plastic impact of this foot (restitution 0): the post-impact velocity leaves the foot at rest.
 
         Only this foot receives an impulse (the other foot is assumed to lift off):
         M (v_plus - v) = J^T p,  J v_plus = 0.
+
+        Args:
+            q: (nv,) configuration at impact; v: (nv,) pre-impact velocity.
         """
         q = _check_vector("q", q, self.model.nq)
         v = _check_vector("v", v, self.model.nv)
-        m, d, nv = self.model, self.data, self.model.nv
-        J = foot_jacobian(m, d, q, self.foot_id)
-        if self.solver == "pinocchio":
-            v_plus = pin.impulseDynamics(m, d, q, v, J, 0.0, 0.0).copy()
-            return ImpactSolution(v_plus=v_plus, impulse=np.asarray(d.impulse_c).copy())
-        M = pin.crba(m, d, q).copy()
-        K = np.block([[M, -J.T], [J, np.zeros((2, 2))]])
-        sol = np.linalg.solve(K, np.concatenate([M @ v, np.zeros(2)]))
-        return ImpactSolution(v_plus=sol[:nv], impulse=sol[nv:])
+        J = foot_jacobian(self.model, self.data, q, self.foot_id)
+        v_plus = pin.impulseDynamics(self.model, self.data, q, v, J, 0.0, 0.0).copy()
+        return ImpactSolution(v_plus=v_plus, impulse=self.data.impulse_c.copy())

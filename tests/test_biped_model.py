@@ -195,7 +195,7 @@ def test_pinned_mass_matrix_and_bias_match_closed_form(model, stance):
         )
 
 
-@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+@pytest.mark.parametrize("solver", ["kkt", "proximal"])
 @pytest.mark.parametrize("stance", ["left", "right"])
 def test_pinned_accelerations_match_closed_form(model, stance, solver):
     """Floating model + stance-foot contact constraint, hip torques and an ankle torque, against the closed form."""

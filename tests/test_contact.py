@@ -25,6 +25,7 @@ from fel.contact import (
     absolute_angles,
     foot_drift,
     foot_jacobian,
+    foot_jacobian_and_drift,
     foot_position,
     foot_velocity,
 )
@@ -77,6 +78,36 @@ def foot_kinematics(q, v, a, leg):
     return link_point(q, v, a, leg, -R)
 
 
+def foot_jacobian_closed_form(q, leg):
+    """d(foot)/dq (2, 5): foot = h - r e(pitch + hip_leg), so the pitch and hip columns are both -r n(th_leg)."""
+    J = np.zeros((2, 5))
+    J[:, :2] = np.eye(2)
+    J[:, 2] = J[:, HIP_INDEX[leg]] = -R * n(angles(q)[leg])
+    return J
+
+
+def kkt_reference(model, q, v, tau, leg):
+    """numpy solve of [M -J^T; J 0] [a; f] = [tau - h; -drift], J and drift in closed form, M and h from Pinocchio
+    (checked against the closed-form walker in test_biped_model.py)."""
+    data = model.createData()
+    M = pin.crba(model, data, q).copy()
+    h = pin.nonLinearEffects(model, data, q, v).copy()
+    J = foot_jacobian_closed_form(q, leg)
+    _, _, drift = foot_kinematics(q, v, np.zeros(5), leg)
+    K = np.block([[M, -J.T], [J, np.zeros((2, 2))]])
+    sol = np.linalg.solve(K, np.concatenate([tau - h, -drift]))
+    return sol[:5], sol[5:]
+
+
+def impact_reference(model, q, v, leg):
+    """numpy solve of [M -J^T; J 0] [v_plus; p] = [M v; 0] with the closed-form foot Jacobian."""
+    M = pin.crba(model, model.createData(), q).copy()
+    J = foot_jacobian_closed_form(q, leg)
+    K = np.block([[M, -J.T], [J, np.zeros((2, 2))]])
+    sol = np.linalg.solve(K, np.concatenate([M @ v, np.zeros(2)]))
+    return sol[:5], sol[5:]
+
+
 def angular_momentum(q, v, point):
     return sum(
         m * ((p[1] - point[1]) * vel[0] - (p[0] - point[0]) * vel[1]) + J0 * w for m, p, vel, _, w in point_masses(q, v)
@@ -111,6 +142,10 @@ def test_foot_kinematics_match_closed_form(model, leg):
         np.testing.assert_allclose(foot_velocity(model, data, q, v, fid), vel, atol=1e-12)
         np.testing.assert_allclose(foot_jacobian(model, data, q, fid) @ v, vel, atol=1e-12)
         np.testing.assert_allclose(foot_drift(model, data, q, v, fid), acc0, atol=1e-12)
+        np.testing.assert_allclose(foot_jacobian(model, data, q, fid), foot_jacobian_closed_form(q, leg), atol=1e-12)
+        J, drift = foot_jacobian_and_drift(model, data, q, v, fid)
+        np.testing.assert_allclose(J, foot_jacobian_closed_form(q, leg), atol=1e-12)
+        np.testing.assert_allclose(drift, acc0, atol=1e-12)
 
 
 @pytest.mark.parametrize("stance", LEGS)
@@ -138,7 +173,7 @@ def test_absolute_angles_from_geometry(model, stance):
 
 
 # ---------------------------------------------------------------- constrained dynamics
-@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+@pytest.mark.parametrize("solver", ["kkt", "proximal"])
 @pytest.mark.parametrize("stance", LEGS)
 def test_stance_foot_acceleration_is_zero(model, stance, solver):
     contact = PointContact(model, f"{stance}_foot", solver=solver)
@@ -148,17 +183,30 @@ def test_stance_foot_acceleration_is_zero(model, stance, solver):
         assert np.max(np.abs(acc)) < 1e-9
 
 
+@pytest.mark.parametrize("solver", ["kkt", "proximal"])
 @pytest.mark.parametrize("stance", LEGS)
-def test_kkt_and_pinocchio_solvers_agree(model, stance):
-    kkt = PointContact(model, f"{stance}_foot", solver="kkt")
-    prox = PointContact(model, f"{stance}_foot", solver="pinocchio")
+def test_solvers_match_numpy_kkt_reference(model, stance, solver):
+    contact = PointContact(model, f"{stance}_foot", solver=solver)
     for q, v, tau in random_states(50, seed=13):
+        a_ref, f_ref = kkt_reference(model, q, v, tau, stance)
+        sol = contact.dynamics(q, v, tau)
+        np.testing.assert_allclose(sol.a, a_ref, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sol.force, f_ref, rtol=0, atol=1e-8)  # forces ~1e3 N
+
+
+@pytest.mark.parametrize("stance", LEGS)
+def test_kkt_and_proximal_solvers_agree(model, stance):
+    kkt = PointContact(model, f"{stance}_foot", solver="kkt")
+    prox = PointContact(model, f"{stance}_foot", solver="proximal")
+    worst_a = worst_f = 0.0
+    for q, v, tau in random_states(200, seed=17):
         s1, s2 = kkt.dynamics(q, v, tau), prox.dynamics(q, v, tau)
-        np.testing.assert_allclose(s1.a, s2.a, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(s1.force, s2.force, rtol=0, atol=1e-8)  # forces ~1e3 N
+        worst_a = max(worst_a, np.max(np.abs(s1.a - s2.a)))
+        worst_f = max(worst_f, np.max(np.abs(s1.force - s2.force)))
+    assert worst_a < 1e-9 and worst_f < 1e-8
 
 
-@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+@pytest.mark.parametrize("solver", ["kkt", "proximal"])
 @pytest.mark.parametrize("stance", LEGS)
 def test_contact_force_balances_linear_momentum(model, stance, solver):
     """Newton for the whole robot: f = sum m_i a_i + m_total g e_z, with only internal hip torques and a pure moment
@@ -198,7 +246,7 @@ def impact_states(n_states, seed):
         yield q_r, v_r
 
 
-@pytest.mark.parametrize("solver", ["kkt", "pinocchio"])
+@pytest.mark.parametrize("solver", ["kkt", "proximal"])
 def test_impact_stops_landing_foot_and_conserves_angular_momentum(model, solver):
     landing = PointContact(model, "right_foot", solver=solver)
     for q, v in impact_states(20, seed=15):
@@ -211,13 +259,15 @@ def test_impact_stops_landing_foot_and_conserves_angular_momentum(model, solver)
         np.testing.assert_allclose(linear_momentum(q, imp.v_plus) - linear_momentum(q, v), imp.impulse, atol=1e-10)
 
 
-def test_impact_solvers_agree(model):
-    kkt = PointContact(model, "left_foot", solver="kkt")
-    pino = PointContact(model, "left_foot", solver="pinocchio")
+@pytest.mark.parametrize("solver", ["kkt", "proximal"])
+@pytest.mark.parametrize("leg", LEGS)
+def test_impact_matches_numpy_kkt_reference(model, leg, solver):
+    contact = PointContact(model, f"{leg}_foot", solver=solver)
     for q, v in impact_states(20, seed=16):
-        i1, i2 = kkt.impact(q, v), pino.impact(q, v)
-        np.testing.assert_allclose(i1.v_plus, i2.v_plus, rtol=0, atol=1e-11)
-        np.testing.assert_allclose(i1.impulse, i2.impulse, rtol=0, atol=1e-9)
+        v_ref, p_ref = impact_reference(model, q, v, leg)
+        imp = contact.impact(q, v)
+        np.testing.assert_allclose(imp.v_plus, v_ref, rtol=0, atol=1e-11)
+        np.testing.assert_allclose(imp.impulse, p_ref, rtol=0, atol=1e-9)
 
 
 # ---------------------------------------------------------------- passive pinned walker
@@ -255,7 +305,7 @@ def test_passive_pinned_walker_conserves_energy_rk4(model):
 
 # ---------------------------------------------------------------- errors
 def test_unknown_solver_lists_valid_ones(model):
-    with pytest.raises(ValueError, match=r"Unknown contact solver 'kk'.*Did you mean 'kkt'.*\['kkt', 'pinocchio'\]"):
+    with pytest.raises(ValueError, match=r"Unknown contact solver 'kk'.*Did you mean 'kkt'.*\['kkt', 'proximal'\]"):
         PointContact(model, "left_foot", solver="kk")
 
 
