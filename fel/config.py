@@ -1,0 +1,535 @@
+"""Experiment configuration: YAML in, validated dataclasses out.
+
+A config file names a robot (URDF), gives every actuated joint a *role* (``track`` or ``stabilize``) with PD gains and
+the initialization of its rhythmic primitive, and sets the control rate, the learning rule and the run length. Every
+key is checked: unknown keys, wrong types and impossible values raise :class:`~fel.errors.ConfigError` naming the file,
+the key path and the fix. Numbers may be written as expressions of ``pi`` (``pi/2``, ``2*pi/3``).
+
+The resolved config (defaults filled in, paths made absolute) is what a run writes beside its results.
+"""
+
+from __future__ import annotations
+
+import ast
+import copy
+import math
+import operator
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from fel.errors import ConfigError, did_you_mean
+
+ROLES = ("track", "stabilize")
+ERROR_SIGNALS = ("stabilizing", "all")
+UPDATE_MODES = ("per_cycle",)
+STEP_RULES = ("normalized", "constant")
+GRADIENTS = ("mass_matrix", "full")
+FEEDFORWARD_POINTS = ("sample", "midpoint")
+
+
+@dataclass(frozen=True)
+class SineDemo:
+    """A sinusoidal demonstration ``q(t) = offset + amplitude * sin(2 pi t / period + phase)`` [rad]."""
+
+    offset: float = 0.0
+    amplitude: float = 0.0
+    phase: float = 0.0
+    period: float | None = None  # [s]; None: the primitive's period
+    noise_std: float = 0.0  # [rad] white noise added to the samples (seeded), to exercise the Fourier period estimate
+
+
+@dataclass(frozen=True)
+class CsvDemo:
+    """A demonstration read from a CSV file with a header: a time column ``t`` [s] and one column per joint [rad]."""
+
+    path: str
+    column: str
+
+
+@dataclass(frozen=True)
+class PrimitiveInit:
+    """How a joint's primitive weights ``theta`` start.
+
+    kind ``imitate``: least squares on a demonstration (paper Eq. 2). kind ``random``: ``theta ~ N(0, (a_z b_z std)^2)``,
+    i.e. a forward trajectory that wanders about ``std`` rad around ``baseline``. kind ``constant``: ``theta = 0``,
+    ``q_d = baseline``.
+    """
+
+    kind: str
+    demo: SineDemo | CsvDemo | None = None
+    std: float = 0.0  # [rad] (random)
+    baseline: float | None = None  # [rad] the primitive's g; None: the demonstration's mean (imitate) or 0
+
+
+@dataclass(frozen=True)
+class Target:
+    """A stabilizing joint's target: a joint angle, or the world angle of a link frame about an axis (planar chains)."""
+
+    angle: float  # [rad]
+    frame: str | None = None  # None: the joint's own angle
+    axis: tuple[float, float, float] = (0.0, 1.0, 0.0)  # world axis the frame angle turns about
+    reference: tuple[float, float, float] = (1.0, 0.0, 0.0)  # frame-local vector whose direction defines the angle
+
+
+@dataclass(frozen=True)
+class JointConfig:
+    """One actuated joint: its feedback role, PD gains and primitive."""
+
+    name: str
+    role: str
+    kp: float  # [N m / rad]
+    kd: float  # [N m s / rad]
+    init: PrimitiveInit
+    learn: bool = False
+    target: Target | None = None  # stabilize only
+
+
+@dataclass(frozen=True)
+class PrimitiveConfig:
+    """Rhythmic movement primitive hyper-parameters (paper Eq. 1)."""
+
+    period: float | None = 1.0  # [s]; None: estimated from the demonstrations by Fourier analysis
+    n_basis: int = 10
+    alpha_z: float = 25.0  # [1]
+    beta_z: float = 6.25  # [1]
+    width: float | None = None  # von Mises concentration h [1]; None: (n_basis / pi)^2
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    urdf: str  # absolute path after resolution
+    package_dirs: tuple[str, ...] = ()
+    root_joint: str | None = None
+
+
+@dataclass(frozen=True)
+class ControlConfig:
+    rate_hz: float = 100.0  # control (zero-order hold) rate [Hz]
+    substeps: int = 2  # RK4 steps of the plant per control interval
+    feedforward: str = "sample"  # u_ff at the sample ("sample", the paper) or at the interval's middle ("midpoint")
+
+
+@dataclass(frozen=True)
+class StepConfig:
+    """Step size ``alpha_h``. rule ``normalized``: ``eta_h / lambda_max(sum_k J_k^T J_k)``; ``constant``: ``alpha_h``."""
+
+    rule: str = "normalized"
+    eta: float = 0.5  # [1] (normalized)
+    alpha: float = 0.0  # (constant) [rad / (N^2 m^2 s^?)], robot-dependent
+    decay_cycles: float | None = None  # h_0 in alpha_h = alpha_0 / (1 + h / h_0); None: constant
+
+
+@dataclass(frozen=True)
+class LearningConfig:
+    error: str = "stabilizing"
+    update: str = "per_cycle"
+    gradient: str = "mass_matrix"
+    skip_cycles: int = 1
+    step: StepConfig = field(default_factory=StepConfig)
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    cycles: int = 500
+    seeds: int = 20
+    seed: int = 0
+    save_cycles: tuple[str, ...] = ("first", "last")
+    max_angle_error: float = 1.5  # [rad] a stabilized angle farther than this from its target counts as diverged
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    name: str
+    source: str  # the YAML file this came from
+    robot: RobotConfig
+    primitive: PrimitiveConfig
+    joints: tuple[JointConfig, ...]
+    control: ControlConfig
+    learning: LearningConfig
+    run: RunConfig
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved config as plain data (for YAML), joints keyed by name."""
+        data = asdict(self)
+        data["joints"] = {j.pop("name"): j for j in data["joints"]}
+        for joint in data["joints"].values():
+            _drop_none_demo(joint["init"])
+        return _plain(data)
+
+
+def _drop_none_demo(init: dict) -> None:
+    if init.get("demo") is None:
+        init.pop("demo", None)
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Parsing helpers
+
+
+_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
+           ast.Pow: operator.pow}
+
+
+def _eval_expression(text: str) -> float:
+    """Evaluate a small arithmetic expression of numbers and ``pi`` (no names, calls or attributes)."""
+
+    def walk(node: ast.AST) -> float:
+        if isinstance(node, ast.Expression):
+            return walk(node.body)
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id == "pi":
+            return math.pi
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            value = walk(node.operand)
+            return -value if isinstance(node.op, ast.USub) else value
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
+            return _BINOPS[type(node.op)](walk(node.left), walk(node.right))
+        raise ValueError(text)
+
+    return walk(ast.parse(text.strip(), mode="eval"))
+
+
+class _Reader:
+    """Reads typed values out of nested mappings, tracking the key path for error messages."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def error(self, key: str | None, problem: str, fix: str | None = None) -> ConfigError:
+        return ConfigError(self.source, key, problem, fix)
+
+    def mapping(self, value: Any, key: str, allowed: tuple[str, ...]) -> dict:
+        if value is None:
+            value = {}
+        if not isinstance(value, dict):
+            raise self.error(key or None, f"expected a mapping, got {type(value).__name__} {value!r}",
+                             f"write it as 'key: value' lines; allowed keys: {', '.join(allowed)}")
+        for name in value:
+            if name not in allowed:
+                path = f"{key}.{name}" if key else str(name)
+                raise self.error(path, f"unknown key '{name}'{did_you_mean(str(name), allowed)}",
+                                 f"allowed keys here: {', '.join(allowed)}")
+        return value
+
+    def number(self, mapping: dict, name: str, key: str, default: Any = ..., *, positive: bool = False,
+               nonnegative: bool = False, allow_none: bool = False) -> float | None:
+        path = f"{key}.{name}" if key else name
+        if name not in mapping:
+            if default is ...:
+                raise self.error(path, "missing required key", f"add '{name}: <number>'")
+            return default
+        raw = mapping[name]
+        if raw is None and allow_none:
+            return None
+        value = self._to_float(raw, path)
+        if not math.isfinite(value):
+            raise self.error(path, f"must be finite, got {raw!r}")
+        if positive and value <= 0:
+            raise self.error(path, f"must be > 0, got {raw!r}", "give a positive value")
+        if nonnegative and value < 0:
+            raise self.error(path, f"must be >= 0, got {raw!r}", "give a non-negative value")
+        return value
+
+    def _to_float(self, raw: Any, path: str) -> float:
+        if isinstance(raw, bool):
+            raise self.error(path, f"expected a number, got {raw!r}")
+        if isinstance(raw, (int, float)):
+            return float(raw)
+        if isinstance(raw, str):
+            try:
+                return _eval_expression(raw)
+            except (ValueError, SyntaxError, ZeroDivisionError, OverflowError):
+                pass
+        raise self.error(path, f"expected a number (or an expression of pi such as 'pi/2'), got {raw!r}")
+
+    def integer(self, mapping: dict, name: str, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
+        path = f"{key}.{name}" if key else name
+        if name not in mapping:
+            if default is ...:
+                raise self.error(path, "missing required key", f"add '{name}: <integer>'")
+            return default
+        raw = mapping[name]
+        if isinstance(raw, bool) or not isinstance(raw, int):
+            raise self.error(path, f"expected an integer, got {raw!r}")
+        if minimum is not None and raw < minimum:
+            raise self.error(path, f"must be >= {minimum}, got {raw}", f"give an integer of at least {minimum}")
+        return raw
+
+    def choice(self, mapping: dict, name: str, key: str, options: tuple[str, ...], default: Any = ...) -> str:
+        path = f"{key}.{name}" if key else name
+        if name not in mapping:
+            if default is ...:
+                raise self.error(path, "missing required key", f"add '{name}: ' one of {', '.join(options)}")
+            return default
+        raw = mapping[name]
+        if raw not in options:
+            raise self.error(path, f"unknown value {raw!r}{did_you_mean(str(raw), options)}",
+                             f"choose one of: {', '.join(options)}")
+        return raw
+
+    def string(self, mapping: dict, name: str, key: str, default: Any = ..., allow_none: bool = False) -> str | None:
+        path = f"{key}.{name}" if key else name
+        if name not in mapping:
+            if default is ...:
+                raise self.error(path, "missing required key", f"add '{name}: <text>'")
+            return default
+        raw = mapping[name]
+        if raw is None and allow_none:
+            return None
+        if not isinstance(raw, str) or not raw:
+            raise self.error(path, f"expected a non-empty string, got {raw!r}")
+        return raw
+
+    def boolean(self, mapping: dict, name: str, key: str, default: bool) -> bool:
+        raw = mapping.get(name, default)
+        if not isinstance(raw, bool):
+            raise self.error(f"{key}.{name}", f"expected true or false, got {raw!r}")
+        return raw
+
+    def vector3(self, mapping: dict, name: str, key: str, default: tuple[float, float, float]) -> tuple:
+        path = f"{key}.{name}"
+        raw = mapping.get(name, default)
+        if not isinstance(raw, (list, tuple)) or len(raw) != 3:
+            raise self.error(path, f"expected a list of 3 numbers, got {raw!r}", f"write e.g. '{name}: [0, 1, 0]'")
+        values = tuple(self._to_float(v, path) for v in raw)
+        if math.hypot(*values) < 1e-9:
+            raise self.error(path, f"must be a non-zero vector, got {raw!r}")
+        return values
+
+
+# --------------------------------------------------------------------------------------------------------------------
+# Sections
+
+
+def _parse_init(reader: _Reader, raw: Any, key: str, base_dir: Path) -> PrimitiveInit:
+    kinds = ("imitate", "random", "constant")
+    init = reader.mapping(raw, key, kinds)
+    if len(init) != 1:
+        raise reader.error(key, f"expected exactly one of {', '.join(kinds)}, got {list(init) or 'none'}",
+                           "write e.g. 'init: {random: {std: 0.3}}'")
+    (kind, body), = init.items()
+    path = f"{key}.{kind}"
+    if kind == "imitate":
+        body = reader.mapping(body, path, ("sine", "csv", "baseline"))
+        demos = [name for name in ("sine", "csv") if name in body]
+        if len(demos) != 1:
+            raise reader.error(path, "expected exactly one demonstration: 'sine' or 'csv'",
+                               "write e.g. 'imitate: {sine: {offset: pi/2, amplitude: pi/6}}'")
+        baseline = reader.number(body, "baseline", path, None, allow_none=True)
+        if demos[0] == "sine":
+            spath = f"{path}.sine"
+            sine = reader.mapping(body["sine"], spath, ("offset", "amplitude", "phase", "period", "noise_std"))
+            demo: SineDemo | CsvDemo = SineDemo(
+                offset=reader.number(sine, "offset", spath, 0.0),
+                amplitude=reader.number(sine, "amplitude", spath),
+                phase=reader.number(sine, "phase", spath, 0.0),
+                period=reader.number(sine, "period", spath, None, positive=True, allow_none=True),
+                noise_std=reader.number(sine, "noise_std", spath, 0.0, nonnegative=True),
+            )
+        else:
+            cpath = f"{path}.csv"
+            csv = reader.mapping(body["csv"], cpath, ("path", "column"))
+            file = Path(reader.string(csv, "path", cpath))
+            file = file if file.is_absolute() else (base_dir / file)
+            if not file.is_file():
+                raise reader.error(f"{cpath}.path", f"demonstration file not found: {file}",
+                                   "give a path relative to the config file")
+            demo = CsvDemo(path=str(file.resolve()), column=reader.string(csv, "column", cpath))
+        return PrimitiveInit(kind="imitate", demo=demo, baseline=baseline)
+    if kind == "random":
+        body = reader.mapping(body, path, ("std", "baseline"))
+        return PrimitiveInit(kind="random", std=reader.number(body, "std", path, positive=True),
+                             baseline=reader.number(body, "baseline", path, 0.0))
+    body = reader.mapping(body, path, ("baseline",))
+    return PrimitiveInit(kind="constant", baseline=reader.number(body, "baseline", path, 0.0))
+
+
+def _parse_joint(reader: _Reader, name: str, raw: Any, base_dir: Path) -> JointConfig:
+    key = f"joints.{name}"
+    body = reader.mapping(raw, key, ("role", "kp", "kd", "init", "learn", "target"))
+    role = reader.choice(body, "role", key, ROLES)
+    target = None
+    if role == "stabilize":
+        if "target" not in body:
+            raise reader.error(f"{key}.target", "a stabilizing joint needs a target",
+                               "add 'target: {angle: 0.0}' (joint angle) or "
+                               "'target: {frame: <link>, axis: [0, 1, 0], angle: pi/2}' (world angle of a link)")
+        tkey = f"{key}.target"
+        tbody = reader.mapping(body["target"], tkey, ("angle", "frame", "axis", "reference"))
+        target = Target(angle=reader.number(tbody, "angle", tkey),
+                        frame=reader.string(tbody, "frame", tkey, None),
+                        axis=reader.vector3(tbody, "axis", tkey, (0.0, 1.0, 0.0)),
+                        reference=reader.vector3(tbody, "reference", tkey, (1.0, 0.0, 0.0)))
+    elif "target" in body:
+        raise reader.error(f"{key}.target", "only a stabilizing joint has a target; a tracking joint follows its "
+                                            "primitive", "remove 'target' or set 'role: stabilize'")
+    if "init" not in body:
+        raise reader.error(f"{key}.init", "missing required key",
+                           "add 'init: {imitate: {sine: {...}}}', 'init: {random: {std: 0.3}}' or "
+                           "'init: {constant: {baseline: 0.0}}'")
+    return JointConfig(
+        name=name,
+        role=role,
+        kp=reader.number(body, "kp", key, positive=True),
+        kd=reader.number(body, "kd", key, nonnegative=True),
+        init=_parse_init(reader, body["init"], f"{key}.init", base_dir),
+        learn=reader.boolean(body, "learn", key, False),
+        target=target,
+    )
+
+
+TOP_KEYS = ("name", "robot", "primitive", "joints", "control", "learning", "run")
+
+
+def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
+    """Validate a config mapping (as read from YAML) and return the experiment it describes.
+
+    Args:
+        data: The YAML document.
+        source: File name used in error messages.
+        base_dir: Directory that relative paths (URDF, demonstrations) are resolved against.
+    """
+    reader = _Reader(source)
+    top = reader.mapping(data, "", TOP_KEYS)
+
+    name = reader.string(top, "name", "", Path(source).stem)
+
+    robot_raw = reader.mapping(top.get("robot"), "robot", ("urdf", "package_dirs", "root_joint"))
+    urdf = reader.string(robot_raw, "urdf", "robot")
+    if not urdf.startswith("example-robot-data:"):
+        urdf_path = Path(urdf) if Path(urdf).is_absolute() else base_dir / urdf
+        if not urdf_path.is_file():
+            raise reader.error("robot.urdf", f"URDF file not found: {urdf_path}",
+                               "give a path relative to the config file, e.g. '../robots/two_link_arm.urdf'")
+        urdf = str(urdf_path.resolve())
+    package_dirs_raw = robot_raw.get("package_dirs", [])
+    if not isinstance(package_dirs_raw, list) or not all(isinstance(p, str) for p in package_dirs_raw):
+        raise reader.error("robot.package_dirs", f"expected a list of paths, got {package_dirs_raw!r}")
+    package_dirs = tuple(str((base_dir / p).resolve()) if not Path(p).is_absolute() else p for p in package_dirs_raw)
+    robot = RobotConfig(urdf=urdf, package_dirs=package_dirs,
+                        root_joint=reader.string(robot_raw, "root_joint", "robot", None, allow_none=True))
+
+    prim_raw = reader.mapping(top.get("primitive"), "primitive", ("period", "n_basis", "alpha_z", "beta_z", "width"))
+    primitive = PrimitiveConfig(
+        period=reader.number(prim_raw, "period", "primitive", 1.0, positive=True, allow_none=True),
+        n_basis=reader.integer(prim_raw, "n_basis", "primitive", 10, minimum=2),
+        alpha_z=reader.number(prim_raw, "alpha_z", "primitive", 25.0, positive=True),
+        beta_z=reader.number(prim_raw, "beta_z", "primitive", 6.25, positive=True),
+        width=reader.number(prim_raw, "width", "primitive", None, positive=True, allow_none=True),
+    )
+
+    joints_raw = top.get("joints")
+    if not isinstance(joints_raw, dict) or not joints_raw:
+        raise reader.error("joints", "expected a mapping from joint names to their role, gains and primitive",
+                           "add e.g. 'joints: {shoulder: {role: track, kp: 100, kd: 10, init: {...}}}'")
+    joints = tuple(_parse_joint(reader, str(name_), body, base_dir) for name_, body in joints_raw.items())
+    if not any(j.learn for j in joints):
+        raise reader.error("joints", "no joint has 'learn: true', so nothing would be learned",
+                           "set 'learn: true' on the joint(s) whose primitive should adapt")
+
+    ctrl_raw = reader.mapping(top.get("control"), "control", ("rate_hz", "substeps", "feedforward"))
+    control = ControlConfig(rate_hz=reader.number(ctrl_raw, "rate_hz", "control", 100.0, positive=True),
+                            substeps=reader.integer(ctrl_raw, "substeps", "control", 2, minimum=1),
+                            feedforward=reader.choice(ctrl_raw, "feedforward", "control", FEEDFORWARD_POINTS,
+                                                      "sample"))
+
+    learn_raw = reader.mapping(top.get("learning"), "learning",
+                               ("error", "update", "gradient", "skip_cycles", "step"))
+    step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles"))
+    step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "normalized"),
+                      eta=reader.number(step_raw, "eta", "learning.step", 0.5, positive=True),
+                      alpha=reader.number(step_raw, "alpha", "learning.step", 0.0, nonnegative=True),
+                      decay_cycles=reader.number(step_raw, "decay_cycles", "learning.step", None, positive=True,
+                                                 allow_none=True))
+    if step.rule == "constant" and step.alpha <= 0:
+        raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
+                           "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")
+    learning = LearningConfig(
+        error=reader.choice(learn_raw, "error", "learning", ERROR_SIGNALS, "stabilizing"),
+        update=reader.choice(learn_raw, "update", "learning", UPDATE_MODES, "per_cycle"),
+        gradient=reader.choice(learn_raw, "gradient", "learning", GRADIENTS, "mass_matrix"),
+        skip_cycles=reader.integer(learn_raw, "skip_cycles", "learning", 1, minimum=0),
+        step=step,
+    )
+
+    run_raw = reader.mapping(top.get("run"), "run", ("cycles", "seeds", "seed", "save_cycles", "max_angle_error"))
+    save = run_raw.get("save_cycles", ["first", "last"])
+    if not isinstance(save, list) or not save:
+        raise reader.error("run.save_cycles", f"expected a list such as [first, last, 10], got {save!r}")
+    for item in save:
+        if not (item in ("first", "last") or (isinstance(item, int) and not isinstance(item, bool) and item >= 0)):
+            raise reader.error("run.save_cycles", f"entries must be 'first', 'last' or a cycle index >= 0; got "
+                                                  f"{item!r}")
+    run = RunConfig(cycles=reader.integer(run_raw, "cycles", "run", 500, minimum=1),
+                    seeds=reader.integer(run_raw, "seeds", "run", 20, minimum=1),
+                    seed=reader.integer(run_raw, "seed", "run", 0, minimum=0),
+                    save_cycles=tuple(str(s) for s in save),
+                    max_angle_error=reader.number(run_raw, "max_angle_error", "run", 1.5, positive=True))
+    if learning.skip_cycles >= run.cycles:
+        raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
+                                                   f"{run.cycles} cycles to learn in", "lower it or run more cycles")
+
+    return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
+                            control=control, learning=learning, run=run)
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML file; a missing file or a syntax error becomes a :class:`ConfigError` with the line."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(str(path), None, "config file not found", "check the path (e.g. configs/arm.yaml)")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(str(path), None, f"YAML syntax error{where}: {problem}",
+                          "fix the YAML syntax (indentation, colons, brackets)") from None
+
+
+def apply_overrides(data: Any, overrides: list[str], source: str) -> Any:
+    """Apply ``KEY=VALUE`` overrides (dotted key path, YAML value) to a config mapping, returning a copy."""
+    data = copy.deepcopy(data) if data is not None else {}
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(source, None, f"override {item!r} is not KEY=VALUE", "write e.g. --set run.cycles=50")
+        key, text = item.split("=", 1)
+        parts = [p for p in key.strip().split(".") if p]
+        if not parts:
+            raise ConfigError(source, None, f"override {item!r} has an empty key", "write e.g. --set run.cycles=50")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            value = text
+        node = data
+        for depth, part in enumerate(parts[:-1]):
+            child = node.get(part) if isinstance(node, dict) else None
+            if child is None:
+                child = {}
+                node[part] = child
+            if not isinstance(child, dict):
+                raise ConfigError(source, ".".join(parts[: depth + 1]), f"cannot set {key}: this key holds "
+                                                                       f"{child!r}, not a mapping")
+            node = child
+        node[parts[-1]] = value
+    return data
+
+
+def load_config(path: str | Path, overrides: list[str] | None = None) -> ExperimentConfig:
+    """Read, override and validate an experiment config file."""
+    path = Path(path)
+    data = apply_overrides(read_yaml(path), overrides or [], str(path))
+    return parse_config(data, str(path), path.resolve().parent)

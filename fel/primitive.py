@@ -1,0 +1,214 @@
+"""Rhythmic dynamical movement primitives (paper Eq. 1) with exact sensitivities, one whole cycle at a time.
+
+For each DoF ``i`` (all DoFs share one phase oscillator)::
+
+    tau^2 qdd_i = alpha_z (beta_z (g_i - q_i) - tau qd_i) + Psi(phi) theta_i        (Eq. 1)
+    phi(t)      = 2 pi t / T  (mod 2 pi),    tau = T / (2 pi)
+
+Symbols:
+    T      period of the rhythm [s]; ``tau = T / (2 pi)`` [s] is the time constant of the canonical system
+    phi    phase [rad], the canonical system ``tau phi_dot = 1``
+    Psi    normalized von Mises basis, (n_basis,): ``psi_b = exp(h (cos(phi - c_b) - 1))``, ``Psi = psi / sum(psi)``,
+           centres ``c_b = 2 pi b / n_basis`` on [0, 2 pi)
+    theta  weights, (n_dof, n_basis) [rad] (the forcing term ``Psi theta`` has the units of ``alpha_z beta_z q``)
+    g      baseline, (n_dof,) [rad]
+    q_d, qd_d, qdd_d   the generated desired trajectory [rad, rad/s, rad/s^2]
+
+Time is discrete with step ``dt`` (the control period) and a period is a whole number ``N`` of steps. Eq. 1 is
+linear, so it is discretized exactly (matrix exponential), with the forcing held over each step at its value at the
+ends of each of ``substeps`` sub-intervals of a step linearly interpolated (first-order hold: the trajectory is C2 and
+its samples of ``q_d``, ``qd_d``, ``qdd_d`` are exact values of that trajectory). With ``theta`` fixed over a cycle, the cycle's trajectory is then a
+linear map of the start state and ``theta``, evaluated for a whole batch of independent primitives (seeds) at once.
+The same map driven by ``Psi`` instead of ``Psi theta`` gives the exact sensitivities ``dq_d/dtheta``,
+``dqd_d/dtheta``, ``dqdd_d/dtheta``: DoF ``i`` depends only on its own row ``theta_i``, and the sensitivities do not
+depend on ``theta`` at all, so one (N, n_basis) array serves every DoF of every seed.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+
+def von_mises_basis(phase: np.ndarray | float, n_basis: int, width: float) -> np.ndarray:
+    """Normalized von Mises basis ``Psi(phi)``: shape (..., n_basis), each row sums to 1."""
+    centres = 2.0 * np.pi * np.arange(n_basis) / n_basis
+    phase = np.asarray(phase, dtype=float)[..., None]
+    psi = np.exp(width * (np.cos(phase - centres) - 1.0))
+    return psi / psi.sum(axis=-1, keepdims=True)
+
+
+def default_width(n_basis: int) -> float:
+    """Concentration ``h`` for which one kernel's angular spread ``1/sqrt(h)`` equals the spacing of the centres."""
+    return (n_basis / (2.0 * np.pi)) ** 2
+
+
+@dataclass(frozen=True)
+class PrimitiveParameters:
+    """Hyper-parameters shared by every DoF of a primitive."""
+
+    period: float  # T [s]
+    n_basis: int
+    alpha_z: float = 25.0
+    beta_z: float = 6.25
+    width: float | None = None  # h; None: default_width(n_basis)
+
+    @property
+    def tau(self) -> float:
+        return self.period / (2.0 * np.pi)
+
+    @property
+    def h(self) -> float:
+        return self.width if self.width is not None else default_width(self.n_basis)
+
+    def basis(self, phase) -> np.ndarray:
+        return von_mises_basis(phase, self.n_basis, self.h)
+
+    def phase(self, t) -> np.ndarray:
+        return np.mod(2.0 * np.pi * np.asarray(t, dtype=float) / self.period, 2.0 * np.pi)
+
+
+@dataclass
+class PrimitiveState:
+    """Where a batch of primitives stands at a cycle boundary.
+
+    q, qd: (n_seeds, n_dof) desired position [rad] and velocity [rad/s].
+    dq, dqd: (n_basis,) their sensitivity to the DoF's own weights (shared by all DoFs and seeds).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    dq: np.ndarray
+    dqd: np.ndarray
+
+
+@dataclass
+class Cycle:
+    """One cycle of a batch of primitives.
+
+    q, qd, qdd: (n_seeds, N, n_dof) desired trajectory at the cycle's N steps.
+    dq, dqd, dqdd: (N, n_basis) sensitivities d(q_d)_i/d(theta_i) etc. (same for every DoF and seed).
+    end: the state after the last step (the next cycle's start).
+    """
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    dq: np.ndarray
+    dqd: np.ndarray
+    dqdd: np.ndarray
+    end: PrimitiveState
+
+
+class RhythmicPrimitive:
+    """The discrete-time rhythmic primitive of one robot: computes cycles for batches of weights.
+
+    Args:
+        params: Shared hyper-parameters.
+        dt: Step [s] (the control period); ``params.period / dt`` must be a whole number.
+        substeps: Sub-intervals per step on which the forcing is interpolated linearly (the discretization is exact
+            otherwise). The transformation system is stiff (natural frequency ``sqrt(alpha_z beta_z) / tau``), so a
+            coarse interpolation shows in ``qdd_d``: 1.0 rad/s^2 error at 1 sub-interval against 0.01 at 10 on a
+            ``pi/6`` sine at 1 Hz sampled at 100 Hz.
+    """
+
+    def __init__(self, params: PrimitiveParameters, dt: float, substeps: int = 10):
+        steps = params.period / dt
+        if abs(steps - round(steps)) > 1e-6 or round(steps) < 4:
+            raise ValueError(f"the period {params.period} s must be a whole number (>= 4) of steps of {dt} s, "
+                             f"got {steps:.6g}")
+        self.params = params
+        self.dt = float(dt)
+        self.steps = int(round(steps))  # N
+        tau = params.tau
+        self.stiffness = params.alpha_z * params.beta_z / tau**2  # [1/s^2]
+        self.damping = params.alpha_z / tau  # [1/s]
+        self.input_gain = 1.0 / tau**2  # forcing -> acceleration
+        self.substeps = int(substeps)
+        if self.substeps < 1:
+            raise ValueError(f"Expected substeps >= 1, got {substeps}")
+        # Exact discretization of [q, qd]' = A [q, qd] + [0, 1] w(t) for w linear over each of the M = substeps
+        # sub-intervals h = dt / M of a step (first-order hold): s_{i+1} = Ah s_i + c0 w_i + c1 w_{i+1}.
+        fine = self.dt / self.substeps
+        system = np.zeros((4, 4))
+        system[0, 1] = 1.0
+        system[1, 0] = -self.stiffness
+        system[1, 1] = -self.damping
+        system[1, 2] = 1.0
+        system[2, 3] = 1.0
+        transition = expm(system * fine)
+        a = transition[:2, :2]
+        hold0, hold1 = transition[:2, 2], transition[:2, 3] / fine
+        c0, c1 = hold0 - hold1, hold1
+        n, m = self.steps, self.substeps
+        nodes = n * m  # fine intervals per cycle
+        fine_powers = np.empty((nodes + 1, 2, 2))
+        fine_powers[0] = np.eye(2)
+        for i in range(1, nodes + 1):
+            fine_powers[i] = a @ fine_powers[i - 1]
+        # state at step k (fine node kM): A^(kM) s_0 + sum_{i<kM} A^(kM-1-i) (c0 w_i + c1 w_{i+1})
+        #                               = A^(kM) s_0 + sum_{j=0..NM} K[k, j] w_j
+        end_node = (np.arange(n + 1) * m)[:, None]
+        j = np.arange(nodes + 1)[None, :]
+        lag0 = end_node - 1 - j  # the c0 term of interval i = j
+        lag1 = end_node - j  # the c1 term of interval i = j - 1
+        term0 = np.einsum("kjab,b->kja", fine_powers[np.clip(lag0, 0, nodes)], c0) * (lag0 >= 0)[..., None]
+        term1 = np.einsum("kjab,b->kja", fine_powers[np.clip(lag1, 0, nodes)], c1) * ((lag1 >= 0) & (j >= 1))[..., None]
+        kernel = term0 + term1  # (N+1, NM+1, 2)
+        self._powers = fine_powers[::m]  # A^(kM), (N+1, 2, 2)
+        kernel_matrix = kernel.transpose(0, 2, 1).reshape(2 * (n + 1), nodes + 1)  # rows (k, a), columns j
+        basis_fine = params.basis(params.phase(np.arange(nodes + 1) * fine))  # Psi at the fine nodes (node NM = 0)
+        self.basis = basis_fine[:nodes:m]  # Psi at the steps, (N, n_basis)
+        self._kernel_sum = kernel_matrix.sum(axis=1)  # response to a constant unit drive, (2(N+1),)
+        self._kernel_basis = self.input_gain * kernel_matrix @ basis_fine  # response to each basis, (2(N+1), n_basis)
+
+    @property
+    def times(self) -> np.ndarray:
+        """Times of a cycle's steps from the cycle's start [s], (N,)."""
+        return np.arange(self.steps) * self.dt
+
+    def resting_state(self, g: np.ndarray) -> PrimitiveState:
+        """Desired state ``q = g, qd = 0`` with zero sensitivities; ``g`` is (n_seeds, n_dof)."""
+        g = np.asarray(g, dtype=float)
+        nb = self.params.n_basis
+        return PrimitiveState(q=g.copy(), qd=np.zeros_like(g), dq=np.zeros(nb), dqd=np.zeros(nb))
+
+    def cycle(self, theta: np.ndarray, g: np.ndarray, start: PrimitiveState) -> Cycle:
+        """Run one period with weights ``theta`` (n_seeds, n_dof, n_basis) and baselines ``g`` (n_seeds, n_dof)."""
+        theta = np.asarray(theta, dtype=float)
+        g = np.asarray(g, dtype=float)
+        if theta.ndim != 3 or theta.shape[2] != self.params.n_basis:
+            raise ValueError(f"Expected theta of shape (n_seeds, n_dof, {self.params.n_basis}), got {theta.shape}")
+        if g.shape != theta.shape[:2] or start.q.shape != g.shape:
+            raise ValueError(f"Expected g and start.q of shape {theta.shape[:2]}, got {g.shape} and {start.q.shape}")
+        n1 = self.steps + 1
+        n_seeds, n_dof = g.shape
+        state0 = np.stack([start.q, start.qd], axis=1).reshape(n_seeds, 2, n_dof)  # (S, 2, n_dof)
+        # trajectory at steps 0..N as (S, N+1, 2, n_dof): A^k s_0 + sum_j K[k, j] w_j
+        free = np.matmul(self._powers[None], state0[:, None])  # (S, N+1, 2, n_dof)
+        # sum_j K[k, j] w_j with w_j = stiffness g + input_gain Psi_j theta
+        forced = (self.stiffness * self._kernel_sum[None, :, None] * g[:, None, :]
+                  + self._kernel_basis @ theta.transpose(0, 2, 1)).reshape(n_seeds, n1, 2, n_dof)
+        states = (free + forced).transpose(0, 1, 3, 2)  # (S, N+1, n_dof, 2)
+        q, qd = states[:, :-1, :, 0], states[:, :-1, :, 1]
+        qdd = (-self.stiffness * q - self.damping * qd + self.stiffness * g[:, None, :]
+               + self.input_gain * np.einsum("nb,sib->sni", self.basis, theta))
+        sens0 = np.stack([start.dq, start.dqd], axis=-1)  # (n_basis, 2)
+        sens = (np.einsum("kab,nb->kna", self._powers, sens0)
+                + self._kernel_basis.reshape(n1, 2, -1).transpose(0, 2, 1))
+        dq, dqd = sens[:-1, :, 0], sens[:-1, :, 1]
+        dqdd = -self.stiffness * dq - self.damping * dqd + self.input_gain * self.basis
+        end = PrimitiveState(q=states[:, -1, :, 0].copy(), qd=states[:, -1, :, 1].copy(),
+                             dq=sens[-1, :, 0].copy(), dqd=sens[-1, :, 1].copy())
+        return Cycle(q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd), qdd=qdd, dq=dq.copy(),
+                     dqd=dqd.copy(), dqdd=dqdd, end=end)
+
+    def settle(self, theta: np.ndarray, g: np.ndarray, cycles: int = 20) -> PrimitiveState:
+        """Start from rest at ``g`` and run ``cycles`` periods, so the primitive (and its sensitivities) stand on
+        their limit cycle at phase 0."""
+        state = self.resting_state(g)
+        for _ in range(cycles):
+            state = self.cycle(theta, g, state).end
+        return state

@@ -1,0 +1,246 @@
+"""The robot: a Pinocchio model loaded from a URDF, and the rigid-body dynamics the method needs.
+
+This is the only module (with the contact and viewer layers) that imports Pinocchio. Everything it returns is numpy.
+
+Symbols (shapes for a robot with ``nq`` configuration and ``nv`` velocity coordinates; fel requires ``nq == nv``):
+    q   configuration [rad or m], (nq,)
+    v   joint velocity [rad/s or m/s], (nv,)
+    a   joint acceleration [rad/s^2 or m/s^2], (nv,)
+    tau joint torque/force [N m or N], (nv,)
+    M   joint-space inertia matrix ``df/da`` [kg m^2], (nv, nv)
+"""
+
+from __future__ import annotations
+
+import logging
+import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from fel.errors import ConfigError, RobotModelError, did_you_mean
+
+log = logging.getLogger(__name__)
+
+EXAMPLE_ROBOT_DATA = "example-robot-data:"
+
+
+def example_robot_data_root() -> Path:
+    """The ``share`` folder of the installed ``example-robot-data`` package (it ships data only, no module)."""
+    import cmeel  # installed with pin; knows where cmeel packages put their data
+
+    prefix = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share"
+    if not (prefix / "example-robot-data" / "robots").is_dir():
+        raise RobotModelError(f"example-robot-data is not installed (looked in {prefix}); "
+                              "fix: pip install example-robot-data")
+    return prefix
+
+
+def example_robot_data_urdfs() -> dict[str, Path]:
+    """All URDFs shipped by example-robot-data, by file stem (e.g. ``double_pendulum``)."""
+    robots = example_robot_data_root() / "example-robot-data" / "robots"
+    return {p.stem: p for p in sorted(robots.glob("*/urdf/*.urdf"))}
+
+
+def resolve_urdf(spec: str, source: str | None = None) -> tuple[Path, tuple[str, ...]]:
+    """Resolve a config's ``robot.urdf`` into a file path and the mesh package directories it needs."""
+    if spec.startswith(EXAMPLE_ROBOT_DATA):
+        name = spec[len(EXAMPLE_ROBOT_DATA):]
+        urdfs = example_robot_data_urdfs()
+        if name not in urdfs:
+            raise ConfigError(source, "robot.urdf", f"example-robot-data has no robot '{name}'"
+                                                    f"{did_you_mean(name, urdfs)}",
+                              f"choose one of: {', '.join(sorted(urdfs))}")
+        return urdfs[name], (str(example_robot_data_root()),)
+    return Path(spec), ()
+
+
+def _check_urdf_text(path: Path, source: str | None) -> None:
+    """Give malformed URDFs a real reason (Pinocchio's own error says only that the model is invalid)."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except ElementTree.ParseError as exc:
+        raise ConfigError(str(path), None, f"malformed URDF (XML error: {exc})", "fix the XML of the URDF") from None
+    if root.tag != "robot":
+        raise ConfigError(str(path), None, f"malformed URDF: the root element is <{root.tag}>, not <robot>",
+                          "a URDF starts with <robot name=...>")
+    for link in root.iter("link"):
+        mass = link.find("inertial/mass")
+        if mass is not None and float(mass.get("value", "0")) <= 0:
+            raise ConfigError(str(path), None, f"link '{link.get('name')}' has a non-positive mass "
+                                               f"{mass.get('value')}", "give every inertial a positive mass")
+
+
+@dataclass(frozen=True)
+class LinearAngle:
+    """A link's world angle as an affine function of the configuration: ``angle(q) = offset + gradient @ q`` [rad]."""
+
+    offset: float
+    gradient: np.ndarray  # (nv,)
+
+
+class Robot:
+    """A rigid-body model with the dynamics calls fel uses (RNEA, CRBA, ABA, kinematics).
+
+    Args:
+        urdf: Path to the URDF file.
+        package_dirs: Directories that ``package://`` mesh paths resolve against (visuals only).
+        root_joint: ``None`` for a fixed base.
+        source: The config file, for error messages.
+    """
+
+    def __init__(self, urdf: str | Path, package_dirs: tuple[str, ...] = (), root_joint: str | None = None,
+                 source: str | None = None):
+        self.urdf, extra_dirs = resolve_urdf(str(urdf), source)
+        self.package_dirs = tuple(package_dirs) + extra_dirs
+        if root_joint is not None:
+            raise ConfigError(source, "robot.root_joint", f"root joint {root_joint!r} is not supported here",
+                              "describe a floating base in the URDF as separate prismatic/revolute joints "
+                              "(see robots/README.md), and set root_joint: null")
+        if not self.urdf.is_file():
+            raise ConfigError(source, "robot.urdf", f"URDF file not found: {self.urdf}")
+        _check_urdf_text(self.urdf, source)
+        try:
+            self.model = pin.buildModelFromUrdf(str(self.urdf))
+        except (ValueError, RuntimeError) as exc:
+            raise ConfigError(str(self.urdf), None, f"Pinocchio cannot load this URDF ({exc})",
+                              "check it with 'check_urdf' or yourdfpy; every joint needs a parent, a child and "
+                              "an axis") from None
+        self.data = self.model.createData()
+        if self.model.nq != self.model.nv:
+            bad = [self.model.names[i] for i in range(1, self.model.njoints)
+                   if self.model.joints[i].nq != self.model.joints[i].nv]
+            raise ConfigError(str(self.urdf), None, f"joints {bad} have more configuration than velocity "
+                                                    "coordinates (a URDF 'continuous' joint becomes cos/sin)",
+                              "make them 'revolute' with wide limits")
+        self.nq = self.model.nq
+        self.nv = self.model.nv
+        log.info("loaded %s: nq=%d, joints %s", self.urdf, self.nq, self.joint_names)
+
+    # ---------------------------------------------------------------- names and indices
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the 1-DoF joints, in configuration order."""
+        return [self.model.names[i] for i in range(1, self.model.njoints)]
+
+    @property
+    def frame_names(self) -> list[str]:
+        return [frame.name for frame in self.model.frames]
+
+    def joint_index(self, name: str, key: str | None = None, source: str | None = None) -> int:
+        """Index of a 1-DoF joint in ``q`` and ``v``; an unknown name raises with the valid ones listed."""
+        if not self.model.existJointName(name) or name == "universe":
+            raise ConfigError(source, key, f"joint '{name}' is not in {self.urdf.name}"
+                                           f"{did_you_mean(name, self.joint_names)}",
+                              f"valid joints: {', '.join(self.joint_names)}")
+        joint_id = self.model.getJointId(name)
+        if self.model.joints[joint_id].nv != 1:
+            raise ConfigError(source, key, f"joint '{name}' has {self.model.joints[joint_id].nv} DoF; fel gives "
+                                           "roles to 1-DoF joints only")
+        return self.model.joints[joint_id].idx_v
+
+    def frame_id(self, name: str, key: str | None = None, source: str | None = None) -> int:
+        if not self.model.existFrame(name):
+            raise ConfigError(source, key, f"frame '{name}' is not in {self.urdf.name}"
+                                           f"{did_you_mean(name, self.frame_names)}",
+                              f"valid frames (links): {', '.join(self.frame_names[1:])}")
+        return self.model.getFrameId(name)
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        return np.array(self.model.effortLimit, dtype=float)
+
+    def neutral(self) -> np.ndarray:
+        return np.array(pin.neutral(self.model), dtype=float)
+
+    # ---------------------------------------------------------------- dynamics
+
+    def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """``f(q, v, a) = M(q) a + c(q, v) + g(q)`` by RNEA (paper Eq. 4 / 7) [N m]."""
+        return pin.rnea(self.model, self.data, q, v, a).copy()
+
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """``M(q) = df/da`` by CRBA, full symmetric (nv, nv) [kg m^2]."""
+        return pin.crba(self.model, self.data, q).copy()
+
+    def mass_matrices(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)`` for a batch of configurations (..., nv) -> (..., nv, nv)."""
+        flat = q.reshape(-1, self.nv)
+        out = np.empty((flat.shape[0], self.nv, self.nv))
+        model, data = self.model, self.data
+        for i, qi in enumerate(flat):
+            out[i] = pin.crba(model, data, qi)
+        return out.reshape(q.shape + (self.nv,))
+
+    def inverse_dynamics_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(df/dq, df/dv, df/da = M)`` of RNEA for a batch of samples (..., nv), each (..., nv, nv)."""
+        nv = self.nv
+        fq, fv, fa = (x.reshape(-1, nv) for x in (q, v, a))
+        dq = np.empty((fq.shape[0], nv, nv))
+        dv = np.empty_like(dq)
+        mass = np.empty_like(dq)
+        model, data = self.model, self.data
+        for i in range(fq.shape[0]):
+            pin.computeRNEADerivatives(model, data, fq[i], fv[i], fa[i])
+            dq[i] = data.dtau_dq
+            dv[i] = data.dtau_dv
+            mass[i] = data.M
+        upper = np.triu(np.ones((nv, nv), bool), 1)
+        mass = np.where(upper.T, mass.transpose(0, 2, 1), mass)  # Pinocchio fills only the upper triangle of M
+        shape = q.shape + (nv,)
+        return dq.reshape(shape), dv.reshape(shape), mass.reshape(shape)
+
+    def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """Joint accelerations under torque ``tau`` by ABA [rad/s^2]."""
+        return pin.aba(self.model, self.data, q, v, tau)
+
+    def energy(self, q: np.ndarray, v: np.ndarray) -> float:
+        """Kinetic plus potential energy [J] (for conservation checks)."""
+        return float(pin.computeKineticEnergy(self.model, self.data, q, v)
+                     + pin.computePotentialEnergy(self.model, self.data, q))
+
+    # ---------------------------------------------------------------- kinematics
+
+    def frame_angle(self, frame: int, q: np.ndarray, axis: np.ndarray, reference: np.ndarray) -> float:
+        """World angle [rad] of a frame about the world ``axis``: the direction of its local ``reference`` vector."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        rotation = self.data.oMf[frame].rotation
+        axis = axis / np.linalg.norm(axis)
+        start = reference - axis * (axis @ reference)
+        rotated = rotation @ reference
+        rotated = rotated - axis * (axis @ rotated)
+        return float(np.arctan2(axis @ np.cross(start, rotated), start @ rotated))
+
+    def linear_frame_angle(self, frame_name: str, axis, reference, key: str | None = None,
+                           source: str | None = None, rng: np.random.Generator | None = None) -> LinearAngle:
+        """The world angle of a link as ``offset + gradient @ q``, checked to be exact (planar chains).
+
+        The gradient is the frame's angular Jacobian about ``axis``. For a chain whose joints all turn about axes
+        parallel to ``axis`` (and prismatic joints) the map is affine; otherwise a :class:`ConfigError` says so.
+        """
+        frame = self.frame_id(frame_name, key, source)
+        axis = np.asarray(axis, dtype=float)
+        axis = axis / np.linalg.norm(axis)
+        reference = np.asarray(reference, dtype=float)
+        q0 = self.neutral()
+        pin.computeJointJacobians(self.model, self.data, q0)
+        pin.updateFramePlacements(self.model, self.data)
+        jacobian = pin.getFrameJacobian(self.model, self.data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        gradient = axis @ jacobian[3:, :]
+        offset = self.frame_angle(frame, q0, axis, reference) - gradient @ q0
+        rng = rng or np.random.default_rng(0)
+        for _ in range(8):
+            q = q0 + rng.uniform(-1.0, 1.0, self.nq)
+            predicted = offset + gradient @ q
+            actual = self.frame_angle(frame, q, axis, reference)
+            if abs(np.angle(np.exp(1j * (predicted - actual)))) > 1e-8:
+                raise ConfigError(source, key, f"the world angle of frame '{frame_name}' about axis "
+                                               f"{axis.tolist()} is not a linear function of the joint angles "
+                                               "(the chain is not planar about that axis)",
+                                  "stabilize a joint angle instead ('target: {angle: ...}'), or give the axis "
+                                  "that all joints up to this link turn about")
+        return LinearAngle(offset=float(offset), gradient=np.asarray(gradient, dtype=float).copy())
