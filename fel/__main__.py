@@ -1,0 +1,7 @@
+"""``python -m fel``: the same as the ``fel`` command."""
+
+import sys
+
+from fel.cli import main
+
+sys.exit(main())

@@ -1,0 +1,176 @@
+"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``.
+
+Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
+URDF, arguments), nothing written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import logging
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from fel import __version__
+from fel.config import ExperimentConfig, load_config
+from fel.errors import FelError
+
+log = logging.getLogger("fel")
+
+EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="fel", description="Feedback error learning for rhythmic motor primitives.")
+    parser.add_argument("--version", action="version", version=f"fel {__version__}")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    run = commands.add_parser("run", help="run an experiment config and write a run folder")
+    run.add_argument("config", help="experiment YAML, e.g. configs/arm.yaml")
+    run.add_argument("--seeds", type=int, help="number of seeds (default: run.seeds of the config)")
+    run.add_argument("--cycles", type=int, help="learning cycles per seed (default: run.cycles)")
+    run.add_argument("--out", help="run folder to write (default: runs/<name>-<date>-<time>)")
+    run.add_argument("--overwrite", action="store_true", help="replace the run folder if it exists")
+    run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a config value, e.g. --set joints.elbow.kp=60 (repeatable)")
+    run.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    check = commands.add_parser("check", help="validate a config against its URDF without simulating")
+    check.add_argument("config")
+    check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    return parser
+
+
+def _positive(value: int | None, name: str) -> None:
+    if value is not None and value < 1:
+        raise FelError(f"{name} must be at least 1, got {value}")
+
+
+def _load_and_validate(path: str, overrides: list[str]) -> ExperimentConfig:
+    from fel.experiment import Experiment
+
+    config = load_config(path, overrides)
+    Experiment(config)  # loads the URDF and resolves every joint, frame and period: fails before anything runs
+    return config
+
+
+def command_check(args) -> int:
+    config = _load_and_validate(args.config, args.overrides)
+    print(f"{args.config}: ok ({len(config.joints)} joints: "
+          + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
+    return EXIT_OK
+
+
+def command_run(args) -> int:
+    from tqdm import tqdm
+
+    from fel import plots
+    from fel.experiment import Experiment
+    from fel.results import RunFolder, rollout_arrays, summarize
+    from fel.runner import Timer, default_jobs, run_seeds
+
+    _positive(args.seeds, "--seeds")
+    _positive(args.cycles, "--cycles")
+    _positive(args.jobs, "--jobs")
+    config = _load_and_validate(args.config, args.overrides)
+    n_seeds = args.seeds or config.run.seeds
+    cycles = args.cycles or config.run.cycles
+    if config.learning.skip_cycles >= cycles:
+        raise FelError(f"--cycles {cycles} leaves no cycle to learn in (learning.skip_cycles = "
+                       f"{config.learning.skip_cycles}); run more cycles")
+    seeds = [config.run.seed + i for i in range(n_seeds)]
+    jobs = args.jobs or default_jobs(n_seeds)
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = Path(args.out) if args.out else Path("runs") / f"{config.name}-{stamp}"
+    try:
+        folder = RunFolder(out, overwrite=args.overwrite)
+    except FileExistsError as exc:
+        raise FelError(str(exc)) from None
+
+    try:
+        print(f"fel run {args.config}: {n_seeds} seeds x {cycles} cycles, {jobs} job(s) -> {out}")
+        bar = tqdm(total=n_seeds * cycles, unit="seed-cycle", disable=args.no_progress or None, file=sys.stderr)
+        with Timer() as timer:
+            result = run_seeds(config, seeds, cycles, jobs, bar.update)
+        bar.close()
+        experiment = Experiment(config)
+        summary = summarize(result, timer.seconds)
+        resolved = config.to_dict()
+        resolved["run"].update(seeds=n_seeds, cycles=cycles)
+        resolved["fel_version"] = __version__
+        resolved["overrides"] = list(args.overrides)
+        folder.write_yaml("config.yaml", resolved)
+        folder.write_json("summary.json", summary)
+        folder.write_npz("rollouts.npz", rollout_arrays(result, experiment.robot.joint_names))
+        _write_figures(folder, result, config, experiment)
+        path = folder.commit()
+    except BaseException:
+        folder.abandon()
+        raise
+
+    _print_table(summary, config)
+    print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
+          f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
+    if any(summary["diverged"]):
+        bad = [s for s, d in zip(summary["seeds"], summary["diverged"]) if d]
+        print(f"error: seeds {bad} diverged (see divergence_reason in {path / 'summary.json'})", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
+
+
+def _write_figures(folder, result, config: ExperimentConfig, experiment) -> None:
+    from fel import plots
+
+    learn = [i for i, j in enumerate(config.joints) if j.learn]
+    joint = experiment.law.joints[learn[0]]
+    name = config.joints[learn[0]].name
+    first, last = min(result.saved), max(result.saved)
+    s = 0
+    figure = plots.plot_forward_trajectories(
+        result.saved[first].t, result.saved[first].q_desired[s, :, joint], result.saved[first].q[s, :, joint],
+        result.saved[last].t, result.saved[last].q_desired[s, :, joint], result.saved[last].q[s, :, joint],
+        name, result.seeds[s], (first, last))
+    plots.save(figure, folder.file("fig3_forward_trajectory.png"))
+    time = (np.arange(result.cycles) + 1) * result.period
+    label = "stabilizing feedback" if config.learning.error == "stabilizing" else "summed feedback"
+    plots.save(plots.plot_feedback(time, result.feedback_per_cycle, label), folder.file("fig4_feedback.png"))
+
+
+def _fmt(value, spec: str) -> str:
+    return "-" if value is None else format(value, spec)
+
+
+def _print_table(summary: dict, config: ExperimentConfig) -> None:
+    print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'target err [rad]':>17}  status")
+    for i, seed in enumerate(summary["seeds"]):
+        status = f"diverged in cycle {summary['diverged_cycle'][i]}" if summary["diverged"][i] else "ok"
+        print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
+              f"{_fmt(summary['last10_feedback'][i], '13.4f')} {_fmt(summary['reduction'][i], '13.4f')} "
+              f"{_fmt(summary['target_error_rad'][i], '17.4f')}  {status}")
+    ratios = [r for r in summary["reduction"] if r is not None]
+    if ratios:
+        print(f"last10/first over seeds: median {np.median(ratios):.4f}, worst {max(ratios):.4f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    handlers = {"run": command_run, "check": command_check}
+    try:
+        return handlers[args.command](args)
+    except FelError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("interrupted; nothing written", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

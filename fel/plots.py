@@ -1,0 +1,64 @@
+"""Figures like the paper's: Fig. 3 / 6 (forward trajectory against the system output of a learning joint, before
+and after learning) and Fig. 4 (the feedback against time, mean and standard deviation over seeds).
+
+Functions take ``ax=None`` (or axes), draw, and return the figure; they never call ``show()``.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless: the CLI writes PNG files
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+
+def plot_forward_trajectories(t_first: np.ndarray, desired_first: np.ndarray, actual_first: np.ndarray,
+                              t_last: np.ndarray, desired_last: np.ndarray, actual_last: np.ndarray,
+                              joint: str, seed: int, cycles: tuple[int, int]):
+    """Fig. 3-style figure: (a) first saved cycle, (b) last; forward trajectory solid, system output dashed [rad]."""
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.6), sharey=True)
+    panels = ((t_first, desired_first, actual_first, f"(a) initial (cycle {cycles[0] + 1})"),
+              (t_last, desired_last, actual_last, f"(b) final (cycle {cycles[1] + 1})"))
+    for ax, (t, desired, actual, title) in zip(axes, panels):
+        ax.plot(t, desired, "-", color="C0", label=f"forward trajectory $q_{{d}}$ ({joint})")
+        ax.plot(t, actual, "--", color="C3", label=f"system output $q$ ({joint})")
+        ax.set_xlabel("time [s]")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("joint angle [rad]")
+    axes[0].legend(loc="best", fontsize=8)
+    figure.suptitle(f"seed {seed}")
+    figure.tight_layout()
+    return figure
+
+
+def plot_feedback(time: np.ndarray, feedback: np.ndarray, label: str):
+    """Fig. 4-style figure: per-cycle mean absolute learning error [N m] against time, mean +- std over seeds.
+
+    ``feedback`` is (S, cycles); NaN (diverged seeds) are left out of the statistics.
+    """
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(feedback, axis=0)
+        std = np.nanstd(feedback, axis=0)
+    for ax, log_scale in zip(axes, (False, True)):
+        ax.plot(time, mean, color="C0", label=f"mean over {feedback.shape[0]} seeds")
+        ax.fill_between(time, np.maximum(mean - std, 1e-12 if log_scale else -np.inf), mean + std, color="C0",
+                        alpha=0.25, label="+- 1 std")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(f"{label} [N m]")
+        ax.grid(alpha=0.3, which="both")
+        if log_scale:
+            ax.set_yscale("log")
+    axes[0].legend(loc="best", fontsize=8)
+    axes[0].set_title("per-cycle mean of the absolute feedback")
+    axes[1].set_title("(log scale)")
+    figure.tight_layout()
+    return figure
+
+
+def save(figure, path) -> None:
+    figure.savefig(path, dpi=120)
+    plt.close(figure)

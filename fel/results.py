@@ -1,0 +1,114 @@
+"""Writing a run folder: the resolved config, ``summary.json``, ``rollouts.npz`` and the figures.
+
+A run folder is written whole or not at all: everything goes to a temporary sibling folder that is renamed at the
+end, so an interrupted or failed run leaves nothing half-written behind.
+
+``summary.json`` keys (per-seed lists are in the order of ``seeds``):
+    seeds, cycles, period_s, dt_s, wall_s (the whole run's wall clock), control_steps (over all seeds),
+    feedback_per_cycle [N m] (mean over each cycle of the summed absolute learning error; null after a divergence),
+    diverged, diverged_cycle (null if not), divergence_reason,
+    first_cycle_feedback, last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
+    target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets).
+
+``rollouts.npz`` arrays (S saved seeds, C saved cycles, N steps per cycle):
+    seeds (S,), cycles (S, C), t (S, C, N) [s], q, q_desired (S, C, N, nq), v (S, C, N, nv),
+    u_ff, u_fb, error (S, C, N, nv) [N m], joint_names (nq,), feedback_per_cycle (S, cycles).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from fel.experiment import RunResult
+
+log = logging.getLogger(__name__)
+
+
+def _finite_or_none(value: float) -> float | None:
+    return None if value is None or not math.isfinite(value) else float(value)
+
+
+def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
+    """The JSON summary of a run (see the module docstring)."""
+    feedback = result.feedback_per_cycle
+    first = feedback[:, 0]
+    tail = min(10, result.cycles)
+    with np.errstate(invalid="ignore"):
+        last10 = np.where(result.diverged, np.nan, feedback[:, -tail:].mean(axis=1))
+        reduction = last10 / first
+    return {
+        "seeds": [int(s) for s in result.seeds],
+        "cycles": int(result.cycles),
+        "period_s": float(result.period),
+        "dt_s": float(result.dt),
+        "wall_s": float(wall_s),
+        "control_steps": result.control_steps,
+        "feedback_per_cycle": [[_finite_or_none(x) for x in row] for row in feedback],
+        "diverged": [bool(d) for d in result.diverged],
+        "diverged_cycle": [int(c) if c >= 0 else None for c in result.diverged_cycle],
+        "divergence_reason": list(result.divergence_reason),
+        "first_cycle_feedback": [_finite_or_none(x) for x in first],
+        "last10_feedback": [_finite_or_none(x) for x in last10],
+        "reduction": [_finite_or_none(x) for x in reduction],
+        "target_error_rad": [_finite_or_none(x) for x in result.target_error],
+    }
+
+
+def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.ndarray]:
+    """The arrays of ``rollouts.npz``: every seed, the saved cycles in increasing order."""
+    cycles = sorted(result.saved)
+    stack = {name: np.stack([getattr(result.saved[c], name) for c in cycles], axis=1)
+             for name in ("q", "q_desired", "v", "u_ff", "u_fb", "error")}
+    n_seeds = len(result.seeds)
+    times = np.stack([result.saved[c].t for c in cycles])
+    return {
+        "seeds": np.array(result.seeds, dtype=int),
+        "cycles": np.tile(np.array(cycles, dtype=int), (n_seeds, 1)),
+        "t": np.tile(times[None], (n_seeds, 1, 1)),
+        **stack,
+        "joint_names": np.array(joint_names, dtype=str),
+        "feedback_per_cycle": result.feedback_per_cycle,
+    }
+
+
+class RunFolder:
+    """A run folder being written: files go to a temporary folder, moved into place by :meth:`commit`."""
+
+    def __init__(self, path: str | Path, overwrite: bool = False):
+        self.path = Path(path)
+        if self.path.exists() and not overwrite:
+            raise FileExistsError(f"output folder {self.path} exists; choose another --out or pass --overwrite")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._staging = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        self.overwrite = overwrite
+
+    def file(self, name: str) -> Path:
+        return self._staging / name
+
+    def write_yaml(self, name: str, data: Any) -> None:
+        self.file(name).write_text(yaml.safe_dump(data, sort_keys=False))
+
+    def write_json(self, name: str, data: Any) -> None:
+        self.file(name).write_text(json.dumps(data, indent=1))
+
+    def write_npz(self, name: str, arrays: dict[str, np.ndarray]) -> None:
+        np.savez_compressed(self.file(name), **arrays)
+
+    def commit(self) -> Path:
+        if self.path.exists() and self.overwrite:
+            shutil.rmtree(self.path)
+        self._staging.rename(self.path)
+        log.info("wrote %s", self.path)
+        return self.path
+
+    def abandon(self) -> None:
+        shutil.rmtree(self._staging, ignore_errors=True)

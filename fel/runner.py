@@ -1,0 +1,103 @@
+"""Running an experiment for many seeds: split into batches over worker processes, with progress, then merged.
+
+Each worker simulates its seeds as one batch (see :mod:`fel.experiment`); a seed's result does not depend on how the
+seeds were split, so ``jobs`` changes the wall time only.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import os
+import queue as queue_module
+import time
+from concurrent.futures import ProcessPoolExecutor
+from typing import Callable
+
+import numpy as np
+
+from fel.config import ExperimentConfig
+from fel.experiment import Experiment, RunResult, SavedCycle
+
+log = logging.getLogger(__name__)
+
+
+def default_jobs(n_seeds: int) -> int:
+    """One worker per core (at most one per seed)."""
+    return max(1, min(n_seeds, os.cpu_count() or 1))
+
+
+def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress_queue) -> RunResult:
+    experiment = Experiment(config)
+
+    def report(cycle: int) -> None:
+        if progress_queue is not None:
+            progress_queue.put(len(seeds))
+
+    return experiment.run(seeds, cycles, report)
+
+
+def merge(results: list[RunResult]) -> RunResult:
+    """Concatenate batch results along the seed axis."""
+    if len(results) == 1:
+        return results[0]
+    first = results[0]
+
+    def cat(name):
+        return np.concatenate([getattr(r, name) for r in results], axis=0)
+
+    saved = {}
+    for cycle in first.saved:
+        parts = [r.saved[cycle] for r in results]
+        saved[cycle] = SavedCycle(index=cycle, t=parts[0].t, **{
+            name: np.concatenate([getattr(p, name) for p in parts], axis=0)
+            for name in ("q", "v", "q_desired", "v_desired", "u_ff", "u_fb", "error")})
+    return RunResult(seeds=[s for r in results for s in r.seeds], cycles=first.cycles, period=first.period,
+                     dt=first.dt, feedback_per_cycle=cat("feedback_per_cycle"), diverged=cat("diverged"),
+                     diverged_cycle=cat("diverged_cycle"),
+                     divergence_reason=[x for r in results for x in r.divergence_reason],
+                     target_error=cat("target_error"), theta_initial=cat("theta_initial"),
+                     theta_final=cat("theta_final"), step_sizes=cat("step_sizes"), saved=saved)
+
+
+def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int = 1,
+              progress: Callable[[int], None] | None = None) -> RunResult:
+    """Run ``seeds`` for ``cycles`` cycles in ``jobs`` processes; ``progress(n)`` is called with the number of
+    seed-cycles completed since its last call."""
+    jobs = max(1, min(jobs, len(seeds)))
+    if jobs == 1:
+        experiment = Experiment(config)
+        return experiment.run(seeds, cycles, (lambda _: progress(len(seeds))) if progress else None)
+    batches = [list(chunk) for chunk in np.array_split(np.array(seeds), jobs)]
+    context = multiprocessing.get_context("spawn")
+    with context.Manager() as manager:
+        progress_queue = manager.Queue()
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+            futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles, progress_queue)
+                       for batch in batches]
+            while not all(f.done() for f in futures):
+                try:
+                    count = progress_queue.get(timeout=0.2)
+                    if progress:
+                        progress(count)
+                except queue_module.Empty:
+                    pass
+            while progress:
+                try:
+                    progress(progress_queue.get_nowait())
+                except queue_module.Empty:
+                    break
+            results = [f.result() for f in futures]
+    return merge(results)
+
+
+class Timer:
+    """Wall clock of a block [s]."""
+
+    def __enter__(self):
+        self.start = time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.seconds = time.perf_counter() - self.start
+        return False
