@@ -52,10 +52,10 @@ def _positive(value: int | None, name: str) -> None:
 
 
 def _load_and_validate(path: str, overrides: list[str]) -> ExperimentConfig:
-    from fel.experiment import Experiment
+    from fel.experiment import build_experiment
 
     config = load_config(path, overrides)
-    Experiment(config)  # loads the URDF and resolves every joint, frame and period: fails before anything runs
+    build_experiment(config)  # loads the URDF and resolves every joint, frame and period: fails before anything runs
     return config
 
 
@@ -70,7 +70,7 @@ def command_run(args) -> int:
     from tqdm import tqdm
 
     from fel import plots
-    from fel.experiment import Experiment
+    from fel.experiment import build_experiment
     from fel.results import RunFolder, rollout_arrays, summarize
     from fel.runner import Timer, default_jobs, run_seeds
 
@@ -98,7 +98,7 @@ def command_run(args) -> int:
         with Timer() as timer:
             result = run_seeds(config, seeds, cycles, jobs, bar.update)
         bar.close()
-        experiment = Experiment(config)
+        experiment = build_experiment(config)
         summary = summarize(result, timer.seconds)
         resolved = config.to_dict()
         resolved["run"].update(seeds=n_seeds, cycles=cycles)

@@ -150,6 +150,7 @@ class ExperimentConfig:
     control: ControlConfig
     learning: LearningConfig
     run: RunConfig
+    walker: Any = None  # the ``walker`` section (legged robots, see fel.walker), parsed by that module
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved config as plain data (for YAML), joints keyed by name."""
@@ -390,7 +391,7 @@ def _parse_joint(reader: _Reader, name: str, raw: Any, base_dir: Path) -> JointC
     )
 
 
-TOP_KEYS = ("name", "robot", "primitive", "joints", "control", "learning", "run")
+TOP_KEYS = ("name", "robot", "primitive", "joints", "control", "learning", "run", "walker")
 
 
 def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
@@ -481,8 +482,13 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
                                                    f"{run.cycles} cycles to learn in", "lower it or run more cycles")
 
+    walker = None
+    if top.get("walker") is not None:
+        from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
+
+        walker = parse_walker(reader, top["walker"], base_dir)
     return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
-                            control=control, learning=learning, run=run)
+                            control=control, learning=learning, run=run, walker=walker)
 
 
 def read_yaml(path: str | Path) -> Any:

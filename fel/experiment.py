@@ -343,3 +343,13 @@ class Experiment:
         name = np.array(self.law.names)[stabilizing][j]
         return (f"stabilized coordinate of '{name}' was {math.degrees(deviation[k, j]):.1f} deg from its target "
                 f"(limit run.max_angle_error = {self.config.run.max_angle_error} rad)")
+
+
+def build_experiment(config: ExperimentConfig, threads: int = 1):
+    """The experiment a config describes: a fixed-base robot (:class:`Experiment`) or, with a ``walker`` section, a
+    legged robot on the ground (:class:`fel.walker.WalkerExperiment`)."""
+    if config.walker is not None:
+        from fel.walker import WalkerExperiment
+
+        return WalkerExperiment(config, threads)
+    return Experiment(config, threads)

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from fel.config import ExperimentConfig
-from fel.experiment import Experiment, RunResult, SavedCycle
+from fel.experiment import RunResult, SavedCycle, build_experiment
 
 log = logging.getLogger(__name__)
 
@@ -28,7 +28,7 @@ def default_jobs(n_seeds: int) -> int:
 
 
 def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress_queue) -> RunResult:
-    experiment = Experiment(config)
+    experiment = build_experiment(config)
 
     def report(cycle: int) -> None:
         if progress_queue is not None:
@@ -66,7 +66,7 @@ def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int
     seed-cycles completed since its last call."""
     jobs = max(1, min(jobs, len(seeds)))
     if jobs == 1:
-        experiment = Experiment(config)
+        experiment = build_experiment(config)
         return experiment.run(seeds, cycles, (lambda _: progress(len(seeds))) if progress else None)
     batches = [list(chunk) for chunk in np.array_split(np.array(seeds), jobs)]
     context = multiprocessing.get_context("spawn")
