@@ -126,15 +126,12 @@ def command_run(args) -> int:
 def _write_figures(folder, result, config: ExperimentConfig, experiment) -> None:
     from fel import plots
 
-    learn = [i for i, j in enumerate(config.joints) if j.learn]
-    joint = experiment.law.joints[learn[0]]
-    name = config.joints[learn[0]].name
     first, last = min(result.saved), max(result.saved)
-    s = 0
-    figure = plots.plot_forward_trajectories(
-        result.saved[first].t, result.saved[first].q_desired[s, :, joint], result.saved[first].q[s, :, joint],
-        result.saved[last].t, result.saved[last].q_desired[s, :, joint], result.saved[last].q[s, :, joint],
-        name, result.seeds[s], (first, last))
+    desired_first, actual_first, name = experiment.forward_trajectory(result.saved[first], 0)
+    desired_last, actual_last, _ = experiment.forward_trajectory(result.saved[last], 0)
+    figure = plots.plot_forward_trajectories(result.saved[first].t, desired_first, actual_first,
+                                             result.saved[last].t, desired_last, actual_last,
+                                             name, result.seeds[0], (first, last))
     plots.save(figure, folder.file("fig3_forward_trajectory.png"))
     time = (np.arange(result.cycles) + 1) * result.period
     label = "stabilizing feedback" if config.learning.error == "stabilizing" else "summed feedback"

@@ -77,6 +77,8 @@ class RunResult:
     theta_final: np.ndarray
     step_sizes: np.ndarray  # (S, cycles) alpha_h, 0 where no update
     saved: dict[int, SavedCycle] = field(default_factory=dict)
+    extra_summary: dict = field(default_factory=dict)  # more summary.json entries (JSON-ready), e.g. contact stats
+    extra_rollouts: dict = field(default_factory=dict)  # more rollouts.npz arrays, leading axes (S, C, N)
 
     @property
     def control_steps(self) -> int:
@@ -296,6 +298,13 @@ class Experiment:
                          diverged=diverged, diverged_cycle=diverged_cycle, divergence_reason=reasons,
                          target_error=target_error, theta_initial=theta_initial, theta_final=theta.copy(),
                          step_sizes=step_sizes, saved=saved)
+
+    def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
+        """For Fig. 3: the first learning joint's forward trajectory and system output over a saved cycle [rad],
+        and the joint's name."""
+        dof = int(self.learn_dofs[0])
+        joint = self.law.joints[dof]
+        return saved.q_desired[seed_index, :, joint], saved.q[seed_index, :, joint], self.law.names[dof]
 
     def _full_configuration(self, traj: Cycle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The primitive's ``(q_d, qd_d, qdd_d)`` put into full (S, N, nv) joint vectors."""

@@ -60,6 +60,7 @@ def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
         "last10_feedback": [_finite_or_none(x) for x in last10],
         "reduction": [_finite_or_none(x) for x in reduction],
         "target_error_rad": [_finite_or_none(x) for x in result.target_error],
+        **result.extra_summary,
     }
 
 
@@ -77,6 +78,7 @@ def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.nd
         **stack,
         "joint_names": np.array(joint_names, dtype=str),
         "feedback_per_cycle": result.feedback_per_cycle,
+        **result.extra_rollouts,
     }
 
 

@@ -57,7 +57,18 @@ def merge(results: list[RunResult]) -> RunResult:
                      diverged_cycle=cat("diverged_cycle"),
                      divergence_reason=[x for r in results for x in r.divergence_reason],
                      target_error=cat("target_error"), theta_initial=cat("theta_initial"),
-                     theta_final=cat("theta_final"), step_sizes=cat("step_sizes"), saved=saved)
+                     theta_final=cat("theta_final"), step_sizes=cat("step_sizes"), saved=saved,
+                     extra_summary=_merge_extra([r.extra_summary for r in results]),
+                     extra_rollouts={k: np.concatenate([r.extra_rollouts[k] for r in results], axis=0)
+                                     for k in first.extra_rollouts})
+
+
+def _merge_extra(parts: list[dict]) -> dict:
+    """Per-seed lists are concatenated; other values are taken from the first batch."""
+    merged = {}
+    for key, value in parts[0].items():
+        merged[key] = [x for p in parts for x in p[key]] if isinstance(value, list) else value
+    return merged
 
 
 def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int = 1,
