@@ -1,0 +1,122 @@
+"""Rhythmic primitive (Eq. 1): basis, discretization against a continuous integration, sensitivities against finite
+differences, imitation (Eq. 2) and Fourier period estimation."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from fel.imitation import estimate_period, fit_fourier, imitate
+from fel.primitive import PrimitiveParameters, RhythmicPrimitive, von_mises_basis
+
+PARAMS = PrimitiveParameters(period=1.0, n_basis=10)
+DT = 0.01
+
+
+def test_basis_is_normalized_with_distinct_centres_on_the_circle():
+    phase = np.linspace(0, 2 * np.pi, 1001)
+    basis = von_mises_basis(phase, 10, 2.5)
+    assert np.allclose(basis.sum(axis=1), 1.0, atol=1e-14)
+    assert np.all(basis > 0)
+    assert np.allclose(basis[0], basis[-1], atol=1e-14)  # periodic: phase 0 and 2 pi are the same point
+    peaks = phase[np.argmax(basis, axis=0)]  # each kernel peaks at its own centre 2 pi b / n
+    assert np.allclose(peaks, 2 * np.pi * np.arange(10) / 10, atol=2 * np.pi / 1000)
+
+
+def _continuous_rollout(params, theta, g, t_end, start):
+    """Eq. 1 integrated by an adaptive solver with the exact continuous basis (independent reference)."""
+    tau = params.tau
+
+    def rhs(t, s):
+        psi = params.basis(params.phase(t))
+        qdd = (params.alpha_z * (params.beta_z * (g - s[0]) - tau * s[1]) + psi @ theta) / tau**2
+        return [s[1], qdd]
+
+    times = np.arange(int(round(t_end / DT))) * DT
+    sol = solve_ivp(rhs, (0, t_end), start, t_eval=times, rtol=1e-11, atol=1e-12, max_step=DT / 4)
+    return times, sol.y[0]
+
+
+def test_discretization_matches_continuous_integration():
+    """With 10 sub-intervals of first-order hold the sampled trajectory is within 2e-6 rad of Eq. 1 integrated
+    continuously (one sub-interval: within 5e-4 rad)."""
+    rng = np.random.default_rng(0)
+    theta = PARAMS.alpha_z * PARAMS.beta_z * 0.3 * rng.standard_normal((1, 10))
+    g = np.array([[0.2]])
+    _, reference = _continuous_rollout(PARAMS, theta[0], 0.2, 2.0, [0.2, 0.0])
+    for substeps, tolerance in ((10, 2e-6), (1, 5e-4)):
+        primitive = RhythmicPrimitive(PARAMS, DT, substeps)
+        state = primitive.resting_state(g)
+        first = primitive.cycle(theta[None], g, state)
+        second = primitive.cycle(theta[None], g, first.end)
+        q = np.concatenate([first.q[0, :, 0], second.q[0, :, 0]])
+        assert np.abs(q - reference).max() < tolerance, substeps
+
+
+@pytest.mark.parametrize("name", ["dq", "dqd", "dqdd"])
+def test_sensitivities_match_central_differences(name):
+    """Exact sensitivities over two cycles (so the carried-over start state counts) against central differences,
+    relative error < 1e-6; other DoFs and seeds do not move."""
+    primitive = RhythmicPrimitive(PARAMS, DT)
+    rng = np.random.default_rng(4)
+    theta = 50 * rng.standard_normal((3, 2, 10))
+    g = np.array([[0.1, 0.2]] * 3)
+    start = primitive.resting_state(g)
+
+    def two_cycles(weights):
+        first = primitive.cycle(weights, g, start)
+        return primitive.cycle(weights, g, first.end)
+
+    nominal = two_cycles(theta)
+    eps = 1e-4
+    value = {"dq": "q", "dqd": "qd", "dqdd": "qdd"}[name]
+    for seed, dof, basis in [(1, 1, 3), (0, 0, 9), (2, 1, 0)]:
+        plus, minus = theta.copy(), theta.copy()
+        plus[seed, dof, basis] += eps
+        minus[seed, dof, basis] -= eps
+        up, down = two_cycles(plus), two_cycles(minus)
+        numeric = (getattr(up, value)[seed, :, dof] - getattr(down, value)[seed, :, dof]) / (2 * eps)
+        exact = getattr(nominal, name)[:, basis]
+        assert np.abs(numeric - exact).max() < 1e-6 * np.abs(exact).max()
+        assert np.array_equal(getattr(up, value)[seed, :, 1 - dof], getattr(nominal, value)[seed, :, 1 - dof])
+        assert np.array_equal(getattr(up, value)[seed - 1], getattr(nominal, value)[seed - 1])
+
+
+def test_imitation_reproduces_a_sinusoid():
+    """Imitation (Eq. 2) of q = pi/2 + pi/6 sin(2 pi t): the primitive's limit cycle is within 1e-5 rad, 1e-3 rad/s
+    and 0.05 rad/s^2 of the demonstration (10 basis functions, 100 Hz)."""
+    t = np.arange(100) * DT
+    series = fit_fourier(t, np.pi / 2 + np.pi / 6 * np.sin(2 * np.pi * t), 1.0, 5)
+    q, qd, qdd = series.evaluate(t)
+    theta = imitate(PARAMS, t, q, qd, qdd, np.array([np.pi / 2]))
+    primitive = RhythmicPrimitive(PARAMS, DT)
+    g = np.array([[np.pi / 2]])
+    cycle = primitive.cycle(theta[None], g, primitive.settle(theta[None], g))
+    assert np.abs(cycle.q[0] - q).max() < 1e-5
+    assert np.abs(cycle.qd[0] - qd).max() < 1e-3
+    assert np.abs(cycle.qdd[0] - qdd).max() < 0.05
+
+
+def test_fourier_fit_derivatives_are_analytic():
+    t = np.arange(437) * DT  # 4.37 periods: not whole periods
+    period = 1.0
+    q = 0.3 + 0.5 * np.sin(2 * np.pi * t / period + 0.4) + 0.1 * np.cos(6 * np.pi * t / period)
+    series = fit_fourier(t, q, period, 5)
+    q_fit, qd_fit, qdd_fit = series.evaluate(t)
+    w = 2 * np.pi / period
+    assert np.abs(q_fit[:, 0] - q).max() < 1e-10
+    assert np.abs(qd_fit[:, 0] - (0.5 * w * np.cos(w * t + 0.4) - 0.3 * w * np.sin(3 * w * t))).max() < 1e-9
+    assert np.abs(qdd_fit[:, 0] - (-0.5 * w**2 * np.sin(w * t + 0.4) - 0.9 * w**2 * np.cos(3 * w * t))).max() < 1e-8
+
+
+@pytest.mark.parametrize("period", [0.73, 1.0, 1.37])
+def test_period_estimate_on_noisy_demonstration(period):
+    """4.3 periods of a sine with 0.02 rad white noise (SNR ~ 26 dB): the estimate is within 0.3 %."""
+    rng = np.random.default_rng(7)
+    t = np.arange(int(4.3 * period / DT)) * DT
+    q = np.pi / 2 + np.pi / 6 * np.sin(2 * np.pi * t / period + 0.3) + 0.02 * rng.standard_normal(t.shape)
+    assert abs(estimate_period(q, DT) - period) < 3e-3 * period
+
+
+def test_period_must_be_whole_number_of_steps():
+    with pytest.raises(ValueError, match="whole number"):
+        RhythmicPrimitive(PrimitiveParameters(period=1.005, n_basis=10), DT)

@@ -1,0 +1,87 @@
+"""End to end: a short `fel run`, determinism, and that learning reduces the stabilizing feedback."""
+
+import json
+
+import numpy as np
+import pytest
+
+from fel.cli import main
+from fel.config import load_config
+from fel.experiment import Experiment
+
+
+def test_short_run_writes_a_complete_run_folder(root, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", str(root / "configs" / "arm.yaml"), "--seeds", "2", "--cycles", "4", "--out", str(out),
+                 "--jobs", "1", "--no-progress"])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "last10/first" in printed and "results in" in printed
+    names = {p.name for p in out.iterdir()}
+    assert {"config.yaml", "summary.json", "rollouts.npz", "fig3_forward_trajectory.png", "fig4_feedback.png"} <= names
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("feedback_per_cycle", "diverged", "seeds", "cycles", "period_s", "wall_s", "control_steps"):
+        assert key in summary
+    assert summary["seeds"] == [0, 1] and summary["cycles"] == 4 and summary["period_s"] == 1.0
+    assert summary["control_steps"] == 2 * 4 * 100
+    assert len(summary["feedback_per_cycle"]) == 2 and len(summary["feedback_per_cycle"][0]) == 4
+    rollouts = np.load(out / "rollouts.npz")
+    assert rollouts["q"].shape == (2, 2, 100, 2)  # seeds, saved cycles (first, last), steps, nq
+    assert rollouts["cycles"].tolist() == [[0, 3], [0, 3]]
+    assert np.allclose(rollouts["t"][0, 1, 0], 3.0)
+    assert list(rollouts["joint_names"]) == ["shoulder", "elbow"]
+    # u_ff + u_fb is the torque that moved the plant: it must be finite and the saved feedback non-trivial
+    assert np.isfinite(rollouts["u_ff"]).all() and np.abs(rollouts["u_fb"][:, 0, :, 1]).mean() > 0.5
+
+
+def test_same_seed_same_summary(root, tmp_path):
+    """Two runs of the same command give identical numbers; a seed's result does not depend on its batch."""
+    summaries = []
+    for name, seeds, jobs in (("a", "3", "1"), ("b", "3", "1"), ("c", "3", "2")):
+        main(["run", str(root / "configs" / "arm.yaml"), "--seeds", seeds, "--cycles", "5", "--out",
+              str(tmp_path / name), "--jobs", jobs, "--no-progress"])
+        summaries.append(json.loads((tmp_path / name / "summary.json").read_text()))
+    assert summaries[0]["feedback_per_cycle"] == summaries[1]["feedback_per_cycle"]
+    assert np.allclose(summaries[0]["feedback_per_cycle"], summaries[2]["feedback_per_cycle"], rtol=1e-12, atol=0)
+
+
+def test_learning_reduces_the_stabilizing_feedback(root):
+    """60 cycles on the arm: the stabilizing feedback falls below 10 % of its first cycle for both seeds (a full run
+    reaches < 1 %, see tests/test_reproduction.py), and the run does not diverge."""
+    config = load_config(root / "configs" / "arm.yaml")
+    result = Experiment(config).run([0, 1], 60)
+    assert not result.diverged.any()
+    first = result.feedback_per_cycle[:, 0]
+    assert np.all(first > 1.0)
+    assert np.all(result.feedback_per_cycle[:, -5:].mean(axis=1) < 0.1 * first)
+
+
+def test_wrong_sign_of_the_update_makes_it_worse(root, monkeypatch):
+    """The same run with the update's sign flipped must not reduce the feedback: the test above checks learning,
+    not merely time passing."""
+    from fel.learner import FeedbackErrorLearner
+
+    original = FeedbackErrorLearner.step_size
+    monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, jac: -original(self, jac))
+    result = Experiment(load_config(root / "configs" / "arm.yaml")).run([0], 15)
+    feedback = result.feedback_per_cycle[0]
+    assert result.diverged[0] or np.nanmean(feedback[-3:]) > feedback[0]
+
+
+def test_bad_config_value_exits_2_and_writes_nothing(root, tmp_path, capsys):
+    out = tmp_path / "never"
+    code = main(["run", str(root / "configs" / "arm.yaml"), "--set", "joints.elbow.kp=-5", "--out", str(out)])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "joints.elbow.kp" in err and "-5" in err
+    assert not out.exists() and not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("argv, fragment", [
+    (["--set", "joints.elbow.rol=track"], "did you mean 'role'"),
+    (["--set", "joints.elbow.target.frame=upper_lnk"], "upper_link"),
+])
+def test_unknown_names_get_suggestions(root, tmp_path, capsys, argv, fragment):
+    code = main(["run", str(root / "configs" / "arm.yaml"), "--out", str(tmp_path / "x"), *argv])
+    assert code == 2
+    assert fragment in capsys.readouterr().err
