@@ -16,7 +16,9 @@ cycle that was not saved, a busy port, ...), printed as one line on stderr witho
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -75,6 +77,10 @@ def _error(message: str) -> int:
     return EXIT_USAGE
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run_view(args: argparse.Namespace) -> int:
     """Run ``fel view`` with parsed arguments; returns the exit code."""
     from fel import viewer  # pinocchio and meshcat load only when the command runs
@@ -108,6 +114,8 @@ def run_view(args: argparse.Namespace) -> int:
         print(f"  over ssh: ssh -L {server.port}:localhost:{server.port} HOST, then open the URL above locally")
         print("  press Ctrl-C to stop")
         sys.stdout.flush()
+        if threading.current_thread() is threading.main_thread():  # `kill PID` stops it as Ctrl-C does
+            signal.signal(signal.SIGTERM, _interrupt)
         while server.alive:
             time.sleep(0.5)
         print(f"fel view: error: the meshcat server exited (code {server.process.returncode})", file=sys.stderr)

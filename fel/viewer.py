@@ -17,7 +17,6 @@ Pinocchio and meshcat are imported in this module only.
 from __future__ import annotations
 
 import atexit
-import base64
 import json
 import logging
 import math
@@ -27,7 +26,8 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -36,10 +36,15 @@ import pinocchio as pin
 import umsgpack
 import yaml
 import zmq
-import meshcat
-import meshcat.geometry as mg
-from meshcat.animation import Animation, AnimationClip, AnimationTrack
-from meshcat.visualizer import ViewerWindow
+
+with warnings.catch_warnings():  # meshcat 0.3.2's server module imports the deprecated zmq.eventloop.ioloop
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
+    import meshcat.geometry as mg
+    from meshcat.animation import Animation, AnimationClip, AnimationTrack
+    from meshcat.servers.tree import SceneTree
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    from meshcat.visualizer import ViewerWindow
 
 __all__ = [
     "DESIRED_MODES",
@@ -67,8 +72,6 @@ DESIRED_MODES = ("ghost", "beside", "none")
 
 ROOT_JOINTS = ("freeflyer", "planar")
 """Values of the config's ``robot.root_joint`` understood here (besides null = fixed base), case-insensitive."""
-
-CYCLE_WORDS = ("first", "last")
 
 GHOST_RGBA = (0.15, 0.75, 0.3, 0.35)  # desired motion q_d: translucent green
 MARKER_RGBA = (0.9, 0.1, 0.1, 1.0)  # stance foot marker
@@ -409,8 +412,8 @@ def _color_int(rgba) -> int:
     return (r << 16) + (g << 8) + b
 
 
-def _material(rgba, opacity: float | None = None) -> mg.MeshPhongMaterial:
-    alpha = float(rgba[3]) if opacity is None else float(opacity)
+def _material(rgba) -> mg.MeshPhongMaterial:
+    alpha = float(rgba[3])
     return mg.MeshPhongMaterial(color=_color_int(rgba), opacity=alpha, transparent=alpha < 1.0)
 
 
@@ -424,7 +427,7 @@ def _with_intrinsic(geometry, matrix: np.ndarray):
 _Z_TO_Y = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # three.js shapes are along y
 
 
-def _meshcat_object(geometry_object, rgba, opacity: float | None, keep_file_materials: bool):
+def _meshcat_object(geometry_object, rgba, keep_file_materials: bool):
     """The meshcat object for one Pinocchio visual, or None (logged) when its shape cannot be drawn."""
     shape = geometry_object.geometry
     kind = type(shape).__name__
@@ -444,8 +447,9 @@ def _meshcat_object(geometry_object, rgba, opacity: float | None, keep_file_mate
         geometry = _with_intrinsic(
             mg.Cylinder(2.0 * float(shape.halfLength), radiusTop=0.0, radiusBottom=float(shape.radius)), _Z_TO_Y
         )
-    elif kind == "Capsule":  # drawn as its cylinder; the caps are left out
-        geometry = _with_intrinsic(mg.Cylinder(2.0 * float(shape.halfLength) + 2 * shape.radius, float(shape.radius)), _Z_TO_Y)
+    elif kind == "Capsule":  # drawn as a cylinder as long as the capsule, caps included
+        length = 2.0 * float(shape.halfLength) + 2.0 * float(shape.radius)
+        geometry = _with_intrinsic(mg.Cylinder(length, float(shape.radius)), _Z_TO_Y)
     elif suffix in (".stl", ".obj", ".dae"):
         if suffix == ".dae" and keep_file_materials:
             try:
@@ -462,7 +466,7 @@ def _meshcat_object(geometry_object, rgba, opacity: float | None, keep_file_mate
     if geometry is None:
         _log.warning("visual %r (%s, %r) cannot be drawn: skipped", geometry_object.name, kind, mesh_path)
         return None
-    return mg.Mesh(geometry, _material(rgba, opacity))
+    return mg.Mesh(geometry, _material(rgba))
 
 
 def _draw_robot(vis: meshcat.Visualizer, robot: RobotScene, name: str, ghost: bool) -> list[str]:
@@ -471,11 +475,11 @@ def _draw_robot(vis: meshcat.Visualizer, robot: RobotScene, name: str, ghost: bo
     for geometry_object in robot.visual_model.geometryObjects:
         path = f"{ROOT}/{name}/{geometry_object.name}"
         if ghost:
-            obj = _meshcat_object(geometry_object, GHOST_RGBA, None, keep_file_materials=False)
+            obj = _meshcat_object(geometry_object, GHOST_RGBA, keep_file_materials=False)
         else:
             rgba = np.asarray(geometry_object.meshColor, dtype=float)
             keep = not geometry_object.overrideMaterial  # a URDF <material> overrides the mesh file's colours
-            obj = _meshcat_object(geometry_object, rgba, None, keep_file_materials=keep)
+            obj = _meshcat_object(geometry_object, rgba, keep_file_materials=keep)
         if obj is None:
             paths.append(None)
             continue
@@ -725,9 +729,6 @@ class _OfflineWindow:
     """
 
     def __init__(self):
-        from meshcat.servers.tree import SceneTree
-        from meshcat.servers.zmqserver import ZMQWebSocketBridge
-
         self._bridge = ZMQWebSocketBridge.__new__(ZMQWebSocketBridge)
         self._bridge.tree = SceneTree()
         self._bridge.websocket_pool = set()
@@ -1092,7 +1093,7 @@ class LiveView:
             ``show(..., stance_foot=i)`` marks ``contact_frames[i]``.
         desired: "ghost", "beside" or "none".
         port, host: the web port (None: first free from 7000) and bind address of the server started here.
-        max_overhead: the largest fraction of wall time spent drawing (0.05).
+        max_overhead: the largest fraction of wall time spent drawing (0.03).
         server: an already running :class:`MeshcatServer` to draw on (then it is not closed here).
 
     A server that dies or stops answering ends the live view with one warning in the log; the simulation goes on.
@@ -1109,7 +1110,7 @@ class LiveView:
         desired: str = "ghost",
         port: int | None = None,
         host: str = "127.0.0.1",
-        max_overhead: float = 0.05,
+        max_overhead: float = 0.03,
         server: MeshcatServer | None = None,
     ):
         if min_interval_s < 0:

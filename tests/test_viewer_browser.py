@@ -1,0 +1,96 @@
+"""End to end: a run's viewer.html rendered by headless Chromium draws the robot, and the animation plays.
+
+Needs Debian's `chromium` (.ci/install_browser.sh installs it); skipped with a reason when no Chromium is found.
+The pixels are judged by colour: meshcat's background is a blue gradient and its grid grey, while the arm's links are
+blue and orange (URDF colours), so "warm" pixels (red well above blue) are robot pixels.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from viewer_runs import write_arm_run, write_walker_run  # noqa: E402
+
+from fel import viewer  # noqa: E402
+
+WINDOW = (800, 600)
+MIN_ROBOT_PIXELS = 800  # a drawn arm covers ~2000 warm pixels of 800 x 600; a blank page none
+MIN_CHANGED_FRACTION = 0.005  # later in the animation the arm has moved: ~2.5 % of the pixels changed when measured
+
+
+def _chromium() -> str:
+    for name in (os.environ.get("FEL_CHROMIUM"), "chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        if name and shutil.which(name):
+            return shutil.which(name)
+    pytest.skip("no Chromium found (install Debian's chromium: bash .ci/install_browser.sh)")
+
+
+def _screenshot(page: Path | str, png: Path, budget_ms: int, profile: Path) -> np.ndarray:
+    """Render a file or URL for budget_ms of virtual time (the animation clock runs on it) and return the RGB pixels."""
+    command = [
+        _chromium(),
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--no-first-run",
+        f"--user-data-dir={profile}",
+        f"--window-size={WINDOW[0]},{WINDOW[1]}",
+        f"--virtual-time-budget={budget_ms}",
+        f"--screenshot={png}",
+        page.resolve().as_uri() if isinstance(page, Path) else page,
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=180, stdin=subprocess.DEVNULL)
+    assert png.is_file(), f"chromium wrote no screenshot (exit {result.returncode}): {result.stderr[-2000:]}"
+    from PIL import Image
+
+    with Image.open(png) as image:
+        return np.asarray(image.convert("RGB")).astype(int)
+
+
+def _robot_pixels(rgb: np.ndarray) -> np.ndarray:
+    return rgb[..., 0] > rgb[..., 2] + 40
+
+
+def test_viewer_html_draws_the_arm_and_plays_its_animation(tmp_path):
+    run_dir = write_arm_run(tmp_path / "arm_run")  # cycle 0 (0-2 s): actual lags desired; cycle 9 (2-4 s): matches
+    html = viewer.write_viewer_html(run_dir)
+    assert html == run_dir / "viewer.html"
+    early = _screenshot(html, tmp_path / "early.png", 1000, tmp_path / "profile")
+    late = _screenshot(html, tmp_path / "late.png", 3000, tmp_path / "profile")
+    assert early.shape == late.shape == (WINDOW[1], WINDOW[0], 3)
+    for name, rgb in (("early", early), ("late", late)):
+        assert rgb.std() > 10, f"{name} screenshot is a blank page"
+        assert _robot_pixels(rgb).sum() > MIN_ROBOT_PIXELS, f"{name} screenshot shows no robot"
+    changed = (np.abs(early - late).sum(axis=-1) > 30).mean()
+    assert changed > MIN_CHANGED_FRACTION, f"the animation did not move: {changed:.4f} of the pixels changed"
+
+
+def test_viewer_html_draws_the_walker_on_its_floor(tmp_path):
+    run_dir = write_walker_run(tmp_path / "walker" / "run")
+    rgb = _screenshot(viewer.write_viewer_html(run_dir), tmp_path / "walker.png", 500, tmp_path / "profile")
+    assert _robot_pixels(rgb).sum() > MIN_ROBOT_PIXELS, "no robot drawn"
+    grey = (np.ptp(rgb, axis=-1) < 12) & (rgb.mean(axis=-1) > 150)  # the light grey floor
+    assert grey.mean() > 0.10, f"no floor drawn: {grey.mean():.3f} of the pixels are floor grey"
+
+
+def test_served_page_draws_the_robot(tmp_path):
+    """`fel view` without --html: a browser at the server's URL gets the scene over the websocket and draws it."""
+    _chromium()
+    run_dir = write_arm_run(tmp_path / "arm_run")
+    server, _, _, _ = viewer.serve_run(run_dir)
+    try:
+        rgb = _screenshot(server.web_url, tmp_path / "served.png", 2000, tmp_path / "profile")
+    finally:
+        server.close()
+    assert _robot_pixels(rgb).sum() > MIN_ROBOT_PIXELS, "the served page shows no robot"
