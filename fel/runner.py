@@ -59,8 +59,17 @@ def merge(results: list[RunResult]) -> RunResult:
                      target_error=cat("target_error"), theta_initial=cat("theta_initial"),
                      theta_final=cat("theta_final"), step_sizes=cat("step_sizes"), saved=saved,
                      extra_summary=_merge_extra([r.extra_summary for r in results]),
-                     extra_rollouts={k: np.concatenate([r.extra_rollouts[k] for r in results], axis=0)
+                     extra_rollouts={k: _merge_array([r.extra_rollouts[k] for r in results],
+                                                     [len(r.seeds) for r in results])
                                      for k in first.extra_rollouts})
+
+
+def _merge_array(parts: list[np.ndarray], sizes: list[int]) -> np.ndarray:
+    """Per-seed arrays (numeric, leading axis = the batch's seeds) are concatenated; the others (names, e.g. the
+    walker's ``contact_frames``) are the same in every batch and taken from the first."""
+    if parts[0].dtype.kind not in "US" and all(p.ndim >= 1 and p.shape[0] == n for p, n in zip(parts, sizes)):
+        return np.concatenate(parts, axis=0)
+    return parts[0]
 
 
 def _merge_extra(parts: list[dict]) -> dict:

@@ -1,0 +1,148 @@
+"""The ``walker:`` section of a config: a legged robot on the ground (the planar biped of paper Sec. III-B).
+
+A walker config keeps the core sections (``robot``, ``primitive``, ``joints``, ``control``, ``learning``, ``run``) and
+adds this one. Its ``joints`` section names the three *absolute angles* from the vertical instead of URDF joints:
+``stance``, ``swing`` and ``torso`` (in this order), each with its feedback role and PD gains, and with the primitive of
+
+- ``stance``: the leg that is in stance during the first half of every walk cycle (``first_stance``),
+- ``swing``: the other leg,
+- ``torso``: the torso.
+
+A leg's primitive spans the whole walk cycle (its stance half, then its swing half), so it is smooth; the roles, and
+with them the gains, pass from one leg to the other at every switch of the gait clock.
+
+Keys (all required unless a default is given)::
+
+    walker:
+      base: {x: base_x, z: base_z, pitch: base_pitch}   # URDF joints of the unactuated planar base (pitch = torso)
+      legs:                                             # each leg's hip joint and point-foot frame
+        left: {hip: left_hip, foot: left_foot}
+        right: {hip: right_hip, foot: right_foot}
+      first_stance: left
+      contact:
+        solver: kkt            # kkt | proximal (fel.contact.SOLVERS)
+        impact: plastic        # plastic (rigid impulse at the landing foot) | relabel (the paper's coordinate swap)
+      actuators:               # name: its row of T, u_act = T u with u = u_ff + u_fb the torques on the absolute
+        stance_ankle: [1, 1, 1]   # angles (stance, swing, torso); names from ACTUATORS
+        stance_hip: [0, -1, -1]
+        swing_hip: [0, 1, 0]
+      update: online           # online (every control step) | per_cycle
+      fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]
+
+``update`` sits here because the core's ``learning.update`` covers fixed-base robots (once per cycle only).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+ANGLES = ("stance", "swing", "torso")  # the absolute angles (and joints entries) of a walker, in this order
+LEGS = ("left", "right")
+# Actuator kinds. Each delivers torques on the absolute angles (stance, swing, torso) [N m per N m]:
+#   stance_ankle  ground on the stance leg (a motor between a point foot and the ground)   (1, 0, 0)
+#   stance_hip    hip motor, stance leg against the torso                                 (1, 0, -1)
+#   swing_hip     hip motor, swing leg against the torso                                  (0, 1, -1)
+ACTUATORS = {"stance_ankle": (1.0, 0.0, 0.0), "stance_hip": (1.0, 0.0, -1.0), "swing_hip": (0.0, 1.0, -1.0)}
+IMPACTS = ("plastic", "relabel")
+WALKER_UPDATES = ("online", "spread", "per_cycle")
+SOLVERS = ("kkt", "proximal")  # = fel.contact.SOLVERS (not imported: parsing a config needs no Pinocchio)
+
+
+@dataclass(frozen=True)
+class LegConfig:
+    hip: str  # URDF joint between the torso/hip body and the leg
+    foot: str  # URDF frame at the leg's point foot
+
+
+@dataclass(frozen=True)
+class FallConfig:
+    min_hip_height: float = 0.8  # [m] the hip below this height above the ground (z = 0) is a fall
+    max_torso_angle: float = math.pi / 2  # [rad] the torso farther than this from the vertical is a fall
+
+
+@dataclass(frozen=True)
+class WalkerConfig:
+    """The parsed ``walker`` section (see the module docstring)."""
+
+    base_x: str
+    base_z: str
+    base_pitch: str
+    legs: dict[str, LegConfig]
+    first_stance: str
+    solver: str
+    impact: str
+    actuators: tuple[str, ...]
+    mapping: tuple[tuple[float, float, float], ...]  # T, (n_actuators, 3): rows in the order of ``actuators``
+    update: str
+    fall: FallConfig
+
+
+def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
+    """Validate the ``walker`` mapping of a config file.
+
+    Args:
+        reader: the core config reader (``fel.config._Reader``) that builds ConfigErrors with file and key path.
+        raw: the YAML value of ``walker``.
+        base_dir: the config file's folder (unused: the section holds no paths).
+    """
+    key = "walker"
+    body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "update", "fall"))
+    for required in ("base", "legs", "first_stance", "contact", "actuators", "update"):
+        if required not in body:
+            raise reader.error(f"{key}.{required}", "missing required key", _FIXES[required])
+
+    base = reader.mapping(body["base"], f"{key}.base", ("x", "z", "pitch"))
+    names = {axis: reader.string(base, axis, f"{key}.base") for axis in ("x", "z", "pitch")}
+
+    legs_raw = reader.mapping(body["legs"], f"{key}.legs", LEGS)
+    legs = {}
+    for leg in LEGS:
+        lkey = f"{key}.legs.{leg}"
+        if leg not in legs_raw:
+            raise reader.error(lkey, "missing required key", f"add '{leg}: {{hip: {leg}_hip, foot: {leg}_foot}}'")
+        leg_body = reader.mapping(legs_raw[leg], lkey, ("hip", "foot"))
+        legs[leg] = LegConfig(hip=reader.string(leg_body, "hip", lkey), foot=reader.string(leg_body, "foot", lkey))
+
+    first_stance = reader.choice(body, "first_stance", key, LEGS)
+
+    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact"))
+    solver = reader.choice(contact, "solver", f"{key}.contact", SOLVERS)
+    impact = reader.choice(contact, "impact", f"{key}.contact", IMPACTS)
+
+    akey = f"{key}.actuators"
+    actuators_raw = reader.mapping(body["actuators"], akey, tuple(ACTUATORS))
+    if not actuators_raw:
+        raise reader.error(akey, "no actuator declared", _FIXES["actuators"])
+    rows = []
+    for name, row in actuators_raw.items():
+        if not isinstance(row, (list, tuple)) or len(row) != 3:
+            raise reader.error(f"{akey}.{name}", f"expected the actuator's row of T, 3 numbers (weights of the "
+                                                 f"stance, swing and torso torques), got {row!r}",
+                               f"write e.g. '{name}: [0, 1, 0]'")
+        rows.append(tuple(reader._to_float(x, f"{akey}.{name}") for x in row))
+    if all(abs(x) < 1e-12 for row in rows for x in row):
+        raise reader.error(akey, "every row of T is zero: no torque would reach the robot", _FIXES["actuators"])
+
+    update = reader.choice(body, "update", key, WALKER_UPDATES)
+    fall_raw = reader.mapping(body.get("fall"), f"{key}.fall", ("min_hip_height", "max_torso_angle"))
+    fall = FallConfig(
+        min_hip_height=reader.number(fall_raw, "min_hip_height", f"{key}.fall", 0.8, positive=True),
+        max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
+    )
+    return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
+                        first_stance=first_stance, solver=solver, impact=impact, actuators=tuple(actuators_raw),
+                        mapping=tuple(rows), update=update, fall=fall)
+
+
+_FIXES = {
+    "base": "add 'base: {x: base_x, z: base_z, pitch: base_pitch}' (the URDF's planar base joints)",
+    "legs": "add 'legs: {left: {hip: left_hip, foot: left_foot}, right: {hip: right_hip, foot: right_foot}}'",
+    "first_stance": "add 'first_stance: left' (the leg in stance during the first half of each walk cycle)",
+    "contact": "add 'contact: {solver: kkt, impact: plastic}'",
+    "actuators": "declare the actuators and their rows of T, e.g. 'actuators: {stance_hip: [0, -1, -1], "
+                 "swing_hip: [0, 1, 0]}'; kinds: " + ", ".join(ACTUATORS),
+    "update": "add 'update: online' (every control step) or 'update: per_cycle'",
+}

@@ -1,0 +1,119 @@
+"""The walker's plant: the stance foot as a point contact, RK4 between control steps, and the switch of stance legs.
+
+Stance phase. The stance foot is a bilateral point contact (no slip, no lift-off) through Pinocchio's constrained
+dynamics (:class:`fel.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at zero. The
+ground force ``f = (f_t, f_n)`` [N] is computed at every RK4 stage; a real contact needs ``f_n > 0`` and a friction
+coefficient of at least ``|f_t| / f_n``, which are recorded (never enforced, so a violation shows in the results).
+The swing foot meets no ground (with straight legs it grazes it for the whole step; see docs/biped.md).
+
+Switch. Every half walk cycle the gait clock swaps the legs. The landing foot becomes the pinned foot where it is
+(its height above the old stance foot is recorded): as in the paper's pinned model, the ground is wherever the stance
+foot stands, so small mismatches add up to a slow drift of the ground level (recorded by fel.walker). The velocity
+jumps by one of:
+
+- ``plastic``: a rigid plastic impulse at the landing foot, ``M (v+ - v-) = J^T p``, ``J v+ = 0``
+  (``PointContact.impact``, Pinocchio's impulse dynamics); the old stance foot is assumed to lift off;
+- ``relabel``: the paper's coordinate swap: the absolute angles and their rates are kept (``A v+ = A v-``) and only
+  the base velocity changes so that the new stance foot is at rest, ``v+ = Phi A v-``.
+
+Both are exact no-ops when the walker reaches the switch at rest, as the paper's motion does.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from fel.contact import PointContact
+from fel.pinned import PinnedStance
+
+__all__ = ["StepRecord", "SwitchRecord", "WalkerPlant"]
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """Contact force over one control step (at the start of each RK4 substep): f (2,) at its start [N], the minimum
+    normal force [N] and the maximum friction ratio ``|f_t| / f_n`` (inf if f_n <= 0)."""
+
+    force: np.ndarray
+    min_normal: float
+    max_friction: float
+
+
+@dataclass(frozen=True)
+class SwitchRecord:
+    """One switch of stance legs: the landing foot's height above the old stance foot [m] (the ground the walker
+    stands on) and its speed [m/s] before the switch, and the jumps of the hip velocity [m/s] and of the absolute
+    angle rates [rad/s] (largest of the three)."""
+
+    landing_height: float
+    landing_speed: float
+    hip_velocity_jump: float
+    angle_rate_jump: float
+
+
+class WalkerPlant:
+    """Integrates one walker at a time (seeds share the plant: it keeps no per-seed state).
+
+    Args:
+        model: the floating walker.
+        pinned: its absolute-angle kinematics (angle maps, rest velocity).
+        feet: foot frame of each leg.
+        solver: contact solver of :class:`~fel.contact.PointContact`.
+        impact: ``plastic`` or ``relabel``.
+    """
+
+    def __init__(self, model: pin.Model, pinned: PinnedStance, feet: dict[str, str], solver: str, impact: str):
+        self.model = model
+        self.pinned = pinned
+        self.contacts = {leg: PointContact(model, foot, solver) for leg, foot in feet.items()}
+        self.impact = impact
+        self.base_xz = np.array([pinned.base_x, pinned.base_z])
+
+    def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stance: str, dt: float, substeps: int
+             ) -> StepRecord:
+        """Advance ``q``, ``v`` (nv,) in place by ``dt`` [s] under the generalized force ``tau`` (nv,) held constant,
+        ``substeps`` RK4 steps with the ``stance`` foot pinned."""
+        contact = self.contacts[stance]
+        h = dt / substeps
+        min_normal, max_friction, first = math.inf, 0.0, None
+        for _ in range(substeps):
+            s1 = contact.dynamics(q, v, tau)
+            if first is None:
+                first = s1.force
+            min_normal = min(min_normal, s1.normal)
+            max_friction = max(max_friction, s1.friction_ratio)
+            a1 = s1.a
+            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+            a2 = contact.dynamics(q2, v2, tau).a
+            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+            a3 = contact.dynamics(q3, v3, tau).a
+            q4, v4 = q + h * v3, v + h * a3
+            a4 = contact.dynamics(q4, v4, tau).a
+            q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
+            v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        return StepRecord(force=first, min_normal=min_normal, max_friction=max_friction)
+
+    def switch(self, q: np.ndarray, v: np.ndarray, landing: str) -> SwitchRecord:
+        """Make ``landing`` the stance leg: change ``v`` in place by the configured impact."""
+        contact = self.contacts[landing]
+        foot_id = contact.foot_id
+        pin.forwardKinematics(self.model, contact.data, q, v)
+        pin.updateFramePlacements(self.model, contact.data)
+        old_foot = self.contacts[self.pinned.other(landing)].foot_id
+        height = float(contact.data.oMf[foot_id].translation[2] - contact.data.oMf[old_foot].translation[2])
+        speed = float(np.linalg.norm(pin.getFrameVelocity(self.model, contact.data, foot_id,
+                                                          pin.ReferenceFrame.LOCAL_WORLD_ALIGNED).linear[[0, 2]]))
+        if self.impact == "plastic":
+            v_plus = contact.impact(q, v).v_plus
+        else:
+            v_plus = self.pinned.rest_velocity(q, v, landing)
+        angle_map = self.pinned.angle_map(landing)
+        jump = SwitchRecord(landing_height=height, landing_speed=speed,
+                            hip_velocity_jump=float(np.linalg.norm((v_plus - v)[self.base_xz])),
+                            angle_rate_jump=float(np.abs(angle_map @ (v_plus - v)).max()))
+        v[:] = v_plus
+        return jump

@@ -1,0 +1,289 @@
+"""The walker: primitive stepping, the pinned-stance feedforward and its Jacobian, actuation, switching, and short runs
+of configs/biped.yaml and configs/biped_hip_only.yaml.
+
+Independent references: the closed-form three-link walker of tests/test_biped_model.py (derived there), Pinocchio's
+constrained forward dynamics (fel.contact, checked in tests/test_contact.py), the cycle map of fel.primitive, and
+finite differences.
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from test_biped_model import closed_form_C_dq, closed_form_G, closed_form_M, floating_state
+
+from fel.cli import main
+from fel.config import load_config
+from fel.contact import PointContact, foot_velocity
+from fel.errors import ConfigError
+from fel.experiment import build_experiment
+from fel.pinned import PinnedStance
+from fel.primitive import PrimitiveParameters, RhythmicPrimitive
+from fel.primitive_stepper import PrimitiveStepper
+from fel.runner import _merge_array
+from fel.walker import WalkerExperiment
+from fel.walker_config import ACTUATORS
+
+ROOT = Path(__file__).resolve().parent.parent
+LEGS = ("left", "right")
+BIPED = "configs/biped.yaml"
+HIP_ONLY = "configs/biped_hip_only.yaml"
+
+
+@pytest.fixture(scope="module")
+def experiment(root):
+    return build_experiment(load_config(root / BIPED))
+
+
+@pytest.fixture(scope="module")
+def root():  # module scope (conftest's is per test): the experiment fixture is built once
+    return ROOT
+
+
+@pytest.fixture(scope="module")
+def pinned(experiment):
+    return experiment.pinned
+
+
+def random_angles(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        yield rng.uniform(-0.6, 0.6, 3), rng.uniform(-2.0, 2.0, 3), rng.uniform(-10.0, 10.0, 3), rng
+
+
+# ---------------------------------------------------------------- primitive stepping
+def test_stepper_reproduces_the_cycle_map():
+    """With theta fixed, stepping reproduces RhythmicPrimitive.cycle (q, qd, qdd and the end state) to rounding."""
+    primitive = RhythmicPrimitive(PrimitiveParameters(period=1.0, n_basis=16), 0.005)
+    stepper = PrimitiveStepper(primitive)
+    rng = np.random.default_rng(0)
+    theta = 20.0 * rng.standard_normal((3, 3, 16))
+    g = rng.standard_normal((3, 3))
+    start = primitive.settle(theta, g)
+    cycle = primitive.cycle(theta, g, start)
+    q, qd = start.q.copy(), start.qd.copy()
+    for k in range(primitive.steps):
+        np.testing.assert_allclose(q, cycle.q[:, k], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(qd, cycle.qd[:, k], rtol=0, atol=1e-11)
+        np.testing.assert_allclose(stepper.accelerations(q, qd, theta, g, k), cycle.qdd[:, k], rtol=0, atol=1e-9)
+        q, qd = stepper.advance(q, qd, theta, g, k)
+    np.testing.assert_allclose(q, cycle.end.q, rtol=0, atol=1e-12)
+    sens = stepper.sensitivities(start)
+    np.testing.assert_allclose(sens.dqdd, cycle.dqdd, rtol=0, atol=1e-12)
+
+
+# ---------------------------------------------------------------- pinned stance
+@pytest.mark.parametrize("stance", LEGS)
+def test_pinned_state_keeps_the_foot_and_gives_the_angles(pinned, stance):
+    model = pinned.model
+    data = model.createData()
+    foot_id = pinned.foot_ids[stance]
+    for th, thd, thdd, rng in random_angles(10, seed=1):
+        foot = rng.uniform(-2.0, 2.0, 2)
+        s = pinned.state(th, thd, thdd, stance, foot)
+        A = pinned.angle_map(stance)
+        np.testing.assert_allclose(A @ s.q, th, atol=1e-12)
+        np.testing.assert_allclose(A @ s.v, thd, atol=1e-12)
+        np.testing.assert_allclose(A @ s.a, thdd, atol=1e-12)
+        np.testing.assert_allclose(pinned.foot_position(s.q, stance), foot, atol=1e-12)
+        np.testing.assert_allclose(foot_velocity(model, data, s.q, s.v, foot_id), 0.0, atol=1e-12)
+        pin.forwardKinematics(model, data, s.q, s.v, s.a)
+        acc = pin.getFrameClassicalAcceleration(model, data, foot_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(acc.linear[[0, 2]], 0.0, atol=1e-10)
+
+
+@pytest.mark.parametrize("stance", LEGS)
+def test_feedforward_is_the_closed_form_pinned_walker(pinned, stance):
+    """f = M(th) th_ddot + C(th, th_dot) th_dot + G(th) of the three-link walker derived in test_biped_model.py."""
+    for th, thd, thdd, _ in random_angles(20, seed=2):
+        inv = pinned.inverse_dynamics(th, thd, thdd, stance, np.zeros(2), column=2)
+        expected = closed_form_M(th) @ thdd + closed_form_C_dq(th, thd) + closed_form_G(th)
+        np.testing.assert_allclose(inv.torque, expected, rtol=0, atol=1e-8)
+        q, _, phi, _ = floating_state(th, thd, stance)
+        s = pinned.state(th, thd, thdd, stance, np.zeros(2))
+        np.testing.assert_allclose(s.q, q, atol=1e-12)
+        np.testing.assert_allclose(s.phi, phi, atol=1e-12)
+
+
+@pytest.mark.parametrize("stance", LEGS)
+def test_feedforward_makes_the_constrained_walker_follow(pinned, stance):
+    """Torques f on the angles (generalized force A^T f) under Pinocchio's contact dynamics give th_ddot back."""
+    contact = PointContact(pinned.model, pinned.model.frames[pinned.foot_ids[stance]].name, "kkt")
+    A = pinned.angle_map(stance)
+    for th, thd, thdd, _ in random_angles(20, seed=3):
+        s = pinned.state(th, thd, thdd, stance, np.array([0.3, 0.0]))
+        f = pinned.inverse_dynamics(th, thd, thdd, stance, np.array([0.3, 0.0]), column=2).torque
+        a = contact.dynamics(s.q, s.v, A.T @ f).a
+        np.testing.assert_allclose(A @ a, thdd, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("column", [1, 2])
+@pytest.mark.parametrize("stance", LEGS)
+def test_feedforward_derivatives_match_finite_differences(pinned, stance, column):
+    h = 1e-6
+    for th, thd, thdd, _ in random_angles(6, seed=4):
+        inv = pinned.inverse_dynamics(th, thd, thdd, stance, np.zeros(2), column=column, full=True)
+        basis = np.eye(3)[column]
+
+        def f(dth=0.0, dthd=0.0, dthdd=0.0):
+            return pinned.inverse_dynamics(th + dth * basis, thd + dthd * basis, thdd + dthdd * basis, stance,
+                                           np.zeros(2), column=column).torque
+
+        for analytic, key in ((inv.d_position, "dth"), (inv.d_velocity, "dthd"), (inv.d_acceleration, "dthdd")):
+            numeric = (f(**{key: h}) - f(**{key: -h})) / (2 * h)
+            np.testing.assert_allclose(analytic, numeric, rtol=1e-6, atol=1e-5 * max(1.0, np.abs(numeric).max()))
+
+
+def test_stance_column_is_refused(pinned):
+    with pytest.raises(ValueError, match="stance column"):
+        pinned.inverse_dynamics(np.zeros(3), np.zeros(3), np.zeros(3), "left", np.zeros(2), column=0)
+
+
+# ---------------------------------------------------------------- actuation
+@pytest.mark.parametrize("stance", LEGS)
+def test_actuator_directions_deliver_the_declared_angle_torques(experiment, stance):
+    """Phi^T B_q (what each actuator's generalized force does to the angles) is the ACTUATORS table, everywhere."""
+    pinned = experiment.pinned
+    forces = experiment._actuator_forces[stance]
+    table = np.array([ACTUATORS[name] for name in experiment.actuator_names]).T
+    for th, _, _, _ in random_angles(5, seed=5):
+        phi, _ = pinned.velocity_map(pinned.configuration(th, stance, np.zeros(2)), stance)
+        np.testing.assert_allclose(phi.T @ forces, table, atol=1e-12)
+
+
+def test_biped_config_delivers_every_feedback_and_hip_only_cannot(root, experiment):
+    assert experiment.exact_actuation
+    np.testing.assert_allclose(experiment.delivered, np.eye(3), atol=1e-12)
+    hip_only = build_experiment(load_config(root / HIP_ONLY))
+    assert not hip_only.exact_actuation
+    np.testing.assert_allclose(hip_only.delivered, [[0, -1, -1], [0, 1, 0], [0, 0, 1]], atol=1e-12)
+
+
+# ---------------------------------------------------------------- switching
+@pytest.mark.parametrize("impact", ["plastic", "relabel"])
+def test_switch_leaves_the_landing_foot_at_rest(experiment, impact):
+    from fel.walker_plant import WalkerPlant
+
+    pinned = experiment.pinned
+    plant = WalkerPlant(pinned.model, pinned, experiment.feet, "kkt", impact)
+    data = pinned.model.createData()
+    for th, thd, _, _ in random_angles(10, seed=6):
+        s = pinned.state(th, thd, np.zeros(3), "left", np.zeros(2))
+        q, v = s.q.copy(), s.v.copy()
+        record = plant.switch(q, v, "right")
+        np.testing.assert_allclose(foot_velocity(pinned.model, data, q, v, pinned.foot_ids["right"]), 0.0,
+                                   atol=1e-10)
+        if impact == "relabel":  # the paper's swap keeps the absolute angle rates
+            np.testing.assert_allclose(pinned.angle_map("right") @ v, pinned.angle_map("right") @ s.v, atol=1e-12)
+        expected_height = pinned.foot_position(q, "right")[1] - pinned.foot_position(q, "left")[1]
+        assert record.landing_height == pytest.approx(expected_height, abs=1e-12)
+
+
+def test_switch_at_rest_changes_nothing(experiment):
+    """The paper's gait reaches each switch at rest: plastic impact and relabeling are then both exact no-ops."""
+    pinned = experiment.pinned
+    for impact in ("plastic", "relabel"):
+        from fel.walker_plant import WalkerPlant
+
+        plant = WalkerPlant(pinned.model, pinned, experiment.feet, "kkt", impact)
+        s = pinned.state(np.array([np.pi / 18, -np.pi / 18, np.pi / 6]), np.zeros(3), np.zeros(3), "left",
+                         np.zeros(2))
+        v = s.v.copy()
+        record = plant.switch(s.q.copy(), v, "right")
+        assert np.abs(v).max() < 1e-14 and record.hip_velocity_jump < 1e-14
+        assert record.landing_height == pytest.approx(0.0, abs=1e-12)  # symmetric straight legs: both feet down
+
+
+# ---------------------------------------------------------------- runs
+def test_short_biped_run_walks_and_writes_a_run_folder(root, tmp_path, capsys):
+    out = tmp_path / "run"
+    code = main(["run", str(root / BIPED), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
+                 "--no-progress"])
+    assert code == 0, capsys.readouterr().err
+    names = {p.name for p in out.iterdir()}
+    assert {"config.yaml", "summary.json", "rollouts.npz", "fig3_forward_trajectory.png", "fig4_feedback.png"} <= names
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fell"] == [False, False] and summary["fell_time_s"] == [None, None]
+    assert summary["steps_walked"] == [6, 6]
+    assert all(len(row) == 5 for row in summary["step_landing_height_m"])  # 5 switches in 3 cycles
+    assert min(summary["min_normal_force_N"]) > 0
+    assert summary["walker"]["exact_actuation"] is True
+    assert all(0 < x < 1e-6 for x in summary["max_stance_foot_slip_m"])  # the pinned foot stays put
+    rollouts = np.load(out / "rollouts.npz")
+    assert rollouts["q"].shape == (2, 2, 200, 5)
+    assert rollouts["stance_foot"].shape == (2, 2, 200)
+    assert rollouts["stance_foot"][0, 0, 0] == 0 and rollouts["stance_foot"][0, 0, 150] == 1
+    assert list(rollouts["contact_frames"]) == ["left_foot", "right_foot"]
+    assert rollouts["contact_force"].shape == (2, 2, 200, 2)
+    # the desired configuration carries the desired absolute angles: torso = its primitive, legs on +-pi/18
+    pitch = 2
+    assert np.abs(rollouts["q_desired"][:, :, :, pitch] - rollouts["angles_desired"][..., 2]).max() < 1e-12
+    assert np.abs(rollouts["angles_desired"][..., :2]).max() < np.pi / 18 * 1.02
+
+
+def test_hip_only_runs_to_the_end_and_records_falls(root, tmp_path):
+    out = tmp_path / "hips"
+    code = main(["run", str(root / HIP_ONLY), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
+                 "--no-progress"])
+    assert code == 1  # finished, with seeds that fell (recorded)
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fell"] == [True, True]
+    assert all(0.0 < t < 3.0 for t in summary["fell_time_s"])
+    assert all("fell at t =" in r for r in summary["fall_reason"])
+    assert summary["walker"]["exact_actuation"] is False
+
+
+def test_same_seed_same_walk_whatever_the_batch(root):
+    config = load_config(root / BIPED)
+    alone = WalkerExperiment(config).run([1], 2)
+    batch = WalkerExperiment(config).run([0, 1], 2)
+    np.testing.assert_array_equal(alone.feedback_per_cycle[0], batch.feedback_per_cycle[1])
+    np.testing.assert_array_equal(alone.theta_final[0], batch.theta_final[1])
+
+
+def test_per_cycle_update_changes_theta_once_per_cycle(root):
+    config = load_config(root / BIPED, ["walker.update=per_cycle"])
+    experiment = WalkerExperiment(config)
+    result = experiment.run([0], 3)
+    assert result.step_sizes[0, 0] == 0 and result.step_sizes[0, 1] > 0
+    assert not result.diverged.any()
+    changed = np.abs(result.theta_final - result.theta_initial).max(axis=2)[0]
+    assert changed[2] > 0 and changed[0] == 0 and changed[1] == 0  # only the torso learns
+
+
+# ---------------------------------------------------------------- config errors
+@pytest.mark.parametrize("override, match", [
+    ("walker.actuators={stance_ankel: [1, 1, 1]}", "did you mean 'stance_ankle'"),
+    ("walker.contact.impact=elastic", "choose one of: plastic, relabel"),
+    ("walker.update=sometimes", "online"),
+    ("walker.legs.left.foot=left_fot", "left_foot"),
+    ("walker.base.pitch=base_pich", "base_pitch"),
+])
+def test_walker_config_errors_name_the_key_and_the_fix(root, override, match):
+    with pytest.raises(ConfigError, match=match):
+        build_experiment(load_config(root / BIPED, [override]))
+
+
+def test_only_the_torso_may_learn(root):
+    with pytest.raises(ConfigError, match="only the torso"):
+        build_experiment(load_config(root / BIPED, ["joints.swing.learn=true"]))
+
+
+def test_joints_must_be_the_three_angles(root, tmp_path):
+    import yaml
+
+    data = yaml.safe_load((root / BIPED).read_text())
+    data["joints"]["trunk"] = data["joints"].pop("torso")
+    data["robot"]["urdf"] = str(root / "robots" / "planar_biped.urdf")
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(ConfigError, match="stance, swing, torso"):
+        build_experiment(load_config(path))
+
+
+def test_merge_keeps_name_arrays_once():
+    names = np.array(["left_foot", "right_foot"])
+    assert _merge_array([names, names], [2, 2]).tolist() == ["left_foot", "right_foot"]
+    assert _merge_array([np.zeros((2, 3)), np.ones((1, 3))], [2, 1]).shape == (3, 3)
