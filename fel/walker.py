@@ -16,8 +16,9 @@ Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still
 6. the plant moves by RK4 with the stance foot pinned; the ground force is recorded;
 7. learning (Eq. 10 with the cost of Eq. 5 summed over all three feedbacks): with ``J_k = df/dtheta_torso`` (3, nb)
    and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` every step (``walker.update: online``) or summed over
-   the cycle once at its end (``per_cycle``, the core's rule). ``alpha = eta / lambda_max(sum_k J_k^T J_k)`` of the
-   previous cycle (online) or of this cycle (per_cycle), see :mod:`fel.learner`.
+   the cycle once at its end (``per_cycle``, the core's rule; ``spread`` applies that sum in N increments over the
+   next cycle). ``alpha = eta / lambda_max(sum_k J_k^T J_k)`` of the previous cycle (online) or of this cycle
+   (per_cycle, spread), see :mod:`fel.learner`.
 
 A fall (hip below ``walker.fall.min_hip_height``, torso farther than ``max_torso_angle`` from the vertical, or the
 dynamics failing) ends that seed's run; it is recorded (``fell``, ``fell_time_s``, ``fall_reason``), never raised.
@@ -157,6 +158,19 @@ class WalkerExperiment:
                 out[pinned.hips[swing], i] = 1.0
         return out
 
+    def feedback(self, th: np.ndarray, th_dot: np.ndarray, desired: np.ndarray, desired_dot: np.ndarray, stance: str,
+                 k: int) -> np.ndarray:
+        """``u_fb`` (S, 3) [N m] on the angles (stance, swing, torso) from the measured angles and rates ``th``,
+        ``th_dot`` and the desired ones (S, 3), at step ``k`` of the cycle with ``stance`` in stance.
+
+        Eq. 3 with the paper's roles: legs track their primitives, the torso is held at its target with desired rate
+        0. This is the extension point for another stabilizer (e.g. a periodic LQR about the torso orbit for a
+        hip-only walker): override it and keep the rest of the data flow.
+        """
+        reference = np.where(self.tracking, desired, self.target)
+        rate = np.where(self.tracking, desired_dot, 0.0)
+        return self.kp * (reference - th) + self.kd * (rate - th_dot)
+
     @property
     def steps_per_cycle(self) -> int:
         return self.primitive.steps
@@ -260,9 +274,7 @@ class WalkerExperiment:
                 # 3. feedback on the measured absolute angles
                 angle_map = pinned.angle_map(stance)
                 th, th_d = q @ angle_map.T, v @ angle_map.T
-                reference = np.where(self.tracking, des, self.target)
-                rate = np.where(self.tracking, des_d, 0.0)
-                u_fb = self.kp * (reference - th) + self.kd * (rate - th_d)
+                u_fb = self.feedback(th, th_d, des, des_d, stance, k)
                 # 4. feedforward and its sensitivity to the torso weights
                 for s in np.flatnonzero(active):
                     inv = pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, foot[s], TORSO, full)
@@ -288,6 +300,8 @@ class WalkerExperiment:
                 logs["feedback_angles"][:, k], logs["feedforward_angles"][:, k] = u_fb, u_ff
                 logs["actuator_torque"][:, k] = u_act
                 stance_log[:, k] = leg_index
+                for log_array in logs.values():  # seeds that have fallen: nothing to record
+                    log_array[~active, k] = np.nan
                 # 6. plant
                 for s in np.flatnonzero(active):
                     try:
@@ -322,8 +336,6 @@ class WalkerExperiment:
                 feedback[:, cycle] = np.nanmean(feedback_row, axis=1)
                 min_normal_cycle[:, cycle] = np.nanmin(logs["normal"], axis=1)
                 max_friction_cycle[:, cycle] = np.nanmax(logs["friction"], axis=1)
-            feedback[fell_cycle >= 0, cycle] = np.where(fell_cycle[fell_cycle >= 0] == cycle,
-                                                        feedback[fell_cycle >= 0, cycle], np.nan)
             if online:
                 step_sizes[:, cycle] = alpha
                 if learning:

@@ -26,10 +26,16 @@ Keys (all required unless a default is given)::
         stance_ankle: [1, 1, 1]   # angles (stance, swing, torso); names from ACTUATORS
         stance_hip: [0, -1, -1]
         swing_hip: [0, 1, 0]
-      update: online           # online (every control step) | per_cycle
+      update: online           # online | per_cycle | spread (see below)
       fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]
 
-``update`` sits here because the core's ``learning.update`` covers fixed-base robots (once per cycle only).
+``update`` sits here because the core's ``learning.update`` covers fixed-base robots (once per cycle only):
+
+- ``online``: Eq. 10 applied at every control step with that step's ``J_k`` and feedback ``e_k``;
+- ``per_cycle``: the core's rule, ``sum_k J_k^T e_k`` of a cycle applied at its end (``qdd_d`` jumps there);
+- ``spread``: the per-cycle update applied in equal increments over the next cycle's control steps.
+
+docs/biped.md compares them (per_cycle: negative normal forces; spread: diverges at the same step size).
 """
 
 from __future__ import annotations
