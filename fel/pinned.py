@@ -25,7 +25,8 @@ space of the three feedbacks, so the feedback error learning of Eq. 10 pairs ``J
 Jacobian. For a non-stance angle ``j`` (swing leg or torso) the column ``Phi[:, j]`` is constant (the pitch and hip
 rows of ``Q`` are linear in ``th``) and ``Phi``, ``a0`` depend on the stance angle and rate only, so::
 
-    df/dth_ddot_j = Phi^T M Phi[:, j],   df/dth_j = Phi^T (drnea/dq) Phi[:, j],   df/dth_dot_j = Phi^T (drnea/dv) Phi[:, j]
+    df/dth_ddot_j = Phi^T M Phi[:, j],   df/dth_j = Phi^T (drnea/dq) Phi[:, j],
+    df/dth_dot_j  = Phi^T (drnea/dv) Phi[:, j]
 
 (tests/test_walker.py checks them against finite differences). The stance column would carry extra terms (Phi moves
 with the stance angle); the walker learns the torso only, so they are not implemented.
@@ -98,7 +99,8 @@ class PinnedStance:
         self._base_xz = np.array([self.base_x, self.base_z])
         self._rest = np.array([i for i in range(self.nv) if i not in (self.base_x, self.base_z)])
         if self.nv != 5 or len(self._rest) != 3:
-            raise ValueError(f"PinnedStance needs a planar walker with nv = 5 (x, z, pitch, two hips), got nv = {self.nv}")
+            raise ValueError(f"PinnedStance needs a planar walker with nv = 5 (x, z, pitch, two hips), "
+                             f"got nv = {self.nv}")
         self._rest_inverse = {}
         for stance in self.legs:
             a_rest = self._angle_maps[stance][:, self._rest]

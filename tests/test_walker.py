@@ -19,7 +19,6 @@ from fel.config import load_config
 from fel.contact import PointContact, foot_velocity
 from fel.errors import ConfigError
 from fel.experiment import build_experiment
-from fel.pinned import PinnedStance
 from fel.primitive import PrimitiveParameters, RhythmicPrimitive
 from fel.primitive_stepper import PrimitiveStepper
 from fel.runner import _merge_array
