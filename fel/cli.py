@@ -1,4 +1,4 @@
-"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``.
+"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel view RUN_DIR``.
 
 Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
 URDF, arguments), nothing written.
@@ -39,10 +39,17 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a config value, e.g. --set joints.elbow.kp=60 (repeatable)")
     run.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--no-viewer-html", action="store_true", help="do not write viewer.html into the run folder")
+    run.add_argument("--view", action="store_true",
+                     help="watch the first seed live in a browser (meshcat) while it learns (runs in one process)")
 
     check = commands.add_parser("check", help="validate a config against its URDF without simulating")
     check.add_argument("config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+
+    from fel.view_command import add_view_parser
+
+    add_view_parser(commands)
     return parser
 
 
@@ -84,7 +91,7 @@ def command_run(args) -> int:
         raise FelError(f"--cycles {cycles} leaves no cycle to learn in (learning.skip_cycles = "
                        f"{config.learning.skip_cycles}); run more cycles")
     seeds = [config.run.seed + i for i in range(n_seeds)]
-    jobs = args.jobs or default_jobs(n_seeds)
+    jobs = 1 if args.view else (args.jobs or default_jobs(n_seeds))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"{config.name}-{stamp}"
     try:
@@ -94,11 +101,17 @@ def command_run(args) -> int:
 
     try:
         print(f"fel run {args.config}: {n_seeds} seeds x {cycles} cycles, {jobs} job(s) -> {out}")
-        bar = tqdm(total=n_seeds * cycles, unit="seed-cycle", disable=args.no_progress or None, file=sys.stderr)
-        with Timer() as timer:
-            result = run_seeds(config, seeds, cycles, jobs, bar.update)
-        bar.close()
         experiment = build_experiment(config)
+        live = _live_view(experiment) if args.view else None
+        bar = tqdm(total=n_seeds * cycles, unit="seed-cycle", disable=args.no_progress or None, file=sys.stderr)
+        try:
+            with Timer() as timer:
+                result = run_seeds(config, seeds, cycles, jobs, bar.update,
+                                   on_step=(lambda q, q_desired: live.show(q[0], q_desired[0])) if live else None)
+        finally:
+            bar.close()
+            if live is not None:
+                live.close()
         summary = summarize(result, timer.seconds)
         resolved = config.to_dict()
         resolved["run"].update(seeds=n_seeds, cycles=cycles)
@@ -108,6 +121,8 @@ def command_run(args) -> int:
         folder.write_json("summary.json", summary)
         folder.write_npz("rollouts.npz", rollout_arrays(result, experiment.robot.joint_names))
         _write_figures(folder, result, config, experiment)
+        if not args.no_viewer_html:
+            _write_viewer(folder)
         path = folder.commit()
     except BaseException:
         folder.abandon()
@@ -121,6 +136,27 @@ def command_run(args) -> int:
         print(f"error: seeds {bad} diverged (see divergence_reason in {path / 'summary.json'})", file=sys.stderr)
         return EXIT_DIVERGED
     return EXIT_OK
+
+
+def _live_view(experiment):
+    from fel.viewer import LiveView
+
+    robot = experiment.robot
+    live = LiveView(robot.urdf, robot.package_dirs, None,
+                    contact_frames=tuple(getattr(experiment, "contact_frames", ())))
+    print(f"live view: open {live.url}")
+    return live
+
+
+def _write_viewer(folder) -> None:
+    """viewer.html from the staged run folder; a failure costs only the viewer, never the results."""
+    from fel.viewer import ViewerError, write_viewer_html
+
+    try:
+        write_viewer_html(folder.file(""), folder.file("viewer.html"))
+    except (ViewerError, OSError, ValueError) as exc:
+        log.warning("no viewer.html: %s", exc)
+        print(f"warning: no viewer.html ({exc})", file=sys.stderr)
 
 
 def _write_figures(folder, result, config: ExperimentConfig, experiment) -> None:
@@ -158,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    handlers = {"run": command_run, "check": command_check}
+    from fel.view_command import run_view
+
+    handlers = {"run": command_run, "check": command_check, "view": run_view}
     try:
         return handlers[args.command](args)
     except FelError as exc:

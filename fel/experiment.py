@@ -211,8 +211,10 @@ class Experiment:
     # ---------------------------------------------------------------- simulation
 
     def run(self, seeds: list[int], cycles: int | None = None,
-            progress: Callable[[int], None] | None = None) -> RunResult:
-        """Simulate ``cycles`` periods for each seed (as one batch) with learning; ``progress(cycle)`` after each."""
+            progress: Callable[[int], None] | None = None,
+            on_step: Callable[[np.ndarray, np.ndarray], None] | None = None) -> RunResult:
+        """Simulate ``cycles`` periods for each seed (as one batch) with learning; ``progress(cycle)`` after each
+        cycle, ``on_step(q, q_desired)`` (S, nq) after each control step (a live viewer)."""
         config = self.config
         cycles = cycles or config.run.cycles
         law, robot = self.law, self.robot
@@ -262,6 +264,8 @@ class Experiment:
                 u_fb = base[:, k] - q @ gain_q_t - v @ gain_v_t
                 fb_log[:, k] = u_fb
                 plant.step(q, v, u_ff[:, k] + u_fb @ actuation_t, dt, substeps)
+                if on_step is not None:
+                    on_step(q, q_des[:, k])
 
             masked = fb_log * law.error_mask
             error = masked @ actuation_t

@@ -20,6 +20,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import shutil
 import tempfile
 from pathlib import Path
@@ -91,6 +92,9 @@ class RunFolder:
             raise FileExistsError(f"output folder {self.path} exists; choose another --out or pass --overwrite")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._staging = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+        umask = os.umask(0)
+        os.umask(umask)
+        self._staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; a run folder is an ordinary folder
         self.overwrite = overwrite
 
     def file(self, name: str) -> Path:
