@@ -24,7 +24,7 @@ from fel.errors import ConfigError, did_you_mean
 
 ROLES = ("track", "stabilize")
 ERROR_SIGNALS = ("stabilizing", "all")
-UPDATE_MODES = ("per_cycle",)
+UPDATE_MODES = ("per_cycle", "online")
 STEP_RULES = ("normalized", "constant")
 GRADIENTS = ("mass_matrix", "full")
 FEEDFORWARD_POINTS = ("sample", "midpoint")
@@ -478,6 +478,9 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
                     seed=reader.integer(run_raw, "seed", "run", 0, minimum=0),
                     save_cycles=tuple(str(s) for s in save),
                     max_angle_error=reader.number(run_raw, "max_angle_error", "run", 1.5, positive=True))
+    if learning.update == "online" and learning.skip_cycles < 1:
+        raise reader.error("learning.skip_cycles", "online updates need at least 1 skipped cycle: its steps measure "
+                                                   "the curvature that normalizes the step", "set skip_cycles: 1")
     if learning.skip_cycles >= run.cycles:
         raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
                                                    f"{run.cycles} cycles to learn in", "lower it or run more cycles")

@@ -25,7 +25,7 @@ from fel.controller import FeedbackLaw, build_feedback_law, initial_plant_state
 from fel.errors import ConfigError
 from fel.imitation import estimate_period, fit_fourier, imitate
 from fel.learner import FeedbackErrorLearner, torque_sensitivity
-from fel.primitive import Cycle, PrimitiveParameters, RhythmicPrimitive
+from fel.primitive import Cycle, PrimitiveParameters, PrimitiveState, RhythmicPrimitive
 from fel.robot import Robot
 from fel.simulation import BatchPlant
 
@@ -101,6 +101,13 @@ def midpoint(traj: Cycle, dt: float) -> Cycle:
     q, qd, qdd = shift(traj.q, traj.qd, traj.qdd, axis=1)
     dq, dqd, dqdd = shift(traj.dq, traj.dqd, traj.dqdd, axis=0)
     return Cycle(q=q, qd=qd, qdd=qdd, dq=dq, dqd=dqd, dqdd=dqdd, end=traj.end)
+
+
+def midpoint_step(step: Cycle, qdd_next: np.ndarray, dqdd_next: np.ndarray, dt: float) -> Cycle:
+    """:func:`midpoint` for a single step (S, 1, n_dof), given the next step's acceleration and its sensitivity."""
+    return Cycle(q=step.q + 0.5 * dt * step.qd + 0.125 * dt**2 * step.qdd, qd=step.qd + 0.5 * dt * step.qdd,
+                 qdd=0.5 * (step.qdd + qdd_next[:, None]), dq=step.dq + 0.5 * dt * step.dqd + 0.125 * dt**2 * step.dqdd,
+                 dqd=step.dqd + 0.5 * dt * step.dqdd, dqdd=0.5 * (step.dqdd + dqdd_next[None]), end=step.end)
 
 
 def resolve_period(config: ExperimentConfig, rng: np.random.Generator | None = None) -> float:
@@ -248,17 +255,25 @@ class Experiment:
         q_log = np.zeros((n_seeds, n_steps, nv))
         v_log = np.zeros((n_seeds, n_steps, nv))
         fb_log = np.zeros((n_seeds, n_steps, len(law.names)))
+        online = config.learning.update == "online"
+        curvature = None  # online: the normalizer sum_k J_k^T P J_k of the previous cycle
         for cycle in range(cycles):
-            traj = self.primitive.cycle(theta, g, state)
-            feed = traj if config.control.feedforward == "sample" else midpoint(traj, dt)
-            q_des, v_des, a_des = self._full_configuration(traj)
-            q_ff, v_ff, a_ff = (q_des, v_des, a_des) if feed is traj else self._full_configuration(feed)
-            u_ff = plant.inverse_dynamics(q_ff, v_ff, a_ff)
-            base = law.feedback_base(traj.q, traj.qd)
+            learning = config.learning.skip_cycles <= cycle < cycles - 1
+            if online:
+                plan = self._online_plan(n_seeds, n_steps)
+                size = len(self.learn_dofs) * self.params.n_basis
+                pending = np.zeros((n_seeds, size, size))
+            else:
+                traj = self.primitive.cycle(theta, g, state)
+                plan = self._cycle_plan(traj, plant)
+            q_des, v_des, u_ff, base = plan["q_des"], plan["v_des"], plan["u_ff"], plan["base"]
             if q is None:
-                q, v = initial_plant_state(law, traj.q[:, 0], traj.qd[:, 0], nv)
+                y0 = state if online else PrimitiveState(traj.q[:, 0], traj.qd[:, 0], None, None)
+                q, v = initial_plant_state(law, y0.q, y0.qd, nv)
                 q0, v0 = q.copy(), v.copy()
             for k in range(n_steps):
+                if online:
+                    state = self._online_step(plan, k, theta, g, state, plant)
                 q_log[:, k] = q
                 v_log[:, k] = v
                 u_fb = base[:, k] - q @ gain_q_t - v @ gain_v_t
@@ -266,6 +281,14 @@ class Experiment:
                 plant.step(q, v, u_ff[:, k] + u_fb @ actuation_t, dt, substeps)
                 if on_step is not None:
                     on_step(q, q_des[:, k])
+                if online:
+                    jac = self._torque_sensitivity(*plan["feed_step"], learn_joints)  # (S, 1, nv, n_l, n_b)
+                    pending += learner.curvature(jac)
+                    if learning and curvature is not None:
+                        error_k = ((u_fb * law.error_mask) @ actuation_t)[:, None]
+                        error_k[diverged] = 0.0
+                        update = learner.update(theta, jac, error_k, ~diverged, curvature, count=k == n_steps - 1)
+                        step_sizes[:, cycle] = update.alpha
 
             masked = fb_log * law.error_mask
             error = masked @ actuation_t
@@ -289,11 +312,14 @@ class Experiment:
                 y_des = law.coordinates(q_des)[:, :, stabilizing]
                 target_error = np.abs(y_des - law.target[stabilizing]).max(axis=(1, 2)) if stabilizing.any() \
                     else np.zeros(n_seeds)
-            if cycle >= config.learning.skip_cycles and cycle < cycles - 1:
-                jac = self._torque_sensitivity(q_ff, v_ff, a_ff, feed, learn_joints)
-                update = learner.update(theta, jac, error, active)
-                step_sizes[:, cycle] = update.alpha
-            state = traj.end
+            if online:
+                curvature = pending
+            else:
+                if learning:
+                    jac = self._torque_sensitivity(*plan["feed"], learn_joints)
+                    update = learner.update(theta, jac, error, active)
+                    step_sizes[:, cycle] = update.alpha
+                state = traj.end
             if progress is not None:
                 progress(cycle)
 
@@ -302,6 +328,44 @@ class Experiment:
                          diverged=diverged, diverged_cycle=diverged_cycle, divergence_reason=reasons,
                          target_error=target_error, theta_initial=theta_initial, theta_final=theta.copy(),
                          step_sizes=step_sizes, saved=saved)
+
+    # ---------------------------------------------------------------- the desired trajectory of a cycle
+
+    def _cycle_plan(self, traj: Cycle, plant: BatchPlant) -> dict:
+        """Per-cycle updates: the whole cycle's desired trajectory, ``u_ff`` and feedback references at once."""
+        feed = traj if self.config.control.feedforward == "sample" else midpoint(traj, self.dt)
+        q_des, v_des, a_des = self._full_configuration(traj)
+        q_ff, v_ff, a_ff = (q_des, v_des, a_des) if feed is traj else self._full_configuration(feed)
+        return {"q_des": q_des, "v_des": v_des, "u_ff": plant.inverse_dynamics(q_ff, v_ff, a_ff),
+                "base": self.law.feedback_base(traj.q, traj.qd), "feed": (q_ff, v_ff, a_ff, feed)}
+
+    def _online_plan(self, n_seeds: int, n_steps: int) -> dict:
+        """Online updates: buffers that :meth:`_online_step` fills one control step at a time."""
+        nv, n_roles = self.robot.nv, len(self.law.names)
+        return {"q_des": np.zeros((n_seeds, n_steps, nv)), "v_des": np.zeros((n_seeds, n_steps, nv)),
+                "u_ff": np.zeros((n_seeds, n_steps, nv)), "base": np.zeros((n_seeds, n_steps, n_roles))}
+
+    def _online_step(self, plan: dict, k: int, theta, g, state: PrimitiveState, plant: BatchPlant
+                     ) -> PrimitiveState:
+        """Fill step ``k`` of an online plan from the primitive's current state and weights; returns the next
+        state (the weights held over this step)."""
+        primitive = self.primitive
+        qdd, dqdd = primitive.sample(theta, g, state, k)
+        following = primitive.advance(theta, g, state, k)
+        cycle = Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None], dq=state.dq[None],
+                      dqd=state.dqd[None], dqdd=dqdd[None], end=following)
+        if self.config.control.feedforward == "midpoint":
+            qdd_next, dqdd_next = primitive.sample(theta, g, following, k + 1)
+            cycle = midpoint_step(cycle, qdd_next, dqdd_next, self.dt)
+        q_des, v_des, _ = self._full_configuration(Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None],
+                                                         dq=None, dqd=None, dqdd=None, end=None))
+        feed = self._full_configuration(cycle)
+        plan["q_des"][:, k] = q_des[:, 0]
+        plan["v_des"][:, k] = v_des[:, 0]
+        plan["u_ff"][:, k] = plant.inverse_dynamics(*feed)[:, 0]
+        plan["base"][:, k] = self.law.feedback_base(state.q[:, None], state.qd[:, None])[:, 0]
+        plan["feed_step"] = (*feed, cycle)
+        return following
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
         """For Fig. 3: the first learning joint's forward trajectory and system output over a saved cycle [rad],

@@ -1,6 +1,6 @@
 """Feedback error learning of the primitive weights (paper Sec. II-E, Eq. 10).
 
-Once per cycle ``h``, for every seed::
+Once per cycle ``h`` (or online: the same sum spread over the cycle's control steps), for every seed::
 
     theta_{h+1} = theta_h + alpha_h sum_k J_k^T e_k                                        (Eq. 10)
     J_k = df/dtheta at (q_d^k, qd_d^k, qdd_d^k)  =  M(q_d^k) dqdd_d^k/dtheta            (gradient "mass_matrix")
@@ -67,29 +67,37 @@ class FeedbackErrorLearner:
         self.projection = projection
         self.updates = 0
 
-    def step_size(self, jac: np.ndarray) -> np.ndarray:
-        """``alpha_h`` per seed (S,)."""
+    def curvature(self, jac: np.ndarray) -> np.ndarray:
+        """``H = sum_k J_k^T P J_k`` per seed, (S, P, P) with P = n_learn * n_basis."""
+        n_seeds = jac.shape[0]
+        flat = jac.reshape(n_seeds, -1, jac.shape[2], jac.shape[3] * jac.shape[4])  # (S, N, nv, P)
+        projected = np.einsum("rq,snqp->snrp", self.projection, flat)
+        return np.einsum("snrp,snrc->spc", flat, projected)
+
+    def step_size(self, jac: np.ndarray, curvature: np.ndarray | None = None) -> np.ndarray:
+        """``alpha_h`` per seed (S,); the normalized rule uses ``curvature`` when given (else that of ``jac``)."""
         decay = 1.0 if self.step.decay_cycles is None else 1.0 / (1.0 + self.updates / self.step.decay_cycles)
         n_seeds = jac.shape[0]
         if self.step.rule == "constant":
             return np.full(n_seeds, self.step.alpha * decay)
-        flat = jac.reshape(n_seeds, -1, jac.shape[2], jac.shape[3] * jac.shape[4])  # (S, N, nv, P)
-        projected = np.einsum("rq,snqp->snrp", self.projection, flat)
-        curvature = np.einsum("snrp,snrc->spc", flat, projected)  # (S, P, P)
-        largest = np.linalg.eigvalsh(curvature)[:, -1]
+        largest = np.linalg.eigvalsh(self.curvature(jac) if curvature is None else curvature)[:, -1]
         with np.errstate(divide="ignore"):
             alpha = np.where(largest > 0, self.step.eta / largest, 0.0)
         return alpha * decay
 
-    def update(self, theta: np.ndarray, jac: np.ndarray, error: np.ndarray, active: np.ndarray) -> Update:
-        """Change ``theta`` (S, n_dof, n_basis) in place from one cycle's ``J`` and errors ``e`` (S, N, nv).
+    def update(self, theta: np.ndarray, jac: np.ndarray, error: np.ndarray, active: np.ndarray,
+               curvature: np.ndarray | None = None, count: bool = True) -> Update:
+        """Change ``theta`` (S, n_dof, n_basis) in place from ``J`` and errors ``e`` (S, N, nv) of N control steps.
 
-        Seeds with ``active`` False are left unchanged.
+        Per cycle, N is the cycle's steps. Online, N = 1 and ``curvature`` is that of a whole (the previous) cycle,
+        so a cycle of online steps moves ``theta`` about as far as one per-cycle step; ``count`` is False for all
+        but the cycle's last step (the decay counts cycles). Seeds with ``active`` False are left unchanged.
         """
         gradient = np.einsum("snr,snrlb->slb", error, jac)  # sum_k J_k^T e_k, (S, n_learn, n_basis)
-        alpha = self.step_size(jac) * active
+        alpha = self.step_size(jac, curvature) * active
         change = alpha[:, None, None] * gradient
         theta[:, self.learn_dofs, :] += change
-        self.updates += 1
+        if count:
+            self.updates += 1
         return Update(alpha=alpha, gradient_norm=np.linalg.norm(gradient.reshape(len(theta), -1), axis=1),
                       step_norm=np.linalg.norm(change.reshape(len(theta), -1), axis=1))

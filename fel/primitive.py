@@ -161,6 +161,15 @@ class RhythmicPrimitive:
         kernel_matrix = kernel.transpose(0, 2, 1).reshape(2 * (n + 1), nodes + 1)  # rows (k, a), columns j
         basis_fine = params.basis(params.phase(np.arange(nodes + 1) * fine))  # Psi at the fine nodes (node NM = 0)
         self.basis = basis_fine[:nodes:m]  # Psi at the steps, (N, n_basis)
+        # One step at a time (online learning, where theta changes between steps): the step's own fine nodes.
+        local = np.arange(m)
+        gather = np.zeros((m + 1, 2))
+        gather[:m] += np.einsum("lab,b->la", fine_powers[m - 1 - local], c0)
+        gather[1:] += np.einsum("lab,b->la", fine_powers[m - 1 - local], c1)
+        self._step_transition = fine_powers[m]  # A^M, (2, 2)
+        self._step_sum = gather.sum(axis=0)  # (2,)
+        windows = np.stack([basis_fine[k * m:(k + 1) * m + 1] for k in range(n)])  # (N, M+1, n_basis)
+        self._step_basis = self.input_gain * np.einsum("la,klb->kab", gather, windows)  # (N, 2, n_basis)
         self._kernel_sum = kernel_matrix.sum(axis=1)  # response to a constant unit drive, (2(N+1),)
         self._kernel_basis = self.input_gain * kernel_matrix @ basis_fine  # response to each basis, (2(N+1), n_basis)
 
@@ -204,6 +213,28 @@ class RhythmicPrimitive:
                              dq=sens[-1, :, 0].copy(), dqd=sens[-1, :, 1].copy())
         return Cycle(q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd), qdd=qdd, dq=dq.copy(),
                      dqd=dqd.copy(), dqdd=dqdd, end=end)
+
+    def sample(self, theta: np.ndarray, g: np.ndarray, state: PrimitiveState, step: int
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Desired acceleration at step ``step`` (mod N) of ``state``: ``qdd`` (S, n_dof) and its sensitivity
+        (n_basis,). (The position and velocity are ``state.q``, ``state.qd``; their sensitivities ``state.dq``,
+        ``state.dqd``.)"""
+        psi = self.basis[step % self.steps]
+        qdd = (-self.stiffness * state.q - self.damping * state.qd + self.stiffness * g
+               + self.input_gain * (theta @ psi))
+        dqdd = -self.stiffness * state.dq - self.damping * state.dqd + self.input_gain * psi
+        return qdd, dqdd
+
+    def advance(self, theta: np.ndarray, g: np.ndarray, state: PrimitiveState, step: int) -> PrimitiveState:
+        """The state one step later, with ``theta`` (S, n_dof, n_basis) held over the step. Stepping a whole cycle
+        with fixed weights gives exactly :meth:`cycle`."""
+        transition, drive = self._step_transition, self._step_basis[step % self.steps]  # (2, 2), (2, n_basis)
+        constant = self.stiffness * self._step_sum
+        q = transition[0, 0] * state.q + transition[0, 1] * state.qd + constant[0] * g + theta @ drive[0]
+        qd = transition[1, 0] * state.q + transition[1, 1] * state.qd + constant[1] * g + theta @ drive[1]
+        dq = transition[0, 0] * state.dq + transition[0, 1] * state.dqd + drive[0]
+        dqd = transition[1, 0] * state.dq + transition[1, 1] * state.dqd + drive[1]
+        return PrimitiveState(q=q, qd=qd, dq=dq, dqd=dqd)
 
     def settle(self, theta: np.ndarray, g: np.ndarray, cycles: int = 20) -> PrimitiveState:
         """Start from rest at ``g`` and run ``cycles`` periods, so the primitive (and its sensitivities) stand on

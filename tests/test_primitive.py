@@ -120,3 +120,20 @@ def test_period_estimate_on_noisy_demonstration(period):
 def test_period_must_be_whole_number_of_steps():
     with pytest.raises(ValueError, match="whole number"):
         RhythmicPrimitive(PrimitiveParameters(period=1.005, n_basis=10), DT)
+
+
+def test_stepping_one_step_at_a_time_equals_the_cycle():
+    """The online form (advance/sample with weights held per step) reproduces cycle() to round-off."""
+    primitive = RhythmicPrimitive(PARAMS, DT)
+    rng = np.random.default_rng(5)
+    theta = 50 * rng.standard_normal((3, 2, 10))
+    g = rng.standard_normal((3, 2))
+    state = primitive.resting_state(g)
+    cycle = primitive.cycle(theta, g, state)
+    for k in range(primitive.steps):
+        qdd, dqdd = primitive.sample(theta, g, state, k)
+        assert np.allclose(state.q, cycle.q[:, k], atol=1e-12) and np.allclose(state.qd, cycle.qd[:, k], atol=1e-11)
+        assert np.allclose(qdd, cycle.qdd[:, k], atol=1e-9) and np.allclose(dqdd, cycle.dqdd[k], atol=1e-10)
+        assert np.allclose(state.dq, cycle.dq[k], atol=1e-14)
+        state = primitive.advance(theta, g, state, k)
+    assert np.allclose(state.q, cycle.end.q, atol=1e-12) and np.allclose(state.dqd, cycle.end.dqd, atol=1e-12)

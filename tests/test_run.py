@@ -62,7 +62,7 @@ def test_wrong_sign_of_the_update_makes_it_worse(root, monkeypatch):
     from fel.learner import FeedbackErrorLearner
 
     original = FeedbackErrorLearner.step_size
-    monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, jac: -original(self, jac))
+    monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, *args: -original(self, *args))
     result = Experiment(load_config(root / "configs" / "arm.yaml")).run([0], 15)
     feedback = result.feedback_per_cycle[0]
     assert result.diverged[0] or np.nanmean(feedback[-3:]) > feedback[0]
@@ -85,3 +85,12 @@ def test_unknown_names_get_suggestions(root, tmp_path, capsys, argv, fragment):
     code = main(["run", str(root / "configs" / "arm.yaml"), "--out", str(tmp_path / "x"), *argv])
     assert code == 2
     assert fragment in capsys.readouterr().err
+
+
+def test_online_updates_learn_too(root):
+    """learning.update: online (theta changes every control step, the primitive stepped one step at a time) also
+    brings the stabilizing feedback below 10 % of its first cycle within 60 cycles."""
+    config = load_config(root / "configs" / "arm.yaml", ["learning.update=online"])
+    result = Experiment(config).run([0], 60)
+    assert not result.diverged.any()
+    assert result.feedback_per_cycle[0, -5:].mean() < 0.1 * result.feedback_per_cycle[0, 0]
