@@ -52,6 +52,7 @@ class SavedCycle:
     u_ff: np.ndarray
     u_fb: np.ndarray
     error: np.ndarray
+    q_d: np.ndarray | None = None  # (S, N, n_dof) the primitives' own output (for the arm: the joints' q_d)
 
 
 @dataclass
@@ -77,6 +78,7 @@ class RunResult:
     theta_final: np.ndarray
     step_sizes: np.ndarray  # (S, cycles) alpha_h, 0 where no update
     saved: dict[int, SavedCycle] = field(default_factory=dict)
+    primitive_names: tuple[str, ...] = ()  # what each primitive DoF drives (the arm: joint names)
     extra_summary: dict = field(default_factory=dict)  # more summary.json entries (JSON-ready), e.g. contact stats
     extra_rollouts: dict = field(default_factory=dict)  # more rollouts.npz arrays, leading axes (S, C, N)
 
@@ -307,7 +309,8 @@ class Experiment:
             if cycle in save:
                 saved[cycle] = SavedCycle(index=cycle, t=(cycle * n_steps + np.arange(n_steps)) * dt,
                                           q=q_log.copy(), v=v_log.copy(), q_desired=q_des, v_desired=v_des,
-                                          u_ff=u_ff, u_fb=fb_log @ actuation_t, error=error)
+                                          u_ff=u_ff, u_fb=fb_log @ actuation_t, error=error,
+                                          q_d=q_des[:, :, law.joints])
             if cycle == cycles - 1:
                 y_des = law.coordinates(q_des)[:, :, stabilizing]
                 target_error = np.abs(y_des - law.target[stabilizing]).max(axis=(1, 2)) if stabilizing.any() \
@@ -327,7 +330,7 @@ class Experiment:
         return RunResult(seeds=list(seeds), cycles=cycles, period=self.period, dt=dt, feedback_per_cycle=feedback,
                          diverged=diverged, diverged_cycle=diverged_cycle, divergence_reason=reasons,
                          target_error=target_error, theta_initial=theta_initial, theta_final=theta.copy(),
-                         step_sizes=step_sizes, saved=saved)
+                         step_sizes=step_sizes, saved=saved, primitive_names=law.names)
 
     # ---------------------------------------------------------------- the desired trajectory of a cycle
 

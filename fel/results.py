@@ -12,6 +12,7 @@ end, so an interrupted or failed run leaves nothing half-written behind.
 
 ``rollouts.npz`` arrays (S saved seeds, C saved cycles, N steps per cycle):
     seeds (S,), cycles (S, C), t (S, C, N) [s], q, q_desired (S, C, N, nq), v (S, C, N, nv),
+    q_d (S, C, N, n_dof) the primitives' forward trajectory with primitive_names (n_dof,),
     u_ff, u_fb, error (S, C, N, nv) [N m], joint_names (nq,), feedback_per_cycle (S, cycles).
 """
 
@@ -78,6 +79,9 @@ def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.nd
         "t": np.tile(times[None], (n_seeds, 1, 1)),
         **stack,
         "joint_names": np.array(joint_names, dtype=str),
+        **({"q_d": np.stack([result.saved[c].q_d for c in cycles], axis=1),
+            "primitive_names": np.array(result.primitive_names, dtype=str)}
+           if all(result.saved[c].q_d is not None for c in cycles) else {}),
         "feedback_per_cycle": result.feedback_per_cycle,
         **result.extra_rollouts,
     }

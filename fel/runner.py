@@ -51,14 +51,15 @@ def merge(results: list[RunResult]) -> RunResult:
         parts = [r.saved[cycle] for r in results]
         saved[cycle] = SavedCycle(index=cycle, t=parts[0].t, **{
             name: np.concatenate([getattr(p, name) for p in parts], axis=0)
-            for name in ("q", "v", "q_desired", "v_desired", "u_ff", "u_fb", "error")})
+            for name in ("q", "v", "q_desired", "v_desired", "u_ff", "u_fb", "error")},
+            q_d=None if parts[0].q_d is None else np.concatenate([p.q_d for p in parts], axis=0))
     return RunResult(seeds=[s for r in results for s in r.seeds], cycles=first.cycles, period=first.period,
                      dt=first.dt, feedback_per_cycle=cat("feedback_per_cycle"), diverged=cat("diverged"),
                      diverged_cycle=cat("diverged_cycle"),
                      divergence_reason=[x for r in results for x in r.divergence_reason],
                      target_error=cat("target_error"), theta_initial=cat("theta_initial"),
                      theta_final=cat("theta_final"), step_sizes=cat("step_sizes"), saved=saved,
-                     extra_summary=_merge_extra([r.extra_summary for r in results]),
+                     primitive_names=first.primitive_names, extra_summary=_merge_extra([r.extra_summary for r in results]),
                      extra_rollouts={k: np.concatenate([r.extra_rollouts[k] for r in results], axis=0)
                                      for k in first.extra_rollouts})
 

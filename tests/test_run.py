@@ -30,6 +30,8 @@ def test_short_run_writes_a_complete_run_folder(root, tmp_path, capsys):
     assert rollouts["cycles"].tolist() == [[0, 3], [0, 3]]
     assert np.allclose(rollouts["t"][0, 1, 0], 3.0)
     assert list(rollouts["joint_names"]) == ["shoulder", "elbow"]
+    assert list(rollouts["primitive_names"]) == ["shoulder", "elbow"]
+    assert np.array_equal(rollouts["q_d"], rollouts["q_desired"])  # the arm's primitives drive its joints
     # u_ff + u_fb is the torque that moved the plant: it must be finite and the saved feedback non-trivial
     assert np.isfinite(rollouts["u_ff"]).all() and np.abs(rollouts["u_fb"][:, 0, :, 1]).mean() > 0.5
 
