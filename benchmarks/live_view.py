@@ -1,0 +1,55 @@
+"""Benchmark: how much `fel run --view` (the live meshcat view) slows the simulation.
+
+    python benchmarks/live_view.py [--config configs/arm.yaml] [--seeds 2] [--cycles 200] [--repeats 3]
+
+Runs the same experiment in one process with and without a LiveView attached to every control step (the first seed
+drawn, throttled by fel.viewer.LiveView) and prints the wall times and the relative slowdown (issue target: < 10 %).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from fel.config import load_config  # noqa: E402
+from fel.experiment import Experiment  # noqa: E402
+from fel.viewer import LiveView  # noqa: E402
+
+
+def timed(experiment: Experiment, seeds: list[int], cycles: int, live: LiveView | None) -> float:
+    on_step = (lambda q, q_desired: live.show(q[0], q_desired[0])) if live else None
+    start = time.perf_counter()
+    experiment.run(seeds, cycles, on_step=on_step)
+    return time.perf_counter() - start
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default=str(ROOT / "configs" / "arm.yaml"))
+    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--cycles", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    experiment = Experiment(load_config(args.config))
+    seeds = list(range(args.seeds))
+    robot = experiment.robot
+    plain, viewed = [], []
+    with LiveView(robot.urdf, robot.package_dirs, None) as live:
+        print(f"live view at {live.url}")
+        for _ in range(args.repeats):
+            plain.append(timed(experiment, seeds, args.cycles, None))
+            viewed.append(timed(experiment, seeds, args.cycles, live))
+    a, b = statistics.median(plain), statistics.median(viewed)
+    steps = args.seeds * args.cycles * experiment.steps_per_cycle
+    print(f"{steps} control steps; without view: median {a:.2f} s, with view: median {b:.2f} s; "
+          f"slowdown {100 * (b / a - 1):+.1f} % (runs: {[f'{x:.2f}' for x in plain]} / {[f'{x:.2f}' for x in viewed]})")
+
+
+if __name__ == "__main__":
+    main()
