@@ -96,3 +96,22 @@ def test_online_updates_learn_too(root):
     result = Experiment(config).run([0], 60)
     assert not result.diverged.any()
     assert result.feedback_per_cycle[0, -5:].mean() < 0.1 * result.feedback_per_cycle[0, 0]
+
+
+def test_period_is_estimated_from_a_csv_demonstration(root, tmp_path):
+    """primitive.period: null -> the period comes from the demonstration by Fourier analysis (a 0.8 s rhythm sampled
+    at 100 Hz with 0.01 rad noise), rounded to whole control steps; imitation then fits it."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 4.0, 0.01)
+    q = 1.5 + 0.4 * np.sin(2 * np.pi * t / 0.8) + 0.01 * rng.standard_normal(t.shape)
+    csv = tmp_path / "demo.csv"
+    np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header="t,shoulder", comments="")
+    config = load_config(root / "configs" / "arm.yaml", [
+        "primitive.period=null", f"joints.shoulder.init={{imitate: {{csv: {{path: {csv}, column: shoulder}}}}}}"])
+    experiment = Experiment(config)
+    assert experiment.period == pytest.approx(0.8, abs=1e-12)
+    theta, g = experiment.initial_weights(0)
+    state = experiment.primitive.settle(theta[None], g[None])
+    cycle = experiment.primitive.cycle(theta[None], g[None], state)
+    expected = 1.5 + 0.4 * np.sin(2 * np.pi * experiment.primitive.times / 0.8)
+    assert np.abs(cycle.q[0, :, 0] - expected).max() < 0.005  # measured 0.0022: the noise is filtered, not imitated
