@@ -28,10 +28,13 @@ from fel.learner import FeedbackErrorLearner, torque_sensitivity
 from fel.primitive import Cycle, PrimitiveParameters, RhythmicPrimitive
 from fel.robot import Robot
 from fel.simulation import BatchPlant
+from fel.validation import check_gains, check_roles, nominal_configuration
 
 log = logging.getLogger(__name__)
 
 DEMO_PERIODS = 4  # periods of a generated (sine) demonstration
+LIMIT_OVERSHOOT = 0.25  # a joint this fraction of its URDF range past a limit counts as diverged [1]
+EFFORT_OVERSHOOT = 10.0  # a torque this many times the URDF effort limit counts as diverged [1]
 
 
 @dataclass
@@ -178,6 +181,11 @@ class Experiment:
                                           beta_z=p.beta_z, width=p.width)
         self.primitive = RhythmicPrimitive(self.params, self.dt)
         self.learn_dofs = np.array([i for i, j in enumerate(config.joints) if j.learn], dtype=int)
+        if config.walker is None:  # a legged robot's base joints are unactuated and its loop closes through contacts
+            check_roles(config, self.robot)
+            _, baselines = self.initial_weights(config.run.seed)
+            nominal = nominal_configuration(self.law, baselines, self.robot.nv)
+            check_gains(config, self.law, self.robot.mass_matrix(nominal))
 
     @property
     def steps_per_cycle(self) -> int:
@@ -266,11 +274,12 @@ class Experiment:
             masked = fb_log * law.error_mask
             error = masked @ actuation_t
             feedback[:, cycle] = np.abs(masked).sum(axis=2).mean(axis=1)
+            torque = u_ff + fb_log @ actuation_t
             was_diverged = diverged.copy()
-            newly = self._check_divergence(q_log, q, v, stabilizing) & ~was_diverged
+            newly = self._check_divergence(q_log, q, v, stabilizing, torque) & ~was_diverged
             for s in np.flatnonzero(newly):
                 diverged[s], diverged_cycle[s] = True, cycle
-                reasons[s] = self._divergence_reason(q_log[s], stabilizing)
+                reasons[s] = self._divergence_reason(q_log[s], stabilizing, torque[s])
                 log.warning("seed %d diverged in cycle %d: %s", seeds[s], cycle, reasons[s])
             feedback[was_diverged, cycle] = np.nan
             q[diverged], v[diverged] = q0[diverged], v0[diverged]  # park diverged seeds where dynamics are harmless
@@ -332,26 +341,67 @@ class Experiment:
                 chosen.add(int(item))
         return chosen
 
-    def _check_divergence(self, q_log: np.ndarray, q: np.ndarray, v: np.ndarray, stabilizing: np.ndarray
-                          ) -> np.ndarray:
+    def _check_divergence(self, q_log: np.ndarray, q: np.ndarray, v: np.ndarray, stabilizing: np.ndarray,
+                          torque: np.ndarray | None = None) -> np.ndarray:
+        """Seeds (S,) whose cycle left the meaningful region: a NaN state, a stabilized coordinate farther than
+        ``run.max_angle_error`` from its target, a joint far past its URDF limit, or (given the applied ``torque``
+        (S, N, nv)) a torque far beyond the URDF effort limit."""
         finite = np.isfinite(q_log).all(axis=(1, 2)) & np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
         bad = ~finite
-        if stabilizing.any():
-            with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore"):
+            if stabilizing.any():
                 y = self.law.coordinates(q_log)[:, :, stabilizing]
                 far = np.abs(y - self.law.target[stabilizing]) > self.config.run.max_angle_error
-            bad |= far.any(axis=(1, 2))
+                bad |= far.any(axis=(1, 2))
+            bad |= (self._limit_excess(q_log) > 0).any(axis=(1, 2))
+            if torque is not None:
+                bad |= (self._effort_excess(torque) > 0).any(axis=(1, 2))
         return bad
 
-    def _divergence_reason(self, q_log: np.ndarray, stabilizing: np.ndarray) -> str:
+    def _limit_excess(self, q: np.ndarray) -> np.ndarray:
+        """How far (..., nq) each joint is past its URDF limit beyond the allowed overshoot [rad or m]; joints
+        without a range (``lower == upper``) count as never past."""
+        lower, upper = self.robot.position_limits
+        span = upper - lower
+        has_range = np.isfinite(span) & (span > 0)
+        margin = LIMIT_OVERSHOOT * np.where(has_range, span, 0.0)
+        excess = np.maximum(lower - margin - q, q - upper - margin)
+        return np.where(has_range, excess, -np.inf)
+
+    def _effort_excess(self, torque: np.ndarray) -> np.ndarray:
+        """``|tau| - EFFORT_OVERSHOOT * effort`` (..., nv) [N m]; unactuated (effort 0) joints never count."""
+        effort = self.robot.effort_limit
+        return np.where(effort > 0, np.abs(torque) - EFFORT_OVERSHOOT * effort, -np.inf)
+
+    def _divergence_reason(self, q_log: np.ndarray, stabilizing: np.ndarray, torque: np.ndarray | None = None
+                           ) -> str:
+        """Why one seed's cycle (q_log (N, nq), torque (N, nv)) was judged diverged."""
         if not np.isfinite(q_log).all():
             return "the state became NaN/inf (the sampled loop is unstable: lower the gains or raise control.rate_hz)"
-        y = self.law.coordinates(q_log)[:, stabilizing]
-        deviation = np.abs(y - self.law.target[stabilizing])
-        k, j = np.unravel_index(int(np.argmax(deviation)), deviation.shape)
-        name = np.array(self.law.names)[stabilizing][j]
-        return (f"stabilized coordinate of '{name}' was {math.degrees(deviation[k, j]):.1f} deg from its target "
-                f"(limit run.max_angle_error = {self.config.run.max_angle_error} rad)")
+        names = self.robot.joint_names
+        if stabilizing.any():
+            y = self.law.coordinates(q_log)[:, stabilizing]
+            deviation = np.abs(y - self.law.target[stabilizing])
+            k, j = np.unravel_index(int(np.argmax(deviation)), deviation.shape)
+            if deviation[k, j] > self.config.run.max_angle_error:
+                name = np.array(self.law.names)[stabilizing][j]
+                return (f"stabilized coordinate of '{name}' was {math.degrees(deviation[k, j]):.1f} deg from its "
+                        f"target at step {k} (limit run.max_angle_error = {self.config.run.max_angle_error} rad)")
+        excess = self._limit_excess(q_log)
+        if (excess > 0).any():
+            k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
+            lower, upper = self.robot.position_limits
+            return (f"joint '{names[i]}' reached {q_log[k, i]:.3g} at step {k}, far past its URDF limits "
+                    f"[{lower[i]:.3g}, {upper[i]:.3g}] (allowed overshoot {LIMIT_OVERSHOOT:g} of the range)")
+        if torque is not None:
+            effort = self.robot.effort_limit
+            excess = self._effort_excess(torque)
+            if (excess > 0).any():
+                k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
+                return (f"joint '{names[i]}' needed a torque of {torque[k, i]:.4g} at step {k}, "
+                        f"{abs(torque[k, i]) / effort[i]:.3g} times its URDF effort limit {effort[i]:.4g} "
+                        f"(allowed {EFFORT_OVERSHOOT:g} times): lower the gains or slow the motion")
+        return "diverged (no single cause found)"
 
 
 def build_experiment(config: ExperimentConfig, threads: int = 1):

@@ -13,6 +13,8 @@ Symbols (shapes for a robot with ``nq`` configuration and ``nv`` velocity coordi
 from __future__ import annotations
 
 import logging
+import os
+import tempfile
 import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,9 +70,47 @@ def _check_urdf_text(path: Path, source: str | None) -> None:
                           "a URDF starts with <robot name=...>")
     for link in root.iter("link"):
         mass = link.find("inertial/mass")
-        if mass is not None and float(mass.get("value", "0")) <= 0:
+        if mass is None:
+            continue
+        try:
+            value = float(mass.get("value", "0"))
+        except ValueError:
+            raise ConfigError(str(path), None, f"malformed URDF: link '{link.get('name')}' has the mass "
+                                               f"{mass.get('value')!r}, not a number",
+                              "write <mass value=\"...\"/> in kg") from None
+        if value <= 0:
             raise ConfigError(str(path), None, f"link '{link.get('name')}' has a non-positive mass "
                                                f"{mass.get('value')}", "give every inertial a positive mass")
+
+
+def _build_model(path: Path) -> pin.Model:
+    """``pin.buildModelFromUrdf``, turning its bare "not a valid URDF model" into the parser's own reasons.
+
+    Pinocchio's URDF parser (urdfdom) writes why a file is invalid to the C-level stderr only, so that stream is
+    captured for the call and its ``Error:`` lines become the message.
+    """
+    with tempfile.TemporaryFile() as captured:
+        saved = os.dup(2)
+        os.dup2(captured.fileno(), 2)
+        try:
+            model, failure = pin.buildModelFromUrdf(str(path)), None
+        except (ValueError, RuntimeError) as exc:
+            model, failure = None, exc
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        output = captured.read().decode(errors="replace")
+    reasons = [line.split("Error:", 1)[1].strip() for line in output.splitlines() if "Error:" in line]
+    reasons = [r for r in reasons if r and "not initialized correctly" not in r] or reasons
+    if failure is not None:
+        reason = "; ".join(reasons) if reasons else str(failure)
+        raise ConfigError(str(path), None, f"malformed URDF: {reason}",
+                          "fix the URDF (every joint needs a known type, a parent and a child link that exist, "
+                          "and revolute/prismatic joints a <limit>)") from None
+    for reason in reasons:
+        log.warning("URDF parser on %s: %s", path, reason)
+    return model
 
 
 @dataclass(frozen=True)
@@ -102,12 +142,7 @@ class Robot:
         if not self.urdf.is_file():
             raise ConfigError(source, "robot.urdf", f"URDF file not found: {self.urdf}")
         _check_urdf_text(self.urdf, source)
-        try:
-            self.model = pin.buildModelFromUrdf(str(self.urdf))
-        except (ValueError, RuntimeError) as exc:
-            raise ConfigError(str(self.urdf), None, f"Pinocchio cannot load this URDF ({exc})",
-                              "check it with 'check_urdf' or yourdfpy; every joint needs a parent, a child and "
-                              "an axis") from None
+        self.model = _build_model(self.urdf)
         self.data = self.model.createData()
         if self.model.nq != self.model.nv:
             bad = [self.model.names[i] for i in range(1, self.model.njoints)
@@ -127,11 +162,20 @@ class Robot:
         return [self.model.names[i] for i in range(1, self.model.njoints)]
 
     @property
+    def fixed_joint_names(self) -> list[str]:
+        """Names of the URDF's fixed joints (Pinocchio keeps them as frames, not joints)."""
+        return [f.name for f in self.model.frames[1:] if f.type == pin.FrameType.FIXED_JOINT]
+
+    @property
     def frame_names(self) -> list[str]:
         return [frame.name for frame in self.model.frames]
 
     def joint_index(self, name: str, key: str | None = None, source: str | None = None) -> int:
         """Index of a 1-DoF joint in ``q`` and ``v``; an unknown name raises with the valid ones listed."""
+        if name in self.fixed_joint_names:
+            raise ConfigError(source, key, f"joint '{name}' is a fixed joint in {self.urdf.name}: it has no degree "
+                                           "of freedom to control",
+                              f"remove it from 'joints:'; the movable joints are: {', '.join(self.joint_names)}")
         if not self.model.existJointName(name) or name == "universe":
             raise ConfigError(source, key, f"joint '{name}' is not in {self.urdf.name}"
                                            f"{did_you_mean(name, self.joint_names)}",
@@ -151,7 +195,15 @@ class Robot:
 
     @property
     def effort_limit(self) -> np.ndarray:
+        """The URDF's ``<limit effort>`` per velocity coordinate [N m or N]; 0 marks an unactuated joint."""
         return np.array(self.model.effortLimit, dtype=float)
+
+    @property
+    def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The URDF's ``<limit lower upper>`` per configuration coordinate [rad or m] (``lower == upper``: none
+        given; exporters write zeros)."""
+        return (np.array(self.model.lowerPositionLimit, dtype=float),
+                np.array(self.model.upperPositionLimit, dtype=float))
 
     def neutral(self) -> np.ndarray:
         return np.array(pin.neutral(self.model), dtype=float)
