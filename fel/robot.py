@@ -78,9 +78,9 @@ def _check_urdf_text(path: Path, source: str | None) -> None:
             raise ConfigError(str(path), None, f"malformed URDF: link '{link.get('name')}' has the mass "
                                                f"{mass.get('value')!r}, not a number",
                               "write <mass value=\"...\"/> in kg") from None
-        if value <= 0:
-            raise ConfigError(str(path), None, f"link '{link.get('name')}' has a non-positive mass "
-                                               f"{mass.get('value')}", "give every inertial a positive mass")
+        if value < 0:
+            raise ConfigError(str(path), None, f"link '{link.get('name')}' has a negative mass "
+                                               f"{mass.get('value')}", "give every inertial a mass >= 0 [kg]")
 
 
 def _build_model(path: Path) -> pin.Model:
@@ -152,7 +152,24 @@ class Robot:
                               "make them 'revolute' with wide limits")
         self.nq = self.model.nq
         self.nv = self.model.nv
+        self._check_inertia()
         log.info("loaded %s: nq=%d, joints %s", self.urdf, self.nq, self.joint_names)
+
+    def _check_inertia(self) -> None:
+        """A joint that moves no mass (a massless leaf link, zero inertia about its axis) makes ``M`` singular and
+        ABA return NaN: refuse it. Massless links fixed to massive ones (sensor frames, tool flanges) are fine."""
+        if self.nv == 0:
+            return
+        mass = self.mass_matrix(self.neutral())
+        scale = max(float(np.abs(np.diag(mass)).max()), 1e-300)
+        if np.linalg.eigvalsh(mass).min() > 1e-10 * scale:
+            return
+        light = [self.joint_names[i] for i in range(self.nv) if mass[i, i] <= 1e-10 * scale]
+        which = f"joints {', '.join(light)} move" if light else "some combination of joints moves"
+        raise ConfigError(str(self.urdf), None, f"the mass matrix is singular: {which} no mass or inertia "
+                                                "(massless links at the end of a movable joint)",
+                          "give the links those joints carry a positive <mass> and <inertia>, or make the joints "
+                          "type=\"fixed\"")
 
     # ---------------------------------------------------------------- names and indices
 
