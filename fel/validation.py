@@ -50,11 +50,10 @@ def check_roles(config: ExperimentConfig, robot: Robot) -> None:
                           "type=\"fixed\" there")
     missing = [name for name in robot.joint_names if name not in configured]
     if missing:
-        raise ConfigError(source, "joints",
-                          f"the actuated joints {', '.join(missing)} of {robot.urdf.name} have no role",
-                          "give each a role under 'joints:', e.g. "
-                          f"'{missing[0]}: {{role: stabilize, target: {{angle: 0.0}}, kp: 10, kd: 1, "
-                          "init: {constant: {baseline: 0.0}}, learn: true}'")
+        which = f"joint {missing[0]} has" if len(missing) == 1 else f"joints {', '.join(missing)} have"
+        raise ConfigError(source, "joints", f"the actuated {which} no role (in {robot.urdf.name})",
+                          "give each a role under 'joints:'; to hold one still, e.g. "
+                          f"'{missing[0]}: {{role: track, kp: 10, kd: 1, init: {{constant: {{baseline: 0.0}}}}}}'")
 
 
 @dataclass(frozen=True)

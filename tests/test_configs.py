@@ -1,0 +1,41 @@
+"""Every config shipped in configs/ validates (`fel check`) and runs a few cycles (`fel run`) without diverging."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fel.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+
+
+def _skip_without_walker(path: Path) -> None:
+    if "walker" in (yaml.safe_load(path.read_text()) or {}) and importlib.util.find_spec("fel.walker") is None:
+        pytest.skip(f"{path.name} needs fel.walker (the legged-robot branch)")
+
+
+def test_there_are_configs():
+    assert len(CONFIGS) >= 3
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_config_checks(path, capsys):
+    _skip_without_walker(path)
+    assert main(["check", str(path)]) == 0
+    assert "ok" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_config_runs_a_few_cycles(path, tmp_path, capsys):
+    _skip_without_walker(path)
+    out = tmp_path / "run"
+    code = main(["run", str(path), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
+                 "--no-progress"])
+    assert code == 0, capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["diverged"] == [False, False]
+    assert all(f is not None and f > 0 for f in summary["first_cycle_feedback"])
