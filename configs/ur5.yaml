@@ -1,12 +1,13 @@
 # A robot nobody wrote for fel, by YAML only: the Universal Robots UR5 from example-robot-data (6 revolute joints,
-# 18.9 kg). The shoulder lift and elbow stir rhythmically (a 1 s oscillation learned by imitation, like the arm's
-# lower link); the two wrist joints that carry the tool, wrist_1 (pitch) and wrist_2 (yaw), start from random forward
+# 18.9 kg). The shoulder lift and elbow stir (a 1 s sine each, a quarter period apart, learned by imitation, like the
+# arm's lower link). The two wrist joints that carry the tool, wrist_1 and wrist_2, start from random forward
 # trajectories and are held at fixed joint angles by stabilizing PDs. Feedback error learning adapts their primitives
-# until the stabilizing feedback has (almost) nothing left to do: the learned feedforward cancels the torques the
-# stirring arm's motion and gravity put on the wrist. The base pan and the tool roll hold still (tracking a constant).
+# until the stabilizing feedback has (almost) nothing left to do: the learned feedforward cancels the torques that the
+# stirring arm and gravity put on the wrist. The base pan and the tool roll hold still (they track a constant).
 #
-# Why joint-angle targets: a link's world angle is a linear function of the joint angles only for a planar chain, and
-# the UR5's pan joint turns the plane of the lift, elbow and wrist_1 joints (fel refuses such a target).
+# Joint-angle targets, not a link's world angle: a world angle is a linear function of the joint angles only for a
+# planar chain, and the pan joint turns the plane of the lift, elbow and wrist_1 joints (fel refuses such a target).
+# 20 seeds x 500 cycles: last10/first at most 0.0026 (median 0.0006), see docs/add_robot.md.
 name: ur5
 robot:
   urdf: example-robot-data:ur5_robot

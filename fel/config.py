@@ -95,7 +95,7 @@ class PrimitiveConfig:
     n_basis: int = 10
     alpha_z: float = 25.0  # [1]
     beta_z: float = 6.25  # [1]
-    width: float | None = None  # von Mises concentration h [1]; None: (n_basis / pi)^2
+    width: float | None = None  # von Mises concentration h [1]; None: (n_basis / (2 pi))^2
 
 
 @dataclass(frozen=True)
