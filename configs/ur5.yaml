@@ -1,9 +1,10 @@
 # A robot nobody wrote for fel, by YAML only: the Universal Robots UR5 from example-robot-data (6 revolute joints,
-# 18.9 kg). The shoulder lift and elbow stir (a 1 s sine each, a quarter period apart, learned by imitation, like the
-# arm's lower link). The two wrist joints that carry the tool, wrist_1 and wrist_2, start from random forward
-# trajectories and are held at fixed joint angles by stabilizing PDs. Feedback error learning adapts their primitives
-# until the stabilizing feedback has (almost) nothing left to do: the learned feedforward cancels the torques that the
-# stirring arm and gravity put on the wrist. The base pan and the tool roll hold still (they track a constant).
+# 17 kg of moving links). The shoulder lift and elbow stir (a 1 s sine each, a quarter period apart, learned by
+# imitation, like the arm's lower link). The two wrist joints that carry the tool, wrist_1 and wrist_2, start from
+# random forward trajectories and are held at fixed joint angles by stabilizing PDs. Feedback error learning adapts
+# their primitives until the stabilizing feedback has (almost) nothing left to do: the learned feedforward cancels the
+# torques that the stirring arm and gravity put on the wrist. The base pan and the tool roll hold still (they track a
+# constant).
 #
 # Joint-angle targets, not a link's world angle: a world angle is a linear function of the joint angles only for a
 # planar chain, and the pan joint turns the plane of the lift, elbow and wrist_1 joints (fel refuses such a target).
