@@ -22,7 +22,8 @@ from fel.validation import estimate_loops, nominal_configuration, sampled_pd_tra
 ROOT = Path(__file__).resolve().parent.parent
 ARM = ROOT / "configs" / "arm.yaml"
 ARM_URDF = ROOT / "robots" / "two_link_arm.urdf"
-ELBOW_LIMIT = '<limit lower="-6.2832" upper="6.2832" effort="500" velocity="50"/>\n  </joint>\n  <joint name="tip_joint"'
+ELBOW_LIMIT = ('<limit lower="-6.2832" upper="6.2832" effort="500" velocity="50"/>\n  </joint>\n'
+               '  <joint name="tip_joint"')  # the elbow's limit: the last one before the fixed tip joint
 
 
 def arm_config(tmp_path: Path, edit=None, urdf: str | None = None) -> Path:
