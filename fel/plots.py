@@ -6,6 +6,8 @@ Functions take ``ax=None`` (or axes), draw, and return the figure; they never ca
 
 from __future__ import annotations
 
+import warnings
+
 import matplotlib
 
 matplotlib.use("Agg")  # headless: the CLI writes PNG files
@@ -40,7 +42,8 @@ def plot_feedback(time: np.ndarray, feedback: np.ndarray, label: str):
     ``feedback`` is (S, cycles); NaN (diverged seeds) are left out of the statistics.
     """
     figure, axes = plt.subplots(1, 2, figsize=(10, 3.6))
-    with np.errstate(invalid="ignore"):
+    with warnings.catch_warnings():  # cycles after every seed diverged are all NaN: they stay NaN, unplotted
+        warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(feedback, axis=0)
         std = np.nanstd(feedback, axis=0)
     for ax, log_scale in zip(axes, (False, True)):
