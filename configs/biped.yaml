@@ -50,6 +50,7 @@ control:
 learning:
   error: all                  # underactuated robot (paper Sec. II-D): the sum of squares of all three feedbacks
   gradient: full              # df/dtheta with its position and velocity terms (Eq. 10 keeps only M dqdd/dtheta)
+  update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md)
   skip_cycles: 1
   step: {rule: normalized, eta: 0.25}   # eta 1.0 diverges (docs/biped.md)
 run:
@@ -72,5 +73,4 @@ walker:
     stance_ankle: [1, 1, 1]   # the ground's torque on the stance leg carries the sum (angular momentum about the foot)
     stance_hip: [0, -1, -1]   # the stance hip carries the reaction of the swing leg and the torso
     swing_hip: [0, 1, 0]      # the swing hip drives the swing leg
-  update: online              # Eq. 10 every control step; per_cycle (the core's rule) makes force spikes (docs/biped.md)
   fall: {min_hip_height: 0.8, max_torso_angle: pi/2}

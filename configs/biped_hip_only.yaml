@@ -42,6 +42,7 @@ control:
 learning:
   error: all
   gradient: full
+  update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md)
   skip_cycles: 1
   step: {rule: normalized, eta: 0.25}
 run:
@@ -63,5 +64,4 @@ walker:
   actuators:
     stance_hip: [0, -1, -1]
     swing_hip: [0, 1, 0]
-  update: online
   fall: {min_hip_height: 0.8, max_torso_angle: pi/2}

@@ -25,13 +25,16 @@ from fel.controller import FeedbackLaw, build_feedback_law, initial_plant_state
 from fel.errors import ConfigError
 from fel.imitation import estimate_period, fit_fourier, imitate
 from fel.learner import FeedbackErrorLearner, torque_sensitivity
-from fel.primitive import Cycle, PrimitiveParameters, RhythmicPrimitive
+from fel.primitive import Cycle, PrimitiveParameters, PrimitiveState, RhythmicPrimitive
 from fel.robot import Robot
 from fel.simulation import BatchPlant
+from fel.validation import check_gains, check_roles, nominal_configuration
 
 log = logging.getLogger(__name__)
 
 DEMO_PERIODS = 4  # periods of a generated (sine) demonstration
+LIMIT_OVERSHOOT = 0.25  # a joint this fraction of its URDF range past a limit counts as diverged [1]
+EFFORT_OVERSHOOT = 10.0  # a torque this many times the URDF effort limit counts as diverged [1]
 
 
 @dataclass
@@ -52,6 +55,7 @@ class SavedCycle:
     u_ff: np.ndarray
     u_fb: np.ndarray
     error: np.ndarray
+    q_d: np.ndarray | None = None  # (S, N, n_dof) the primitives' own output (for the arm: the joints' q_d)
 
 
 @dataclass
@@ -77,6 +81,7 @@ class RunResult:
     theta_final: np.ndarray
     step_sizes: np.ndarray  # (S, cycles) alpha_h, 0 where no update
     saved: dict[int, SavedCycle] = field(default_factory=dict)
+    primitive_names: tuple[str, ...] = ()  # what each primitive DoF drives (the arm: joint names)
     extra_summary: dict = field(default_factory=dict)  # more summary.json entries (JSON-ready), e.g. contact stats
     extra_rollouts: dict = field(default_factory=dict)  # more rollouts.npz arrays, leading axes (S, C, N)
 
@@ -101,6 +106,13 @@ def midpoint(traj: Cycle, dt: float) -> Cycle:
     q, qd, qdd = shift(traj.q, traj.qd, traj.qdd, axis=1)
     dq, dqd, dqdd = shift(traj.dq, traj.dqd, traj.dqdd, axis=0)
     return Cycle(q=q, qd=qd, qdd=qdd, dq=dq, dqd=dqd, dqdd=dqdd, end=traj.end)
+
+
+def midpoint_step(step: Cycle, qdd_next: np.ndarray, dqdd_next: np.ndarray, dt: float) -> Cycle:
+    """:func:`midpoint` for a single step (S, 1, n_dof), given the next step's acceleration and its sensitivity."""
+    return Cycle(q=step.q + 0.5 * dt * step.qd + 0.125 * dt**2 * step.qdd, qd=step.qd + 0.5 * dt * step.qdd,
+                 qdd=0.5 * (step.qdd + qdd_next[:, None]), dq=step.dq + 0.5 * dt * step.dqd + 0.125 * dt**2 * step.dqdd,
+                 dqd=step.dqd + 0.5 * dt * step.dqdd, dqdd=0.5 * (step.dqdd + dqdd_next[None]), end=step.end)
 
 
 def resolve_period(config: ExperimentConfig, rng: np.random.Generator | None = None) -> float:
@@ -178,6 +190,11 @@ class Experiment:
                                           beta_z=p.beta_z, width=p.width)
         self.primitive = RhythmicPrimitive(self.params, self.dt)
         self.learn_dofs = np.array([i for i, j in enumerate(config.joints) if j.learn], dtype=int)
+        if config.walker is None:  # a legged robot's base joints are unactuated and its loop closes through contacts
+            check_roles(config, self.robot)
+            _, baselines = self.initial_weights(config.run.seed)
+            nominal = nominal_configuration(self.law, baselines, self.robot.nv)
+            check_gains(config, self.law, self.robot.mass_matrix(nominal))
 
     @property
     def steps_per_cycle(self) -> int:
@@ -211,8 +228,10 @@ class Experiment:
     # ---------------------------------------------------------------- simulation
 
     def run(self, seeds: list[int], cycles: int | None = None,
-            progress: Callable[[int], None] | None = None) -> RunResult:
-        """Simulate ``cycles`` periods for each seed (as one batch) with learning; ``progress(cycle)`` after each."""
+            progress: Callable[[int], None] | None = None,
+            on_step: Callable[[np.ndarray, np.ndarray], None] | None = None) -> RunResult:
+        """Simulate ``cycles`` periods for each seed (as one batch) with learning; ``progress(cycle)`` after each
+        cycle, ``on_step(q, q_desired)`` (S, nq) after each control step (a live viewer)."""
         config = self.config
         cycles = cycles or config.run.cycles
         law, robot = self.law, self.robot
@@ -246,31 +265,50 @@ class Experiment:
         q_log = np.zeros((n_seeds, n_steps, nv))
         v_log = np.zeros((n_seeds, n_steps, nv))
         fb_log = np.zeros((n_seeds, n_steps, len(law.names)))
+        online = config.learning.update == "online"
+        curvature = None  # online: the normalizer sum_k J_k^T P J_k of the previous cycle
         for cycle in range(cycles):
-            traj = self.primitive.cycle(theta, g, state)
-            feed = traj if config.control.feedforward == "sample" else midpoint(traj, dt)
-            q_des, v_des, a_des = self._full_configuration(traj)
-            q_ff, v_ff, a_ff = (q_des, v_des, a_des) if feed is traj else self._full_configuration(feed)
-            u_ff = plant.inverse_dynamics(q_ff, v_ff, a_ff)
-            base = law.feedback_base(traj.q, traj.qd)
+            learning = config.learning.skip_cycles <= cycle < cycles - 1
+            if online:
+                plan = self._online_plan(n_seeds, n_steps)
+                size = len(self.learn_dofs) * self.params.n_basis
+                pending = np.zeros((n_seeds, size, size))
+            else:
+                traj = self.primitive.cycle(theta, g, state)
+                plan = self._cycle_plan(traj, plant)
+            q_des, v_des, u_ff, base = plan["q_des"], plan["v_des"], plan["u_ff"], plan["base"]
             if q is None:
-                q, v = initial_plant_state(law, traj.q[:, 0], traj.qd[:, 0], nv)
+                y0 = state if online else PrimitiveState(traj.q[:, 0], traj.qd[:, 0], None, None)
+                q, v = initial_plant_state(law, y0.q, y0.qd, nv)
                 q0, v0 = q.copy(), v.copy()
             for k in range(n_steps):
+                if online:
+                    state = self._online_step(plan, k, theta, g, state, plant)
                 q_log[:, k] = q
                 v_log[:, k] = v
                 u_fb = base[:, k] - q @ gain_q_t - v @ gain_v_t
                 fb_log[:, k] = u_fb
                 plant.step(q, v, u_ff[:, k] + u_fb @ actuation_t, dt, substeps)
+                if on_step is not None:
+                    on_step(q, q_des[:, k])
+                if online:
+                    jac = self._torque_sensitivity(*plan["feed_step"], learn_joints)  # (S, 1, nv, n_l, n_b)
+                    pending += learner.curvature(jac)
+                    if learning and curvature is not None:
+                        error_k = ((u_fb * law.error_mask) @ actuation_t)[:, None]
+                        error_k[diverged] = 0.0
+                        update = learner.update(theta, jac, error_k, ~diverged, curvature, count=k == n_steps - 1)
+                        step_sizes[:, cycle] = update.alpha
 
             masked = fb_log * law.error_mask
             error = masked @ actuation_t
             feedback[:, cycle] = np.abs(masked).sum(axis=2).mean(axis=1)
+            torque = u_ff + fb_log @ actuation_t
             was_diverged = diverged.copy()
-            newly = self._check_divergence(q_log, q, v, stabilizing) & ~was_diverged
+            newly = self._check_divergence(q_log, q, v, stabilizing, torque) & ~was_diverged
             for s in np.flatnonzero(newly):
                 diverged[s], diverged_cycle[s] = True, cycle
-                reasons[s] = self._divergence_reason(q_log[s], stabilizing)
+                reasons[s] = self._divergence_reason(q_log[s], stabilizing, torque[s])
                 log.warning("seed %d diverged in cycle %d: %s", seeds[s], cycle, reasons[s])
             feedback[was_diverged, cycle] = np.nan
             q[diverged], v[diverged] = q0[diverged], v0[diverged]  # park diverged seeds where dynamics are harmless
@@ -280,16 +318,20 @@ class Experiment:
             if cycle in save:
                 saved[cycle] = SavedCycle(index=cycle, t=(cycle * n_steps + np.arange(n_steps)) * dt,
                                           q=q_log.copy(), v=v_log.copy(), q_desired=q_des, v_desired=v_des,
-                                          u_ff=u_ff, u_fb=fb_log @ actuation_t, error=error)
+                                          u_ff=u_ff, u_fb=fb_log @ actuation_t, error=error,
+                                          q_d=q_des[:, :, law.joints])
             if cycle == cycles - 1:
                 y_des = law.coordinates(q_des)[:, :, stabilizing]
                 target_error = np.abs(y_des - law.target[stabilizing]).max(axis=(1, 2)) if stabilizing.any() \
                     else np.zeros(n_seeds)
-            if cycle >= config.learning.skip_cycles and cycle < cycles - 1:
-                jac = self._torque_sensitivity(q_ff, v_ff, a_ff, feed, learn_joints)
-                update = learner.update(theta, jac, error, active)
-                step_sizes[:, cycle] = update.alpha
-            state = traj.end
+            if online:
+                curvature = pending
+            else:
+                if learning:
+                    jac = self._torque_sensitivity(*plan["feed"], learn_joints)
+                    update = learner.update(theta, jac, error, active)
+                    step_sizes[:, cycle] = update.alpha
+                state = traj.end
             if progress is not None:
                 progress(cycle)
 
@@ -297,7 +339,45 @@ class Experiment:
         return RunResult(seeds=list(seeds), cycles=cycles, period=self.period, dt=dt, feedback_per_cycle=feedback,
                          diverged=diverged, diverged_cycle=diverged_cycle, divergence_reason=reasons,
                          target_error=target_error, theta_initial=theta_initial, theta_final=theta.copy(),
-                         step_sizes=step_sizes, saved=saved)
+                         step_sizes=step_sizes, saved=saved, primitive_names=law.names)
+
+    # ---------------------------------------------------------------- the desired trajectory of a cycle
+
+    def _cycle_plan(self, traj: Cycle, plant: BatchPlant) -> dict:
+        """Per-cycle updates: the whole cycle's desired trajectory, ``u_ff`` and feedback references at once."""
+        feed = traj if self.config.control.feedforward == "sample" else midpoint(traj, self.dt)
+        q_des, v_des, a_des = self._full_configuration(traj)
+        q_ff, v_ff, a_ff = (q_des, v_des, a_des) if feed is traj else self._full_configuration(feed)
+        return {"q_des": q_des, "v_des": v_des, "u_ff": plant.inverse_dynamics(q_ff, v_ff, a_ff),
+                "base": self.law.feedback_base(traj.q, traj.qd), "feed": (q_ff, v_ff, a_ff, feed)}
+
+    def _online_plan(self, n_seeds: int, n_steps: int) -> dict:
+        """Online updates: buffers that :meth:`_online_step` fills one control step at a time."""
+        nv, n_roles = self.robot.nv, len(self.law.names)
+        return {"q_des": np.zeros((n_seeds, n_steps, nv)), "v_des": np.zeros((n_seeds, n_steps, nv)),
+                "u_ff": np.zeros((n_seeds, n_steps, nv)), "base": np.zeros((n_seeds, n_steps, n_roles))}
+
+    def _online_step(self, plan: dict, k: int, theta, g, state: PrimitiveState, plant: BatchPlant
+                     ) -> PrimitiveState:
+        """Fill step ``k`` of an online plan from the primitive's current state and weights; returns the next
+        state (the weights held over this step)."""
+        primitive = self.primitive
+        qdd, dqdd = primitive.sample(theta, g, state, k)
+        following = primitive.advance(theta, g, state, k)
+        cycle = Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None], dq=state.dq[None],
+                      dqd=state.dqd[None], dqdd=dqdd[None], end=following)
+        if self.config.control.feedforward == "midpoint":
+            qdd_next, dqdd_next = primitive.sample(theta, g, following, k + 1)
+            cycle = midpoint_step(cycle, qdd_next, dqdd_next, self.dt)
+        q_des, v_des, _ = self._full_configuration(Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None],
+                                                         dq=None, dqd=None, dqdd=None, end=None))
+        feed = self._full_configuration(cycle)
+        plan["q_des"][:, k] = q_des[:, 0]
+        plan["v_des"][:, k] = v_des[:, 0]
+        plan["u_ff"][:, k] = plant.inverse_dynamics(*feed)[:, 0]
+        plan["base"][:, k] = self.law.feedback_base(state.q[:, None], state.qd[:, None])[:, 0]
+        plan["feed_step"] = (*feed, cycle)
+        return following
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
         """For Fig. 3: the first learning joint's forward trajectory and system output over a saved cycle [rad],
@@ -332,26 +412,67 @@ class Experiment:
                 chosen.add(int(item))
         return chosen
 
-    def _check_divergence(self, q_log: np.ndarray, q: np.ndarray, v: np.ndarray, stabilizing: np.ndarray
-                          ) -> np.ndarray:
+    def _check_divergence(self, q_log: np.ndarray, q: np.ndarray, v: np.ndarray, stabilizing: np.ndarray,
+                          torque: np.ndarray | None = None) -> np.ndarray:
+        """Seeds (S,) whose cycle left the meaningful region: a NaN state, a stabilized coordinate farther than
+        ``run.max_angle_error`` from its target, a joint far past its URDF limit, or (given the applied ``torque``
+        (S, N, nv)) a torque far beyond the URDF effort limit."""
         finite = np.isfinite(q_log).all(axis=(1, 2)) & np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
         bad = ~finite
-        if stabilizing.any():
-            with np.errstate(invalid="ignore"):
+        with np.errstate(invalid="ignore"):
+            if stabilizing.any():
                 y = self.law.coordinates(q_log)[:, :, stabilizing]
                 far = np.abs(y - self.law.target[stabilizing]) > self.config.run.max_angle_error
-            bad |= far.any(axis=(1, 2))
+                bad |= far.any(axis=(1, 2))
+            bad |= (self._limit_excess(q_log) > 0).any(axis=(1, 2))
+            if torque is not None:
+                bad |= (self._effort_excess(torque) > 0).any(axis=(1, 2))
         return bad
 
-    def _divergence_reason(self, q_log: np.ndarray, stabilizing: np.ndarray) -> str:
+    def _limit_excess(self, q: np.ndarray) -> np.ndarray:
+        """How far (..., nq) each joint is past its URDF limit beyond the allowed overshoot [rad or m]; joints
+        without a range (``lower == upper``) count as never past."""
+        lower, upper = self.robot.position_limits
+        span = upper - lower
+        has_range = np.isfinite(span) & (span > 0)
+        margin = LIMIT_OVERSHOOT * np.where(has_range, span, 0.0)
+        excess = np.maximum(lower - margin - q, q - upper - margin)
+        return np.where(has_range, excess, -np.inf)
+
+    def _effort_excess(self, torque: np.ndarray) -> np.ndarray:
+        """``|tau| - EFFORT_OVERSHOOT * effort`` (..., nv) [N m]; unactuated (effort 0) joints never count."""
+        effort = self.robot.effort_limit
+        return np.where(effort > 0, np.abs(torque) - EFFORT_OVERSHOOT * effort, -np.inf)
+
+    def _divergence_reason(self, q_log: np.ndarray, stabilizing: np.ndarray, torque: np.ndarray | None = None
+                           ) -> str:
+        """Why one seed's cycle (q_log (N, nq), torque (N, nv)) was judged diverged."""
         if not np.isfinite(q_log).all():
             return "the state became NaN/inf (the sampled loop is unstable: lower the gains or raise control.rate_hz)"
-        y = self.law.coordinates(q_log)[:, stabilizing]
-        deviation = np.abs(y - self.law.target[stabilizing])
-        k, j = np.unravel_index(int(np.argmax(deviation)), deviation.shape)
-        name = np.array(self.law.names)[stabilizing][j]
-        return (f"stabilized coordinate of '{name}' was {math.degrees(deviation[k, j]):.1f} deg from its target "
-                f"(limit run.max_angle_error = {self.config.run.max_angle_error} rad)")
+        names = self.robot.joint_names
+        if stabilizing.any():
+            y = self.law.coordinates(q_log)[:, stabilizing]
+            deviation = np.abs(y - self.law.target[stabilizing])
+            k, j = np.unravel_index(int(np.argmax(deviation)), deviation.shape)
+            if deviation[k, j] > self.config.run.max_angle_error:
+                name = np.array(self.law.names)[stabilizing][j]
+                return (f"stabilized coordinate of '{name}' was {math.degrees(deviation[k, j]):.1f} deg from its "
+                        f"target at step {k} (limit run.max_angle_error = {self.config.run.max_angle_error} rad)")
+        excess = self._limit_excess(q_log)
+        if (excess > 0).any():
+            k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
+            lower, upper = self.robot.position_limits
+            return (f"joint '{names[i]}' reached {q_log[k, i]:.3g} at step {k}, far past its URDF limits "
+                    f"[{lower[i]:.3g}, {upper[i]:.3g}] (allowed overshoot {LIMIT_OVERSHOOT:g} of the range)")
+        if torque is not None:
+            effort = self.robot.effort_limit
+            excess = self._effort_excess(torque)
+            if (excess > 0).any():
+                k, i = np.unravel_index(int(np.argmax(excess)), excess.shape)
+                return (f"joint '{names[i]}' needed a torque of {torque[k, i]:.4g} at step {k}, "
+                        f"{abs(torque[k, i]) / effort[i]:.3g} times its URDF effort limit {effort[i]:.4g} "
+                        f"(allowed {EFFORT_OVERSHOOT:g} times): lower the gains or slow the motion")
+        return "diverged (no single cause found)"
 
 
 def build_experiment(config: ExperimentConfig, threads: int = 1):

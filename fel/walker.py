@@ -4,7 +4,7 @@ Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still
 
 1. gait clock: the stance leg is ``first_stance`` in the first half of each walk cycle and the other leg in the
    second; at each half-cycle boundary the plant switches legs (:mod:`fel.walker_plant`);
-2. the primitives (one per leg, one for the torso; :mod:`fel.primitive_stepper`) give the desired absolute angles
+2. the primitives (one per leg, one for the torso; advanced one control step at a time) give the desired absolute angles
    ``th_d``, relabeled into roles (stance, swing, torso);
 3. feedback ``u_fb`` (3,) [N m] on the absolute angles (Eq. 3): tracking for the legs, stabilizing for the torso
    (target angle, desired rate 0);
@@ -15,10 +15,9 @@ Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still
    actuator ``B_theta T = I`` (every torque is delivered); with the hips alone it cannot be (see docs/biped.md);
 6. the plant moves by RK4 with the stance foot pinned; the ground force is recorded;
 7. learning (Eq. 10 with the cost of Eq. 5 summed over all three feedbacks): with ``J_k = df/dtheta_torso`` (3, nb)
-   and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` every step (``walker.update: online``) or summed over
-   the cycle once at its end (``per_cycle``, the core's rule; ``spread`` applies that sum in N increments over the
-   next cycle). ``alpha = eta / lambda_max(sum_k J_k^T J_k)`` of the previous cycle (online) or of this cycle
-   (per_cycle, spread), see :mod:`fel.learner`.
+   and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` at every control step (``learning.update: online``,
+   ``alpha = eta / lambda_max(sum_k J_k^T J_k)`` of the previous cycle) or summed over the cycle once at its end
+   (``per_cycle``, the core's rule, which makes ``qdd_d`` jump at each cycle boundary), see :mod:`fel.learner`.
 
 A fall (hip below ``walker.fall.min_hip_height``, torso farther than ``max_torso_angle`` from the vertical, or the
 dynamics failing) ends that seed's run; it is recorded (``fell``, ``fell_time_s``, ``fall_reason``), never raised.
@@ -34,11 +33,10 @@ import numpy as np
 
 from fel.config import ExperimentConfig
 from fel.errors import ConfigError
-from fel.experiment import Experiment, RunResult, SavedCycle, resolve_period
+from fel.experiment import Experiment, RunResult, SavedCycle, midpoint_step, resolve_period
 from fel.learner import FeedbackErrorLearner
 from fel.pinned import PinnedStance
-from fel.primitive import PrimitiveParameters, RhythmicPrimitive
-from fel.primitive_stepper import PrimitiveStepper, Sensitivities
+from fel.primitive import Cycle, PrimitiveParameters, RhythmicPrimitive
 from fel.robot import Robot
 from fel.walker_config import ACTUATORS, ANGLES, WalkerConfig
 from fel.walker_plant import WalkerPlant
@@ -81,6 +79,9 @@ class WalkerExperiment:
                               "name each joint once: three base joints and one hip per leg")
         self.legs = tuple(walker.legs)  # (left, right): index 0 / 1 in stance_foot
         self.feet = {leg: cfg.foot for leg, cfg in walker.legs.items()}
+        self.contact_frames = tuple(self.feet[leg] for leg in self.legs)  # indexed by rollouts' stance_foot
+        first = walker.first_stance
+        self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
         self.pinned = PinnedStance(robot.model, base, hips, self.feet)
         self.plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
         self.base_z, self.base_pitch = base[1], base[2]
@@ -99,15 +100,10 @@ class WalkerExperiment:
         self.params = PrimitiveParameters(period=self.period, n_basis=p.n_basis, alpha_z=p.alpha_z, beta_z=p.beta_z,
                                           width=p.width)
         self.primitive = RhythmicPrimitive(self.params, self.dt)
-        self.stepper = PrimitiveStepper(self.primitive)
         if self.primitive.steps % 2:
             raise ConfigError(source, "primitive.period", f"a walk cycle of {self.primitive.steps} control steps "
                                                           "cannot be split into two steps of whole control periods",
                               "choose period * control.rate_hz even")
-        if walker.update == "online" and config.learning.skip_cycles < 1:
-            raise ConfigError(source, "learning.skip_cycles", "online updates take their step size from the "
-                                                              "previous cycle, so the first cycle cannot learn",
-                              "set learning.skip_cycles: 1 (or more)")
         self.learn_dofs = np.array([TORSO])
 
         # actuation: T (n_act, 3) from the config; B_theta (3, n_act) what each actuator puts on the angles
@@ -182,35 +178,32 @@ class WalkerExperiment:
 
     # ---------------------------------------------------------------- simulation
 
-    def run(self, seeds: list[int], cycles: int | None = None,
-            progress: Callable[[int], None] | None = None) -> RunResult:
-        """Walk ``cycles`` walk cycles for each seed with learning; ``progress(cycle)`` after each."""
+    def run(self, seeds: list[int], cycles: int | None = None, progress: Callable[[int], None] | None = None,
+            on_step: Callable[[np.ndarray, np.ndarray], None] | None = None) -> RunResult:
+        """Walk ``cycles`` walk cycles for each seed with learning; ``progress(cycle)`` after each cycle,
+        ``on_step(q, q_desired)`` (S, nq) after each control step (a live viewer)."""
         config, walker, pinned, plant = self.config, self.walker, self.pinned, self.plant
         cycles = cycles or config.run.cycles
         n_seeds, nv, n_steps = len(seeds), self.robot.nv, self.primitive.steps
         dt, substeps, half = self.dt, config.control.substeps, n_steps // 2
         midpoint = config.control.feedforward == "midpoint"
         full = config.learning.gradient == "full"
-        online = walker.update == "online"
-        spread = walker.update == "spread"
-        pending = np.zeros((n_seeds, self.params.n_basis))
+        online = config.learning.update == "online"
         first = walker.first_stance
 
         initial = [self.initial_weights(seed) for seed in seeds]
         theta = np.stack([w for w, _ in initial])
         g = np.stack([b for _, b in initial])
         theta_initial = theta.copy()
-        start = self.primitive.settle(theta, g)
-        sens = self.stepper.sensitivities(start)
-        sens_ff = _shift(sens, dt) if midpoint else sens
-        pq, pqd = start.q.copy(), start.qd.copy()  # primitive state (S, 3): first-stance leg, other leg, torso
+        primitive = self.primitive
+        pstate = primitive.settle(theta, g)  # (S, 3): first-stance leg, other leg, torso; sensitivities (n_basis,)
 
         learner = FeedbackErrorLearner(config.learning.step, self.learn_dofs, np.eye(3))
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))  # pinned stance foot (x, z) [m]
         for s in range(n_seeds):
-            angles = np.array([pq[s, 0], pq[s, 1], self.target])
-            rates = np.array([pqd[s, 0], pqd[s, 1], 0.0])
+            angles = np.array([pstate.q[s, 0], pstate.q[s, 1], self.target])
+            rates = np.array([pstate.qd[s, 0], pstate.qd[s, 1], 0.0])
             state = pinned.state(angles, rates, np.zeros(3), first, foot[s])
             q[s], v[s] = state.q, state.v
 
@@ -237,19 +230,18 @@ class WalkerExperiment:
             ("q", (nv,)), ("v", (nv,)), ("q_desired", (nv,)), ("v_desired", (nv,)), ("u_ff", (nv,)),
             ("u_fb", (nv,)), ("error", (nv,)), ("angles", (3,)), ("angles_desired", (3,)),
             ("feedback_angles", (3,)), ("feedforward_angles", (3,)), ("actuator_torque", (len(self.actuator_names),)),
-            ("contact_force", (2,)), ("normal", ()), ("friction", ()))}
+            ("contact_force", (2,)), ("normal", ()), ("friction", ()), ("q_d", (3,)))}
         stance_log = np.zeros((n_seeds, n_steps), dtype=np.int8)
         jac_log = np.zeros((n_seeds, n_steps, 3, 1, self.params.n_basis))
         error_log = np.zeros((n_seeds, n_steps, 3))
-        previous_jac = None
+        curvature = None  # online: the normalizer sum_k J_k^T J_k of the previous cycle
+        n_coef = self.params.n_basis
         u_ff = np.zeros((n_seeds, 3))
         d_acc, d_pos, d_vel = (np.zeros((n_seeds, 3)) for _ in range(3))
 
         for cycle in range(cycles):
-            learning = cycle >= config.learning.skip_cycles
-            alpha = np.zeros(n_seeds)
-            if online and learning and previous_jac is not None:
-                alpha = learner.step_size(previous_jac) * active
+            learning = config.learning.skip_cycles <= cycle < cycles - 1  # as the core: the last cycle only measures
+            pending = np.zeros((n_seeds, n_coef, n_coef))
             for log_array in logs.values():
                 log_array.fill(np.nan)
             jac_log.fill(0.0)
@@ -260,17 +252,15 @@ class WalkerExperiment:
                 if k in (0, half) and (cycle, k) != (0, 0):
                     self._switch(q, v, foot, stance, active, steps, step_min_normal, step_max_friction,
                                  step_foot_start, max_slip)
-                # 2. desired angles, relabeled into (stance, swing, torso)
-                pqdd = self.stepper.accelerations(pq, pqd, theta, g, k)
-                pq_next, pqd_next = self.stepper.advance(pq, pqd, theta, g, k)
+                # 2. desired angles (the primitives one step at a time), relabeled into (stance, swing, torso)
+                qdd, dqdd = primitive.sample(theta, g, pstate, k)
+                following = primitive.advance(theta, g, pstate, k)
+                here = Cycle(q=pstate.q[:, None], qd=pstate.qd[:, None], qdd=qdd[:, None], dq=pstate.dq[None],
+                             dqd=pstate.dqd[None], dqdd=dqdd[None], end=following)
+                feed = midpoint_step(here, *primitive.sample(theta, g, following, k + 1), dt) if midpoint else here
                 order = [0, 1, 2] if stance == first else [1, 0, 2]
-                des, des_d, des_dd = pq[:, order], pqd[:, order], pqdd[:, order]
-                if midpoint:
-                    pqdd_next = self.stepper.accelerations(pq_next, pqd_next, theta, g, (k + 1) % n_steps)
-                    ff = (pq + 0.5 * dt * pqd + 0.125 * dt**2 * pqdd, pqd + 0.5 * dt * pqdd, 0.5 * (pqdd + pqdd_next))
-                    ff = tuple(x[:, order] for x in ff)
-                else:
-                    ff = (des, des_d, des_dd)
+                des, des_d = pstate.q[:, order], pstate.qd[:, order]
+                ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order])
                 # 3. feedback on the measured absolute angles
                 angle_map = pinned.angle_map(stance)
                 th, th_d = q @ angle_map.T, v @ angle_map.T
@@ -281,9 +271,9 @@ class WalkerExperiment:
                     u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
                     if full:
                         d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
-                jac = d_acc[:, :, None] * sens_ff.dqdd[k]
+                jac = d_acc[:, :, None] * feed.dqdd[0]  # (S, 3, n_basis)
                 if full:
-                    jac = jac + d_pos[:, :, None] * sens_ff.dq[k] + d_vel[:, :, None] * sens_ff.dqd[k]
+                    jac = jac + d_pos[:, :, None] * feed.dq[0] + d_vel[:, :, None] * feed.dqd[0]
                 # 5. actuators and generalized force
                 u_act = (u_ff + u_fb) @ self.mapping.T
                 forces = self._actuator_forces[stance]
@@ -299,6 +289,7 @@ class WalkerExperiment:
                 logs["angles"][:, k], logs["angles_desired"][:, k] = th, des
                 logs["feedback_angles"][:, k], logs["feedforward_angles"][:, k] = u_fb, u_ff
                 logs["actuator_torque"][:, k] = u_act
+                logs["q_d"][:, k] = pstate.q
                 stance_log[:, k] = leg_index
                 for log_array in logs.values():  # seeds that have fallen: nothing to record
                     log_array[~active, k] = np.nan
@@ -319,16 +310,21 @@ class WalkerExperiment:
                         self._fall(s, cycle, k, reason, active, fell_time, fell_cycle, reasons, seeds)
                     else:
                         max_actuator[s] = np.maximum(max_actuator[s], np.abs(u_act[s]))
-                # 7. learning
+                if on_step is not None:
+                    on_step(q, q_des)
+                # 7. learning (the primitives' state moves on with the weights held over this step)
                 error[~active] = 0.0
                 jac[~active] = 0.0
                 jac_log[:, k, :, 0, :] = jac
                 error_log[:, k] = error
-                pq, pqd = pq_next, pqd_next
-                if online and learning:
-                    theta[:, TORSO, :] += alpha[:, None] * np.einsum("si,sib->sb", error, jac)
-                elif spread:
-                    theta[:, TORSO, :] += pending * active[:, None]
+                pstate = following
+                if online:
+                    jac_k = jac_log[:, k:k + 1]
+                    pending += learner.curvature(jac_k)
+                    if learning and curvature is not None:
+                        update = learner.update(theta, jac_k, error_log[:, k:k + 1], active, curvature,
+                                                count=k == n_steps - 1)
+                        step_sizes[:, cycle] = update.alpha
 
             # end of cycle
             feedback_row = np.abs(logs["feedback_angles"] * self.error_mask).sum(axis=2)
@@ -337,21 +333,14 @@ class WalkerExperiment:
                 min_normal_cycle[:, cycle] = np.nanmin(logs["normal"], axis=1)
                 max_friction_cycle[:, cycle] = np.nanmax(logs["friction"], axis=1)
             if online:
-                step_sizes[:, cycle] = alpha
-                if learning:
-                    learner.updates += 1
-                previous_jac = jac_log.copy()
-            elif learning and cycle < cycles - 1:
-                before = theta[:, TORSO, :].copy()
+                curvature = pending
+            elif learning:
                 update = learner.update(theta, jac_log, error_log, active)
                 step_sizes[:, cycle] = update.alpha
-                if spread:  # undo the jump; apply it in n_steps equal increments over the next cycle
-                    pending = (theta[:, TORSO, :] - before) / n_steps
-                    theta[:, TORSO, :] = before
             if cycle in save:
                 saved[cycle] = SavedCycle(index=cycle, t=(cycle * n_steps + np.arange(n_steps)) * dt,
                                           **{name: logs[name].copy() for name in
-                                             ("q", "v", "q_desired", "v_desired", "u_ff", "u_fb", "error")})
+                                             ("q", "v", "q_desired", "v_desired", "u_ff", "u_fb", "error", "q_d")})
                 extra_saved[cycle] = {name: logs[name].copy() for name in
                                       ("angles", "angles_desired", "feedback_angles", "feedforward_angles",
                                        "actuator_torque", "contact_force")}
@@ -373,14 +362,15 @@ class WalkerExperiment:
         ordered = sorted(extra_saved)
         extra_rollouts = {name: np.stack([extra_saved[c][name] for c in ordered], axis=1)
                           for name in extra_saved[ordered[0]]}
-        extra_rollouts.update(contact_frames=np.array([self.feet[leg] for leg in self.legs], dtype=str),
+        extra_rollouts.update(contact_frames=np.array(self.contact_frames, dtype=str),
                               angle_names=np.array(ANGLES, dtype=str),
                               actuator_names=np.array(self.actuator_names, dtype=str),
                               min_normal_force_per_cycle=min_normal_cycle, max_friction_per_cycle=max_friction_cycle)
         return RunResult(seeds=list(seeds), cycles=cycles, period=self.period, dt=dt, feedback_per_cycle=feedback,
                          diverged=fell, diverged_cycle=fell_cycle, divergence_reason=reasons,
                          target_error=target_error, theta_initial=theta_initial, theta_final=theta.copy(),
-                         step_sizes=step_sizes, saved=saved, extra_summary=extra_summary,
+                         step_sizes=step_sizes, saved=saved, primitive_names=self.primitive_names,
+                         extra_summary=extra_summary,
                          extra_rollouts=extra_rollouts)
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
@@ -507,7 +497,7 @@ class WalkerExperiment:
                 "delivered_B_theta_T": self.delivered.tolist(),
                 "exact_actuation": self.exact_actuation,
                 "impact": self.walker.impact,
-                "update": self.walker.update,
+                "update": self.config.learning.update,
                 "solver": self.walker.solver,
                 "angles": list(ANGLES),
             },
@@ -516,13 +506,6 @@ class WalkerExperiment:
 
 _STEP_STATS = ("landing_height_m", "landing_speed_m_s", "hip_velocity_jump_m_s", "angle_rate_jump_rad_s",
                "min_normal_force_N", "max_friction_ratio")
-
-
-def _shift(sens: Sensitivities, dt: float) -> Sensitivities:
-    """The sensitivities half a control period later (the midpoint feedforward of fel.experiment.midpoint)."""
-    nxt = np.roll(sens.dqdd, -1, axis=0)
-    return Sensitivities(dq=sens.dq + 0.5 * dt * sens.dqd + 0.125 * dt**2 * sens.dqdd,
-                         dqd=sens.dqd + 0.5 * dt * sens.dqdd, dqdd=0.5 * (sens.dqdd + nxt))
 
 
 class _quiet:

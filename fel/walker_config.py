@@ -26,16 +26,9 @@ Keys (all required unless a default is given)::
         stance_ankle: [1, 1, 1]   # angles (stance, swing, torso); names from ACTUATORS
         stance_hip: [0, -1, -1]
         swing_hip: [0, 1, 0]
-      update: online           # online | per_cycle | spread (see below)
       fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]
 
-``update`` sits here because the core's ``learning.update`` covers fixed-base robots (once per cycle only):
-
-- ``online``: Eq. 10 applied at every control step with that step's ``J_k`` and feedback ``e_k``;
-- ``per_cycle``: the core's rule, ``sum_k J_k^T e_k`` of a cycle applied at its end (``qdd_d`` jumps there);
-- ``spread``: the per-cycle update applied in equal increments over the next cycle's control steps.
-
-docs/biped.md compares them (per_cycle: negative normal forces; spread: diverges at the same step size).
+The learning rule's update (``online`` or ``per_cycle``) is the core's ``learning.update``.
 """
 
 from __future__ import annotations
@@ -53,7 +46,6 @@ LEGS = ("left", "right")
 #   swing_hip     hip motor, swing leg against the torso                                  (0, 1, -1)
 ACTUATORS = {"stance_ankle": (1.0, 0.0, 0.0), "stance_hip": (1.0, 0.0, -1.0), "swing_hip": (0.0, 1.0, -1.0)}
 IMPACTS = ("plastic", "relabel")
-WALKER_UPDATES = ("online", "spread", "per_cycle")
 SOLVERS = ("kkt", "proximal")  # = fel.contact.SOLVERS (not imported: parsing a config needs no Pinocchio)
 
 
@@ -82,7 +74,6 @@ class WalkerConfig:
     impact: str
     actuators: tuple[str, ...]
     mapping: tuple[tuple[float, float, float], ...]  # T, (n_actuators, 3): rows in the order of ``actuators``
-    update: str
     fall: FallConfig
 
 
@@ -95,8 +86,8 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         base_dir: the config file's folder (unused: the section holds no paths).
     """
     key = "walker"
-    body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "update", "fall"))
-    for required in ("base", "legs", "first_stance", "contact", "actuators", "update"):
+    body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "fall"))
+    for required in ("base", "legs", "first_stance", "contact", "actuators"):
         if required not in body:
             raise reader.error(f"{key}.{required}", "missing required key", _FIXES[required])
 
@@ -132,7 +123,6 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     if all(abs(x) < 1e-12 for row in rows for x in row):
         raise reader.error(akey, "every row of T is zero: no torque would reach the robot", _FIXES["actuators"])
 
-    update = reader.choice(body, "update", key, WALKER_UPDATES)
     fall_raw = reader.mapping(body.get("fall"), f"{key}.fall", ("min_hip_height", "max_torso_angle"))
     fall = FallConfig(
         min_hip_height=reader.number(fall_raw, "min_hip_height", f"{key}.fall", 0.8, positive=True),
@@ -140,7 +130,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     )
     return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
                         first_stance=first_stance, solver=solver, impact=impact, actuators=tuple(actuators_raw),
-                        mapping=tuple(rows), update=update, fall=fall)
+                        mapping=tuple(rows), fall=fall)
 
 
 _FIXES = {
@@ -150,5 +140,4 @@ _FIXES = {
     "contact": "add 'contact: {solver: kkt, impact: plastic}'",
     "actuators": "declare the actuators and their rows of T, e.g. 'actuators: {stance_hip: [0, -1, -1], "
                  "swing_hip: [0, 1, 0]}'; kinds: " + ", ".join(ACTUATORS),
-    "update": "add 'update: online' (every control step) or 'update: per_cycle'",
 }

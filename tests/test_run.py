@@ -30,6 +30,8 @@ def test_short_run_writes_a_complete_run_folder(root, tmp_path, capsys):
     assert rollouts["cycles"].tolist() == [[0, 3], [0, 3]]
     assert np.allclose(rollouts["t"][0, 1, 0], 3.0)
     assert list(rollouts["joint_names"]) == ["shoulder", "elbow"]
+    assert list(rollouts["primitive_names"]) == ["shoulder", "elbow"]
+    assert np.array_equal(rollouts["q_d"], rollouts["q_desired"])  # the arm's primitives drive its joints
     # u_ff + u_fb is the torque that moved the plant: it must be finite and the saved feedback non-trivial
     assert np.isfinite(rollouts["u_ff"]).all() and np.abs(rollouts["u_fb"][:, 0, :, 1]).mean() > 0.5
 
@@ -62,7 +64,7 @@ def test_wrong_sign_of_the_update_makes_it_worse(root, monkeypatch):
     from fel.learner import FeedbackErrorLearner
 
     original = FeedbackErrorLearner.step_size
-    monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, jac: -original(self, jac))
+    monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, *args: -original(self, *args))
     result = Experiment(load_config(root / "configs" / "arm.yaml")).run([0], 15)
     feedback = result.feedback_per_cycle[0]
     assert result.diverged[0] or np.nanmean(feedback[-3:]) > feedback[0]
@@ -85,3 +87,31 @@ def test_unknown_names_get_suggestions(root, tmp_path, capsys, argv, fragment):
     code = main(["run", str(root / "configs" / "arm.yaml"), "--out", str(tmp_path / "x"), *argv])
     assert code == 2
     assert fragment in capsys.readouterr().err
+
+
+def test_online_updates_learn_too(root):
+    """learning.update: online (theta changes every control step, the primitive stepped one step at a time) also
+    brings the stabilizing feedback below 10 % of its first cycle within 60 cycles."""
+    config = load_config(root / "configs" / "arm.yaml", ["learning.update=online"])
+    result = Experiment(config).run([0], 60)
+    assert not result.diverged.any()
+    assert result.feedback_per_cycle[0, -5:].mean() < 0.1 * result.feedback_per_cycle[0, 0]
+
+
+def test_period_is_estimated_from_a_csv_demonstration(root, tmp_path):
+    """primitive.period: null -> the period comes from the demonstration by Fourier analysis (a 0.8 s rhythm sampled
+    at 100 Hz with 0.01 rad noise), rounded to whole control steps; imitation then fits it."""
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 4.0, 0.01)
+    q = 1.5 + 0.4 * np.sin(2 * np.pi * t / 0.8) + 0.01 * rng.standard_normal(t.shape)
+    csv = tmp_path / "demo.csv"
+    np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header="t,shoulder", comments="")
+    config = load_config(root / "configs" / "arm.yaml", [
+        "primitive.period=null", f"joints.shoulder.init={{imitate: {{csv: {{path: {csv}, column: shoulder}}}}}}"])
+    experiment = Experiment(config)
+    assert experiment.period == pytest.approx(0.8, abs=1e-12)
+    theta, g = experiment.initial_weights(0)
+    state = experiment.primitive.settle(theta[None], g[None])
+    cycle = experiment.primitive.cycle(theta[None], g[None], state)
+    expected = 1.5 + 0.4 * np.sin(2 * np.pi * experiment.primitive.times / 0.8)
+    assert np.abs(cycle.q[0, :, 0] - expected).max() < 0.005  # measured 0.0022: the noise is filtered, not imitated

@@ -1,9 +1,8 @@
-"""The walker: primitive stepping, the pinned-stance feedforward and its Jacobian, actuation, switching, and short runs
+"""The walker: the pinned-stance feedforward and its Jacobian, actuation, switching, and short runs
 of configs/biped.yaml and configs/biped_hip_only.yaml.
 
 Independent references: the closed-form three-link walker of tests/test_biped_model.py (derived there), Pinocchio's
-constrained forward dynamics (fel.contact, checked in tests/test_contact.py), the cycle map of fel.primitive, and
-finite differences.
+constrained forward dynamics (fel.contact, checked in tests/test_contact.py), and finite differences.
 """
 
 import json
@@ -19,8 +18,6 @@ from fel.config import load_config
 from fel.contact import PointContact, foot_velocity
 from fel.errors import ConfigError
 from fel.experiment import build_experiment
-from fel.primitive import PrimitiveParameters, RhythmicPrimitive
-from fel.primitive_stepper import PrimitiveStepper
 from fel.runner import _merge_array
 from fel.walker import WalkerExperiment
 from fel.walker_config import ACTUATORS
@@ -50,27 +47,6 @@ def random_angles(n, seed):
     rng = np.random.default_rng(seed)
     for _ in range(n):
         yield rng.uniform(-0.6, 0.6, 3), rng.uniform(-2.0, 2.0, 3), rng.uniform(-10.0, 10.0, 3), rng
-
-
-# ---------------------------------------------------------------- primitive stepping
-def test_stepper_reproduces_the_cycle_map():
-    """With theta fixed, stepping reproduces RhythmicPrimitive.cycle (q, qd, qdd and the end state) to rounding."""
-    primitive = RhythmicPrimitive(PrimitiveParameters(period=1.0, n_basis=16), 0.005)
-    stepper = PrimitiveStepper(primitive)
-    rng = np.random.default_rng(0)
-    theta = 20.0 * rng.standard_normal((3, 3, 16))
-    g = rng.standard_normal((3, 3))
-    start = primitive.settle(theta, g)
-    cycle = primitive.cycle(theta, g, start)
-    q, qd = start.q.copy(), start.qd.copy()
-    for k in range(primitive.steps):
-        np.testing.assert_allclose(q, cycle.q[:, k], rtol=0, atol=1e-12)
-        np.testing.assert_allclose(qd, cycle.qd[:, k], rtol=0, atol=1e-11)
-        np.testing.assert_allclose(stepper.accelerations(q, qd, theta, g, k), cycle.qdd[:, k], rtol=0, atol=1e-9)
-        q, qd = stepper.advance(q, qd, theta, g, k)
-    np.testing.assert_allclose(q, cycle.end.q, rtol=0, atol=1e-12)
-    sens = stepper.sensitivities(start)
-    np.testing.assert_allclose(sens.dqdd, cycle.dqdd, rtol=0, atol=1e-12)
 
 
 # ---------------------------------------------------------------- pinned stance
@@ -215,6 +191,8 @@ def test_short_biped_run_walks_and_writes_a_run_folder(root, tmp_path, capsys):
     assert rollouts["stance_foot"].shape == (2, 2, 200)
     assert rollouts["stance_foot"][0, 0, 0] == 0 and rollouts["stance_foot"][0, 0, 150] == 1
     assert list(rollouts["contact_frames"]) == ["left_foot", "right_foot"]
+    assert list(rollouts["primitive_names"]) == ["left_leg", "right_leg", "torso"]
+    assert rollouts["q_d"].shape == (2, 2, 200, 3)
     assert rollouts["contact_force"].shape == (2, 2, 200, 2)
     # the desired configuration carries the desired absolute angles: torso = its primitive, legs on +-pi/18
     pitch = 2
@@ -243,7 +221,7 @@ def test_same_seed_same_walk_whatever_the_batch(root):
 
 
 def test_per_cycle_update_changes_theta_once_per_cycle(root):
-    config = load_config(root / BIPED, ["walker.update=per_cycle"])
+    config = load_config(root / BIPED, ["learning.update=per_cycle"])
     experiment = WalkerExperiment(config)
     result = experiment.run([0], 3)
     assert result.step_sizes[0, 0] == 0 and result.step_sizes[0, 1] > 0
@@ -256,7 +234,6 @@ def test_per_cycle_update_changes_theta_once_per_cycle(root):
 @pytest.mark.parametrize("override, match", [
     ("walker.actuators={stance_ankel: [1, 1, 1]}", "did you mean 'stance_ankle'"),
     ("walker.contact.impact=elastic", "choose one of: plastic, relabel"),
-    ("walker.update=sometimes", "online"),
     ("walker.legs.left.foot=left_fot", "left_foot"),
     ("walker.base.pitch=base_pich", "base_pitch"),
 ])

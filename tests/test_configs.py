@@ -1,0 +1,63 @@
+"""Every config shipped in configs/ validates (`fel check`) and runs a few cycles (`fel run`) without diverging."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from fel.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
+
+
+def _skip_without_walker(path: Path) -> None:
+    if "walker" in (yaml.safe_load(path.read_text()) or {}) and importlib.util.find_spec("fel.walker") is None:
+        pytest.skip(f"{path.name} needs fel.walker (the legged-robot branch)")
+
+
+def test_there_are_configs():
+    assert len(CONFIGS) >= 3
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_config_checks(path, capsys):
+    _skip_without_walker(path)
+    assert main(["check", str(path)]) == 0
+    assert "ok" in capsys.readouterr().out
+
+
+# Configs that exist to show a failure: the paper's hip-only biped cannot produce its motion and falls (docs/biped.md).
+EXPECTED_TO_FALL = {"biped_hip_only"}
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+def test_config_runs_a_few_cycles(path, tmp_path, capsys):
+    _skip_without_walker(path)
+    out = tmp_path / "run"
+    code = main(["run", str(path), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
+                 "--no-progress"])
+    summary = json.loads((out / "summary.json").read_text())
+    if path.stem in EXPECTED_TO_FALL:  # runs to the end, records the falls, exits with 1
+        assert code == 1 and summary["fell"] == [True, True]
+        return
+    assert code == 0, capsys.readouterr().err
+    assert summary["diverged"] == [False, False]
+    assert all(f is not None and f > 0 for f in summary["first_cycle_feedback"])
+
+
+@pytest.mark.slow
+def test_ur5_learns_to_the_arms_standard():
+    """configs/ur5.yaml, 20 seeds x 500 cycles (about 40 s on 2 cores): over the last 10 cycles every seed's
+    stabilizing feedback is at most 5 % of its first cycle's (measured: worst 0.0026, median 0.0006)."""
+    from fel.config import load_config
+    from fel.runner import run_seeds
+
+    config = load_config(ROOT / "configs" / "ur5.yaml")
+    result = run_seeds(config, list(range(config.run.seeds)), config.run.cycles, jobs=2)
+    assert not result.diverged.any()
+    feedback = result.feedback_per_cycle
+    ratio = feedback[:, -10:].mean(axis=1) / feedback[:, 0]
+    assert ratio.max() <= 0.05, ratio
