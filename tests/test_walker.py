@@ -263,3 +263,18 @@ def test_merge_keeps_name_arrays_once():
     names = np.array(["left_foot", "right_foot"])
     assert _merge_array([names, names], [2, 2]).tolist() == ["left_foot", "right_foot"]
     assert _merge_array([np.zeros((2, 3)), np.ones((1, 3))], [2, 1]).shape == (3, 3)
+
+
+@pytest.mark.slow
+def test_biped_acceptance_20_seeds(root):
+    """Issue 3's acceptance, configs/biped.yaml with 20 seeds x 60 s (about 55 s on 2 cores). Measured: no fall, min
+    normal force after 3 cycles 631.6 N, last10/first2 worst 0.343, reduction by 40 s worst 0.845 (docs/biped.md)."""
+    from fel.runner import run_seeds
+
+    config = load_config(root / BIPED)
+    result = run_seeds(config, list(range(20)), 60, jobs=2)
+    summary = result.extra_summary
+    assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
+    assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
+    assert max(summary["last10_over_first2"]) <= 0.6
+    assert min(summary["reduction_fraction_by_40s"]) >= 0.5
