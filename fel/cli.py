@@ -153,7 +153,7 @@ def _write_viewer(folder) -> None:
     from fel.viewer import ViewerError, write_viewer_html
 
     try:
-        write_viewer_html(folder.file(""), folder.file("viewer.html"))
+        write_viewer_html(folder.file(""), folder.file("viewer.html"), title=folder.path.name)
     except (ViewerError, OSError, ValueError) as exc:
         log.warning("no viewer.html: %s", exc)
         print(f"warning: no viewer.html ({exc})", file=sys.stderr)

@@ -757,13 +757,14 @@ def offline_visualizer() -> meshcat.Visualizer:
     return meshcat.Visualizer(window=_OfflineWindow())
 
 
-def _caption_html(run: RunRollouts, selection: Selection, playback: Playback, desired: str) -> str:
+def _caption_html(run: RunRollouts, selection: Selection, playback: Playback, desired: str,
+                  title: str | None = None) -> str:
     legend = "solid: actual motion q"
     if desired != "none":
         legend += f"; translucent green{' (beside it)' if desired == 'beside' else ''}: desired motion q_d"
     if run.is_walker:
         legend += "; red sphere: stance foot"
-    head = f"{run.run_dir.name} - seed {selection.seed} - {legend}"
+    head = f"{title or run.run_dir.name} - seed {selection.seed} - {legend}"
     data = json.dumps({"head": head, "segments": playback.segments}).replace("</", "<\\/")
     return f"""
 <div id="fel-caption" style="position:absolute;left:8px;bottom:8px;max-width:70vw;padding:4px 8px;
@@ -793,6 +794,7 @@ def write_viewer_html(
     cycles: Iterable[str | int] | None = ("first", "last"),
     *,
     desired: str = "ghost",
+    title: str | None = None,
 ) -> Path:
     """Write one self-contained HTML file (no external loads) that plays the run's saved rollout in a loop.
 
@@ -802,6 +804,7 @@ def write_viewer_html(
         seed: a saved seed; default the first saved.
         cycles: "first", "last" and/or saved cycle indices, played in this order; None: every saved cycle.
         desired: "ghost", "beside" or "none" (see DESIRED_MODES).
+        title: the run's name in the caption; default the run folder's name.
 
     Returns the path written. Raises ViewerError (message says what to fix) for a bad folder or selection.
     """
@@ -812,7 +815,7 @@ def write_viewer_html(
     vis = offline_visualizer()
     playback = show_rollout(vis, run, selection, desired=desired)
     html = vis.static_html()
-    caption = _caption_html(run, selection, playback, desired)
+    caption = _caption_html(run, selection, playback, desired, title)
     html = html.replace("</body>", caption + "</body>", 1) if "</body>" in html else html + caption
     html_path.parent.mkdir(parents=True, exist_ok=True)
     partial = html_path.with_name(html_path.name + ".partial")
