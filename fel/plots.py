@@ -29,7 +29,7 @@ def plot_forward_trajectories(t_first: np.ndarray, desired_first: np.ndarray, ac
         ax.set_xlabel("time [s]")
         ax.set_title(title)
         ax.grid(alpha=0.3)
-    axes[0].set_ylabel("joint angle [rad]")
+    axes[0].set_ylabel("angle [rad]")
     axes[0].legend(loc="best", fontsize=8)
     figure.suptitle(f"seed {seed}")
     figure.tight_layout()
