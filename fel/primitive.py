@@ -15,11 +15,12 @@ Symbols:
     q_d, qd_d, qdd_d   the generated desired trajectory [rad, rad/s, rad/s^2]
 
 Time is discrete with step ``dt`` (the control period) and a period is a whole number ``N`` of steps. Eq. 1 is
-linear, so it is discretized exactly (matrix exponential), with the forcing held over each step at its value at the
-ends of each of ``substeps`` sub-intervals of a step linearly interpolated (first-order hold: the trajectory is C2 and
-its samples of ``q_d``, ``qd_d``, ``qdd_d`` are exact values of that trajectory). With ``theta`` fixed over a cycle, the cycle's trajectory is then a
-linear map of the start state and ``theta``, evaluated for a whole batch of independent primitives (seeds) at once.
-The same map driven by ``Psi`` instead of ``Psi theta`` gives the exact sensitivities ``dq_d/dtheta``,
+linear, so it is discretized exactly (matrix exponential), with the forcing interpolated linearly between the ends of
+``substeps`` sub-intervals of each step (first-order hold: the trajectory is C2, and its samples of ``q_d``, ``qd_d``,
+``qdd_d`` are exact values of that trajectory). One step is then ``s_{k+1} = A s_k + G_k theta + c g`` for every DoF
+of every seed; a cycle is that recursion scanned over its N steps for the whole batch (:meth:`cycle`), or taken one
+step at a time when the weights change between steps (:meth:`advance`, online learning).
+The same recursion driven by ``Psi`` instead of ``Psi theta`` gives the exact sensitivities ``dq_d/dtheta``,
 ``dqd_d/dtheta``, ``dqdd_d/dtheta``: DoF ``i`` depends only on its own row ``theta_i``, and the sensitivities do not
 depend on ``theta`` at all, so one (N, n_basis) array serves every DoF of every seed.
 """
@@ -144,34 +145,21 @@ class RhythmicPrimitive:
         c0, c1 = hold0 - hold1, hold1
         n, m = self.steps, self.substeps
         nodes = n * m  # fine intervals per cycle
-        fine_powers = np.empty((nodes + 1, 2, 2))
+        fine_powers = np.empty((m + 1, 2, 2))
         fine_powers[0] = np.eye(2)
-        for i in range(1, nodes + 1):
+        for i in range(1, m + 1):
             fine_powers[i] = a @ fine_powers[i - 1]
-        # state at step k (fine node kM): A^(kM) s_0 + sum_{i<kM} A^(kM-1-i) (c0 w_i + c1 w_{i+1})
-        #                               = A^(kM) s_0 + sum_{j=0..NM} K[k, j] w_j
-        end_node = (np.arange(n + 1) * m)[:, None]
-        j = np.arange(nodes + 1)[None, :]
-        lag0 = end_node - 1 - j  # the c0 term of interval i = j
-        lag1 = end_node - j  # the c1 term of interval i = j - 1
-        term0 = np.einsum("kjab,b->kja", fine_powers[np.clip(lag0, 0, nodes)], c0) * (lag0 >= 0)[..., None]
-        term1 = np.einsum("kjab,b->kja", fine_powers[np.clip(lag1, 0, nodes)], c1) * ((lag1 >= 0) & (j >= 1))[..., None]
-        kernel = term0 + term1  # (N+1, NM+1, 2)
-        self._powers = fine_powers[::m]  # A^(kM), (N+1, 2, 2)
-        kernel_matrix = kernel.transpose(0, 2, 1).reshape(2 * (n + 1), nodes + 1)  # rows (k, a), columns j
-        basis_fine = params.basis(params.phase(np.arange(nodes + 1) * fine))  # Psi at the fine nodes (node NM = 0)
-        self.basis = basis_fine[:nodes:m]  # Psi at the steps, (N, n_basis)
-        # One step at a time (online learning, where theta changes between steps): the step's own fine nodes.
+        # Over step k: s_{k+1} = A^M s_k + sum_{l<M} A^(M-1-l) (c0 w_{kM+l} + c1 w_{kM+l+1}) = A^M s_k + G w_window
         local = np.arange(m)
         gather = np.zeros((m + 1, 2))
         gather[:m] += np.einsum("lab,b->la", fine_powers[m - 1 - local], c0)
         gather[1:] += np.einsum("lab,b->la", fine_powers[m - 1 - local], c1)
-        self._step_transition = fine_powers[m]  # A^M, (2, 2)
-        self._step_sum = gather.sum(axis=0)  # (2,)
+        basis_fine = params.basis(params.phase(np.arange(nodes + 1) * fine))  # Psi at the fine nodes (node NM = 0)
+        self.basis = basis_fine[:nodes:m]  # Psi at the steps, (N, n_basis)
         windows = np.stack([basis_fine[k * m:(k + 1) * m + 1] for k in range(n)])  # (N, M+1, n_basis)
-        self._step_basis = self.input_gain * np.einsum("la,klb->kab", gather, windows)  # (N, 2, n_basis)
-        self._kernel_sum = kernel_matrix.sum(axis=1)  # response to a constant unit drive, (2(N+1),)
-        self._kernel_basis = self.input_gain * kernel_matrix @ basis_fine  # response to each basis, (2(N+1), n_basis)
+        self._step_transition = fine_powers[m]  # A^M, (2, 2)
+        self._step_sum = gather.sum(axis=0)  # response of a step to a constant unit drive, (2,)
+        self._step_basis = self.input_gain * np.einsum("la,klb->kab", gather, windows)  # to each basis, (N, 2, n_basis)
 
     @property
     def times(self) -> np.ndarray:
@@ -192,30 +180,34 @@ class RhythmicPrimitive:
             raise ValueError(f"Expected theta of shape (n_seeds, n_dof, {self.params.n_basis}), got {theta.shape}")
         if g.shape != theta.shape[:2] or start.q.shape != g.shape:
             raise ValueError(f"Expected g and start.q of shape {theta.shape[:2]}, got {g.shape} and {start.q.shape}")
-        n1 = self.steps + 1
+        n, n_basis = self.steps, self.params.n_basis
         n_seeds, n_dof = g.shape
-        state0 = np.stack([start.q, start.qd], axis=1).reshape(n_seeds, 2, n_dof)  # (S, 2, n_dof)
-        # trajectory at steps 0..N as (S, N+1, 2, n_dof): A^k s_0 + sum_j K[k, j] w_j
-        free = np.matmul(self._powers[None], state0[:, None])  # (S, N+1, 2, n_dof)
-        # sum_j K[k, j] w_j with w_j = stiffness g + input_gain Psi_j theta
-        forced = (self.stiffness * self._kernel_sum[None, :, None] * g[:, None, :]
-                  + self._kernel_basis @ theta.transpose(0, 2, 1)).reshape(n_seeds, n1, 2, n_dof)
-        states = (free + forced).transpose(0, 1, 3, 2)  # (S, N+1, n_dof, 2)
-        q, qd = states[:, :-1, :, 0], states[:, :-1, :, 1]
+        # One scan over the steps for the states of every seed and DoF and the (shared) sensitivities:
+        # X_{k+1} = A^M X_k + D_k, X = [(q, qd) of S * n_dof primitives | (dq, dqd) of n_basis sensitivities]
+        drive = (np.einsum("sib,kab->kasi", theta, self._step_basis)
+                 + self.stiffness * self._step_sum[None, :, None, None] * g[None, None])  # (N, 2, S, n_dof)
+        drives = np.concatenate([drive.reshape(n, 2, -1), self._step_basis], axis=2)  # (N, 2, S*n_dof + n_basis)
+        states = np.empty((n + 1,) + drives.shape[1:])
+        states[0, 0] = np.concatenate([start.q.ravel(), start.dq])
+        states[0, 1] = np.concatenate([start.qd.ravel(), start.dqd])
+        transition = self._step_transition
+        for k in range(n):
+            states[k + 1] = transition @ states[k] + drives[k]
+        split = n_seeds * n_dof
+        trajectory = states[:, :, :split].reshape(n + 1, 2, n_seeds, n_dof).transpose(2, 0, 3, 1)  # (S, N+1, n_dof, 2)
+        sens = states[:, :, split:].transpose(0, 2, 1)  # (N+1, n_basis, 2)
+        q, qd = trajectory[:, :-1, :, 0], trajectory[:, :-1, :, 1]
         qdd = (-self.stiffness * q - self.damping * qd + self.stiffness * g[:, None, :]
                + self.input_gain * np.einsum("nb,sib->sni", self.basis, theta))
-        sens0 = np.stack([start.dq, start.dqd], axis=-1)  # (n_basis, 2)
-        sens = (np.einsum("kab,nb->kna", self._powers, sens0)
-                + self._kernel_basis.reshape(n1, 2, -1).transpose(0, 2, 1))
         dq, dqd = sens[:-1, :, 0], sens[:-1, :, 1]
         dqdd = -self.stiffness * dq - self.damping * dqd + self.input_gain * self.basis
-        end = PrimitiveState(q=states[:, -1, :, 0].copy(), qd=states[:, -1, :, 1].copy(),
+        end = PrimitiveState(q=trajectory[:, -1, :, 0].copy(), qd=trajectory[:, -1, :, 1].copy(),
                              dq=sens[-1, :, 0].copy(), dqd=sens[-1, :, 1].copy())
         return Cycle(q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd), qdd=qdd, dq=dq.copy(),
                      dqd=dqd.copy(), dqdd=dqdd, end=end)
 
     def sample(self, theta: np.ndarray, g: np.ndarray, state: PrimitiveState, step: int
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray]:
         """Desired acceleration at step ``step`` (mod N) of ``state``: ``qdd`` (S, n_dof) and its sensitivity
         (n_basis,). (The position and velocity are ``state.q``, ``state.qd``; their sensitivities ``state.dq``,
         ``state.dqd``.)"""
