@@ -1,7 +1,7 @@
 """The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel view RUN_DIR``.
 
 Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
-URDF, arguments), nothing written.
+URDF, arguments), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from fel.errors import FelError
 
 log = logging.getLogger("fel")
 
-EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -58,16 +58,18 @@ def _positive(value: int | None, name: str) -> None:
         raise FelError(f"{name} must be at least 1, got {value}")
 
 
-def _load_and_validate(path: str, overrides: list[str]) -> ExperimentConfig:
+def _load_and_validate(path: str, overrides: list[str]):
+    """The config and the experiment it builds (which loads the URDF and resolves every joint, frame, period and
+    gain check): everything fails here, before anything runs or is written."""
     from fel.experiment import build_experiment
 
     config = load_config(path, overrides)
-    build_experiment(config)  # loads the URDF and resolves every joint, frame and period: fails before anything runs
+    return config, build_experiment(config)
     return config
 
 
 def command_check(args) -> int:
-    config = _load_and_validate(args.config, args.overrides)
+    config, _ = _load_and_validate(args.config, args.overrides)
     print(f"{args.config}: ok ({len(config.joints)} joints: "
           + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
     return EXIT_OK
@@ -76,20 +78,20 @@ def command_check(args) -> int:
 def command_run(args) -> int:
     from tqdm import tqdm
 
-    from fel import plots
-    from fel.experiment import build_experiment
+    from fel.experiment import check_save_cycles
     from fel.results import RunFolder, rollout_arrays, summarize
     from fel.runner import Timer, default_jobs, run_seeds
 
     _positive(args.seeds, "--seeds")
     _positive(args.cycles, "--cycles")
     _positive(args.jobs, "--jobs")
-    config = _load_and_validate(args.config, args.overrides)
+    config, experiment = _load_and_validate(args.config, args.overrides)
     n_seeds = args.seeds or config.run.seeds
     cycles = args.cycles or config.run.cycles
     if config.learning.skip_cycles >= cycles:
         raise FelError(f"--cycles {cycles} leaves no cycle to learn in (learning.skip_cycles = "
                        f"{config.learning.skip_cycles}); run more cycles")
+    check_save_cycles(config, cycles)
     seeds = [config.run.seed + i for i in range(n_seeds)]
     jobs = 1 if args.view else (args.jobs or default_jobs(n_seeds))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -101,12 +103,11 @@ def command_run(args) -> int:
 
     try:
         print(f"fel run {args.config}: {n_seeds} seeds x {cycles} cycles, {jobs} job(s) -> {out}")
-        experiment = build_experiment(config)
         live = _live_view(experiment) if args.view else None
         bar = tqdm(total=n_seeds * cycles, unit="seed-cycle", disable=args.no_progress or None, file=sys.stderr)
         try:
             with Timer() as timer:
-                result = run_seeds(config, seeds, cycles, jobs, bar.update,
+                result = run_seeds(config, seeds, cycles, jobs, bar.update, experiment=experiment,
                                    on_step=(lambda q, q_desired: live.show(q[0], q_desired[0])) if live else None)
         finally:
             bar.close()
@@ -115,8 +116,8 @@ def command_run(args) -> int:
         summary = summarize(result, timer.seconds)
         resolved = config.to_dict()
         resolved["run"].update(seeds=n_seeds, cycles=cycles)
-        resolved["fel_version"] = __version__
-        resolved["overrides"] = list(args.overrides)
+        summary.update(fel_version=__version__, config_file=str(Path(args.config).resolve()),
+                       overrides=list(args.overrides))
         folder.write_yaml("config.yaml", resolved)
         folder.write_json("summary.json", summary)
         folder.write_npz("rollouts.npz", rollout_arrays(result, experiment.robot.joint_names))
@@ -155,7 +156,6 @@ def _write_viewer(folder) -> None:
     try:
         write_viewer_html(folder.file(""), folder.file("viewer.html"), title=folder.path.name)
     except (ViewerError, OSError, ValueError) as exc:
-        log.warning("no viewer.html: %s", exc)
         print(f"warning: no viewer.html ({exc})", file=sys.stderr)
 
 
@@ -205,6 +205,13 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted; nothing written", file=sys.stderr)
         return 130
+    except Exception:  # a bug, not bad input: show where, and keep it apart from the exit codes above
+        import traceback
+
+        traceback.print_exc()
+        print("internal error (a bug in fel; please report it with the traceback above); nothing written",
+              file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

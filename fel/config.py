@@ -151,19 +151,46 @@ class ExperimentConfig:
     learning: LearningConfig
     run: RunConfig
     walker: Any = None  # the ``walker`` section (legged robots, see fel.walker), parsed by that module
+    walker_source: Any = None  # that section as written (for the resolved config)
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved config as plain data (for YAML), joints keyed by name."""
-        data = asdict(self)
-        data["joints"] = {j.pop("name"): j for j in data["joints"]}
-        for joint in data["joints"].values():
-            _drop_none_demo(joint["init"])
+        """The resolved config in the input schema (defaults filled in, paths absolute): ``parse_config`` reads it
+        back to the same experiment, so a run folder's config.yaml can be run again."""
+        data = {
+            "name": self.name,
+            "robot": {"urdf": self.robot.urdf, "package_dirs": list(self.robot.package_dirs),
+                      "root_joint": self.robot.root_joint},
+            "primitive": asdict(self.primitive),
+            "joints": {joint.name: _joint_dict(joint) for joint in self.joints},
+            "control": asdict(self.control),
+            "learning": asdict(self.learning),
+            "run": {"cycles": self.run.cycles, "seeds": self.run.seeds, "seed": self.run.seed,
+                    "save_cycles": [c if c in ("first", "last") else int(c) for c in self.run.save_cycles],
+                    "max_angle_error": self.run.max_angle_error},
+        }
+        if self.walker_source is not None:
+            data["walker"] = copy.deepcopy(self.walker_source)
         return _plain(data)
 
 
-def _drop_none_demo(init: dict) -> None:
-    if init.get("demo") is None:
-        init.pop("demo", None)
+def _joint_dict(joint: JointConfig) -> dict[str, Any]:
+    body: dict[str, Any] = {"role": joint.role, "kp": joint.kp, "kd": joint.kd}
+    if joint.target is not None:
+        target: dict[str, Any] = {"angle": joint.target.angle}
+        if joint.target.frame is not None:
+            target.update(frame=joint.target.frame, axis=list(joint.target.axis),
+                          reference=list(joint.target.reference))
+        body["target"] = target
+    init = joint.init
+    if init.kind == "imitate":
+        demo = {"sine": asdict(init.demo)} if isinstance(init.demo, SineDemo) else {"csv": asdict(init.demo)}
+        body["init"] = {"imitate": {**demo, "baseline": init.baseline}}
+    elif init.kind == "random":
+        body["init"] = {"random": {"std": init.std, "baseline": init.baseline}}
+    else:
+        body["init"] = {"constant": {"baseline": init.baseline}}
+    body["learn"] = joint.learn
+    return body
 
 
 def _plain(value: Any) -> Any:
@@ -491,7 +518,8 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
 
         walker = parse_walker(reader, top["walker"], base_dir)
     return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
-                            control=control, learning=learning, run=run, walker=walker)
+                            control=control, learning=learning, run=run, walker=walker,
+                            walker_source=copy.deepcopy(top.get("walker")))
 
 
 def read_yaml(path: str | Path) -> Any:

@@ -115,6 +115,15 @@ def midpoint_step(step: Cycle, qdd_next: np.ndarray, dqdd_next: np.ndarray, dt: 
                  dqd=step.dqd + 0.5 * dt * step.dqdd, dqdd=0.5 * (step.dqdd + dqdd_next[None]), end=step.end)
 
 
+def check_save_cycles(config: ExperimentConfig, cycles: int) -> None:
+    """``run.save_cycles`` must name cycles that a run of ``cycles`` cycles has."""
+    beyond = [int(c) for c in config.run.save_cycles if c not in ("first", "last") and int(c) >= cycles]
+    if beyond:
+        raise ConfigError(config.source, "run.save_cycles", f"cycle indices {beyond} are past the last cycle "
+                                                            f"({cycles - 1}) of a {cycles}-cycle run",
+                          "use indices below the number of cycles, or 'first'/'last'")
+
+
 def resolve_period(config: ExperimentConfig, rng: np.random.Generator | None = None) -> float:
     """The primitive period [s]: the config's, or estimated by Fourier analysis from the first demonstration;
     rounded to a whole number of control steps."""
@@ -126,7 +135,12 @@ def resolve_period(config: ExperimentConfig, rng: np.random.Generator | None = N
             raise ConfigError(config.source, "primitive.period", "no period given and no demonstration to estimate "
                                                                  "it from", "set 'primitive.period' in seconds")
         t, q = sample_demonstration(demos[0], None, dt, rng or np.random.default_rng(0), config.source)
-        period = estimate_period(q, dt)
+        try:
+            period = estimate_period(q, float(np.mean(np.diff(t))))  # the demonstration's own sampling interval
+        except ValueError as exc:
+            raise ConfigError(config.source, f"joints.{demos[0].name}.init.imitate",
+                              f"cannot estimate the period from this demonstration: {exc}",
+                              "give primitive.period, or a demonstration that oscillates") from None
         log.info("estimated period %.6f s from the demonstration of %s", period, demos[0].name)
     steps = period * config.control.rate_hz
     if abs(steps - round(steps)) > 1e-6:
@@ -162,12 +176,12 @@ def sample_demonstration(joint: JointConfig, period: float | None, dt: float, rn
             raise ConfigError(demo.path, f"joints.{joint.name}.init.imitate.csv.column",
                               f"column '{column}' not in the CSV header {list(names)}",
                               "the CSV needs a 't' column [s] and the named joint column [rad]")
-    t = np.asarray(table["t"], dtype=float)
+    t = np.atleast_1d(np.asarray(table["t"], dtype=float))
     steps = np.diff(t)
     if len(t) < 8 or np.any(steps <= 0) or np.ptp(steps) > 1e-6 * max(1.0, steps.mean()):
         raise ConfigError(demo.path, None, "the demonstration must be at least 8 uniformly spaced samples in time",
                           "resample it at a constant rate")
-    return t - t[0], np.asarray(table[demo.column], dtype=float)
+    return t - t[0], np.atleast_1d(np.asarray(table[demo.column], dtype=float))
 
 
 class Experiment:

@@ -84,15 +84,15 @@ def _merge_extra(parts: list[dict]) -> dict:
 
 def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int = 1,
               progress: Callable[[int], None] | None = None,
-              on_step: Callable[[np.ndarray, np.ndarray], None] | None = None) -> RunResult:
+              on_step: Callable[[np.ndarray, np.ndarray], None] | None = None, experiment=None) -> RunResult:
     """Run ``seeds`` for ``cycles`` cycles in ``jobs`` processes; ``progress(n)`` is called with the number of
     seed-cycles completed since its last call. ``on_step(q, q_desired)`` (S, nq) after every control step (e.g. a
-    live viewer) needs ``jobs = 1``."""
+    live viewer) needs ``jobs = 1``. ``experiment``: an already built experiment of ``config`` to reuse (jobs = 1)."""
     jobs = max(1, min(jobs, len(seeds)))
     if on_step is not None and jobs != 1:
         raise ValueError("on_step needs jobs = 1")
     if jobs == 1:
-        experiment = build_experiment(config)
+        experiment = experiment or build_experiment(config)
         return experiment.run(seeds, cycles, (lambda _: progress(len(seeds))) if progress else None, on_step)
     batches = [list(chunk) for chunk in np.array_split(np.array(seeds), jobs)]
     context = multiprocessing.get_context("spawn")

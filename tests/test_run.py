@@ -115,3 +115,19 @@ def test_period_is_estimated_from_a_csv_demonstration(root, tmp_path):
     cycle = experiment.primitive.cycle(theta[None], g[None], state)
     expected = 1.5 + 0.4 * np.sin(2 * np.pi * experiment.primitive.times / 0.8)
     assert np.abs(cycle.q[0, :, 0] - expected).max() < 0.005  # measured 0.0022: the noise is filtered, not imitated
+
+
+@pytest.mark.parametrize("name", ["arm", "arm_heavy", "ur5", "biped"])
+def test_resolved_config_reads_back_to_the_same_experiment(root, tmp_path, name):
+    """config.yaml of a run folder is a config: parsing the resolved dict gives the same resolved dict."""
+    import yaml
+
+    from fel.config import parse_config
+
+    config = load_config(root / "configs" / f"{name}.yaml")
+    resolved = config.to_dict()
+    path = tmp_path / "config.yaml"
+    path.write_text(yaml.safe_dump(resolved, sort_keys=False))
+    again = load_config(path)
+    assert again.to_dict() == resolved
+    assert parse_config(resolved, "x", tmp_path).joints == config.joints
