@@ -118,7 +118,7 @@ class StepConfig:
 
     rule: str = "normalized"
     eta: float = 0.5  # [1] (normalized)
-    alpha: float = 0.0  # (constant) [rad / (N^2 m^2 s^?)], robot-dependent
+    alpha: float = 0.0  # (constant) [rad^2 / (N^2 m^2)]: theta [rad] per (J [N m/rad] times e [N m])
     decay_cycles: float | None = None  # h_0 in alpha_h = alpha_0 / (1 + h / h_0); None: constant
 
 

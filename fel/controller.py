@@ -104,8 +104,6 @@ def build_feedback_law(config: ExperimentConfig, robot: Robot) -> FeedbackLaw:
             selection[j, index] = 1.0
         if joint.role == "stabilize":
             target[j] = joint.target.angle
-    if len(set(joints.tolist())) != n_roles:
-        raise ValueError("a joint is configured twice")
     stabilizing = np.array([j.role == "stabilize" for j in config.joints])
     error_mask = (stabilizing if config.learning.error == "stabilizing" else np.ones(n_roles, bool)).astype(float)
     return FeedbackLaw(names=tuple(j.name for j in config.joints), roles=tuple(j.role for j in config.joints),

@@ -42,15 +42,6 @@ class RobotModelError(FelError):
     """A URDF cannot be loaded or does not fit what the experiment needs."""
 
 
-class DivergenceError(FelError):
-    """A simulated seed left the region where its results mean anything (NaN, or a stabilized angle lost)."""
-
-    def __init__(self, cycle: int, reason: str):
-        self.cycle = cycle
-        self.reason = reason
-        super().__init__(f"diverged in cycle {cycle}: {reason}")
-
-
 def did_you_mean(name: str, options: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest option, or an empty string."""
     close = difflib.get_close_matches(name, list(options), n=1)

@@ -283,6 +283,7 @@ class Experiment:
         curvature = None  # online: the normalizer sum_k J_k^T P J_k of the previous cycle
         for cycle in range(cycles):
             learning = config.learning.skip_cycles <= cycle < cycles - 1
+            cycle_alpha = learner.step_size(None, curvature) if online and curvature is not None else None
             if online:
                 plan = self._online_plan(n_seeds, n_steps)
                 size = len(self.learn_dofs) * self.params.n_basis
@@ -311,7 +312,8 @@ class Experiment:
                     if learning and curvature is not None:
                         error_k = ((u_fb * law.error_mask) @ actuation_t)[:, None]
                         error_k[diverged] = 0.0
-                        update = learner.update(theta, jac, error_k, ~diverged, curvature, count=k == n_steps - 1)
+                        update = learner.update(theta, jac, error_k, ~diverged, alpha=cycle_alpha,
+                                                count=k == n_steps - 1)
                         step_sizes[:, cycle] = update.alpha
 
             masked = fb_log * law.error_mask

@@ -13,7 +13,7 @@ Step size ``alpha_h``: rule ``constant`` uses ``alpha``; rule ``normalized`` use
 ``H = sum_k J_k^T P J_k`` (P projects onto the error's torque directions), the curvature the cost
 ``1/2 sum_k |e_k|^2`` would have if the feedback absorbed every feedforward change. It makes ``eta`` dimensionless and
 the same for a 1 kg and a 40 kg arm (the raw gradient scales with ``M^2``). Either is divided by ``1 + h / h_0`` when
-``decay_cycles = h_0`` is set.
+``decay_cycles = h_0`` is set, with ``h`` the number of (whole-cycle) updates made so far.
 """
 
 from __future__ import annotations
@@ -74,10 +74,10 @@ class FeedbackErrorLearner:
         projected = np.einsum("rq,snqp->snrp", self.projection, flat)
         return np.einsum("snrp,snrc->spc", flat, projected)
 
-    def step_size(self, jac: np.ndarray, curvature: np.ndarray | None = None) -> np.ndarray:
+    def step_size(self, jac: np.ndarray | None, curvature: np.ndarray | None = None) -> np.ndarray:
         """``alpha_h`` per seed (S,); the normalized rule uses ``curvature`` when given (else that of ``jac``)."""
         decay = 1.0 if self.step.decay_cycles is None else 1.0 / (1.0 + self.updates / self.step.decay_cycles)
-        n_seeds = jac.shape[0]
+        n_seeds = (jac if curvature is None else curvature).shape[0]
         if self.step.rule == "constant":
             return np.full(n_seeds, self.step.alpha * decay)
         largest = np.linalg.eigvalsh(self.curvature(jac) if curvature is None else curvature)[:, -1]
@@ -86,15 +86,16 @@ class FeedbackErrorLearner:
         return alpha * decay
 
     def update(self, theta: np.ndarray, jac: np.ndarray, error: np.ndarray, active: np.ndarray,
-               curvature: np.ndarray | None = None, count: bool = True) -> Update:
+               curvature: np.ndarray | None = None, count: bool = True, alpha: np.ndarray | None = None) -> Update:
         """Change ``theta`` (S, n_dof, n_basis) in place from ``J`` and errors ``e`` (S, N, nv) of N control steps.
 
-        Per cycle, N is the cycle's steps. Online, N = 1 and ``curvature`` is that of a whole (the previous) cycle,
-        so a cycle of online steps moves ``theta`` about as far as one per-cycle step; ``count`` is False for all
-        but the cycle's last step (the decay counts cycles). Seeds with ``active`` False are left unchanged.
+        Per cycle, N is the cycle's steps. Online, N = 1 and the step size is that of a whole (the previous) cycle:
+        ``alpha`` computed once per cycle by :meth:`step_size` from that cycle's ``curvature``, so a cycle of online
+        steps moves ``theta`` about as far as one per-cycle step; ``count`` is False for all but the cycle's last
+        step (the decay counts updates of whole cycles). Seeds with ``active`` False are left unchanged.
         """
         gradient = np.einsum("snr,snrlb->slb", error, jac)  # sum_k J_k^T e_k, (S, n_learn, n_basis)
-        alpha = self.step_size(jac, curvature) * active
+        alpha = (self.step_size(jac, curvature) if alpha is None else alpha) * active
         change = alpha[:, None, None] * gradient
         theta[:, self.learn_dofs, :] += change
         if count:

@@ -180,7 +180,7 @@ class RhythmicPrimitive:
             raise ValueError(f"Expected theta of shape (n_seeds, n_dof, {self.params.n_basis}), got {theta.shape}")
         if g.shape != theta.shape[:2] or start.q.shape != g.shape:
             raise ValueError(f"Expected g and start.q of shape {theta.shape[:2]}, got {g.shape} and {start.q.shape}")
-        n, n_basis = self.steps, self.params.n_basis
+        n = self.steps
         n_seeds, n_dof = g.shape
         # One scan over the steps for the states of every seed and DoF and the (shared) sensitivities:
         # X_{k+1} = A^M X_k + D_k, X = [(q, qd) of S * n_dof primitives | (dq, dqd) of n_basis sensitivities]

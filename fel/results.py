@@ -13,7 +13,9 @@ end, so an interrupted or failed run leaves nothing half-written behind.
 ``rollouts.npz`` arrays (S saved seeds, C saved cycles, N steps per cycle):
     seeds (S,), cycles (S, C), t (S, C, N) [s], q, q_desired (S, C, N, nq), v (S, C, N, nv),
     q_d (S, C, N, n_dof) the primitives' forward trajectory with primitive_names (n_dof,),
-    u_ff, u_fb, error (S, C, N, nv) [N m], joint_names (nq,), feedback_per_cycle (S, cycles).
+    u_ff, u_fb, error (S, C, N, nv) [N m], joint_names (nq,), feedback_per_cycle (S, cycles),
+    theta_initial, theta_final (S, n_dof, n_basis) the primitive weights before and after learning,
+    step_sizes (S, cycles) the step alpha_h of each cycle's update (0: no update).
 """
 
 from __future__ import annotations
@@ -83,6 +85,9 @@ def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.nd
             "primitive_names": np.array(result.primitive_names, dtype=str)}
            if all(result.saved[c].q_d is not None for c in cycles) else {}),
         "feedback_per_cycle": result.feedback_per_cycle,
+        "theta_initial": result.theta_initial,
+        "theta_final": result.theta_final,
+        "step_sizes": result.step_sizes,
         **result.extra_rollouts,
     }
 

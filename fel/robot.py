@@ -1,6 +1,7 @@
 """The robot: a Pinocchio model loaded from a URDF, and the rigid-body dynamics the method needs.
 
-This is the only module (with the contact and viewer layers) that imports Pinocchio. Everything it returns is numpy.
+Pinocchio stays at the edges: this module, the plant (simulation.py), the walker's contact, pinned and plant modules,
+and the viewer import it. Everything this module returns is numpy.
 
 Symbols (shapes for a robot with ``nq`` configuration and ``nv`` velocity coordinates; fel requires ``nq == nv``):
     q   configuration [rad or m], (nq,)

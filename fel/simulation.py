@@ -2,7 +2,9 @@
 
 Each control period ``dt`` the torque ``tau`` (S, nv) [N m] is held; the rigid-body dynamics ``a = ABA(q, v, tau)``
 are integrated with ``substeps`` classical Runge-Kutta (RK4) steps. All S copies (one per seed) are advanced together
-with Pinocchio's batched ABA (``abaInParallel``), spread over ``threads`` cores.
+with one call of Pinocchio's batched ABA (``abaInParallel``) per RK4 stage. ``threads`` > 1 would spread that call over
+OpenMP threads, but for 20 two-link arms 2 threads were 4x slower than 1 here, so fel runs with 1 thread and
+parallelizes over seed batches in processes instead (fel.runner).
 """
 
 from __future__ import annotations

@@ -198,7 +198,7 @@ class WalkerExperiment:
         primitive = self.primitive
         pstate = primitive.settle(theta, g)  # (S, 3): first-stance leg, other leg, torso; sensitivities (n_basis,)
 
-        learner = FeedbackErrorLearner(config.learning.step, self.learn_dofs, np.eye(3))
+        learner = FeedbackErrorLearner(config.learning.step, self.learn_dofs, np.diag(self.error_mask))
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))  # pinned stance foot (x, z) [m]
         for s in range(n_seeds):
@@ -241,6 +241,7 @@ class WalkerExperiment:
 
         for cycle in range(cycles):
             learning = config.learning.skip_cycles <= cycle < cycles - 1  # as the core: the last cycle only measures
+            cycle_alpha = learner.step_size(None, curvature) if online and curvature is not None else None
             pending = np.zeros((n_seeds, n_coef, n_coef))
             for log_array in logs.values():
                 log_array.fill(np.nan)
@@ -322,7 +323,7 @@ class WalkerExperiment:
                     jac_k = jac_log[:, k:k + 1]
                     pending += learner.curvature(jac_k)
                     if learning and curvature is not None:
-                        update = learner.update(theta, jac_k, error_log[:, k:k + 1], active, curvature,
+                        update = learner.update(theta, jac_k, error_log[:, k:k + 1], active, alpha=cycle_alpha,
                                                 count=k == n_steps - 1)
                         step_sizes[:, cycle] = update.alpha
 

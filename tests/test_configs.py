@@ -1,21 +1,14 @@
 """Every config shipped in configs/ validates (`fel check`) and runs a few cycles (`fel run`) without diverging."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
-import yaml
 
 from fel.cli import main
 
 ROOT = Path(__file__).resolve().parent.parent
 CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
-
-
-def _skip_without_walker(path: Path) -> None:
-    if "walker" in (yaml.safe_load(path.read_text()) or {}) and importlib.util.find_spec("fel.walker") is None:
-        pytest.skip(f"{path.name} needs fel.walker (the legged-robot branch)")
 
 
 def test_there_are_configs():
@@ -24,7 +17,6 @@ def test_there_are_configs():
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
 def test_config_checks(path, capsys):
-    _skip_without_walker(path)
     assert main(["check", str(path)]) == 0
     assert "ok" in capsys.readouterr().out
 
@@ -35,7 +27,6 @@ EXPECTED_TO_FALL = {"biped_hip_only"}
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
 def test_config_runs_a_few_cycles(path, tmp_path, capsys):
-    _skip_without_walker(path)
     out = tmp_path / "run"
     code = main(["run", str(path), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
                  "--no-progress"])

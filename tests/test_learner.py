@@ -6,7 +6,7 @@ import pytest
 
 from fel.config import StepConfig, load_config
 from fel.experiment import Experiment
-from fel.learner import FeedbackErrorLearner, torque_sensitivity
+from fel.learner import FeedbackErrorLearner
 
 
 def test_update_is_step_times_sum_of_jt_e():
@@ -38,7 +38,7 @@ def test_normalized_step_makes_eta_the_step_on_the_stiffest_direction():
 def test_torque_sensitivity_matches_finite_differences_of_rnea(root, gradient):
     """J . dtheta against [f(traj(theta + e dtheta)) - f(traj(theta - e dtheta))] / 2e over a cycle of the arm.
     'full' is exact (rel. 1e-6); 'mass_matrix' (the paper's Eq. 10) keeps only M dqdd/dtheta and misses the
-    df/dq and df/dv terms: 4.9 % of the signal here (asserted > 1 %)."""
+    df/dq and df/dv terms: 4.9 % of the signal here."""
     config = load_config(root / "configs" / "arm.yaml", [f"learning.gradient={gradient}"])
     experiment = Experiment(config)
     theta, g = experiment.initial_weights(3)
@@ -63,4 +63,11 @@ def test_torque_sensitivity_matches_finite_differences_of_rnea(root, gradient):
     if gradient == "full":
         assert relative < 1e-6
     else:
-        assert relative > 1e-2
+        # Eq. 10 exactly: M(q_d) from the closed-form two-link equations times dqdd_d/dtheta along the direction
+        from test_arm_dynamics import closed_form
+
+        along = cycle.dqdd @ direction[0, 1]  # (N,) d(qdd_d of the elbow) for the perturbation
+        expected = np.array([closed_form(q[0, k], v[0, k], a[0, k], 1.0, 1.0)[0][:, 1] * along[k]
+                             for k in range(q.shape[1])])
+        assert np.abs(predicted - expected).max() < 1e-9 * np.abs(expected).max()
+        assert 0.03 < relative < 0.07  # what Eq. 10 leaves out: 4.9 % here

@@ -30,6 +30,8 @@ def _chromium() -> str:
     for name in (os.environ.get("FEL_CHROMIUM"), "chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
         if name and shutil.which(name):
             return shutil.which(name)
+    if os.environ.get("FEL_REQUIRE_BROWSER"):  # CI installs Chromium: its absence there is a failure, not a skip
+        pytest.fail("FEL_REQUIRE_BROWSER is set but no Chromium was found (bash .ci/install_browser.sh)")
     pytest.skip("no Chromium found (install Debian's chromium: bash .ci/install_browser.sh)")
 
 
