@@ -190,9 +190,11 @@ class PinnedStance:
         direction = s.phi[:, column]
         model, data = self.model, self.data
         if full:
-            torque = phi_t @ pin.rnea(model, data, s.q, s.v, s.a)
-            pin.computeRNEADerivatives(model, data, s.q, s.v, s.a)
-            mass = np.triu(data.M) + np.triu(data.M, 1).T  # Pinocchio fills the upper triangle only
+            pin.computeRNEADerivatives(model, data, s.q, s.v, s.a)  # also fills data.tau = RNEA(q, v, a)
+            torque = phi_t @ data.tau
+            mass = np.array(data.M)  # Pinocchio fills the upper triangle only:
+            lower = np.tril_indices(mass.shape[0], -1)
+            mass[lower] = mass.T[lower]
             return PinnedInverseDynamics(torque=torque, d_acceleration=phi_t @ (mass @ direction),
                                          d_position=phi_t @ (data.dtau_dq @ direction),
                                          d_velocity=phi_t @ (data.dtau_dv @ direction))
