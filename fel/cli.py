@@ -69,9 +69,20 @@ def _load_and_validate(path: str, overrides: list[str]):
 
 
 def command_check(args) -> int:
-    config, _ = _load_and_validate(args.config, args.overrides)
+    from fel.validation import stable_kd_range
+
+    config, experiment = _load_and_validate(args.config, args.overrides)
     print(f"{args.config}: ok ({len(config.joints)} joints: "
           + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
+    loops = getattr(experiment, "loops", [])
+    if loops:
+        dt = 1.0 / config.control.rate_hz
+        print(f"sampled PD loops at {config.control.rate_hz:g} Hz (nominal configuration):")
+        print(f"  {'joint':<22} {'inertia [kg m^2]':>17} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}")
+        for joint, loop in zip(config.joints, loops):
+            low, high = stable_kd_range(joint.kp, loop.inertia, dt)
+            print(f"  {joint.name:<22} {loop.inertia:>17.4g} {joint.kp:>9g} {joint.kd:>9g} "
+                  f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f}")
     return EXIT_OK
 
 

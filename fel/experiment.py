@@ -204,11 +204,12 @@ class Experiment:
                                           beta_z=p.beta_z, width=p.width)
         self.primitive = RhythmicPrimitive(self.params, self.dt)
         self.learn_dofs = np.array([i for i, j in enumerate(config.joints) if j.learn], dtype=int)
+        self.loops = []  # the sampled PD loop of each role at the nominal configuration (fel.validation)
         if config.walker is None:  # a legged robot's base joints are unactuated and its loop closes through contacts
             check_roles(config, self.robot)
             _, baselines = self.initial_weights(config.run.seed)
             nominal = nominal_configuration(self.law, baselines, self.robot.nv)
-            check_gains(config, self.law, self.robot.mass_matrix(nominal))
+            self.loops = check_gains(config, self.law, self.robot.mass_matrix(nominal))
 
     @property
     def steps_per_cycle(self) -> int:

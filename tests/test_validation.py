@@ -264,3 +264,13 @@ def test_a_nan_stops_only_its_own_seed():
     bad = experiment._check_divergence(q_log, q_log[:, -1], np.zeros((3, 2)), stabilizing, torque)
     assert bad.tolist() == [False, True, False]
     assert "NaN" in experiment._divergence_reason(q_log[1], stabilizing, torque[1])
+
+
+def test_check_prints_each_loops_stable_gain_range(capsys):
+    """`fel check` reports the sampled loop of every role; the arm's elbow bound is 2 m / dt = 21.21 N m s/rad."""
+    from fel.cli import main as cli_main
+
+    assert cli_main(["check", str(ROOT / "configs" / "arm.yaml")]) == 0
+    out = capsys.readouterr().out
+    elbow = next(line for line in out.splitlines() if line.strip().startswith("elbow"))
+    assert "(0.25, 21.21)" in elbow
