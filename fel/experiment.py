@@ -381,14 +381,15 @@ class Experiment:
         primitive = self.primitive
         qdd, dqdd = primitive.sample(theta, g, state, k)
         following = primitive.advance(theta, g, state, k)
-        cycle = Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None], dq=state.dq[None],
-                      dqd=state.dqd[None], dqdd=dqdd[None], end=following)
+        here = Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None], dq=state.dq[None],
+                     dqd=state.dqd[None], dqdd=dqdd[None], end=following)
+        sample_point = self._full_configuration(here)
+        q_des, v_des, _ = sample_point
+        cycle, feed = here, sample_point
         if self.config.control.feedforward == "midpoint":
             qdd_next, dqdd_next = primitive.sample(theta, g, following, k + 1)
-            cycle = midpoint_step(cycle, qdd_next, dqdd_next, self.dt)
-        q_des, v_des, _ = self._full_configuration(Cycle(q=state.q[:, None], qd=state.qd[:, None], qdd=qdd[:, None],
-                                                         dq=None, dqd=None, dqdd=None, end=None))
-        feed = self._full_configuration(cycle)
+            cycle = midpoint_step(here, qdd_next, dqdd_next, self.dt)
+            feed = self._full_configuration(cycle)
         plan["q_des"][:, k] = q_des[:, 0]
         plan["v_des"][:, k] = v_des[:, 0]
         plan["u_ff"][:, k] = plant.inverse_dynamics(*feed)[:, 0]

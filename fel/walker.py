@@ -234,7 +234,7 @@ class WalkerExperiment:
         stance_log = np.zeros((n_seeds, n_steps), dtype=np.int8)
         jac_log = np.zeros((n_seeds, n_steps, 3, 1, self.params.n_basis))
         error_log = np.zeros((n_seeds, n_steps, 3))
-        curvature = None  # online: the normalizer sum_k J_k^T J_k of the previous cycle
+        curvature = None  # online: the normalizer sum_k J_k^T P J_k of the previous cycle
         n_coef = self.params.n_basis
         u_ff = np.zeros((n_seeds, 3))
         d_acc, d_pos, d_vel = (np.zeros((n_seeds, 3)) for _ in range(3))
