@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fel.config import load_config  # noqa: E402
-from fel.experiment import Experiment  # noqa: E402
+from fel.experiment import FixedBaseExperiment  # noqa: E402
 from fel.runner import default_jobs, run_seeds  # noqa: E402
 
 
@@ -31,7 +31,7 @@ def main() -> None:
     config = load_config(args.config)
     jobs = args.jobs or default_jobs(args.seeds)
 
-    experiment = Experiment(config)
+    experiment = FixedBaseExperiment(config)
     start = time.perf_counter()
     one = experiment.run([0], 20)
     single = time.perf_counter() - start

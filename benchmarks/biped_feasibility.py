@@ -20,7 +20,7 @@ import argparse
 import numpy as np
 import pinocchio as pin
 
-from fel.contact import foot_jacobian
+from fel.walker.contact import foot_jacobian
 
 URDF = "robots/planar_biped.urdf"
 R = 1.0  # [m] leg length

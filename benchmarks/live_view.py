@@ -18,11 +18,11 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fel.config import load_config  # noqa: E402
-from fel.experiment import Experiment  # noqa: E402
+from fel.experiment import FixedBaseExperiment  # noqa: E402
 from fel.viewer import LiveView  # noqa: E402
 
 
-def timed(experiment: Experiment, seeds: list[int], cycles: int, live: LiveView | None) -> float:
+def timed(experiment: FixedBaseExperiment, seeds: list[int], cycles: int, live: LiveView | None) -> float:
     on_step = (lambda q, q_desired: live.show(q[0], q_desired[0])) if live else None
     start = time.perf_counter()
     experiment.run(seeds, cycles, on_step=on_step)
@@ -36,7 +36,7 @@ def main() -> None:
     parser.add_argument("--cycles", type=int, default=200)
     parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    experiment = Experiment(load_config(args.config))
+    experiment = FixedBaseExperiment(load_config(args.config))
     seeds = list(range(args.seeds))
     robot = experiment.robot
     plain, viewed = [], []

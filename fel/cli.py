@@ -61,11 +61,10 @@ def _positive(value: int | None, name: str) -> None:
 def _load_and_validate(path: str, overrides: list[str]):
     """The config and the experiment it builds (which loads the URDF and resolves every joint, frame, period and
     gain check): everything fails here, before anything runs or is written."""
-    from fel.experiment import build_experiment
+    from fel.build import build_experiment
 
     config = load_config(path, overrides)
     return config, build_experiment(config)
-    return config
 
 
 def command_check(args) -> int:
@@ -74,7 +73,7 @@ def command_check(args) -> int:
     config, experiment = _load_and_validate(args.config, args.overrides)
     print(f"{args.config}: ok ({len(config.joints)} joints: "
           + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
-    loops = getattr(experiment, "loops", [])
+    loops = experiment.loops
     if loops:
         dt = 1.0 / config.control.rate_hz
         print(f"sampled PD loops at {config.control.rate_hz:g} Hz (nominal configuration):")
@@ -119,7 +118,7 @@ def command_run(args) -> int:
         try:
             with Timer() as timer:
                 result = run_seeds(config, seeds, cycles, jobs, bar.update, experiment=experiment,
-                                   on_step=(lambda q, q_desired: live.show(q[0], q_desired[0])) if live else None)
+                                   on_step=_first_seed(live) if live else None)
         finally:
             bar.close()
             if live is not None:
@@ -150,12 +149,20 @@ def command_run(args) -> int:
     return EXIT_OK
 
 
+def _first_seed(live):
+    """The run's on_step callback that shows the first seed (and its stance foot) in the live view."""
+
+    def show(q, q_desired, stance_foot):
+        live.show(q[0], q_desired[0], None if stance_foot is None else int(stance_foot[0]))
+
+    return show
+
+
 def _live_view(experiment):
     from fel.viewer import LiveView
 
     robot = experiment.robot
-    live = LiveView(robot.urdf, robot.package_dirs, None,
-                    contact_frames=tuple(getattr(experiment, "contact_frames", ())))
+    live = LiveView(robot.urdf, robot.package_dirs, None, contact_frames=experiment.contact_frames)
     print(f"live view: open {live.url}")
     return live
 

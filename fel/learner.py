@@ -1,28 +1,37 @@
-"""Feedback error learning of the primitive weights (paper Sec. II-E, Eq. 10).
+"""Feedback error learning of the primitive weights (paper Sec. II-E, Eq. 10), and when it is applied.
 
-Once per cycle ``h`` (or online: the same sum spread over the cycle's control steps), for every seed::
+Symbols (per seed; the code carries a leading seed axis S):
+    theta   primitive weights, (n_dof, n_basis); only the rows of learning DoFs change
+    e_k     the learning error of control step k [N m], (nv,): the feedback through the actuators
+            (see :mod:`fel.feedback`)
+    J_k     ``df/dtheta`` at step k, (nv, n_learn, n_basis) (see :mod:`fel.feedforward`)
+
+The rule, once per cycle ``h`` (or online: the same sum spread over the cycle's control steps)::
 
     theta_{h+1} = theta_h + alpha_h sum_k J_k^T e_k                                        (Eq. 10)
-    J_k = df/dtheta at (q_d^k, qd_d^k, qdd_d^k)  =  M(q_d^k) dqdd_d^k/dtheta            (gradient "mass_matrix")
-                                               (+ df/dq dq_d^k/dtheta + df/dv dqd_d^k/dtheta   for "full")
-
-with ``e_k`` the learning error of control step ``k`` (see :mod:`fel.controller`), ``M = df/dqdd`` by CRBA and the
-exact primitive sensitivities of :mod:`fel.primitive`. Only the rows of ``theta`` of learning joints change.
 
 Step size ``alpha_h``: rule ``constant`` uses ``alpha``; rule ``normalized`` uses ``eta / lambda_max(H)`` with
 ``H = sum_k J_k^T P J_k`` (P projects onto the error's torque directions), the curvature the cost
 ``1/2 sum_k |e_k|^2`` would have if the feedback absorbed every feedforward change. It makes ``eta`` dimensionless and
 the same for a 1 kg and a 40 kg arm (the raw gradient scales with ``M^2``). Either is divided by ``1 + h / h_0`` when
 ``decay_cycles = h_0`` is set, with ``h`` the number of (whole-cycle) updates made so far.
+
+Schedules (:class:`Learner`): an experiment reports every control step to :meth:`Learner.observe` and every cycle
+to :meth:`Learner.finish_cycle`; the learner decides when ``theta`` changes. ``per_cycle`` updates once at the end of
+each learning cycle; ``online`` updates at every control step with the step size of the previous cycle's curvature.
+Cycles ``h < learning.skip_cycles`` and the last cycle only measure. A new schedule or rule is one subclass of
+:class:`Learner`, registered in :data:`SCHEDULES`.
 """
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
-from fel.config import StepConfig
+from fel.config import LearningConfig, StepConfig
 
 
 @dataclass
@@ -34,22 +43,11 @@ class Update:
     step_norm: np.ndarray  # (S,)
 
 
-def torque_sensitivity(mass: np.ndarray, dqdd: np.ndarray, joints: np.ndarray,
-                       dfdq: np.ndarray | None = None, dq: np.ndarray | None = None,
-                       dfdv: np.ndarray | None = None, dqd: np.ndarray | None = None) -> np.ndarray:
-    """``J = df/dtheta`` for the learning DoFs, (S, N, nv, n_learn, n_basis).
-
-    Args:
-        mass: M(q_d^k), (S, N, nv, nv).
-        dqdd: dqdd_d/dtheta, (N, n_basis) (shared by all DoFs, see :mod:`fel.primitive`).
-        joints: velocity index of each learning DoF's joint, (n_learn,).
-        dfdq, dfdv: optional RNEA derivatives (S, N, nv, nv) with the sensitivities ``dq``, ``dqd`` (N, n_basis).
-    """
-    jac = mass[:, :, :, joints, None] * dqdd[None, :, None, None, :]
-    if dfdq is not None:
-        jac = jac + dfdq[:, :, :, joints, None] * dq[None, :, None, None, :]
-        jac = jac + dfdv[:, :, :, joints, None] * dqd[None, :, None, None, :]
-    return jac
+def _only_active(array: np.ndarray, active: np.ndarray) -> np.ndarray:
+    """``array`` (S, ...) with the rows of inactive (diverged) seeds set to zero, so that their NaNs stay theirs."""
+    if active.all():
+        return array
+    return np.where(active.reshape((-1,) + (1,) * (array.ndim - 1)), array, 0.0)
 
 
 class FeedbackErrorLearner:
@@ -102,3 +100,99 @@ class FeedbackErrorLearner:
             self.updates += 1
         return Update(alpha=alpha, gradient_norm=np.linalg.norm(gradient.reshape(len(theta), -1), axis=1),
                       step_norm=np.linalg.norm(change.reshape(len(theta), -1), axis=1))
+
+
+class Learner(abc.ABC):
+    """When and how ``theta`` changes over a run of ``cycles`` cycles of a batch of ``n_seeds`` seeds.
+
+    Attributes:
+        online: True if ``theta`` changes within a cycle (the experiment must then step its primitive one control
+            step at a time, with the weights of that moment).
+        step_sizes: (S, cycles) the step ``alpha_h`` used in each cycle, 0 where no update was made.
+    """
+
+    online: bool = False
+
+    def __init__(self, rule: FeedbackErrorLearner, skip_cycles: int, n_seeds: int, cycles: int):
+        self.rule = rule
+        self.skip_cycles = skip_cycles
+        self.cycles = cycles
+        self.step_sizes = np.zeros((n_seeds, cycles))
+        self.cycle = -1
+
+    @property
+    def learning(self) -> bool:
+        """Whether the current cycle updates ``theta`` (the first ``skip_cycles`` and the last only measure)."""
+        return self.skip_cycles <= self.cycle < self.cycles - 1
+
+    def start_cycle(self, cycle: int) -> None:
+        """Called before the first control step of ``cycle``."""
+        self.cycle = cycle
+
+    @abc.abstractmethod
+    def observe(self, theta: np.ndarray, jacobian: Callable[[], np.ndarray], error: np.ndarray, active: np.ndarray,
+                last_step: bool) -> None:
+        """One control step: ``jacobian()`` gives ``J_k`` (S, 1, nv, n_learn, n_basis), ``error`` is ``e_k``
+        (S, 1, nv); ``active`` (S,) marks the seeds still running."""
+
+    @abc.abstractmethod
+    def finish_cycle(self, theta: np.ndarray, jacobian: Callable[[], np.ndarray], error: np.ndarray,
+                     active: np.ndarray) -> None:
+        """The end of a cycle: ``jacobian()`` gives the cycle's ``J`` (S, N, nv, n_learn, n_basis), ``error`` its
+        ``e`` (S, N, nv)."""
+
+
+class PerCycleLearner(Learner):
+    """Eq. 10 once per cycle, summed over the cycle's control steps (``learning.update: per_cycle``)."""
+
+    online = False
+
+    def observe(self, theta, jacobian, error, active, last_step) -> None:
+        return None
+
+    def finish_cycle(self, theta, jacobian, error, active) -> None:
+        if not self.learning:
+            return
+        update = self.rule.update(theta, _only_active(jacobian(), active), _only_active(error, active), active)
+        self.step_sizes[:, self.cycle] = update.alpha
+
+
+class OnlineLearner(Learner):
+    """Eq. 10 at every control step (``learning.update: online``), with the step size of a whole cycle: ``alpha``
+    from the previous cycle's curvature, so a cycle of online steps moves ``theta`` about as far as one per-cycle
+    step. The first cycle only measures that curvature."""
+
+    online = True
+
+    def __init__(self, rule: FeedbackErrorLearner, skip_cycles: int, n_seeds: int, cycles: int):
+        super().__init__(rule, skip_cycles, n_seeds, cycles)
+        self._curvature: np.ndarray | None = None  # sum_k J_k^T P J_k of the previous cycle
+        self._pending: np.ndarray | None = None  # ... of this cycle, so far
+        self._alpha: np.ndarray | None = None
+
+    def start_cycle(self, cycle: int) -> None:
+        super().start_cycle(cycle)
+        self._alpha = None if self._curvature is None else self.rule.step_size(None, self._curvature)
+        self._pending = None
+
+    def observe(self, theta, jacobian, error, active, last_step) -> None:
+        jac = _only_active(jacobian(), active)
+        curvature = self.rule.curvature(jac)
+        self._pending = curvature if self._pending is None else self._pending + curvature
+        if self.learning and self._alpha is not None:
+            update = self.rule.update(theta, jac, _only_active(error, active), active, alpha=self._alpha,
+                                      count=last_step)
+            self.step_sizes[:, self.cycle] = update.alpha
+
+    def finish_cycle(self, theta, jacobian, error, active) -> None:
+        self._curvature = self._pending
+
+
+SCHEDULES: dict[str, type[Learner]] = {"per_cycle": PerCycleLearner, "online": OnlineLearner}
+
+
+def build_learner(learning: LearningConfig, learn_dofs: np.ndarray, projection: np.ndarray, n_seeds: int,
+                  cycles: int) -> Learner:
+    """The learner a config's ``learning`` section describes, for ``n_seeds`` seeds and ``cycles`` cycles."""
+    rule = FeedbackErrorLearner(learning.step, learn_dofs, projection)
+    return SCHEDULES[learning.update](rule, learning.skip_cycles, n_seeds, cycles)

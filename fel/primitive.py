@@ -16,7 +16,7 @@ Symbols:
 
 Time is discrete with step ``dt`` (the control period) and a period is a whole number ``N`` of steps. Eq. 1 is
 linear, so it is discretized exactly (matrix exponential), with the forcing interpolated linearly between the ends of
-``substeps`` sub-intervals of each step (first-order hold: the trajectory is C2, and its samples of ``q_d``, ``qd_d``,
+``forcing_intervals`` sub-intervals of each step (first-order hold: the trajectory is C2, and its samples of ``q_d``, ``qd_d``,
 ``qdd_d`` are exact values of that trajectory). One step is then ``s_{k+1} = A s_k + G_k theta + c g`` for every DoF
 of every seed; a cycle is that recursion scanned over its N steps for the whole batch (:meth:`cycle`), or taken one
 step at a time when the weights change between steps (:meth:`advance`, online learning).
@@ -76,30 +76,32 @@ class PrimitiveState:
     """Where a batch of primitives stands at a cycle boundary.
 
     q, qd: (n_seeds, n_dof) desired position [rad] and velocity [rad/s].
-    dq, dqd: (n_basis,) their sensitivity to the DoF's own weights (shared by all DoFs and seeds).
+    dq_dtheta, dqd_dtheta: (n_basis,) their sensitivity to the DoF's own weights (shared by all DoFs and seeds)
+        [rad per unit weight, rad/s per unit weight].
     """
 
     q: np.ndarray
     qd: np.ndarray
-    dq: np.ndarray
-    dqd: np.ndarray
+    dq_dtheta: np.ndarray
+    dqd_dtheta: np.ndarray
 
 
 @dataclass
-class Cycle:
-    """One cycle of a batch of primitives.
+class Trajectory:
+    """A stretch of N control steps of a batch of primitives: a whole cycle, or a single step (N = 1).
 
-    q, qd, qdd: (n_seeds, N, n_dof) desired trajectory at the cycle's N steps.
-    dq, dqd, dqdd: (N, n_basis) sensitivities d(q_d)_i/d(theta_i) etc. (same for every DoF and seed).
-    end: the state after the last step (the next cycle's start).
+    q, qd, qdd: (n_seeds, N, n_dof) desired trajectory ``q_d, qd_d, qdd_d`` at the N steps [rad, rad/s, rad/s^2].
+    dq_dtheta, dqd_dtheta, dqdd_dtheta: (N, n_basis) sensitivities d(q_d)_i/d(theta_i) etc. (same for every DoF and
+        seed).
+    end: the state after the last step (the next stretch's start).
     """
 
     q: np.ndarray
     qd: np.ndarray
     qdd: np.ndarray
-    dq: np.ndarray
-    dqd: np.ndarray
-    dqdd: np.ndarray
+    dq_dtheta: np.ndarray
+    dqd_dtheta: np.ndarray
+    dqdd_dtheta: np.ndarray
     end: PrimitiveState
 
 
@@ -109,13 +111,13 @@ class RhythmicPrimitive:
     Args:
         params: Shared hyper-parameters.
         dt: Step [s] (the control period); ``params.period / dt`` must be a whole number.
-        substeps: Sub-intervals per step on which the forcing is interpolated linearly (the discretization is exact
+        forcing_intervals: Sub-intervals per step on which the forcing is interpolated linearly (the discretization is exact
             otherwise). The transformation system is stiff (natural frequency ``sqrt(alpha_z beta_z) / tau``), so a
             coarse interpolation shows in ``qdd_d``: 1.0 rad/s^2 error at 1 sub-interval against 0.01 at 10 on a
             ``pi/6`` sine at 1 Hz sampled at 100 Hz.
     """
 
-    def __init__(self, params: PrimitiveParameters, dt: float, substeps: int = 10):
+    def __init__(self, params: PrimitiveParameters, dt: float, forcing_intervals: int = 10):
         steps = params.period / dt
         if abs(steps - round(steps)) > 1e-6 or round(steps) < 4:
             raise ValueError(f"the period {params.period} s must be a whole number (>= 4) of steps of {dt} s, "
@@ -127,12 +129,12 @@ class RhythmicPrimitive:
         self.stiffness = params.alpha_z * params.beta_z / tau**2  # [1/s^2]
         self.damping = params.alpha_z / tau  # [1/s]
         self.input_gain = 1.0 / tau**2  # forcing -> acceleration
-        self.substeps = int(substeps)
-        if self.substeps < 1:
-            raise ValueError(f"Expected substeps >= 1, got {substeps}")
-        # Exact discretization of [q, qd]' = A [q, qd] + [0, 1] w(t) for w linear over each of the M = substeps
+        self.forcing_intervals = int(forcing_intervals)
+        if self.forcing_intervals < 1:
+            raise ValueError(f"Expected forcing_intervals >= 1, got {forcing_intervals}")
+        # Exact discretization of [q, qd]' = A [q, qd] + [0, 1] w(t) for w linear over each of the M = forcing_intervals
         # sub-intervals h = dt / M of a step (first-order hold): s_{i+1} = Ah s_i + c0 w_i + c1 w_{i+1}.
-        fine = self.dt / self.substeps
+        fine = self.dt / self.forcing_intervals
         system = np.zeros((4, 4))
         system[0, 1] = 1.0
         system[1, 0] = -self.stiffness
@@ -143,7 +145,7 @@ class RhythmicPrimitive:
         a = transition[:2, :2]
         hold0, hold1 = transition[:2, 2], transition[:2, 3] / fine
         c0, c1 = hold0 - hold1, hold1
-        n, m = self.steps, self.substeps
+        n, m = self.steps, self.forcing_intervals
         nodes = n * m  # fine intervals per cycle
         fine_powers = np.empty((m + 1, 2, 2))
         fine_powers[0] = np.eye(2)
@@ -170,9 +172,9 @@ class RhythmicPrimitive:
         """Desired state ``q = g, qd = 0`` with zero sensitivities; ``g`` is (n_seeds, n_dof)."""
         g = np.asarray(g, dtype=float)
         nb = self.params.n_basis
-        return PrimitiveState(q=g.copy(), qd=np.zeros_like(g), dq=np.zeros(nb), dqd=np.zeros(nb))
+        return PrimitiveState(q=g.copy(), qd=np.zeros_like(g), dq_dtheta=np.zeros(nb), dqd_dtheta=np.zeros(nb))
 
-    def cycle(self, theta: np.ndarray, g: np.ndarray, start: PrimitiveState) -> Cycle:
+    def cycle(self, theta: np.ndarray, g: np.ndarray, start: PrimitiveState) -> Trajectory:
         """Run one period with weights ``theta`` (n_seeds, n_dof, n_basis) and baselines ``g`` (n_seeds, n_dof)."""
         theta = np.asarray(theta, dtype=float)
         g = np.asarray(g, dtype=float)
@@ -188,8 +190,8 @@ class RhythmicPrimitive:
                  + self.stiffness * self._step_sum[None, :, None, None] * g[None, None])  # (N, 2, S, n_dof)
         drives = np.concatenate([drive.reshape(n, 2, -1), self._step_basis], axis=2)  # (N, 2, S*n_dof + n_basis)
         states = np.empty((n + 1,) + drives.shape[1:])
-        states[0, 0] = np.concatenate([start.q.ravel(), start.dq])
-        states[0, 1] = np.concatenate([start.qd.ravel(), start.dqd])
+        states[0, 0] = np.concatenate([start.q.ravel(), start.dq_dtheta])
+        states[0, 1] = np.concatenate([start.qd.ravel(), start.dqd_dtheta])
         transition = self._step_transition
         for k in range(n):
             states[k + 1] = transition @ states[k] + drives[k]
@@ -202,19 +204,19 @@ class RhythmicPrimitive:
         dq, dqd = sens[:-1, :, 0], sens[:-1, :, 1]
         dqdd = -self.stiffness * dq - self.damping * dqd + self.input_gain * self.basis
         end = PrimitiveState(q=trajectory[:, -1, :, 0].copy(), qd=trajectory[:, -1, :, 1].copy(),
-                             dq=sens[-1, :, 0].copy(), dqd=sens[-1, :, 1].copy())
-        return Cycle(q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd), qdd=qdd, dq=dq.copy(),
-                     dqd=dqd.copy(), dqdd=dqdd, end=end)
+                             dq_dtheta=sens[-1, :, 0].copy(), dqd_dtheta=sens[-1, :, 1].copy())
+        return Trajectory(q=np.ascontiguousarray(q), qd=np.ascontiguousarray(qd), qdd=qdd, dq_dtheta=dq.copy(),
+                     dqd_dtheta=dqd.copy(), dqdd_dtheta=dqdd, end=end)
 
     def sample(self, theta: np.ndarray, g: np.ndarray, state: PrimitiveState, step: int
                ) -> tuple[np.ndarray, np.ndarray]:
         """Desired acceleration at step ``step`` (mod N) of ``state``: ``qdd`` (S, n_dof) and its sensitivity
-        (n_basis,). (The position and velocity are ``state.q``, ``state.qd``; their sensitivities ``state.dq``,
-        ``state.dqd``.)"""
+        (n_basis,). (The position and velocity are ``state.q``, ``state.qd``; their sensitivities ``state.dq_dtheta``,
+        ``state.dqd_dtheta``.)"""
         psi = self.basis[step % self.steps]
         qdd = (-self.stiffness * state.q - self.damping * state.qd + self.stiffness * g
                + self.input_gain * (theta @ psi))
-        dqdd = -self.stiffness * state.dq - self.damping * state.dqd + self.input_gain * psi
+        dqdd = -self.stiffness * state.dq_dtheta - self.damping * state.dqd_dtheta + self.input_gain * psi
         return qdd, dqdd
 
     def advance(self, theta: np.ndarray, g: np.ndarray, state: PrimitiveState, step: int) -> PrimitiveState:
@@ -224,9 +226,9 @@ class RhythmicPrimitive:
         constant = self.stiffness * self._step_sum
         q = transition[0, 0] * state.q + transition[0, 1] * state.qd + constant[0] * g + theta @ drive[0]
         qd = transition[1, 0] * state.q + transition[1, 1] * state.qd + constant[1] * g + theta @ drive[1]
-        dq = transition[0, 0] * state.dq + transition[0, 1] * state.dqd + drive[0]
-        dqd = transition[1, 0] * state.dq + transition[1, 1] * state.dqd + drive[1]
-        return PrimitiveState(q=q, qd=qd, dq=dq, dqd=dqd)
+        dq = transition[0, 0] * state.dq_dtheta + transition[0, 1] * state.dqd_dtheta + drive[0]
+        dqd = transition[1, 0] * state.dq_dtheta + transition[1, 1] * state.dqd_dtheta + drive[1]
+        return PrimitiveState(q=q, qd=qd, dq_dtheta=dq, dqd_dtheta=dqd)
 
     def settle(self, theta: np.ndarray, g: np.ndarray, cycles: int = 20) -> PrimitiveState:
         """Start from rest at ``g`` and run ``cycles`` periods, so the primitive (and its sensitivities) stand on

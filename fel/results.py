@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fel.experiment import RunResult
+from fel.experiment.result import RunResult
 
 log = logging.getLogger(__name__)
 
@@ -64,7 +64,8 @@ def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
         "last10_feedback": [_finite_or_none(x) for x in last10],
         "reduction": [_finite_or_none(x) for x in reduction],
         "target_error_rad": [_finite_or_none(x) for x in result.target_error],
-        **result.extra_summary,
+        **result.extras.summary_per_seed,
+        **result.extras.summary_shared,
     }
 
 
@@ -88,7 +89,8 @@ def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.nd
         "theta_initial": result.theta_initial,
         "theta_final": result.theta_final,
         "step_sizes": result.step_sizes,
-        **result.extra_rollouts,
+        **result.extras.rollouts_per_seed,
+        **result.extras.rollouts_shared,
     }
 
 

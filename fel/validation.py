@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from fel.config import ExperimentConfig
-from fel.controller import FeedbackLaw, initial_plant_state
+from fel.feedback import FeedbackLaw, initial_plant_state
 from fel.errors import ConfigError
 from fel.robot import Robot
 

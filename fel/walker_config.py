@@ -20,7 +20,7 @@ Keys (all required unless a default is given)::
         right: {hip: right_hip, foot: right_foot}
       first_stance: left
       contact:
-        solver: kkt            # kkt | proximal (fel.contact.SOLVERS)
+        solver: kkt            # kkt | proximal (fel.walker.contact.SOLVERS)
         impact: plastic        # plastic (rigid impulse at the landing foot) | relabel (the paper's coordinate swap)
       actuators:               # name: its row of T, u_act = T u with u = u_ff + u_fb the torques on the absolute
         stance_ankle: [1, 1, 1]   # angles (stance, swing, torso); names from ACTUATORS
@@ -46,7 +46,7 @@ LEGS = ("left", "right")
 #   swing_hip     hip motor, swing leg against the torso                                  (0, 1, -1)
 ACTUATORS = {"stance_ankle": (1.0, 0.0, 0.0), "stance_hip": (1.0, 0.0, -1.0), "swing_hip": (0.0, 1.0, -1.0)}
 IMPACTS = ("plastic", "relabel")
-SOLVERS = ("kkt", "proximal")  # = fel.contact.SOLVERS (not imported: parsing a config needs no Pinocchio)
+SOLVERS = ("kkt", "proximal")  # = fel.walker.contact.SOLVERS (not imported: parsing a config needs no Pinocchio)
 
 
 @dataclass(frozen=True)

@@ -19,34 +19,20 @@ import numpy as np
 import pytest
 
 from fel.robot import Robot
-from fel.simulation import BatchPlant
+from fel.experiment.plant import BatchPlant
+from tests.support.closed_forms import GRAVITY, two_link_closed_form
 
-GRAVITY = 9.81
 ARMS = {"two_link_arm.urdf": (1.0, 1.0), "two_link_arm_heavy.urdf": (15.0, 40.0)}
 
 
-def closed_form(q, qd, qdd, m1, m2, l1=1.0, l2=1.0):
-    c1, c2 = l1 / 2, l2 / 2
-    i1, i2 = m1 * l1**2 / 12, m2 * l2**2 / 12
-    cos2, sin2 = np.cos(q[1]), np.sin(q[1])
-    mass = np.array([
-        [m1 * c1**2 + i1 + m2 * (l1**2 + c2**2 + 2 * l1 * c2 * cos2) + i2, m2 * (c2**2 + l1 * c2 * cos2) + i2],
-        [m2 * (c2**2 + l1 * c2 * cos2) + i2, m2 * c2**2 + i2],
-    ])
-    coriolis = np.array([-m2 * l1 * c2 * sin2 * (2 * qd[0] * qd[1] + qd[1] ** 2), m2 * l1 * c2 * sin2 * qd[0] ** 2])
-    gravity = GRAVITY * np.array([m1 * c1 * np.cos(q[0]) + m2 * (l1 * np.cos(q[0]) + c2 * np.cos(q[0] + q[1])),
-                                  m2 * c2 * np.cos(q[0] + q[1])])
-    return mass, mass @ qdd + coriolis + gravity
-
-
 @pytest.mark.parametrize("urdf", sorted(ARMS))
-def test_inverse_dynamics_and_mass_matrix_match_closed_form(root, urdf):
+def test_inverse_dynamics_and_mass_matrix_match_two_link_closed_form(root, urdf):
     # Tolerance 1e-10 relative: the URDFs store the rod inertias m l^2 / 12 with 10 significant digits.
     robot = Robot(root / "robots" / urdf)
     rng = np.random.default_rng(1)
     for _ in range(50):
         q, qd, qdd = rng.uniform(-3, 3, 2), rng.uniform(-5, 5, 2), rng.uniform(-20, 20, 2)
-        mass, tau = closed_form(q, qd, qdd, *ARMS[urdf])
+        mass, tau = two_link_closed_form(q, qd, qdd, *ARMS[urdf])
         scale = 1.0 + np.abs(tau).max()
         assert np.allclose(robot.inverse_dynamics(q, qd, qdd), tau, rtol=0, atol=1e-10 * scale)
         assert np.allclose(robot.mass_matrix(q), mass, rtol=0, atol=1e-10 * (1 + np.abs(mass).max()))
@@ -62,11 +48,11 @@ def test_rnea_derivatives_match_finite_differences(root):
     eps = 1e-6
     for j in range(2):
         step = np.eye(2)[j] * eps
-        fd_q = (closed_form(q + step, qd, qdd, 1, 1)[1] - closed_form(q - step, qd, qdd, 1, 1)[1]) / (2 * eps)
-        fd_v = (closed_form(q, qd + step, qdd, 1, 1)[1] - closed_form(q, qd - step, qdd, 1, 1)[1]) / (2 * eps)
+        fd_q = (two_link_closed_form(q + step, qd, qdd, 1, 1)[1] - two_link_closed_form(q - step, qd, qdd, 1, 1)[1]) / (2 * eps)
+        fd_v = (two_link_closed_form(q, qd + step, qdd, 1, 1)[1] - two_link_closed_form(q, qd - step, qdd, 1, 1)[1]) / (2 * eps)
         assert np.allclose(dq[0][:, j], fd_q, atol=1e-6)
         assert np.allclose(dv[0][:, j], fd_v, atol=1e-6)
-    assert np.allclose(mass[0], closed_form(q, qd, qdd, 1, 1)[0], atol=1e-12)
+    assert np.allclose(mass[0], two_link_closed_form(q, qd, qdd, 1, 1)[0], atol=1e-12)
 
 
 def test_batched_dynamics_equal_single_calls(root):

@@ -1,4 +1,4 @@
-"""fel.contact against independent point-mass kinematics of the planar biped, derived here.
+"""fel.walker.contact against independent point-mass kinematics of the planar biped, derived here.
 
 Floating coordinates q = (x, z, pitch, left_hip, right_hip); absolute angles th_T = pitch, th_L = pitch + left_hip,
 th_R = pitch + right_hip (from the vertical, positive toward +x). With h = (x, z) the hip, e(th) = (sin th, cos th)
@@ -19,7 +19,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fel.contact import (
+from fel.walker.contact import (
     BipedLayout,
     PointContact,
     absolute_angles,
@@ -326,7 +326,7 @@ def test_unknown_stance_leg(model):
 
 
 def test_friction_ratio_infinite_without_normal_force():
-    from fel.contact import ContactSolution
+    from fel.walker.contact import ContactSolution
 
     assert ContactSolution(a=np.zeros(5), force=np.array([1.0, -2.0])).friction_ratio == float("inf")
     assert ContactSolution(a=np.zeros(5), force=np.array([-3.0, 6.0])).friction_ratio == pytest.approx(0.5)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from fel.config import load_config
-from fel.controller import build_feedback_law, initial_plant_state
+from fel.feedback import build_feedback_law, initial_plant_state
 from fel.errors import ConfigError
 from fel.robot import Robot
 

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from fel.config import StepConfig, load_config
-from fel.experiment import Experiment
+from fel.experiment import FixedBaseExperiment
 from fel.learner import FeedbackErrorLearner
+from tests.support.closed_forms import two_link_closed_form
 
 
 def test_update_is_step_times_sum_of_jt_e():
@@ -40,7 +41,7 @@ def test_torque_sensitivity_matches_finite_differences_of_rnea(root, gradient):
     'full' is exact (rel. 1e-6); 'mass_matrix' (the paper's Eq. 10) keeps only M dqdd/dtheta and misses the
     df/dq and df/dv terms: 4.9 % of the signal here."""
     config = load_config(root / "configs" / "arm.yaml", [f"learning.gradient={gradient}"])
-    experiment = Experiment(config)
+    experiment = FixedBaseExperiment(config)
     theta, g = experiment.initial_weights(3)
     theta, g = theta[None], g[None]
     primitive = experiment.primitive
@@ -64,10 +65,8 @@ def test_torque_sensitivity_matches_finite_differences_of_rnea(root, gradient):
         assert relative < 1e-6
     else:
         # Eq. 10 exactly: M(q_d) from the closed-form two-link equations times dqdd_d/dtheta along the direction
-        from test_arm_dynamics import closed_form
-
-        along = cycle.dqdd @ direction[0, 1]  # (N,) d(qdd_d of the elbow) for the perturbation
-        expected = np.array([closed_form(q[0, k], v[0, k], a[0, k], 1.0, 1.0)[0][:, 1] * along[k]
+        along = cycle.dqdd_dtheta @ direction[0, 1]  # (N,) d(qdd_d of the elbow) for the perturbation
+        expected = np.array([two_link_closed_form(q[0, k], v[0, k], a[0, k], 1.0, 1.0)[0][:, 1] * along[k]
                              for k in range(q.shape[1])])
         assert np.abs(predicted - expected).max() < 1e-9 * np.abs(expected).max()
         assert 0.03 < relative < 0.07  # what Eq. 10 leaves out: 4.9 % here

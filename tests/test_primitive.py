@@ -43,16 +43,16 @@ def test_discretization_matches_continuous_integration():
     theta = PARAMS.alpha_z * PARAMS.beta_z * 0.3 * rng.standard_normal((1, 10))
     g = np.array([[0.2]])
     _, reference = _continuous_rollout(PARAMS, theta[0], 0.2, 2.0, [0.2, 0.0])
-    for substeps, tolerance in ((10, 2e-6), (1, 5e-4)):
-        primitive = RhythmicPrimitive(PARAMS, DT, substeps)
+    for intervals, tolerance in ((10, 2e-6), (1, 5e-4)):
+        primitive = RhythmicPrimitive(PARAMS, DT, intervals)
         state = primitive.resting_state(g)
         first = primitive.cycle(theta[None], g, state)
         second = primitive.cycle(theta[None], g, first.end)
         q = np.concatenate([first.q[0, :, 0], second.q[0, :, 0]])
-        assert np.abs(q - reference).max() < tolerance, substeps
+        assert np.abs(q - reference).max() < tolerance, intervals
 
 
-@pytest.mark.parametrize("name", ["dq", "dqd", "dqdd"])
+@pytest.mark.parametrize("name", ["dq_dtheta", "dqd_dtheta", "dqdd_dtheta"])
 def test_sensitivities_match_central_differences(name):
     """Exact sensitivities over two cycles (so the carried-over start state counts) against central differences,
     relative error < 1e-6; other DoFs and seeds do not move."""
@@ -68,7 +68,7 @@ def test_sensitivities_match_central_differences(name):
 
     nominal = two_cycles(theta)
     eps = 1e-4
-    value = {"dq": "q", "dqd": "qd", "dqdd": "qdd"}[name]
+    value = {"dq_dtheta": "q", "dqd_dtheta": "qd", "dqdd_dtheta": "qdd"}[name]
     for seed, dof, basis in [(1, 1, 3), (0, 0, 9), (2, 1, 0)]:
         plus, minus = theta.copy(), theta.copy()
         plus[seed, dof, basis] += eps
@@ -133,7 +133,7 @@ def test_stepping_one_step_at_a_time_equals_the_cycle():
     for k in range(primitive.steps):
         qdd, dqdd = primitive.sample(theta, g, state, k)
         assert np.allclose(state.q, cycle.q[:, k], atol=1e-12) and np.allclose(state.qd, cycle.qd[:, k], atol=1e-11)
-        assert np.allclose(qdd, cycle.qdd[:, k], atol=1e-9) and np.allclose(dqdd, cycle.dqdd[k], atol=1e-10)
-        assert np.allclose(state.dq, cycle.dq[k], atol=1e-14)
+        assert np.allclose(qdd, cycle.qdd[:, k], atol=1e-9) and np.allclose(dqdd, cycle.dqdd_dtheta[k], atol=1e-10)
+        assert np.allclose(state.dq_dtheta, cycle.dq_dtheta[k], atol=1e-14)
         state = primitive.advance(theta, g, state, k)
-    assert np.allclose(state.q, cycle.end.q, atol=1e-12) and np.allclose(state.dqd, cycle.end.dqd, atol=1e-12)
+    assert np.allclose(state.q, cycle.end.q, atol=1e-12) and np.allclose(state.dqd_dtheta, cycle.end.dqd_dtheta, atol=1e-12)

@@ -7,7 +7,7 @@ import pytest
 
 from fel.cli import main
 from fel.config import load_config
-from fel.experiment import Experiment
+from fel.experiment import FixedBaseExperiment
 
 
 def test_short_run_writes_a_complete_run_folder(root, tmp_path, capsys):
@@ -51,7 +51,7 @@ def test_learning_reduces_the_stabilizing_feedback(root):
     """60 cycles on the arm: the stabilizing feedback falls below 10 % of its first cycle for both seeds (a full run
     reaches < 1 %, see tests/test_reproduction.py), and the run does not diverge."""
     config = load_config(root / "configs" / "arm.yaml")
-    result = Experiment(config).run([0, 1], 60)
+    result = FixedBaseExperiment(config).run([0, 1], 60)
     assert not result.diverged.any()
     first = result.feedback_per_cycle[:, 0]
     assert np.all(first > 1.0)
@@ -65,7 +65,7 @@ def test_wrong_sign_of_the_update_makes_it_worse(root, monkeypatch):
 
     original = FeedbackErrorLearner.step_size
     monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, *args: -original(self, *args))
-    result = Experiment(load_config(root / "configs" / "arm.yaml")).run([0], 15)
+    result = FixedBaseExperiment(load_config(root / "configs" / "arm.yaml")).run([0], 15)
     feedback = result.feedback_per_cycle[0]
     assert result.diverged[0] or np.nanmean(feedback[-3:]) > feedback[0]
 
@@ -93,7 +93,7 @@ def test_online_updates_learn_too(root):
     """learning.update: online (theta changes every control step, the primitive stepped one step at a time) also
     brings the stabilizing feedback below 10 % of its first cycle within 60 cycles."""
     config = load_config(root / "configs" / "arm.yaml", ["learning.update=online"])
-    result = Experiment(config).run([0], 60)
+    result = FixedBaseExperiment(config).run([0], 60)
     assert not result.diverged.any()
     assert result.feedback_per_cycle[0, -5:].mean() < 0.1 * result.feedback_per_cycle[0, 0]
 
@@ -108,7 +108,7 @@ def test_period_is_estimated_from_a_csv_demonstration(root, tmp_path):
     np.savetxt(csv, np.column_stack([t, q]), delimiter=",", header="t,shoulder", comments="")
     config = load_config(root / "configs" / "arm.yaml", [
         "primitive.period=null", f"joints.shoulder.init={{imitate: {{csv: {{path: {csv}, column: shoulder}}}}}}"])
-    experiment = Experiment(config)
+    experiment = FixedBaseExperiment(config)
     assert experiment.period == pytest.approx(0.8, abs=1e-12)
     theta, g = experiment.initial_weights(0)
     state = experiment.primitive.settle(theta[None], g[None])

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 import yaml
 
-import fel.experiment
+import fel.experiment.fixed_base
 from fel.cli import main
 from fel.config import load_config
-from fel.experiment import Experiment
+from fel.experiment import FixedBaseExperiment
 from fel.validation import estimate_loops, nominal_configuration, sampled_pd_transition, spectral_radius, \
     stable_kd_range
 
@@ -203,7 +203,7 @@ def test_sampled_loop_stability_matches_the_closed_form():
 def test_effective_inertias_of_the_arm_match_the_closed_form():
     """Uniform 1 kg, 1 m rods at q = (pi/2, 0): M = [[8/3, 5/6], [5/6, 1/3]] kg m^2. The shoulder sees
     1 / (M^-1)_11 = 7/12; the elbow, which holds the world angle q1 + q2, 1 / ((M^-1)_12 + (M^-1)_22) = 7/66."""
-    experiment = Experiment(load_config(ARM))
+    experiment = FixedBaseExperiment(load_config(ARM))
     _, baselines = experiment.initial_weights(0)
     q = nominal_configuration(experiment.law, baselines, 2)
     assert np.allclose(q, [np.pi / 2, 0.0], atol=1e-12)
@@ -216,10 +216,10 @@ def test_effective_inertias_of_the_arm_match_the_closed_form():
 def test_the_gain_check_agrees_with_the_simulation(monkeypatch):
     """Simulated without the check, the arm's elbow loop is calm at kd = 15 (accepted) and shakes at kd = 25 (refused,
     bound 21.2): its stabilizing feedback is some 20 times larger from the first cycle on."""
-    monkeypatch.setattr(fel.experiment, "check_gains", lambda *args: None)
+    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains", lambda *args: None)
     feedback = {}
     for kd in (15, 25):
-        result = Experiment(load_config(ARM, [f"joints.elbow.kd={kd}"])).run([0, 1], 2)
+        result = FixedBaseExperiment(load_config(ARM, [f"joints.elbow.kd={kd}"])).run([0, 1], 2)
         feedback[kd] = result.feedback_per_cycle[:, 0]
     assert np.all(feedback[15] < 10.0)
     assert np.all(feedback[25] > 20 * feedback[15])
@@ -255,15 +255,14 @@ def test_joint_far_past_its_limit_stops_the_seed(tmp_path, capsys):
 
 
 def test_a_nan_stops_only_its_own_seed():
-    experiment = Experiment(load_config(ARM))
+    experiment = FixedBaseExperiment(load_config(ARM))
     n = experiment.steps_per_cycle
     q_log = np.tile([np.pi / 2, 0.0], (3, n, 1))
     q_log[1, 7, 1] = np.nan
     torque = np.zeros((3, n, 2))
-    stabilizing = experiment.law.stabilizing
-    bad = experiment._check_divergence(q_log, q_log[:, -1], np.zeros((3, 2)), stabilizing, torque)
+    bad = experiment.divergence.diverged(q_log, q_log[:, -1], np.zeros((3, 2)), torque)
     assert bad.tolist() == [False, True, False]
-    assert "NaN" in experiment._divergence_reason(q_log[1], stabilizing, torque[1])
+    assert "NaN" in experiment.divergence.reason(q_log[1], torque[1])
 
 
 def test_check_prints_each_loops_stable_gain_range(capsys):

@@ -2,7 +2,7 @@
 of configs/biped.yaml and configs/biped_hip_only.yaml.
 
 Independent references: the closed-form three-link walker of tests/test_biped_model.py (derived there), Pinocchio's
-constrained forward dynamics (fel.contact, checked in tests/test_contact.py), and finite differences.
+constrained forward dynamics (fel.walker.contact, checked in tests/test_contact.py), and finite differences.
 """
 
 import json
@@ -11,15 +11,15 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from test_biped_model import closed_form_C_dq, closed_form_G, closed_form_M, floating_state
+from tests.support.closed_forms import closed_form_C_dq, closed_form_G, closed_form_M, floating_state
 
 from fel.cli import main
 from fel.config import load_config
-from fel.contact import PointContact, foot_velocity
+from fel.walker.contact import PointContact, foot_velocity
 from fel.errors import ConfigError
-from fel.experiment import build_experiment
-from fel.runner import _merge_array
-from fel.walker import WalkerExperiment
+from fel.build import build_experiment
+from fel.experiment import Extras
+from fel.walker.experiment import WalkerExperiment
 from fel.walker_config import ACTUATORS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -139,7 +139,7 @@ def test_biped_config_delivers_every_feedback_and_hip_only_cannot(root, experime
 # ---------------------------------------------------------------- switching
 @pytest.mark.parametrize("impact", ["plastic", "relabel"])
 def test_switch_leaves_the_landing_foot_at_rest(experiment, impact):
-    from fel.walker_plant import WalkerPlant
+    from fel.walker.plant import WalkerPlant
 
     pinned = experiment.pinned
     plant = WalkerPlant(pinned.model, pinned, experiment.feet, "kkt", impact)
@@ -160,7 +160,7 @@ def test_switch_at_rest_changes_nothing(experiment):
     """The paper's gait reaches each switch at rest: plastic impact and relabeling are then both exact no-ops."""
     pinned = experiment.pinned
     for impact in ("plastic", "relabel"):
-        from fel.walker_plant import WalkerPlant
+        from fel.walker.plant import WalkerPlant
 
         plant = WalkerPlant(pinned.model, pinned, experiment.feet, "kkt", impact)
         s = pinned.state(np.array([np.pi / 18, -np.pi / 18, np.pi / 6]), np.zeros(3), np.zeros(3), "left",
@@ -259,10 +259,17 @@ def test_joints_must_be_the_three_angles(root, tmp_path):
         build_experiment(load_config(path))
 
 
-def test_merge_keeps_name_arrays_once():
+def test_merge_keeps_shared_arrays_once_and_joins_per_seed_ones():
     names = np.array(["left_foot", "right_foot"])
-    assert _merge_array([names, names], [2, 2]).tolist() == ["left_foot", "right_foot"]
-    assert _merge_array([np.zeros((2, 3)), np.ones((1, 3))], [2, 1]).shape == (3, 3)
+    parts = [Extras(summary_per_seed={"fell": [False, True]}, summary_shared={"walker": {"impact": "plastic"}},
+                    rollouts_per_seed={"normal": np.zeros((2, 3))}, rollouts_shared={"contact_frames": names}),
+             Extras(summary_per_seed={"fell": [True]}, summary_shared={"walker": {"impact": "plastic"}},
+                    rollouts_per_seed={"normal": np.ones((1, 3))}, rollouts_shared={"contact_frames": names})]
+    merged = Extras.concatenate(parts)
+    assert merged.rollouts_shared["contact_frames"].tolist() == ["left_foot", "right_foot"]
+    assert merged.rollouts_per_seed["normal"].shape == (3, 3) and merged.rollouts_per_seed["normal"][2, 0] == 1.0
+    assert merged.summary_per_seed["fell"] == [False, True, True]
+    assert merged.summary_shared == {"walker": {"impact": "plastic"}}
 
 
 @pytest.mark.slow
@@ -273,7 +280,7 @@ def test_biped_acceptance_20_seeds(root):
 
     config = load_config(root / BIPED)
     result = run_seeds(config, list(range(20)), 60, jobs=2)
-    summary = result.extra_summary
+    summary = result.extras.summary_per_seed
     assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
     assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
     assert max(summary["last10_over_first2"]) <= 0.6

@@ -2,9 +2,8 @@
 
 Each control period ``dt`` the torque ``tau`` (S, nv) [N m] is held; the rigid-body dynamics ``a = ABA(q, v, tau)``
 are integrated with ``substeps`` classical Runge-Kutta (RK4) steps. All S copies (one per seed) are advanced together
-with one call of Pinocchio's batched ABA (``abaInParallel``) per RK4 stage. ``threads`` > 1 would spread that call over
-OpenMP threads, but for 20 two-link arms 2 threads were 4x slower than 1 here, so fel runs with 1 thread and
-parallelizes over seed batches in processes instead (fel.runner).
+with one call of Pinocchio's batched ABA (``abaInParallel``) per RK4 stage, on one thread: fel parallelizes over seed
+batches in processes instead (:mod:`fel.runner`; ``benchmarks/arm.py`` measures the rate).
 """
 
 from __future__ import annotations
@@ -21,25 +20,22 @@ class BatchPlant:
     Args:
         robot: The robot.
         n_copies: S.
-        threads: Threads for Pinocchio's batched ABA.
     """
 
-    def __init__(self, robot: Robot, n_copies: int, threads: int = 1):
+    THREADS = 1  # Pinocchio's batched calls run on one thread; seed batches run in processes
+
+    def __init__(self, robot: Robot, n_copies: int):
         self.robot = robot
         self.n_copies = int(n_copies)
-        self.threads = max(1, int(threads))
-        self._pool = pin.ModelPool(robot.model, self.threads)
+        self._pool = pin.ModelPool(robot.model, self.THREADS)
         nv = robot.nv
         # Pinocchio's batched calls take (nv, S) column-major arrays: the transposes of C-ordered (S, nv) arrays.
         self._acc = [np.zeros((nv, self.n_copies), order="F") for _ in range(4)]
-        self._q = np.zeros((self.n_copies, nv))
-        self._v = np.zeros((self.n_copies, nv))
-        self._tau = np.zeros((self.n_copies, nv))
 
     def accelerations(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: int = 0) -> np.ndarray:
         """Batched ABA: accelerations (S, nv) [rad/s^2] (a view into an internal buffer)."""
         buffer = self._acc[out]
-        pin.abaInParallel(self.threads, self._pool, q.T, v.T, tau.T, buffer)
+        pin.abaInParallel(self.THREADS, self._pool, q.T, v.T, tau.T, buffer)
         return buffer.T
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float, substeps: int) -> None:
@@ -70,5 +66,5 @@ class BatchPlant:
         v2 = np.ascontiguousarray(v.reshape(-1, nv))
         a2 = np.ascontiguousarray(a.reshape(-1, nv))
         out = np.zeros((nv, q2.shape[0]), order="F")
-        pin.rneaInParallel(self.threads, self._pool, q2.T, v2.T, a2.T, out)
+        pin.rneaInParallel(self.THREADS, self._pool, q2.T, v2.T, a2.T, out)
         return out.T.reshape(shape)

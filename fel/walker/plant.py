@@ -1,7 +1,7 @@
 """The walker's plant: the stance foot as a point contact, RK4 between control steps, and the switch of stance legs.
 
 Stance phase. The stance foot is a bilateral point contact (no slip, no lift-off) through Pinocchio's constrained
-dynamics (:class:`fel.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at zero. The
+dynamics (:class:`fel.walker.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at zero. The
 ground force ``f = (f_t, f_n)`` [N] is computed at every RK4 stage; a real contact needs ``f_n > 0`` and a friction
 coefficient of at least ``|f_t| / f_n``, which are recorded (never enforced, so a violation shows in the results).
 The swing foot meets no ground (with straight legs it grazes it for the whole step; see README, Biped section).
@@ -27,8 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from fel.contact import PointContact
-from fel.pinned import PinnedStance
+from fel.walker.contact import PointContact
+from fel.walker.pinned import PinnedStance
 
 __all__ = ["StepRecord", "SwitchRecord", "WalkerPlant"]
 
@@ -62,7 +62,7 @@ class WalkerPlant:
         model: the floating walker.
         pinned: its absolute-angle kinematics (angle maps, rest velocity).
         feet: foot frame of each leg.
-        solver: contact solver of :class:`~fel.contact.PointContact`.
+        solver: contact solver of :class:`~fel.walker.contact.PointContact`.
         impact: ``plastic`` or ``relabel``.
     """
 

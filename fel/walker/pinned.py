@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from fel.contact import LWA, PLANE, frame_id
+from fel.walker.contact import LWA, PLANE, frame_id
 
 __all__ = ["PinnedInverseDynamics", "PinnedStance", "PinnedState"]
 

@@ -1,0 +1,242 @@
+"""The experiment core: one cycle skeleton that every kind of experiment (fixed-base arm, walker) shares.
+
+One run simulates a batch of seeds for ``cycles`` periods of the primitive; each cycle is::
+
+    primitive -> feedforward u_ff -> N control steps (u_fb, plant) -> learning error e -> update of theta
+              -> divergence -> saving
+
+:meth:`ExperimentBase.run` owns that order, the weights ``theta`` (S, n_dof, n_basis), the learner
+(:mod:`fel.learner`), the per-cycle feedback, the saved cycles and the result. A kind supplies only what differs,
+through the hooks ``_start`` (its plant and logs), ``_begin_cycle`` (the cycle's desired trajectory and ``u_ff``),
+``_control_step`` (feedback, actuation, plant, stops), ``_end_cycle`` (the cycle's learning error and statistics),
+``_save_cycle``, ``_target_error`` and ``_extras``.
+
+Seed ``s`` is the integer fed to ``numpy.random.default_rng``; it draws the random initial weights and any noise in a
+demonstration, so a seed gives the same run whatever other seeds run beside it.
+"""
+
+from __future__ import annotations
+
+import abc
+import logging
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from fel.config import ExperimentConfig
+from fel.demonstration import resolve_period, sample_demonstration
+from fel.errors import ConfigError
+from fel.experiment.result import Extras, RunResult, SavedCycle
+from fel.imitation import fit_fourier, imitate
+from fel.learner import build_learner
+from fel.primitive import PrimitiveParameters, RhythmicPrimitive
+from fel.robot import Robot
+from fel.validation import LoopEstimate
+
+log = logging.getLogger(__name__)
+
+# on_step(q, q_desired, stance_foot) after every control step: (S, nq), (S, nq), (S,) contact index or None
+StepCallback = Callable[[np.ndarray, np.ndarray, "np.ndarray | None"], None]
+
+
+@dataclass
+class StepSignal:
+    """What one control step produced.
+
+    q, q_desired: (S, nq) the state after the step and the desired configuration of the step.
+    stance_foot: (S,) index into ``contact_frames`` of the foot in contact, or None (fixed base).
+    error: (S, 1, nv) the step's learning error e_k [N m], or None when no learner needs steps.
+    jacobian: gives J_k = df/dtheta (S, 1, nv, n_learn, n_basis), or None likewise.
+    """
+
+    q: np.ndarray
+    q_desired: np.ndarray
+    stance_foot: np.ndarray | None = None
+    error: np.ndarray | None = None
+    jacobian: Callable[[], np.ndarray] | None = None
+
+
+@dataclass
+class CycleOutcome:
+    """A cycle's learning signal: feedback (S,) [N m] (NaN for a seed stopped before the cycle), error e (S, N, nv)
+    [N m], and ``jacobian()`` giving J (S, N, nv, n_learn, n_basis) if the learner asks for it."""
+
+    feedback: np.ndarray
+    error: np.ndarray
+    jacobian: Callable[[], np.ndarray]
+
+
+class SeedStatus:
+    """Which seeds of a batch still run, and for the others when and why they stopped (diverged or fell)."""
+
+    def __init__(self, seeds: list[int]):
+        self.seeds = list(seeds)
+        self.active = np.ones(len(seeds), dtype=bool)
+        self.stopped_cycle = np.full(len(seeds), -1)
+        self.reasons = [""] * len(seeds)
+
+    def stop(self, index: int, cycle: int, reason: str) -> None:
+        """Seed number ``index`` of the batch stops in ``cycle``; it is recorded, never raised."""
+        self.active[index] = False
+        self.stopped_cycle[index] = cycle
+        self.reasons[index] = reason
+        log.warning("seed %d stopped in cycle %d: %s", self.seeds[index], cycle, reason)
+
+
+def check_save_cycles(config: ExperimentConfig, cycles: int) -> None:
+    """``run.save_cycles`` must name cycles that a run of ``cycles`` cycles has."""
+    beyond = [int(c) for c in config.run.save_cycles if c not in ("first", "last") and int(c) >= cycles]
+    if beyond:
+        raise ConfigError(config.source, "run.save_cycles", f"cycle indices {beyond} are past the last cycle "
+                                                            f"({cycles - 1}) of a {cycles}-cycle run",
+                          "use indices below the number of cycles, or 'first'/'last'")
+
+
+class ExperimentBase(abc.ABC):
+    """Everything a config describes, built, and the shared cycle skeleton (see the module docstring).
+
+    Attributes:
+        config, robot, dt [s] (control period), period [s], params, primitive.
+        learn_dofs: (n_learn,) the primitive DoFs whose weights learn.
+        primitive_names: what each primitive DoF drives.
+        loops: the sampled PD loop of each role (fixed base, see :mod:`fel.validation`); empty for a walker.
+        contact_frames: frames the ``stance_foot`` of a step indexes into; empty for a fixed base.
+    """
+
+    learn_dofs: np.ndarray
+    primitive_names: tuple[str, ...]
+
+    def __init__(self, config: ExperimentConfig):
+        self.config = config
+        self.robot = Robot(config.robot.urdf, config.robot.package_dirs, config.robot.root_joint, config.source)
+        self.dt = 1.0 / config.control.rate_hz
+        self.period = resolve_period(config)
+        p = config.primitive
+        self.params = PrimitiveParameters(period=self.period, n_basis=p.n_basis, alpha_z=p.alpha_z,
+                                          beta_z=p.beta_z, width=p.width)
+        self.primitive = RhythmicPrimitive(self.params, self.dt)
+        self.loops: list[LoopEstimate] = []
+        self.contact_frames: tuple[str, ...] = ()
+
+    @property
+    def steps_per_cycle(self) -> int:
+        return self.primitive.steps
+
+    def initial_weights(self, seed: int) -> tuple[np.ndarray, np.ndarray]:
+        """``(theta, g)`` of one seed: (n_dof, n_basis) and (n_dof,) [rad]."""
+        rng = np.random.default_rng(seed)
+        p = self.params
+        n_dof = len(self.config.joints)
+        theta = np.zeros((n_dof, p.n_basis))
+        g = np.zeros(n_dof)
+        for i, joint in enumerate(self.config.joints):
+            init = joint.init
+            if init.kind == "imitate":
+                t, q = sample_demonstration(joint, self.period, self.dt, rng, self.config.source)
+                series = fit_fourier(t, q, self.period, max(1, p.n_basis // 2))
+                times = self.primitive.times
+                q_demo, qd_demo, qdd_demo = series.evaluate(times)
+                g[i] = init.baseline if init.baseline is not None else float(series.constant[0])
+                theta[i] = imitate(p, times, q_demo, qd_demo, qdd_demo, np.array([g[i]]))[0]
+            elif init.kind == "random":
+                g[i] = init.baseline
+                theta[i] = p.alpha_z * p.beta_z * init.std * rng.standard_normal(p.n_basis)
+            else:
+                g[i] = init.baseline
+        return theta, g
+
+    def cycles_to_save(self, cycles: int) -> set[int]:
+        """The cycle indices ``run.save_cycles`` names in a run of ``cycles`` cycles."""
+        chosen = set()
+        for item in self.config.run.save_cycles:
+            if item == "first":
+                chosen.add(0)
+            elif item == "last":
+                chosen.add(cycles - 1)
+            elif int(item) < cycles:
+                chosen.add(int(item))
+        return chosen
+
+    def run(self, seeds: list[int], cycles: int | None = None, progress: Callable[[int], None] | None = None,
+            on_step: StepCallback | None = None) -> RunResult:
+        """Simulate ``cycles`` periods for each seed (as one batch) with learning; ``progress(cycle)`` after each
+        cycle, ``on_step(q, q_desired, stance_foot)`` after each control step (a live viewer)."""
+        cycles = cycles or self.config.run.cycles
+        initial = [self.initial_weights(seed) for seed in seeds]
+        theta = np.stack([w for w, _ in initial])
+        g = np.stack([b for _, b in initial])
+        theta_initial = theta.copy()
+        learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles)
+        status = SeedStatus(seeds)
+        rollout = self._start(theta, g, status, learner.online, cycles)
+        feedback = np.full((len(seeds), cycles), np.nan)
+        save, saved = self.cycles_to_save(cycles), {}
+        target_error = np.full(len(seeds), np.nan)
+        n_steps = self.steps_per_cycle
+        for cycle in range(cycles):
+            learner.start_cycle(cycle)
+            self._begin_cycle(rollout, theta, g, cycle)
+            for k in range(n_steps):
+                step = self._control_step(rollout, theta, g, cycle, k)
+                if on_step is not None:
+                    on_step(step.q, step.q_desired, step.stance_foot)
+                if learner.online:
+                    learner.observe(theta, step.jacobian, step.error, status.active, k == n_steps - 1)
+            outcome = self._end_cycle(rollout, cycle)
+            feedback[:, cycle] = outcome.feedback
+            learner.finish_cycle(theta, outcome.jacobian, outcome.error, status.active)
+            if cycle in save:
+                saved[cycle] = self._save_cycle(rollout, cycle)
+            if cycle == cycles - 1:
+                target_error = self._target_error(rollout)
+            if progress is not None:
+                progress(cycle)
+        extras = self._extras(rollout, feedback, status, cycles)
+        target_error[~status.active] = np.nan
+        return RunResult(seeds=list(seeds), cycles=cycles, period=self.period, dt=self.dt,
+                         feedback_per_cycle=feedback, diverged=~status.active, diverged_cycle=status.stopped_cycle,
+                         divergence_reason=status.reasons, target_error=target_error, theta_initial=theta_initial,
+                         theta_final=theta.copy(), step_sizes=learner.step_sizes, saved=saved,
+                         primitive_names=self.primitive_names, extras=extras)
+
+    # ---------------------------------------------------------------- what a kind supplies
+
+    @abc.abstractmethod
+    def error_projection(self) -> np.ndarray:
+        """P (nv, nv): the orthogonal projector onto the torque directions of the learning error."""
+
+    @abc.abstractmethod
+    def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
+        """For Figs. 3 and 6: a learning DoF's forward trajectory and system output over a saved cycle [rad] (N,),
+        and its name."""
+
+    @abc.abstractmethod
+    def _start(self, theta: np.ndarray, g: np.ndarray, status: SeedStatus, online: bool, cycles: int) -> Any:
+        """The kind's rollout state for a batch (plant, primitive state, logs); ``online`` says whether ``theta``
+        changes within a cycle."""
+
+    @abc.abstractmethod
+    def _begin_cycle(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int) -> None:
+        """Prepare a cycle (for per-cycle learning: its whole desired trajectory and ``u_ff``)."""
+
+    @abc.abstractmethod
+    def _control_step(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int, k: int) -> StepSignal:
+        """Control step ``k``: desired state, ``u_ff``, ``u_fb``, the plant's motion; stop seeds that fell."""
+
+    @abc.abstractmethod
+    def _end_cycle(self, rollout: Any, cycle: int) -> CycleOutcome:
+        """Close a cycle: its learning error and feedback; stop seeds that diverged."""
+
+    @abc.abstractmethod
+    def _save_cycle(self, rollout: Any, cycle: int) -> SavedCycle:
+        """The record of the cycle just closed."""
+
+    @abc.abstractmethod
+    def _target_error(self, rollout: Any) -> np.ndarray:
+        """(S,) [rad] the stabilized coordinates of the cycle just closed, on the forward trajectory, from their
+        targets (largest over the cycle)."""
+
+    def _extras(self, rollout: Any, feedback: np.ndarray, status: SeedStatus, cycles: int) -> Extras:
+        """The kind's own results, after the last cycle."""
+        return Extras()

@@ -1,0 +1,376 @@
+"""Feedback error learning on a walker: the planar biped with a torso (paper Sec. III-B, Figs. 4b and 6).
+
+Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still walking:
+
+1. gait clock: the stance leg is ``first_stance`` in the first half of each walk cycle and the other leg in the
+   second; at each half-cycle boundary the plant switches legs (:mod:`fel.walker.plant`);
+2. the primitives (one per leg, one for the torso; advanced one control step at a time) give the desired absolute angles
+   ``th_d``, relabeled into roles (stance, swing, torso);
+3. feedback ``u_fb`` (3,) [N m] on the absolute angles (Eq. 3): tracking for the legs, stabilizing for the torso
+   (target angle, desired rate 0);
+4. feedforward ``u_ff = f(th_d, thd_d, thdd_d)`` (3,) [N m]: the pinned walker's inverse dynamics in the same
+   absolute angles (:mod:`fel.walker.pinned`), with the torso at the primitive's forward trajectory;
+5. actuators ``u_act = T (u_ff + u_fb)`` with the config's explicit matrix T (``walker.actuators``); the robot
+   receives the generalized force ``B_q u_act``, which puts ``B_theta T u`` on the angles. With a stance-ankle
+   actuator ``B_theta T = I`` (every torque is delivered); with the hips alone it cannot be (see README, Biped section);
+6. the plant moves by RK4 with the stance foot pinned; the ground force is recorded;
+7. learning (Eq. 10 with the cost of Eq. 5 summed over all three feedbacks): with ``J_k = df/dtheta_torso`` (3, nb)
+   and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` at every control step (``learning.update: online``,
+   ``alpha = eta / lambda_max(sum_k J_k^T J_k)`` of the previous cycle) or summed over the cycle once at its end
+   (``per_cycle``, the core's rule, which makes ``qdd_d`` jump at each cycle boundary), see :mod:`fel.learner`.
+
+A fall (hip below ``walker.fall.min_hip_height``, torso farther than ``max_torso_angle`` from the vertical, or the
+dynamics failing) ends that seed's run; it is recorded (``fell``, ``fell_time_s``, ``fall_reason``), never raised.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fel.config import ExperimentConfig
+from fel.errors import ConfigError
+from fel.experiment.base import CycleOutcome, ExperimentBase, SeedStatus, StepSignal
+from fel.experiment.result import Extras, SavedCycle
+from fel.feedforward import primitive_step
+from fel.primitive import PrimitiveState
+from fel.walker.feedback import PDFeedback, WalkerFeedback
+from fel.walker.pinned import PinnedStance
+from fel.walker.plant import WalkerPlant
+from fel.walker.stats import StepStats
+from fel.walker.summary import quiet, walker_summary
+from fel.walker_config import ACTUATORS, ANGLES, WalkerConfig
+
+TORSO = 2  # index of the torso among the angles (stance, swing, torso) and among the primitive DoFs
+LOGS = (("q", "nv"), ("v", "nv"), ("q_desired", "nv"), ("v_desired", "nv"), ("u_ff", "nv"), ("u_fb", "nv"),
+        ("error", "nv"), ("angles", 3), ("angles_desired", 3), ("feedback_angles", 3), ("feedforward_angles", 3),
+        ("actuator_torque", "n_act"), ("contact_force", 2), ("normal", None), ("friction", None), ("q_d", 3))
+log = logging.getLogger(__name__)
+
+SAVED_EXTRAS = ("angles", "angles_desired", "feedback_angles", "feedforward_angles", "actuator_torque",
+                "contact_force")
+
+
+@dataclass
+class WalkerRollout:
+    """The state of a batch of walkers between control steps (S seeds, N steps per cycle)."""
+
+    status: SeedStatus
+    pstate: PrimitiveState  # the primitives at the next step: (S, 3) first-stance leg, other leg, torso
+    q: np.ndarray  # (S, nv) plant state
+    v: np.ndarray
+    foot: np.ndarray  # (S, 2) pinned stance foot (x, z) [m]
+    stats: StepStats
+    logs: dict[str, np.ndarray]  # (S, N, ...) this cycle, NaN where a seed had fallen
+    stance_log: np.ndarray  # (S, N) index of the stance foot into contact_frames
+    jac_log: np.ndarray  # (S, N, 3, 1, n_basis) J_k on the angles
+    error_log: np.ndarray  # (S, N, 3) e_k on the angles
+    min_normal_cycle: np.ndarray  # (S, cycles) [N]
+    max_friction_cycle: np.ndarray  # (S, cycles)
+    max_actuator: np.ndarray  # (S, n_act) [N m]
+    fell_time: np.ndarray  # (S,) [s], NaN if standing
+    u_ff: np.ndarray  # (S, 3) the last u_ff of each seed [N m]
+    d_ff: np.ndarray  # (3, S, 3) df/dth_ddot, df/dth, df/dth_dot of the torso column
+    extra_saved: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+
+
+class WalkerExperiment(ExperimentBase):
+    """A walker config, built: robot, pinned-stance model, plant, primitives, feedback, actuation and learner.
+
+    Args:
+        config: a validated config with a ``walker`` section.
+    """
+
+    def __init__(self, config: ExperimentConfig):
+        super().__init__(config)
+        walker: WalkerConfig = config.walker
+        self.walker = walker
+        source, robot = config.source, self.robot
+        base = tuple(robot.joint_index(name, f"walker.base.{axis}", source)
+                     for axis, name in (("x", walker.base_x), ("z", walker.base_z), ("pitch", walker.base_pitch)))
+        hips = {leg: robot.joint_index(cfg.hip, f"walker.legs.{leg}.hip", source) for leg, cfg in walker.legs.items()}
+        for leg, cfg in walker.legs.items():
+            robot.frame_id(cfg.foot, f"walker.legs.{leg}.foot", source)
+        if len(set(base) | set(hips.values())) != robot.nv:
+            raise ConfigError(source, "walker", f"the base joints {base} and hips {hips} must be all {robot.nv} "
+                                                f"joints of {robot.urdf.name} ({', '.join(robot.joint_names)})",
+                              "name each joint once: three base joints and one hip per leg")
+        self.legs = tuple(walker.legs)  # (left, right): index 0 / 1 in stance_foot
+        self.feet = {leg: cfg.foot for leg, cfg in walker.legs.items()}
+        self.contact_frames = tuple(self.feet[leg] for leg in self.legs)  # indexed by rollouts' stance_foot
+        first = walker.first_stance
+        self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
+        self.pinned = PinnedStance(robot.model, base, hips, self.feet)
+        self.plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
+        self.base_z, self.base_pitch = base[1], base[2]
+
+        self._check_joints()
+        joints = config.joints
+        self.tracking = np.array([j.role == "track" for j in joints])
+        self.target = joints[TORSO].target.angle
+        self.stabilizer: WalkerFeedback = PDFeedback(np.array([j.kp for j in joints]),
+                                                     np.array([j.kd for j in joints]), self.tracking, self.target)
+        self.error_mask = (np.ones(3) if config.learning.error == "all" else (~self.tracking).astype(float))
+        if self.primitive.steps % 2:
+            raise ConfigError(source, "primitive.period", f"a walk cycle of {self.primitive.steps} control steps "
+                                                          "cannot be split into two steps of whole control periods",
+                              "choose period * control.rate_hz even")
+        self.learn_dofs = np.array([TORSO])
+        self._build_actuation()
+
+    def _build_actuation(self) -> None:
+        """T (n_act, 3) from the config; B_theta (3, n_act) what each actuator puts on the angles."""
+        walker = self.walker
+        self.actuator_names = walker.actuators
+        self.mapping = np.array(walker.mapping, dtype=float)
+        self.actuator_angles = np.array([ACTUATORS[name] for name in walker.actuators]).T
+        self.delivered = self.actuator_angles @ self.mapping  # B_theta T (3, 3)
+        self.exact_actuation = bool(np.allclose(self.delivered, np.eye(3), atol=1e-12))
+        self._actuator_forces = {stance: self._generalized_directions(stance) for stance in self.legs}
+        if not self.exact_actuation:
+            log.info("the actuators deliver B_theta T = %s on the angles (stance, swing, torso), not the identity",
+                     np.round(self.delivered, 6).tolist())
+
+    def _check_joints(self) -> None:
+        """The walker's ``joints`` are the absolute angles stance, swing, torso; only the torso learns."""
+        config, source = self.config, self.config.source
+        names = tuple(j.name for j in config.joints)
+        if names != ANGLES:
+            raise ConfigError(source, "joints", f"a walker's joints are its absolute angles {list(ANGLES)} in this "
+                                                f"order, got {list(names)}",
+                              "name the entries stance, swing, torso (see fel/walker_config.py)")
+        roles = tuple(j.role for j in config.joints)
+        if roles != ("track", "track", "stabilize"):
+            raise ConfigError(source, "joints", f"expected roles track, track, stabilize for stance, swing, torso, "
+                                                f"got {', '.join(roles)}",
+                              "the legs track their primitives; the torso is stabilized at a target angle")
+        torso = config.joints[TORSO]
+        if torso.target.frame is not None:
+            raise ConfigError(source, "joints.torso.target.frame", "the torso's angle is the walker's base pitch; "
+                                                                   "a frame target does not apply",
+                              "give 'target: {angle: pi/6}' only")
+        learning = [j.name for j in config.joints if j.learn]
+        if learning != ["torso"]:
+            raise ConfigError(source, "joints", f"only the torso primitive can learn on a walker, got learn: true on "
+                                                f"{learning}", "set 'learn: true' on torso only")
+
+    def _generalized_directions(self, stance: str) -> np.ndarray:
+        """B_q (nv, n_act): the generalized force of each actuator's unit torque with ``stance`` in stance."""
+        pinned = self.pinned
+        swing = pinned.other(stance)
+        out = np.zeros((self.robot.nv, len(self.actuator_names)))
+        for i, name in enumerate(self.actuator_names):
+            if name == "stance_ankle":  # the ground turns the stance leg: the stance row of A
+                out[:, i] = pinned.angle_map(stance)[0]
+            elif name == "stance_hip":
+                out[pinned.hips[stance], i] = 1.0
+            else:
+                out[pinned.hips[swing], i] = 1.0
+        return out
+
+    def stance_leg(self, k: int) -> str:
+        """The stance leg at step k of a cycle (the gait clock)."""
+        first = self.walker.first_stance
+        return first if k < self.primitive.steps // 2 else self.pinned.other(first)
+
+    def error_projection(self) -> np.ndarray:
+        return np.diag(self.error_mask)
+
+    def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
+        """For Fig. 6: the torso's forward trajectory (its primitive) and its actual absolute angle [rad]."""
+        pitch = self.base_pitch
+        return saved.q_desired[seed_index, :, pitch], saved.q[seed_index, :, pitch], "torso angle"
+
+    # ---------------------------------------------------------------- the cycle
+
+    def _start(self, theta, g, status, online, cycles) -> WalkerRollout:
+        n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.primitive.steps
+        pstate = self.primitive.settle(theta, g)
+        q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
+        foot = np.zeros((n_seeds, 2))
+        for s in range(n_seeds):
+            angles = np.array([pstate.q[s, 0], pstate.q[s, 1], self.target])
+            rates = np.array([pstate.qd[s, 0], pstate.qd[s, 1], 0.0])
+            state = self.pinned.state(angles, rates, np.zeros(3), self.walker.first_stance, foot[s])
+            q[s], v[s] = state.q, state.v
+        sizes = {"nv": (nv,), "n_act": (len(self.actuator_names),), None: (), 2: (2,), 3: (3,)}
+        logs = {name: np.full((n_seeds, n_steps) + sizes[size], np.nan) for name, size in LOGS}
+        return WalkerRollout(
+            status=status, pstate=pstate, q=q, v=v, foot=foot, stats=StepStats(n_seeds, foot), logs=logs,
+            stance_log=np.zeros((n_seeds, n_steps), dtype=np.int8),
+            jac_log=np.zeros((n_seeds, n_steps, 3, 1, self.params.n_basis)), error_log=np.zeros((n_seeds, n_steps, 3)),
+            min_normal_cycle=np.full((n_seeds, cycles), np.nan), max_friction_cycle=np.full((n_seeds, cycles), np.nan),
+            max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
+            u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)))
+
+    def _begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
+        for log_array in rollout.logs.values():
+            log_array.fill(np.nan)
+        rollout.jac_log.fill(0.0)
+        rollout.error_log.fill(0.0)
+
+    def _control_step(self, rollout: WalkerRollout, theta, g, cycle, k) -> StepSignal:
+        pinned, status, logs = self.pinned, rollout.status, rollout.logs
+        active, q, v = status.active, rollout.q, rollout.v
+        stance = self.stance_leg(k)
+        if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0):
+            self._switch(rollout, stance)
+        # desired angles (the primitives one step at a time), relabeled into (stance, swing, torso)
+        pstate = rollout.pstate
+        at_midpoint = self.config.control.feedforward == "midpoint"
+        here, feed = primitive_step(self.primitive, theta, g, pstate, k, at_midpoint, self.dt)
+        order = [0, 1, 2] if stance == self.walker.first_stance else [1, 0, 2]
+        des, des_d = pstate.q[:, order], pstate.qd[:, order]
+        # feedback on the measured absolute angles; feedforward and its sensitivity to the torso weights
+        angle_map = pinned.angle_map(stance)
+        th, th_d = q @ angle_map.T, v @ angle_map.T
+        u_fb = self.stabilizer.feedback(th, th_d, des, des_d, stance, k)
+        jac = self._feedforward(rollout, feed, order, stance)
+        # actuators and generalized force
+        u_act = (rollout.u_ff + u_fb) @ self.mapping.T
+        forces = self._actuator_forces[stance]
+        q_des, v_des = self._desired_configuration(q, v, des, des_d, stance)
+        error = u_fb * self.error_mask
+        self._log_step(rollout, k, q_des, v_des, u_fb, u_act, forces, error @ angle_map, th, des)
+        rollout.stance_log[:, k] = self.legs.index(stance)
+        for log_array in logs.values():  # seeds that have fallen: nothing to record
+            log_array[~active, k] = np.nan
+        self._move(rollout, u_act @ forces.T, u_act, stance, cycle, k)
+        # learning signal (the primitives' state moves on with the weights held over this step)
+        error[~active] = 0.0
+        jac[~active] = 0.0
+        rollout.jac_log[:, k, :, 0, :] = jac
+        rollout.error_log[:, k] = error
+        rollout.pstate = here.end
+        return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
+                          error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1])
+
+    def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
+        """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""
+        full = self.config.learning.gradient == "full"
+        ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order])
+        d_acc, d_pos, d_vel = rollout.d_ff
+        for s in np.flatnonzero(rollout.status.active):
+            inv = self.pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, rollout.foot[s], TORSO, full)
+            rollout.u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
+            if full:
+                d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
+        jac = d_acc[:, :, None] * feed.dqdd_dtheta[0]  # (S, 3, n_basis)
+        if full:
+            jac = jac + d_pos[:, :, None] * feed.dq_dtheta[0] + d_vel[:, :, None] * feed.dqd_dtheta[0]
+        return jac
+
+    def _log_step(self, rollout: WalkerRollout, k, q_des, v_des, u_fb, u_act, forces, error_q, th, des) -> None:
+        """Record the state the control step starts from and the torques it applies."""
+        logs, u_ff = rollout.logs, rollout.u_ff
+        logs["q"][:, k], logs["v"][:, k] = rollout.q, rollout.v
+        logs["q_desired"][:, k], logs["v_desired"][:, k] = q_des, v_des
+        logs["u_ff"][:, k] = (u_ff @ self.mapping.T) @ forces.T
+        logs["u_fb"][:, k] = (u_fb @ self.mapping.T) @ forces.T
+        logs["error"][:, k] = error_q
+        logs["angles"][:, k], logs["angles_desired"][:, k] = th, des
+        logs["feedback_angles"][:, k], logs["feedforward_angles"][:, k] = u_fb, u_ff
+        logs["actuator_torque"][:, k] = u_act
+        logs["q_d"][:, k] = rollout.pstate.q
+
+    def _move(self, rollout: WalkerRollout, tau, u_act, stance, cycle, k) -> None:
+        """The plant's control step for every standing seed; a seed that falls stops here."""
+        logs, stats, status = rollout.logs, rollout.stats, rollout.status
+        for s in np.flatnonzero(status.active):
+            try:
+                record = self.plant.step(rollout.q[s], rollout.v[s], tau[s], stance, self.dt,
+                                         self.config.control.substeps)
+            except FloatingPointError as exc:
+                self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {exc}")
+                continue
+            logs["contact_force"][s, k] = record.force
+            logs["normal"][s, k], logs["friction"][s, k] = record.min_normal, record.max_friction
+            stats.record_contact(s, record)
+            reason = self._fall_reason(rollout.q[s], rollout.v[s], rollout.foot[s])
+            if reason:
+                self._fall(rollout, s, cycle, k, reason)
+            else:
+                rollout.max_actuator[s] = np.maximum(rollout.max_actuator[s], np.abs(u_act[s]))
+
+    def _end_cycle(self, rollout: WalkerRollout, cycle) -> CycleOutcome:
+        logs = rollout.logs
+        feedback_row = np.abs(logs["feedback_angles"] * self.error_mask).sum(axis=2)
+        with np.errstate(invalid="ignore"), quiet():
+            feedback = np.nanmean(feedback_row, axis=1)
+            rollout.min_normal_cycle[:, cycle] = np.nanmin(logs["normal"], axis=1)
+            rollout.max_friction_cycle[:, cycle] = np.nanmax(logs["friction"], axis=1)
+        return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log)
+
+    def _save_cycle(self, rollout: WalkerRollout, cycle) -> SavedCycle:
+        logs, n_steps = rollout.logs, self.primitive.steps
+        rollout.extra_saved[cycle] = {name: logs[name].copy() for name in SAVED_EXTRAS}
+        rollout.extra_saved[cycle]["stance_foot"] = rollout.stance_log.copy()
+        return SavedCycle(index=cycle, t=(cycle * n_steps + np.arange(n_steps)) * self.dt,
+                          **{name: logs[name].copy() for name in
+                             ("q", "v", "q_desired", "v_desired", "u_ff", "u_fb", "error", "q_d")})
+
+    def _target_error(self, rollout: WalkerRollout) -> np.ndarray:
+        with np.errstate(invalid="ignore"):
+            return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - self.target).max(axis=1)
+
+    def _extras(self, rollout: WalkerRollout, feedback, status, cycles) -> Extras:
+        for s in np.flatnonzero(status.active):  # close the last step's statistics
+            stance = self.stance_leg(self.primitive.steps - 1)
+            rollout.stats.close_step(s, self.pinned.foot_position(rollout.q[s], stance))
+        per_seed, shared = walker_summary(self, feedback, ~status.active, rollout, cycles)
+        ordered = sorted(rollout.extra_saved)
+        arrays = {name: np.stack([rollout.extra_saved[c][name] for c in ordered], axis=1)
+                  for name in rollout.extra_saved[ordered[0]]}
+        arrays.update(min_normal_force_per_cycle=rollout.min_normal_cycle,
+                      max_friction_per_cycle=rollout.max_friction_cycle)
+        names = dict(contact_frames=np.array(self.contact_frames, dtype=str), angle_names=np.array(ANGLES, dtype=str),
+                     actuator_names=np.array(self.actuator_names, dtype=str))
+        return Extras(summary_per_seed=per_seed, summary_shared=shared, rollouts_per_seed=arrays,
+                      rollouts_shared=names)
+
+    # ---------------------------------------------------------------- helpers
+
+    def _desired_configuration(self, q, v, des, des_d, stance) -> tuple[np.ndarray, np.ndarray]:
+        """Full (S, nv) desired configuration and velocity: base (x, z) as measured, pitch and hips from the
+        desired absolute angles (so that ``A q_desired = th_d``)."""
+        pinned = self.pinned
+        swing = pinned.other(stance)
+        out = []
+        for base, angles in ((q, des), (v, des_d)):
+            full = base.copy()
+            full[:, pinned.base_pitch] = angles[:, TORSO]
+            full[:, pinned.hips[stance]] = angles[:, 0] - angles[:, TORSO]
+            full[:, pinned.hips[swing]] = angles[:, 1] - angles[:, TORSO]
+            out.append(full)
+        return out[0], out[1]
+
+    def _switch(self, rollout: WalkerRollout, landing: str) -> None:
+        """Every standing seed ends its step and lands on ``landing``."""
+        old_stance = self.pinned.other(landing)
+        for s in np.flatnonzero(rollout.status.active):
+            q, v = rollout.q[s], rollout.v[s]
+            rollout.stats.close_step(s, self.pinned.foot_position(q, old_stance))
+            record = self.plant.switch(q, v, landing)
+            rollout.foot[s] = self.pinned.foot_position(q, landing)
+            rollout.stats.record_switch(s, record, rollout.foot[s])
+
+    def _fall_reason(self, q: np.ndarray, v: np.ndarray, foot: np.ndarray) -> str:
+        """Why the walker has fallen ('' if it has not); the hip height is measured above the stance foot."""
+        fall = self.walker.fall
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            return "the state became NaN/inf"
+        height = q[self.base_z] - foot[1]
+        if height < fall.min_hip_height:
+            return (f"hip {height:.3f} m above the stance foot, below walker.fall.min_hip_height = "
+                    f"{fall.min_hip_height} m")
+        if abs(q[self.base_pitch]) > fall.max_torso_angle:
+            return (f"torso at {math.degrees(q[self.base_pitch]):.1f} deg from the vertical, past "
+                    f"walker.fall.max_torso_angle = {math.degrees(fall.max_torso_angle):.1f} deg")
+        return ""
+
+    def _fall(self, rollout: WalkerRollout, s: int, cycle: int, k: int, reason: str) -> None:
+        rollout.fell_time[s] = (cycle * self.primitive.steps + k + 1) * self.dt
+        rollout.status.stop(s, cycle, f"fell at t = {rollout.fell_time[s]:.3f} s: {reason}")

@@ -1,0 +1,100 @@
+"""The walker's own entries of ``summary.json`` (see docs/biped.md, Outputs): falls, steps, contact forces,
+the feedback's reduction and how early it came.
+
+Per seed: ``fell``, ``fell_time_s``, ``fall_reason``, ``steps_walked``, ``first2_feedback`` [N m] (mean of the first
+two cycles), ``last10_over_first2``, ``feedback_at_40s``, ``reduction_fraction_by_40s``, normal force minima [N]
+(over the run and after the first 3 cycles), friction ratio maxima, landing and jump maxima, slip [m], actuator
+torque maxima [N m], and the per-step lists of :mod:`fel.walker.stats`. Shared: the ``walker`` block (actuators,
+T, B_theta T, impact, update, solver, angle names).
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+
+from fel.walker_config import ANGLES
+
+SETTLE_CYCLES = 3  # the acceptance's "after the first 3 cycles" for the normal-force statistic
+EARLY_TIME = 40.0  # [s] "at least half of the reduction within the first 40 s"
+
+
+class quiet:
+    """Silence numpy's 'All-NaN slice' / 'Mean of empty slice' warnings inside a block."""
+
+    def __enter__(self):
+        self._catch = warnings.catch_warnings()
+        self._catch.__enter__()
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return self
+
+    def __exit__(self, *exc):
+        return self._catch.__exit__(*exc)
+
+
+def _finite(x) -> float | None:
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def _per_seed_min(array: np.ndarray) -> list[float | None]:
+    with quiet():
+        return [_finite(np.nanmin(row)) if np.isfinite(row).any() else None for row in array]
+
+
+def _per_seed_nanmax(array: np.ndarray) -> list[float | None]:
+    with quiet():
+        return [_finite(np.nanmax(row)) if np.isfinite(row).any() else None for row in array]
+
+
+def _per_seed_max(values: list[list[float]]) -> list[float | None]:
+    return [_finite(max(row)) if row else None for row in values]
+
+
+def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, cycles: int
+                   ) -> tuple[dict[str, list[Any]], dict[str, Any]]:
+    """``(per_seed, shared)`` summary entries of a walker batch (see the module docstring)."""
+    first2 = feedback[:, :2].mean(axis=1)
+    tail = min(10, cycles)
+    last10 = feedback[:, -tail:].mean(axis=1)
+    early_cycles = int(round(EARLY_TIME / experiment.period))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ratio = last10 / first2
+        early = feedback[:, max(0, early_cycles - 2):early_cycles].mean(axis=1) if early_cycles <= cycles \
+            else np.full(len(first2), np.nan)
+        fraction = (first2 - early) / (first2 - last10)
+    steps = rollout.stats.per_step
+    per_seed = {
+        "fell": [bool(x) for x in fell],
+        "fell_time_s": [_finite(x) for x in rollout.fell_time],
+        "fall_reason": list(rollout.status.reasons),
+        "steps_walked": rollout.stats.steps_walked(),
+        "stance_foot_height_end_m": [float(x) for x in rollout.foot[:, 1]],
+        "first2_feedback": [_finite(x) for x in first2],
+        "last10_over_first2": [_finite(x) for x in ratio],
+        f"feedback_at_{EARLY_TIME:g}s": [_finite(x) for x in early],
+        f"reduction_fraction_by_{EARLY_TIME:g}s": [_finite(x) for x in fraction],
+        "min_normal_force_N": _per_seed_min(rollout.min_normal_cycle),
+        f"min_normal_force_after_{SETTLE_CYCLES}_cycles_N": _per_seed_min(rollout.min_normal_cycle[:, SETTLE_CYCLES:]),
+        "max_friction_ratio": _per_seed_nanmax(rollout.max_friction_cycle),
+        f"max_friction_ratio_after_{SETTLE_CYCLES}_cycles":
+            _per_seed_nanmax(rollout.max_friction_cycle[:, SETTLE_CYCLES:]),
+        "max_abs_landing_height_m": [_finite(max(map(abs, r))) if r else None for r in steps["landing_height_m"]],
+        "max_hip_velocity_jump_m_s": _per_seed_max(steps["hip_velocity_jump_m_s"]),
+        "max_angle_rate_jump_rad_s": _per_seed_max(steps["angle_rate_jump_rad_s"]),
+        "max_stance_foot_slip_m": [float(x) for x in rollout.stats.max_slip],
+        "max_actuator_torque_Nm": [[float(x) for x in row] for row in rollout.max_actuator],
+        **{f"step_{name}": [[float(x) for x in row] for row in values] for name, values in steps.items()},
+    }
+    shared = {"walker": {
+        "actuators": list(experiment.actuator_names),
+        "mapping_T": experiment.mapping.tolist(),
+        "delivered_B_theta_T": experiment.delivered.tolist(),
+        "exact_actuation": experiment.exact_actuation,
+        "impact": experiment.walker.impact,
+        "update": experiment.config.learning.update,
+        "solver": experiment.walker.solver,
+        "angles": list(ANGLES),
+    }}
+    return per_seed, shared
