@@ -3,7 +3,7 @@
 # held at pi/6 from the vertical by a stabilizing PD. The torso's forward trajectory starts random and is learned by
 # feedback error learning on the sum of squares of all three feedbacks (Eq. 5 with Eq. 10).
 #
-# What differs from the paper, and why (numbers in README, Biped section):
+# What differs from the paper, and why (numbers in docs/biped.md):
 # - A STANCE-ANKLE ACTUATOR is declared below. With the two hip motors alone the paper's motion is not dynamically
 #   consistent: holding the torso at pi/6 while the legs follow the sinusoid needs a torque between the stance foot
 #   and the ground of +592 .. -812 N m within every step (benchmarks/biped_feasibility.py). With it, the feedbacks on
@@ -41,7 +41,7 @@ joints:                       # the three absolute angles from the vertical (pos
     kd: 500.0
     init:
       random: {std: 0.1, baseline: pi/6}  # [rad] random weights: an unknown trajectory wandering about the target
-                                          # (Fig. 6a); with baseline 0 see README, Biped section
+                                          # (Fig. 6a); with baseline 0 see docs/biped.md, section 6
     learn: true
 control:
   rate_hz: 200                # as in the paper
@@ -50,9 +50,9 @@ control:
 learning:
   error: all                  # underactuated robot (paper Sec. II-D): the sum of squares of all three feedbacks
   gradient: full              # df/dtheta with its position and velocity terms (Eq. 10 keeps only M dqdd/dtheta)
-  update: online              # Eq. 10 every control step; per_cycle makes force spikes (README, Biped section)
+  update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md, section 7)
   skip_cycles: 1
-  step: {rule: normalized, eta: 0.25}   # eta 1.0 diverges (README, Biped section)
+  step: {rule: normalized, eta: 0.25}   # eta 1.0 diverges (docs/biped.md, section 7)
 run:
   cycles: 60                  # 60 s = 120 steps
   seeds: 20

@@ -42,7 +42,7 @@ control:
 learning:
   error: all
   gradient: full
-  update: online              # Eq. 10 every control step; per_cycle makes force spikes (README, Biped section)
+  update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md, section 7)
   skip_cycles: 1
   step: {rule: normalized, eta: 0.25}
 run:

@@ -8,7 +8,7 @@
 #
 # Joint-angle targets, not a link's world angle: a world angle is a linear function of the joint angles only for a
 # planar chain, and the pan joint turns the plane of the lift, elbow and wrist_1 joints (fel refuses such a target).
-# 20 seeds x 500 cycles: last10/first at most 0.0026 (median 0.0006), see "Add your own robot" in README.md.
+# 20 seeds x 500 cycles: last10/first at most 0.0026 (median 0.0006), see docs/add-your-robot.md.
 name: ur5
 robot:
   urdf: example-robot-data:ur5_robot

@@ -139,7 +139,7 @@ class Robot:
         if root_joint is not None:
             raise ConfigError(source, "robot.root_joint", f"root joint {root_joint!r} is not supported here",
                               "describe a floating base in the URDF as separate prismatic/revolute joints "
-                              "(see robots/README.md), and set root_joint: null")
+                              "(see docs/add-your-robot.md), and set root_joint: null")
         if not self.urdf.is_file():
             raise ConfigError(source, "robot.urdf", f"URDF file not found: {self.urdf}")
         _check_urdf_text(self.urdf, source)

@@ -12,7 +12,7 @@ Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still
    absolute angles (:mod:`fel.pinned`), with the torso at the primitive's forward trajectory;
 5. actuators ``u_act = T (u_ff + u_fb)`` with the config's explicit matrix T (``walker.actuators``); the robot
    receives the generalized force ``B_q u_act``, which puts ``B_theta T u`` on the angles. With a stance-ankle
-   actuator ``B_theta T = I`` (every torque is delivered); with the hips alone it cannot be (see README, Biped section);
+   actuator ``B_theta T = I`` (every torque is delivered); with the hips alone it cannot be (docs/biped.md, section 1);
 6. the plant moves by RK4 with the stance foot pinned; the ground force is recorded;
 7. learning (Eq. 10 with the cost of Eq. 5 summed over all three feedbacks): with ``J_k = df/dtheta_torso`` (3, nb)
    and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` at every control step (``learning.update: online``,
@@ -444,7 +444,7 @@ class WalkerExperiment:
 
     def _summary(self, feedback, fell, fell_time, reasons, steps, min_normal_cycle, max_friction_cycle, max_slip,
                  max_actuator, foot_end, cycles) -> dict:
-        """Per-seed walker entries of summary.json (see README, Biped section)."""
+        """Per-seed walker entries of summary.json (see docs/biped.md, Outputs)."""
         period = self.period
         first2 = feedback[:, :2].mean(axis=1)
         tail = min(10, cycles)

@@ -4,7 +4,7 @@ Stance phase. The stance foot is a bilateral point contact (no slip, no lift-off
 dynamics (:class:`fel.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at zero. The
 ground force ``f = (f_t, f_n)`` [N] is computed at every RK4 stage; a real contact needs ``f_n > 0`` and a friction
 coefficient of at least ``|f_t| / f_n``, which are recorded (never enforced, so a violation shows in the results).
-The swing foot meets no ground (with straight legs it grazes it for the whole step; see README, Biped section).
+The swing foot meets no ground (with straight legs it grazes it for the whole step; see docs/biped.md, section 4).
 
 Switch. Every half walk cycle the gait clock swaps the legs. The landing foot becomes the pinned foot where it is
 (its height above the old stance foot is recorded): as in the paper's pinned model, the ground is wherever the stance

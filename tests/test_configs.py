@@ -21,7 +21,7 @@ def test_config_checks(path, capsys):
     assert "ok" in capsys.readouterr().out
 
 
-# Configs that exist to show a failure: the paper's hip-only biped cannot produce its motion and falls (README, Biped section).
+# Configs that exist to show a failure: the paper's hip-only biped cannot produce its motion and falls (docs/biped.md).
 EXPECTED_TO_FALL = {"biped_hip_only"}
 
 

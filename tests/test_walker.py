@@ -268,7 +268,7 @@ def test_merge_keeps_name_arrays_once():
 @pytest.mark.slow
 def test_biped_acceptance_20_seeds(root):
     """Issue 3's acceptance, configs/biped.yaml with 20 seeds x 60 s (about 55 s on 2 cores). Measured: no fall, min
-    normal force after 3 cycles 631.6 N, last10/first2 worst 0.343, reduction by 40 s worst 0.845 (README, Biped section)."""
+    normal force after 3 cycles 631.6 N, last10/first2 worst 0.343, reduction by 40 s worst 0.845 (docs/biped.md, Result)."""
     from fel.runner import run_seeds
 
     config = load_config(root / BIPED)
