@@ -10,17 +10,15 @@ The resolved config (defaults filled in, paths made absolute) is what a run writ
 
 from __future__ import annotations
 
-import ast
 import copy
-import math
-import operator
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from fel.errors import ConfigError, did_you_mean
+from fel.config_reader import Reader
+from fel.errors import ConfigError
 
 ROLES = ("track", "stabilize")
 ERROR_SIGNALS = ("stabilizing", "all")
@@ -202,146 +200,10 @@ def _plain(value: Any) -> Any:
 
 
 # --------------------------------------------------------------------------------------------------------------------
-# Parsing helpers
-
-
-_BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
-           ast.Pow: operator.pow}
-
-
-def _eval_expression(text: str) -> float:
-    """Evaluate a small arithmetic expression of numbers and ``pi`` (no names, calls or attributes)."""
-
-    def walk(node: ast.AST) -> float:
-        if isinstance(node, ast.Expression):
-            return walk(node.body)
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)) and not isinstance(node.value, bool):
-            return float(node.value)
-        if isinstance(node, ast.Name) and node.id == "pi":
-            return math.pi
-        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
-            value = walk(node.operand)
-            return -value if isinstance(node.op, ast.USub) else value
-        if isinstance(node, ast.BinOp) and type(node.op) in _BINOPS:
-            return _BINOPS[type(node.op)](walk(node.left), walk(node.right))
-        raise ValueError(text)
-
-    return walk(ast.parse(text.strip(), mode="eval"))
-
-
-class _Reader:
-    """Reads typed values out of nested mappings, tracking the key path for error messages."""
-
-    def __init__(self, source: str):
-        self.source = source
-
-    def error(self, key: str | None, problem: str, fix: str | None = None) -> ConfigError:
-        return ConfigError(self.source, key, problem, fix)
-
-    def mapping(self, value: Any, key: str, allowed: tuple[str, ...]) -> dict:
-        if value is None:
-            value = {}
-        if not isinstance(value, dict):
-            raise self.error(key or None, f"expected a mapping, got {type(value).__name__} {value!r}",
-                             f"write it as 'key: value' lines; allowed keys: {', '.join(allowed)}")
-        for name in value:
-            if name not in allowed:
-                path = f"{key}.{name}" if key else str(name)
-                raise self.error(path, f"unknown key '{name}'{did_you_mean(str(name), allowed)}",
-                                 f"allowed keys here: {', '.join(allowed)}")
-        return value
-
-    def number(self, mapping: dict, name: str, key: str, default: Any = ..., *, positive: bool = False,
-               nonnegative: bool = False, allow_none: bool = False) -> float | None:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: <number>'")
-            return default
-        raw = mapping[name]
-        if raw is None and allow_none:
-            return None
-        value = self._to_float(raw, path)
-        if not math.isfinite(value):
-            raise self.error(path, f"must be finite, got {raw!r}")
-        if positive and value <= 0:
-            raise self.error(path, f"must be > 0, got {raw!r}", "give a positive value")
-        if nonnegative and value < 0:
-            raise self.error(path, f"must be >= 0, got {raw!r}", "give a non-negative value")
-        return value
-
-    def _to_float(self, raw: Any, path: str) -> float:
-        if isinstance(raw, bool):
-            raise self.error(path, f"expected a number, got {raw!r}")
-        if isinstance(raw, (int, float)):
-            return float(raw)
-        if isinstance(raw, str):
-            try:
-                return _eval_expression(raw)
-            except (ValueError, SyntaxError, ZeroDivisionError, OverflowError):
-                pass
-        raise self.error(path, f"expected a number (or an expression of pi such as 'pi/2'), got {raw!r}")
-
-    def integer(self, mapping: dict, name: str, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: <integer>'")
-            return default
-        raw = mapping[name]
-        if isinstance(raw, bool) or not isinstance(raw, int):
-            raise self.error(path, f"expected an integer, got {raw!r}")
-        if minimum is not None and raw < minimum:
-            raise self.error(path, f"must be >= {minimum}, got {raw}", f"give an integer of at least {minimum}")
-        return raw
-
-    def choice(self, mapping: dict, name: str, key: str, options: tuple[str, ...], default: Any = ...) -> str:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: ' one of {', '.join(options)}")
-            return default
-        raw = mapping[name]
-        if raw not in options:
-            raise self.error(path, f"unknown value {raw!r}{did_you_mean(str(raw), options)}",
-                             f"choose one of: {', '.join(options)}")
-        return raw
-
-    def string(self, mapping: dict, name: str, key: str, default: Any = ..., allow_none: bool = False) -> str | None:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: <text>'")
-            return default
-        raw = mapping[name]
-        if raw is None and allow_none:
-            return None
-        if not isinstance(raw, str) or not raw:
-            raise self.error(path, f"expected a non-empty string, got {raw!r}")
-        return raw
-
-    def boolean(self, mapping: dict, name: str, key: str, default: bool) -> bool:
-        raw = mapping.get(name, default)
-        if not isinstance(raw, bool):
-            raise self.error(f"{key}.{name}", f"expected true or false, got {raw!r}")
-        return raw
-
-    def vector3(self, mapping: dict, name: str, key: str, default: tuple[float, float, float]) -> tuple:
-        path = f"{key}.{name}"
-        raw = mapping.get(name, default)
-        if not isinstance(raw, (list, tuple)) or len(raw) != 3:
-            raise self.error(path, f"expected a list of 3 numbers, got {raw!r}", f"write e.g. '{name}: [0, 1, 0]'")
-        values = tuple(self._to_float(v, path) for v in raw)
-        if math.hypot(*values) < 1e-9:
-            raise self.error(path, f"must be a non-zero vector, got {raw!r}")
-        return values
-
-
-# --------------------------------------------------------------------------------------------------------------------
 # Sections
 
 
-def _parse_init(reader: _Reader, raw: Any, key: str, base_dir: Path) -> PrimitiveInit:
+def _parse_init(reader: Reader, raw: Any, key: str, base_dir: Path) -> PrimitiveInit:
     kinds = ("imitate", "random", "constant")
     init = reader.mapping(raw, key, kinds)
     if len(init) != 1:
@@ -384,7 +246,7 @@ def _parse_init(reader: _Reader, raw: Any, key: str, base_dir: Path) -> Primitiv
     return PrimitiveInit(kind="constant", baseline=reader.number(body, "baseline", path, 0.0))
 
 
-def _parse_joint(reader: _Reader, name: str, raw: Any, base_dir: Path) -> JointConfig:
+def _parse_joint(reader: Reader, name: str, raw: Any, base_dir: Path) -> JointConfig:
     key = f"joints.{name}"
     body = reader.mapping(raw, key, ("role", "kp", "kd", "init", "learn", "target"))
     role = reader.choice(body, "role", key, ROLES)
@@ -429,12 +291,40 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         source: File name used in error messages.
         base_dir: Directory that relative paths (URDF, demonstrations) are resolved against.
     """
-    reader = _Reader(source)
+    reader = Reader(source)
     top = reader.mapping(data, "", TOP_KEYS)
-
     name = reader.string(top, "name", "", Path(source).stem)
+    robot = _parse_robot(reader, top.get("robot"), base_dir)
+    primitive = _parse_primitive(reader, top.get("primitive"))
+    joints_raw = top.get("joints")
+    if not isinstance(joints_raw, dict) or not joints_raw:
+        raise reader.error("joints", "expected a mapping from joint names to their role, gains and primitive",
+                           "add e.g. 'joints: {shoulder: {role: track, kp: 100, kd: 10, init: {...}}}'")
+    joints = tuple(_parse_joint(reader, str(name_), body, base_dir) for name_, body in joints_raw.items())
+    if not any(j.learn for j in joints):
+        raise reader.error("joints", "no joint has 'learn: true', so nothing would be learned",
+                           "set 'learn: true' on the joint(s) whose primitive should adapt")
+    control = _parse_control(reader, top.get("control"))
+    learning = _parse_learning(reader, top.get("learning"))
+    run = _parse_run(reader, top.get("run"))
+    if learning.update == "online" and learning.skip_cycles < 1:
+        raise reader.error("learning.skip_cycles", "online updates need at least 1 skipped cycle: its steps measure "
+                                                   "the curvature that normalizes the step", "set skip_cycles: 1")
+    if learning.skip_cycles >= run.cycles:
+        raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
+                                                   f"{run.cycles} cycles to learn in", "lower it or run more cycles")
+    walker = None
+    if top.get("walker") is not None:
+        from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
 
-    robot_raw = reader.mapping(top.get("robot"), "robot", ("urdf", "package_dirs", "root_joint"))
+        walker = parse_walker(reader, top["walker"], base_dir)
+    return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
+                            control=control, learning=learning, run=run, walker=walker,
+                            walker_source=copy.deepcopy(top.get("walker")))
+
+
+def _parse_robot(reader: Reader, raw: Any, base_dir: Path) -> RobotConfig:
+    robot_raw = reader.mapping(raw, "robot", ("urdf", "package_dirs", "root_joint"))
     urdf = reader.string(robot_raw, "urdf", "robot")
     if not urdf.startswith("example-robot-data:"):
         urdf_path = Path(urdf) if Path(urdf).is_absolute() else base_dir / urdf
@@ -446,11 +336,13 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     if not isinstance(package_dirs_raw, list) or not all(isinstance(p, str) for p in package_dirs_raw):
         raise reader.error("robot.package_dirs", f"expected a list of paths, got {package_dirs_raw!r}")
     package_dirs = tuple(str((base_dir / p).resolve()) if not Path(p).is_absolute() else p for p in package_dirs_raw)
-    robot = RobotConfig(urdf=urdf, package_dirs=package_dirs,
-                        root_joint=reader.string(robot_raw, "root_joint", "robot", None, allow_none=True))
+    return RobotConfig(urdf=urdf, package_dirs=package_dirs,
+                       root_joint=reader.string(robot_raw, "root_joint", "robot", None, allow_none=True))
 
-    prim_raw = reader.mapping(top.get("primitive"), "primitive", ("period", "n_basis", "alpha_z", "beta_z", "width"))
-    primitive = PrimitiveConfig(
+
+def _parse_primitive(reader: Reader, raw: Any) -> PrimitiveConfig:
+    prim_raw = reader.mapping(raw, "primitive", ("period", "n_basis", "alpha_z", "beta_z", "width"))
+    return PrimitiveConfig(
         period=reader.number(prim_raw, "period", "primitive", 1.0, positive=True, allow_none=True),
         n_basis=reader.integer(prim_raw, "n_basis", "primitive", 10, minimum=2),
         alpha_z=reader.number(prim_raw, "alpha_z", "primitive", 25.0, positive=True),
@@ -458,23 +350,16 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         width=reader.number(prim_raw, "width", "primitive", None, positive=True, allow_none=True),
     )
 
-    joints_raw = top.get("joints")
-    if not isinstance(joints_raw, dict) or not joints_raw:
-        raise reader.error("joints", "expected a mapping from joint names to their role, gains and primitive",
-                           "add e.g. 'joints: {shoulder: {role: track, kp: 100, kd: 10, init: {...}}}'")
-    joints = tuple(_parse_joint(reader, str(name_), body, base_dir) for name_, body in joints_raw.items())
-    if not any(j.learn for j in joints):
-        raise reader.error("joints", "no joint has 'learn: true', so nothing would be learned",
-                           "set 'learn: true' on the joint(s) whose primitive should adapt")
 
-    ctrl_raw = reader.mapping(top.get("control"), "control", ("rate_hz", "substeps", "feedforward"))
-    control = ControlConfig(rate_hz=reader.number(ctrl_raw, "rate_hz", "control", 100.0, positive=True),
-                            substeps=reader.integer(ctrl_raw, "substeps", "control", 2, minimum=1),
-                            feedforward=reader.choice(ctrl_raw, "feedforward", "control", FEEDFORWARD_POINTS,
-                                                      "sample"))
+def _parse_control(reader: Reader, raw: Any) -> ControlConfig:
+    ctrl_raw = reader.mapping(raw, "control", ("rate_hz", "substeps", "feedforward"))
+    return ControlConfig(rate_hz=reader.number(ctrl_raw, "rate_hz", "control", 100.0, positive=True),
+                         substeps=reader.integer(ctrl_raw, "substeps", "control", 2, minimum=1),
+                         feedforward=reader.choice(ctrl_raw, "feedforward", "control", FEEDFORWARD_POINTS, "sample"))
 
-    learn_raw = reader.mapping(top.get("learning"), "learning",
-                               ("error", "update", "gradient", "skip_cycles", "step"))
+
+def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
+    learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step"))
     step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles"))
     step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "normalized"),
                       eta=reader.number(step_raw, "eta", "learning.step", 0.5, positive=True),
@@ -484,7 +369,7 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")
-    learning = LearningConfig(
+    return LearningConfig(
         error=reader.choice(learn_raw, "error", "learning", ERROR_SIGNALS, "stabilizing"),
         update=reader.choice(learn_raw, "update", "learning", UPDATE_MODES, "per_cycle"),
         gradient=reader.choice(learn_raw, "gradient", "learning", GRADIENTS, "mass_matrix"),
@@ -492,7 +377,9 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         step=step,
     )
 
-    run_raw = reader.mapping(top.get("run"), "run", ("cycles", "seeds", "seed", "save_cycles", "max_angle_error"))
+
+def _parse_run(reader: Reader, raw: Any) -> RunConfig:
+    run_raw = reader.mapping(raw, "run", ("cycles", "seeds", "seed", "save_cycles", "max_angle_error"))
     save = run_raw.get("save_cycles", ["first", "last"])
     if not isinstance(save, list) or not save:
         raise reader.error("run.save_cycles", f"expected a list such as [first, last, 10], got {save!r}")
@@ -500,26 +387,11 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         if not (item in ("first", "last") or (isinstance(item, int) and not isinstance(item, bool) and item >= 0)):
             raise reader.error("run.save_cycles", f"entries must be 'first', 'last' or a cycle index >= 0; got "
                                                   f"{item!r}")
-    run = RunConfig(cycles=reader.integer(run_raw, "cycles", "run", 500, minimum=1),
-                    seeds=reader.integer(run_raw, "seeds", "run", 20, minimum=1),
-                    seed=reader.integer(run_raw, "seed", "run", 0, minimum=0),
-                    save_cycles=tuple(str(s) for s in save),
-                    max_angle_error=reader.number(run_raw, "max_angle_error", "run", 1.5, positive=True))
-    if learning.update == "online" and learning.skip_cycles < 1:
-        raise reader.error("learning.skip_cycles", "online updates need at least 1 skipped cycle: its steps measure "
-                                                   "the curvature that normalizes the step", "set skip_cycles: 1")
-    if learning.skip_cycles >= run.cycles:
-        raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
-                                                   f"{run.cycles} cycles to learn in", "lower it or run more cycles")
-
-    walker = None
-    if top.get("walker") is not None:
-        from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
-
-        walker = parse_walker(reader, top["walker"], base_dir)
-    return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
-                            control=control, learning=learning, run=run, walker=walker,
-                            walker_source=copy.deepcopy(top.get("walker")))
+    return RunConfig(cycles=reader.integer(run_raw, "cycles", "run", 500, minimum=1),
+                     seeds=reader.integer(run_raw, "seeds", "run", 20, minimum=1),
+                     seed=reader.integer(run_raw, "seed", "run", 0, minimum=0),
+                     save_cycles=tuple(str(s) for s in save),
+                     max_angle_error=reader.number(run_raw, "max_angle_error", "run", 1.5, positive=True))
 
 
 def read_yaml(path: str | Path) -> Any:

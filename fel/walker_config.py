@@ -81,7 +81,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     """Validate the ``walker`` mapping of a config file.
 
     Args:
-        reader: the core config reader (``fel.config._Reader``) that builds ConfigErrors with file and key path.
+        reader: the core config reader (:class:`fel.config_reader.Reader`): ConfigErrors with file and key path.
         raw: the YAML value of ``walker``.
         base_dir: the config file's folder (unused: the section holds no paths).
     """
