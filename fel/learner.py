@@ -50,6 +50,41 @@ def _only_active(array: np.ndarray, active: np.ndarray) -> np.ndarray:
     return np.where(active.reshape((-1,) + (1,) * (array.ndim - 1)), array, 0.0)
 
 
+@dataclass
+class StepSignal:
+    """What one control step produced.
+
+    q, q_desired: (S, nq) the state after the step and the desired configuration of the step.
+    stance_foot: (S,) index into ``contact_frames`` of the foot in contact, or None (fixed base).
+    error: (S, 1, nv) the step's learning error e_k [N m], or None when no learner needs steps.
+    jacobian: gives J_k = df/dtheta (S, 1, nv, n_learn, n_basis), or None likewise.
+    """
+
+    q: np.ndarray
+    q_desired: np.ndarray
+    stance_foot: np.ndarray | None = None
+    error: np.ndarray | None = None
+    jacobian: Callable[[], np.ndarray] | None = None
+
+
+@dataclass
+class CycleOutcome:
+    """A cycle's learning signal: feedback (S,) [N m] (NaN for a seed stopped before the cycle), error e (S, N, nv)
+    [N m], and ``jacobian()`` giving J (S, N, nv, n_learn, n_basis) if the learner asks for it.
+
+    Optional, where the experiment can give them (a learner that needs one checks for None):
+        closed_loop_sensitivity: gives G = de/dtheta (S, N, nv, n_learn, n_basis) of the periodic closed loop.
+        target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
+            of the forward trajectory against their targets [rad] over the cycle's M samples.
+    """
+
+    feedback: np.ndarray
+    error: np.ndarray
+    jacobian: Callable[[], np.ndarray]
+    closed_loop_sensitivity: Callable[[], np.ndarray] | None = None
+    target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+
+
 class FeedbackErrorLearner:
     """Applies Eq. 10 to the learning rows of a batch of weights.
 
@@ -129,17 +164,21 @@ class Learner(abc.ABC):
         """Called before the first control step of ``cycle``."""
         self.cycle = cycle
 
-    @abc.abstractmethod
-    def observe(self, theta: np.ndarray, jacobian: Callable[[], np.ndarray], error: np.ndarray, active: np.ndarray,
-                last_step: bool) -> None:
-        """One control step: ``jacobian()`` gives ``J_k`` (S, 1, nv, n_learn, n_basis), ``error`` is ``e_k``
-        (S, 1, nv); ``active`` (S,) marks the seeds still running."""
+    def feedforward_offset(self) -> np.ndarray | None:
+        """An additive feedforward torque (S, N, nv) [N m] for the coming cycle (a learner of torques, such as
+        ILC), or None (feedback error learning changes ``theta`` only)."""
+        return None
 
     @abc.abstractmethod
-    def finish_cycle(self, theta: np.ndarray, jacobian: Callable[[], np.ndarray], error: np.ndarray,
-                     active: np.ndarray) -> None:
-        """The end of a cycle: ``jacobian()`` gives the cycle's ``J`` (S, N, nv, n_learn, n_basis), ``error`` its
-        ``e`` (S, N, nv)."""
+    def observe(self, theta: np.ndarray, step: StepSignal, active: np.ndarray, last_step: bool) -> None:
+        """One control step (called only for ``online`` learners): ``step.jacobian()`` gives ``J_k``
+        (S, 1, nv, n_learn, n_basis), ``step.error`` is ``e_k`` (S, 1, nv); ``active`` (S,) marks the seeds still
+        running."""
+
+    @abc.abstractmethod
+    def finish_cycle(self, theta: np.ndarray, outcome: CycleOutcome, active: np.ndarray) -> None:
+        """The end of a cycle: ``outcome.jacobian()`` gives the cycle's ``J`` (S, N, nv, n_learn, n_basis),
+        ``outcome.error`` its ``e`` (S, N, nv)."""
 
 
 class PerCycleLearner(Learner):
@@ -147,13 +186,14 @@ class PerCycleLearner(Learner):
 
     online = False
 
-    def observe(self, theta, jacobian, error, active, last_step) -> None:
+    def observe(self, theta, step, active, last_step) -> None:
         return None
 
-    def finish_cycle(self, theta, jacobian, error, active) -> None:
+    def finish_cycle(self, theta, outcome, active) -> None:
         if not self.learning:
             return
-        update = self.rule.update(theta, _only_active(jacobian(), active), _only_active(error, active), active)
+        update = self.rule.update(theta, _only_active(outcome.jacobian(), active), _only_active(outcome.error, active),
+                                  active)
         self.step_sizes[:, self.cycle] = update.alpha
 
 
@@ -175,16 +215,16 @@ class OnlineLearner(Learner):
         self._alpha = None if self._curvature is None else self.rule.step_size(None, self._curvature)
         self._pending = None
 
-    def observe(self, theta, jacobian, error, active, last_step) -> None:
-        jac = _only_active(jacobian(), active)
+    def observe(self, theta, step, active, last_step) -> None:
+        jac = _only_active(step.jacobian(), active)
         curvature = self.rule.curvature(jac)
         self._pending = curvature if self._pending is None else self._pending + curvature
         if self.learning and self._alpha is not None:
-            update = self.rule.update(theta, jac, _only_active(error, active), active, alpha=self._alpha,
+            update = self.rule.update(theta, jac, _only_active(step.error, active), active, alpha=self._alpha,
                                       count=last_step)
             self.step_sizes[:, self.cycle] = update.alpha
 
-    def finish_cycle(self, theta, jacobian, error, active) -> None:
+    def finish_cycle(self, theta, outcome, active) -> None:
         self._curvature = self._pending
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import abc
 import logging
-from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -29,7 +28,7 @@ from fel.demonstration import resolve_period, sample_demonstration
 from fel.errors import ConfigError
 from fel.experiment.result import Extras, RunResult, SavedCycle
 from fel.imitation import fit_fourier, imitate
-from fel.learner import build_learner
+from fel.learner import CycleOutcome, Learner, StepSignal, build_learner
 from fel.primitive import PrimitiveParameters, RhythmicPrimitive
 from fel.robot import Robot
 from fel.validation import LoopEstimate
@@ -38,33 +37,6 @@ log = logging.getLogger(__name__)
 
 # on_step(q, q_desired, stance_foot) after every control step: (S, nq), (S, nq), (S,) contact index or None
 StepCallback = Callable[[np.ndarray, np.ndarray, "np.ndarray | None"], None]
-
-
-@dataclass
-class StepSignal:
-    """What one control step produced.
-
-    q, q_desired: (S, nq) the state after the step and the desired configuration of the step.
-    stance_foot: (S,) index into ``contact_frames`` of the foot in contact, or None (fixed base).
-    error: (S, 1, nv) the step's learning error e_k [N m], or None when no learner needs steps.
-    jacobian: gives J_k = df/dtheta (S, 1, nv, n_learn, n_basis), or None likewise.
-    """
-
-    q: np.ndarray
-    q_desired: np.ndarray
-    stance_foot: np.ndarray | None = None
-    error: np.ndarray | None = None
-    jacobian: Callable[[], np.ndarray] | None = None
-
-
-@dataclass
-class CycleOutcome:
-    """A cycle's learning signal: feedback (S,) [N m] (NaN for a seed stopped before the cycle), error e (S, N, nv)
-    [N m], and ``jacobian()`` giving J (S, N, nv, n_learn, n_basis) if the learner asks for it."""
-
-    feedback: np.ndarray
-    error: np.ndarray
-    jacobian: Callable[[], np.ndarray]
 
 
 class SeedStatus:
@@ -169,7 +141,7 @@ class ExperimentBase(abc.ABC):
         theta_initial = theta.copy()
         learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles)
         status = SeedStatus(seeds)
-        rollout = self._start(theta, g, status, learner.online, cycles)
+        rollout = self._start(theta, g, status, learner, cycles)
         feedback = np.full((len(seeds), cycles), np.nan)
         save, saved = self.cycles_to_save(cycles), {}
         target_error = np.full(len(seeds), np.nan)
@@ -182,10 +154,10 @@ class ExperimentBase(abc.ABC):
                 if on_step is not None:
                     on_step(step.q, step.q_desired, step.stance_foot)
                 if learner.online:
-                    learner.observe(theta, step.jacobian, step.error, status.active, k == n_steps - 1)
+                    learner.observe(theta, step, status.active, k == n_steps - 1)
             outcome = self._end_cycle(rollout, cycle)
             feedback[:, cycle] = outcome.feedback
-            learner.finish_cycle(theta, outcome.jacobian, outcome.error, status.active)
+            learner.finish_cycle(theta, outcome, status.active)
             if cycle in save:
                 saved[cycle] = self._save_cycle(rollout, cycle)
             if cycle == cycles - 1:
@@ -212,9 +184,9 @@ class ExperimentBase(abc.ABC):
         and its name."""
 
     @abc.abstractmethod
-    def _start(self, theta: np.ndarray, g: np.ndarray, status: SeedStatus, online: bool, cycles: int) -> Any:
-        """The kind's rollout state for a batch (plant, primitive state, logs); ``online`` says whether ``theta``
-        changes within a cycle."""
+    def _start(self, theta: np.ndarray, g: np.ndarray, status: SeedStatus, learner: Learner, cycles: int) -> Any:
+        """The kind's rollout state for a batch (plant, primitive state, logs); ``learner.online`` says whether
+        ``theta`` changes within a cycle, and ``learner.feedforward_offset()`` adds to ``u_ff``."""
 
     @abc.abstractmethod
     def _begin_cycle(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int) -> None:

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from fel.config import ExperimentConfig
-from fel.experiment.base import CycleOutcome, ExperimentBase, SeedStatus, StepSignal
+from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.divergence import DivergenceCheck
 from fel.experiment.plant import BatchPlant
 from fel.experiment.result import SavedCycle
 from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
+from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.feedforward import midpoint, primitive_step, torque_sensitivity
 from fel.primitive import PrimitiveState, Trajectory
 from fel.validation import check_gains, check_roles, nominal_configuration
@@ -46,7 +47,7 @@ class FixedBaseRollout:
     """The state of a batch between control steps."""
 
     status: SeedStatus
-    online: bool
+    learner: Learner
     plant: BatchPlant
     state: PrimitiveState  # the primitive at the next step (per cycle: at the cycle's start)
     q: np.ndarray | None = None  # (S, nv) plant state
@@ -94,9 +95,9 @@ class FixedBaseExperiment(ExperimentBase):
 
     # ---------------------------------------------------------------- the cycle
 
-    def _start(self, theta, g, status, online, cycles) -> FixedBaseRollout:
+    def _start(self, theta, g, status: SeedStatus, learner: Learner, cycles) -> FixedBaseRollout:
         n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.steps_per_cycle
-        rollout = FixedBaseRollout(status=status, online=online, plant=BatchPlant(self.robot, n_seeds),
+        rollout = FixedBaseRollout(status=status, learner=learner, plant=BatchPlant(self.robot, n_seeds),
                                    state=self.primitive.settle(theta, g))
         rollout.q_log = np.zeros((n_seeds, n_steps, nv))
         rollout.v_log = np.zeros((n_seeds, n_steps, nv))
@@ -105,7 +106,7 @@ class FixedBaseExperiment(ExperimentBase):
 
     def _begin_cycle(self, rollout: FixedBaseRollout, theta, g, cycle) -> None:
         n_seeds, n_steps = len(rollout.status.seeds), self.steps_per_cycle
-        if rollout.online:
+        if rollout.learner.online:
             nv, n_roles = self.robot.nv, len(self.law.names)
             rollout.desired = DesiredCycle(q_des=np.zeros((n_seeds, n_steps, nv)),
                                            v_des=np.zeros((n_seeds, n_steps, nv)),
@@ -114,13 +115,16 @@ class FixedBaseExperiment(ExperimentBase):
         else:
             rollout.trajectory = self.primitive.cycle(theta, g, rollout.state)
             rollout.desired = self._desired_cycle(rollout.trajectory, rollout.plant)
+        offset = rollout.learner.feedforward_offset()
+        if offset is not None:
+            rollout.desired.u_ff += offset
         if rollout.q is None:
             rollout.q, rollout.v = initial_plant_state(self.law, rollout.state.q, rollout.state.qd, self.robot.nv)
             rollout.q0, rollout.v0 = rollout.q.copy(), rollout.v.copy()
 
     def _control_step(self, rollout: FixedBaseRollout, theta, g, cycle, k) -> StepSignal:
         desired, q, v = rollout.desired, rollout.q, rollout.v
-        feed_step = self._online_step(rollout, k, theta, g) if rollout.online else None
+        feed_step = self._online_step(rollout, k, theta, g) if rollout.learner.online else None
         rollout.q_log[:, k] = q
         rollout.v_log[:, k] = v
         u_fb = desired.base[:, k] - q @ self._gain_q_t - v @ self._gain_v_t
@@ -148,7 +152,7 @@ class FixedBaseExperiment(ExperimentBase):
         rollout.q[stopped], rollout.v[stopped] = rollout.q0[stopped], rollout.v0[stopped]  # harmless dynamics there
         error[stopped] = 0.0
         rollout.error = error
-        if not rollout.online:
+        if not rollout.learner.online:
             rollout.state = rollout.trajectory.end
         learn_joints = law.joints[self.learn_dofs]
         feed = desired.feed

@@ -33,8 +33,9 @@ import numpy as np
 
 from fel.config import ExperimentConfig
 from fel.errors import ConfigError
-from fel.experiment.base import CycleOutcome, ExperimentBase, SeedStatus, StepSignal
+from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.result import Extras, SavedCycle
+from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.feedforward import primitive_step
 from fel.primitive import PrimitiveState
 from fel.walker.feedback import PDFeedback, WalkerFeedback
@@ -186,7 +187,7 @@ class WalkerExperiment(ExperimentBase):
 
     # ---------------------------------------------------------------- the cycle
 
-    def _start(self, theta, g, status, online, cycles) -> WalkerRollout:
+    def _start(self, theta, g, status: SeedStatus, learner: Learner, cycles) -> WalkerRollout:
         n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.primitive.steps
         pstate = self.primitive.settle(theta, g)
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
