@@ -89,7 +89,8 @@ def command_run(args) -> int:
     from tqdm import tqdm
 
     from fel.experiment import check_save_cycles
-    from fel.results import RunFolder, rollout_arrays, summarize
+    from fel.output import reserve_run_folder, write_run_folder
+    from fel.results import summarize
     from fel.runner import Timer, default_jobs, run_seeds
 
     _positive(args.seeds, "--seeds")
@@ -106,11 +107,7 @@ def command_run(args) -> int:
     jobs = 1 if args.view else (args.jobs or default_jobs(n_seeds))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"{config.name}-{stamp}"
-    try:
-        folder = RunFolder(out, overwrite=args.overwrite)
-    except FileExistsError as exc:
-        raise FelError(str(exc)) from None
-
+    folder = reserve_run_folder(out, overwrite=args.overwrite)
     try:
         print(f"fel run {args.config}: {n_seeds} seeds x {cycles} cycles, {jobs} job(s) -> {out}")
         live = _live_view(experiment) if args.view else None
@@ -123,22 +120,13 @@ def command_run(args) -> int:
             bar.close()
             if live is not None:
                 live.close()
-        summary = summarize(result, timer.seconds)
-        resolved = config.to_dict()
-        resolved["run"].update(seeds=n_seeds, cycles=cycles)
-        summary.update(fel_version=__version__, config_file=str(Path(args.config).resolve()),
-                       overrides=list(args.overrides))
-        folder.write_yaml("config.yaml", resolved)
-        folder.write_json("summary.json", summary)
-        folder.write_npz("rollouts.npz", rollout_arrays(result, experiment.robot.joint_names))
-        _write_figures(folder, result, config, experiment)
-        if not args.no_viewer_html:
-            _write_viewer(folder)
-        path = folder.commit()
     except BaseException:
         folder.abandon()
         raise
-
+    path = write_run_folder(result, config, folder, experiment=experiment, wall_s=timer.seconds,
+                            viewer_html=not args.no_viewer_html,
+                            metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides)))
+    summary = summarize(result, timer.seconds)
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
           f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
@@ -165,31 +153,6 @@ def _live_view(experiment):
     live = LiveView(robot.urdf, robot.package_dirs, None, contact_frames=experiment.contact_frames)
     print(f"live view: open {live.url}")
     return live
-
-
-def _write_viewer(folder) -> None:
-    """viewer.html from the staged run folder; a failure costs only the viewer, never the results."""
-    from fel.viewer import ViewerError, write_viewer_html
-
-    try:
-        write_viewer_html(folder.file(""), folder.file("viewer.html"), title=folder.path.name)
-    except (ViewerError, OSError, ValueError) as exc:
-        print(f"warning: no viewer.html ({exc})", file=sys.stderr)
-
-
-def _write_figures(folder, result, config: ExperimentConfig, experiment) -> None:
-    from fel import plots
-
-    first, last = min(result.saved), max(result.saved)
-    desired_first, actual_first, name = experiment.forward_trajectory(result.saved[first], 0)
-    desired_last, actual_last, _ = experiment.forward_trajectory(result.saved[last], 0)
-    figure = plots.plot_forward_trajectories(result.saved[first].t, desired_first, actual_first,
-                                             result.saved[last].t, desired_last, actual_last,
-                                             name, result.seeds[0], (first, last))
-    plots.save(figure, folder.file("fig3_forward_trajectory.png"))
-    time = (np.arange(result.cycles) + 1) * result.period
-    label = "stabilizing feedback" if config.learning.error == "stabilizing" else "summed feedback"
-    plots.save(plots.plot_feedback(time, result.feedback_per_cycle, label), folder.file("fig4_feedback.png"))
 
 
 def _fmt(value, spec: str) -> str:
