@@ -28,7 +28,8 @@ AMP, TORSO, CYCLE = np.pi / 18, np.pi / 6, 1.0  # [rad], [rad], [s]
 
 
 def desired(t):
-    """Absolute angles (stance, swing, torso) and their first two derivatives at time t in a step [rad, rad/s, rad/s^2]."""
+    """Absolute angles (stance, swing, torso) and their first two derivatives at time t in a step
+    [rad, rad/s, rad/s^2]."""
     w = 2 * np.pi / CYCLE
     c, s = np.cos(w * t), np.sin(w * t)
     th = np.array([-AMP * c, AMP * c, TORSO])

@@ -51,7 +51,8 @@ class CsvDemo:
 class PrimitiveInit:
     """How a joint's primitive weights ``theta`` start.
 
-    kind ``imitate``: least squares on a demonstration (paper Eq. 2). kind ``random``: ``theta ~ N(0, (a_z b_z std)^2)``,
+    kind ``imitate``: least squares on a demonstration (paper Eq. 2).
+    kind ``random``: ``theta ~ N(0, (a_z b_z std)^2)``,
     i.e. a forward trajectory that wanders about ``std`` rad around ``baseline``. kind ``constant``: ``theta = 0``,
     ``q_d = baseline``.
     """
@@ -112,7 +113,8 @@ class ControlConfig:
 
 @dataclass(frozen=True)
 class StepConfig:
-    """Step size ``alpha_h``. rule ``normalized``: ``eta_h / lambda_max(sum_k J_k^T J_k)``; ``constant``: ``alpha_h``."""
+    """Step size ``alpha_h``. rule ``normalized``: ``eta_h / lambda_max(sum_k J_k^T J_k)``;
+    ``constant``: ``alpha_h``."""
 
     rule: str = "normalized"
     eta: float = 0.5  # [1] (normalized)

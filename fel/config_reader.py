@@ -13,7 +13,6 @@ from typing import Any
 
 from fel.errors import ConfigError, did_you_mean
 
-
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
            ast.Pow: operator.pow}
 

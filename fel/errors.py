@@ -7,7 +7,7 @@ with code 2. Library code raises; it never prints.
 from __future__ import annotations
 
 import difflib
-from typing import Iterable
+from collections.abc import Iterable
 
 
 class FelError(Exception):

@@ -26,8 +26,8 @@ Cycles ``h < learning.skip_cycles`` and the last cycle only measure. A new sched
 from __future__ import annotations
 
 import abc
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 

@@ -16,7 +16,8 @@ Symbols:
 
 Time is discrete with step ``dt`` (the control period) and a period is a whole number ``N`` of steps. Eq. 1 is
 linear, so it is discretized exactly (matrix exponential), with the forcing interpolated linearly between the ends of
-``forcing_intervals`` sub-intervals of each step (first-order hold: the trajectory is C2, and its samples of ``q_d``, ``qd_d``,
+``forcing_intervals`` sub-intervals of each step (first-order hold: the trajectory is C2, and its samples of ``q_d``,
+``qd_d``,
 ``qdd_d`` are exact values of that trajectory). One step is then ``s_{k+1} = A s_k + G_k theta + c g`` for every DoF
 of every seed; a cycle is that recursion scanned over its N steps for the whole batch (:meth:`cycle`), or taken one
 step at a time when the weights change between steps (:meth:`advance`, online learning).
@@ -111,7 +112,8 @@ class RhythmicPrimitive:
     Args:
         params: Shared hyper-parameters.
         dt: Step [s] (the control period); ``params.period / dt`` must be a whole number.
-        forcing_intervals: Sub-intervals per step on which the forcing is interpolated linearly (the discretization is exact
+        forcing_intervals: Sub-intervals per step on which the forcing is interpolated linearly (the discretization
+            is exact
             otherwise). The transformation system is stiff (natural frequency ``sqrt(alpha_z beta_z) / tau``), so a
             coarse interpolation shows in ``qdd_d``: 1.0 rad/s^2 error at 1 sub-interval against 0.01 at 10 on a
             ``pi/6`` sine at 1 Hz sampled at 100 Hz.

@@ -118,7 +118,7 @@ class RunFolder:
         self.file(name).write_text(json.dumps(data, indent=1))
 
     def write_npz(self, name: str, arrays: dict[str, np.ndarray]) -> None:
-        np.savez_compressed(self.file(name), **arrays)
+        np.savez_compressed(self.file(name), **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
 
     def commit(self) -> Path:
         if self.path.exists() and self.overwrite:

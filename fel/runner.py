@@ -11,13 +11,13 @@ import multiprocessing
 import os
 import queue as queue_module
 import time
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from typing import Callable
 
 import numpy as np
 
-from fel.config import ExperimentConfig
 from fel.build import build_experiment
+from fel.config import ExperimentConfig
 from fel.experiment import ExperimentBase, RunResult
 from fel.experiment.base import StepCallback
 

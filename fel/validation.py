@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from fel.config import ExperimentConfig
-from fel.feedback import FeedbackLaw, initial_plant_state
 from fel.errors import ConfigError
+from fel.feedback import FeedbackLaw, initial_plant_state
 from fel.robot import Robot
 
 

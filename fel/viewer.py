@@ -27,9 +27,9 @@ import sys
 import threading
 import time
 import warnings
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -929,7 +929,7 @@ class MeshcatServer:
             _log.debug("meshcat server %d stopped", self.process.pid)
         atexit.unregister(self.close)
 
-    def __enter__(self) -> "MeshcatServer":
+    def __enter__(self) -> MeshcatServer:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -1233,7 +1233,7 @@ class LiveView:
         if getattr(self, "_server", None) is not None and self._owns_server:
             self._server.close()
 
-    def __enter__(self) -> "LiveView":
+    def __enter__(self) -> LiveView:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -18,8 +18,8 @@ gives M(q) q'' + c(q, q') + g(q) = tau with
 import numpy as np
 import pytest
 
-from fel.robot import Robot
 from fel.experiment.plant import BatchPlant
+from fel.robot import Robot
 from tests.support.closed_forms import GRAVITY, two_link_closed_form
 
 ARMS = {"two_link_arm.urdf": (1.0, 1.0), "two_link_arm_heavy.urdf": (15.0, 40.0)}
@@ -48,8 +48,10 @@ def test_rnea_derivatives_match_finite_differences(root):
     eps = 1e-6
     for j in range(2):
         step = np.eye(2)[j] * eps
-        fd_q = (two_link_closed_form(q + step, qd, qdd, 1, 1)[1] - two_link_closed_form(q - step, qd, qdd, 1, 1)[1]) / (2 * eps)
-        fd_v = (two_link_closed_form(q, qd + step, qdd, 1, 1)[1] - two_link_closed_form(q, qd - step, qdd, 1, 1)[1]) / (2 * eps)
+        fd_q = (two_link_closed_form(q + step, qd, qdd, 1, 1)[1]
+                - two_link_closed_form(q - step, qd, qdd, 1, 1)[1]) / (2 * eps)
+        fd_v = (two_link_closed_form(q, qd + step, qdd, 1, 1)[1]
+                - two_link_closed_form(q, qd - step, qdd, 1, 1)[1]) / (2 * eps)
         assert np.allclose(dq[0][:, j], fd_q, atol=1e-6)
         assert np.allclose(dv[0][:, j], fd_v, atol=1e-6)
     assert np.allclose(mass[0], two_link_closed_form(q, qd, qdd, 1, 1)[0], atol=1e-12)

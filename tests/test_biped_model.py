@@ -22,13 +22,15 @@ Potential V = g [ (m r/2 + M_H r + m r + M_T r) c1 - m (r/2) c2 + M_T l c3 ], G 
 Coriolis/centrifugal terms from Lagrange's equations. For an entry M_ij = f(th_i - th_j), the pair of terms
 M_ij th_id th_jd in T contributes -f' th_jd^2 to equation i and +f' th_id^2 to equation j (f' = df/d(th_i - th_j)).
 With a = m r^2 / 2 (M12 = -a cos, f' = a sin) and b = M_T r l (M13 = b cos, f' = -b sin):
-    C th_dot = [ -a sin(th1 - th2) th2d^2 + b sin(th1 - th3) th3d^2,  a sin(th1 - th2) th1d^2,  -b sin(th1 - th3) th1d^2 ].
+    C th_dot = [ -a sin(th1 - th2) th2d^2 + b sin(th1 - th3) th3d^2,  a sin(th1 - th2) th1d^2,
+                 -b sin(th1 - th3) th1d^2 ].
 Equations of motion: M th_ddot + C th_dot + G = Q, with the generalized forces (virtual work) of
     a hip torque u acting on a leg (and -u on the torso):   Q_leg += u, Q_torso -= u
     an ankle torque u_a acting on the stance leg from the ground:   Q_1 += u_a.
 
 Link to the floating model q = (x_h, z_h, pitch, left_hip, right_hip), stance = left, foot at the origin:
-    q = (r s1, r c1, th3, th1 - th3, th2 - th3),  v = Phi th_dot,  a = Phi th_ddot + (-r s1 th1d^2, -r c1 th1d^2, 0, 0, 0)
+    q = (r s1, r c1, th3, th1 - th3, th2 - th3),  v = Phi th_dot,
+    a = Phi th_ddot + (-r s1 th1d^2, -r c1 th1d^2, 0, 0, 0)
 with Phi = dq/dth constant except in the first two rows. The pinned dynamics of the floating model are
     M_p = Phi^T M_float Phi,   h_p = Phi^T (nle_float + M_float * a(th_ddot = 0)).
 """
@@ -39,8 +41,18 @@ import pytest
 import yourdfpy
 
 from fel.walker.contact import BipedLayout, PointContact, absolute_angle_jacobian
-from tests.support.closed_forms import G, J0, L_TORSO, L_TORSO_COM, M_HIP, M_LEG, M_TORSO, R_LEG, closed_form_C_dq, \
-    closed_form_G, closed_form_M, floating_state
+from tests.support.closed_forms import (
+    L_TORSO,
+    L_TORSO_COM,
+    M_HIP,
+    M_LEG,
+    M_TORSO,
+    R_LEG,
+    closed_form_C_dq,
+    closed_form_G,
+    closed_form_M,
+    floating_state,
+)
 
 URDF = "robots/planar_biped.urdf"
 

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from fel.config import load_config
-from fel.feedback import build_feedback_law, initial_plant_state
 from fel.errors import ConfigError
+from fel.feedback import build_feedback_law, initial_plant_state
 from fel.robot import Robot
 
 

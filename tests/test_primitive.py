@@ -136,4 +136,5 @@ def test_stepping_one_step_at_a_time_equals_the_cycle():
         assert np.allclose(qdd, cycle.qdd[:, k], atol=1e-9) and np.allclose(dqdd, cycle.dqdd_dtheta[k], atol=1e-10)
         assert np.allclose(state.dq_dtheta, cycle.dq_dtheta[k], atol=1e-14)
         state = primitive.advance(theta, g, state, k)
-    assert np.allclose(state.q, cycle.end.q, atol=1e-12) and np.allclose(state.dqd_dtheta, cycle.end.dqd_dtheta, atol=1e-12)
+    assert np.allclose(state.q, cycle.end.q, atol=1e-12)
+    assert np.allclose(state.dqd_dtheta, cycle.end.dqd_dtheta, atol=1e-12)

@@ -11,16 +11,16 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from tests.support.closed_forms import closed_form_C_dq, closed_form_G, closed_form_M, floating_state
 
+from fel.build import build_experiment
 from fel.cli import main
 from fel.config import load_config
-from fel.walker.contact import PointContact, foot_velocity
 from fel.errors import ConfigError
-from fel.build import build_experiment
 from fel.experiment import Extras
+from fel.walker.contact import PointContact, foot_velocity
 from fel.walker.experiment import WalkerExperiment
 from fel.walker_config import ACTUATORS
+from tests.support.closed_forms import closed_form_C_dq, closed_form_G, closed_form_M, floating_state
 
 ROOT = Path(__file__).resolve().parent.parent
 LEGS = ("left", "right")
@@ -275,7 +275,8 @@ def test_merge_keeps_shared_arrays_once_and_joins_per_seed_ones():
 @pytest.mark.slow
 def test_biped_acceptance_20_seeds(root):
     """Issue 3's acceptance, configs/biped.yaml with 20 seeds x 60 s (about 55 s on 2 cores). Measured: no fall, min
-    normal force after 3 cycles 631.6 N, last10/first2 worst 0.343, reduction by 40 s worst 0.845 (docs/biped.md, Result)."""
+    normal force after 3 cycles 631.6 N, last10/first2 worst 0.343, reduction by 40 s worst 0.845
+    (docs/biped.md, Result)."""
     from fel.runner import run_seeds
 
     config = load_config(root / BIPED)

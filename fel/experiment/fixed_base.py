@@ -23,8 +23,8 @@ from fel.experiment.divergence import DivergenceCheck
 from fel.experiment.plant import BatchPlant
 from fel.experiment.result import SavedCycle
 from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
-from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.feedforward import midpoint, primitive_step, torque_sensitivity
+from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState, Trajectory
 from fel.validation import check_gains, check_roles, nominal_configuration
 
@@ -135,7 +135,7 @@ class FixedBaseExperiment(ExperimentBase):
         learn_joints = self.law.joints[self.learn_dofs]
         return StepSignal(q=q, q_desired=desired.q_des[:, k],
                           error=((u_fb * self.law.error_mask) @ self._actuation_t)[:, None],
-                          jacobian=lambda: self._torque_sensitivity(*feed_step, learn_joints))
+                          jacobian=lambda: self._torque_sensitivity(feed_step, learn_joints))
 
     def _end_cycle(self, rollout: FixedBaseRollout, cycle) -> CycleOutcome:
         law, status, desired = self.law, rollout.status, rollout.desired
@@ -145,7 +145,7 @@ class FixedBaseExperiment(ExperimentBase):
         torque = desired.u_ff + rollout.fb_log @ self._actuation_t
         was_stopped = ~status.active
         newly = self.divergence.diverged(rollout.q_log, rollout.q, rollout.v, torque) & status.active
-        for s in np.flatnonzero(newly):
+        for s in np.flatnonzero(newly).tolist():
             status.stop(s, cycle, self.divergence.reason(rollout.q_log[s], torque[s]))
         feedback[was_stopped] = np.nan
         stopped = ~status.active
@@ -157,7 +157,7 @@ class FixedBaseExperiment(ExperimentBase):
         learn_joints = law.joints[self.learn_dofs]
         feed = desired.feed
         return CycleOutcome(feedback=feedback, error=error,
-                            jacobian=lambda: self._torque_sensitivity(*feed, learn_joints))
+                            jacobian=lambda: self._torque_sensitivity(feed, learn_joints))
 
     def _save_cycle(self, rollout: FixedBaseRollout, cycle) -> SavedCycle:
         n_steps, desired = self.steps_per_cycle, rollout.desired
@@ -207,7 +207,9 @@ class FixedBaseExperiment(ExperimentBase):
             array[:, :, joints] = part
         return full[0], full[1], full[2]
 
-    def _torque_sensitivity(self, q_des, v_des, a_des, traj: Trajectory, learn_joints) -> np.ndarray:
+    def _torque_sensitivity(self, feed: tuple, learn_joints: np.ndarray) -> np.ndarray:
+        """``J = df/dtheta`` (S, N, nv, n_learn, n_basis) where ``f`` was evaluated: ``feed = (q, v, a, traj)``."""
+        q_des, v_des, a_des, traj = feed
         if self.config.learning.gradient == "mass_matrix":
             return torque_sensitivity(self.robot.mass_matrices(q_des), traj.dqdd_dtheta, learn_joints)
         dfdq, dfdv, mass = self.robot.inverse_dynamics_derivatives(q_des, v_des, a_des)

@@ -35,8 +35,8 @@ from fel.config import ExperimentConfig
 from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.result import Extras, SavedCycle
-from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.feedforward import primitive_step
+from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
 from fel.walker.feedback import PDFeedback, WalkerFeedback
 from fel.walker.pinned import PinnedStance
@@ -104,7 +104,7 @@ class WalkerExperiment(ExperimentBase):
         self.contact_frames = tuple(self.feet[leg] for leg in self.legs)  # indexed by rollouts' stance_foot
         first = walker.first_stance
         self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
-        self.pinned = PinnedStance(robot.model, base, hips, self.feet)
+        self.pinned = PinnedStance(robot.model, (base[0], base[1], base[2]), hips, self.feet)
         self.plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
         self.base_z, self.base_pitch = base[1], base[2]
 
@@ -254,7 +254,7 @@ class WalkerExperiment(ExperimentBase):
         full = self.config.learning.gradient == "full"
         ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order])
         d_acc, d_pos, d_vel = rollout.d_ff
-        for s in np.flatnonzero(rollout.status.active):
+        for s in np.flatnonzero(rollout.status.active).tolist():
             inv = self.pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, rollout.foot[s], TORSO, full)
             rollout.u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
             if full:
@@ -280,7 +280,7 @@ class WalkerExperiment(ExperimentBase):
     def _move(self, rollout: WalkerRollout, tau, u_act, stance, cycle, k) -> None:
         """The plant's control step for every standing seed; a seed that falls stops here."""
         logs, stats, status = rollout.logs, rollout.stats, rollout.status
-        for s in np.flatnonzero(status.active):
+        for s in np.flatnonzero(status.active).tolist():
             try:
                 record = self.plant.step(rollout.q[s], rollout.v[s], tau[s], stance, self.dt,
                                          self.config.control.substeps)
@@ -318,7 +318,7 @@ class WalkerExperiment(ExperimentBase):
             return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - self.target).max(axis=1)
 
     def _extras(self, rollout: WalkerRollout, feedback, status, cycles) -> Extras:
-        for s in np.flatnonzero(status.active):  # close the last step's statistics
+        for s in np.flatnonzero(status.active).tolist():  # close the last step's statistics
             stance = self.stance_leg(self.primitive.steps - 1)
             rollout.stats.close_step(s, self.pinned.foot_position(rollout.q[s], stance))
         per_seed, shared = walker_summary(self, feedback, ~status.active, rollout, cycles)
@@ -351,7 +351,7 @@ class WalkerExperiment(ExperimentBase):
     def _switch(self, rollout: WalkerRollout, landing: str) -> None:
         """Every standing seed ends its step and lands on ``landing``."""
         old_stance = self.pinned.other(landing)
-        for s in np.flatnonzero(rollout.status.active):
+        for s in np.flatnonzero(rollout.status.active).tolist():
             q, v = rollout.q[s], rollout.v[s]
             rollout.stats.close_step(s, self.pinned.foot_position(q, old_stance))
             record = self.plant.switch(q, v, landing)

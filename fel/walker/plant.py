@@ -1,7 +1,8 @@
 """The walker's plant: the stance foot as a point contact, RK4 between control steps, and the switch of stance legs.
 
 Stance phase. The stance foot is a bilateral point contact (no slip, no lift-off) through Pinocchio's constrained
-dynamics (:class:`fel.walker.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at zero. The
+dynamics (:class:`fel.walker.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at
+zero. The
 ground force ``f = (f_t, f_n)`` [N] is computed at every RK4 stage; a real contact needs ``f_n > 0`` and a friction
 coefficient of at least ``|f_t| / f_n``, which are recorded (never enforced, so a violation shows in the results).
 The swing foot meets no ground (with straight legs it grazes it for the whole step; see docs/biped.md, section 4).

@@ -18,7 +18,7 @@ G = GRAVITY
 
 
 def two_link_closed_form(q, qd, qdd, m1, m2, l1=1.0, l2=1.0):
-    """``(M, tau)`` of two uniform rods from their Lagrangian (derived in the docstring of tests/test_arm_dynamics.py)."""
+    """``(M, tau)`` of two uniform rods from their Lagrangian (derived in tests/test_arm_dynamics.py's docstring)."""
     c1, c2 = l1 / 2, l2 / 2
     i1, i2 = m1 * l1**2 / 12, m2 * l2**2 / 12
     cos2, sin2 = np.cos(q[1]), np.sin(q[1])
