@@ -47,7 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
-    from fel.view_command import add_view_parser
+    from fel.viewer.command import add_view_parser
 
     add_view_parser(commands)
     return parser
@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
-    from fel.view_command import run_view
+    from fel.viewer.command import run_view
 
     handlers = {"run": command_run, "check": command_check, "view": run_view}
     try:

@@ -1,4 +1,4 @@
-"""Tests of the meshcat viewer (fel/viewer.py) and the `fel view` command, without a browser.
+"""Tests of the meshcat viewer (the fel.viewer package) and the `fel view` command, without a browser.
 
 Kinematics are checked against closed forms of the two-link arm and the test walker, not against Pinocchio.
 Tests that need a meshcat server start a real one and stop it.
@@ -25,7 +25,11 @@ import viewer_runs  # noqa: E402
 from viewer_runs import ARM_DT_S, REPO, scene_commands, write_arm_run, write_walker_run  # noqa: E402
 
 from fel import viewer  # noqa: E402
-from fel.view_command import EXIT_USAGE, add_view_parser, run_view  # noqa: E402
+from fel.viewer._meshcat import meshcat  # noqa: E402
+from fel.viewer.command import EXIT_USAGE, add_view_parser, run_view  # noqa: E402
+from fel.viewer.html import offline_visualizer  # noqa: E402
+from fel.viewer.live import _TransformPipe  # noqa: E402
+from fel.viewer.scene import draw_robot  # noqa: E402
 
 POSITION_TOL_M = 1e-9  # closed form vs keyframes (float64 all the way)
 
@@ -230,8 +234,8 @@ def test_example_robot_data_robot_renders_with_its_meshes(tmp_path):
     share = _erd_share()
     urdf = share / "example-robot-data" / "robots" / "double_pendulum_description" / "urdf" / "double_pendulum.urdf"
     robot = viewer.RobotScene(urdf, [share])
-    vis = viewer.offline_visualizer()
-    paths = viewer._draw_robot(vis, robot, "actual", ghost=False)
+    vis = offline_visualizer()
+    paths = draw_robot(vis, robot, "actual", ghost=False)
     assert len(paths) == 3 and None not in paths
     commands = scene_commands(vis.static_html())
     meshes = [c["object"]["geometries"][0] for c in commands if c["type"] == "set_object"]
@@ -245,10 +249,10 @@ def test_example_robot_data_robot_renders_with_its_meshes(tmp_path):
 def test_example_robot_data_collada_meshes_keep_their_materials():
     share = _erd_share()
     urdf = share / "example-robot-data" / "robots" / "panda_description" / "urdf" / "panda.urdf"
-    vis = viewer.offline_visualizer()
+    vis = offline_visualizer()
     robot = viewer.RobotScene(urdf, [share])
-    viewer._draw_robot(vis, robot, "actual", ghost=False)
-    viewer._draw_robot(vis, robot, "desired", ghost=True)
+    draw_robot(vis, robot, "actual", ghost=False)
+    draw_robot(vis, robot, "desired", ghost=True)
     objects = [c for c in scene_commands(vis.static_html()) if c["type"] == "set_object"]
     actual = [c["object"]["object"] for c in objects if "/actual/" in c["path"]]
     ghost = [c["object"] for c in objects if "/desired/" in c["path"]]
@@ -311,8 +315,8 @@ def test_offline_html_is_what_a_real_server_returns(arm_run):
     run = viewer.load_run(arm_run)
     with viewer.start_server() as server:
         live = server.visualizer()
-        offline = viewer.offline_visualizer()
-        vis = viewer.meshcat.Visualizer(window=Tee(live.window, offline.window))
+        offline = offline_visualizer()
+        vis = meshcat.Visualizer(window=Tee(live.window, offline.window))
         viewer.show_rollout(vis, run, viewer.select_rollout(run))
         assert live.static_html() == offline.static_html()
 
@@ -355,7 +359,7 @@ def test_view_command_serves_until_ctrl_c(arm_run):
     port = _free_port()
     env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     process = subprocess.Popen(
-        [sys.executable, "-m", "fel.view_command", str(arm_run), "--port", str(port)],
+        [sys.executable, "-m", "fel.viewer.command", str(arm_run), "--port", str(port)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO,
     )
     try:
@@ -385,11 +389,11 @@ def test_transform_pipe_packs_as_meshcat_does():
     from meshcat.path import Path as MeshcatPath
 
     matrix = np.random.default_rng(0).normal(size=(4, 4))
-    pipe = viewer._TransformPipe.__new__(viewer._TransformPipe)
+    pipe = _TransformPipe.__new__(_TransformPipe)
     pipe._prefixes = {}
     _, head = pipe._prefix("/meshcat/fel/actual/x")
     expected = umsgpack.packb(SetTransform(matrix, MeshcatPath(("meshcat", "fel", "actual", "x"))).lower())
-    assert viewer._TransformPipe.pack(head, matrix) == expected
+    assert _TransformPipe.pack(head, matrix) == expected
 
 
 def test_live_view_draws_throttled_and_the_server_gets_the_pose():

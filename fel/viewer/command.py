@@ -4,13 +4,16 @@
 
 Wiring into the main CLI::
 
-    from fel.view_command import add_view_parser, run_view
+    from fel.viewer.command import add_view_parser, run_view
     add_view_parser(subparsers)          # registers "view" and sets func=run_view
     ...
     return args.func(args)               # run_view(args) -> exit code
 
 Exit codes: 0 done (or stopped with Ctrl-C), 1 the server died, 2 a usage error (missing run folder, a seed or
 cycle that was not saved, a busy port, ...), printed as one line on stderr without a traceback.
+
+This module imports the rest of the viewer (Pinocchio, meshcat) only when the command runs, so that registering the
+subcommand costs nothing.
 """
 
 from __future__ import annotations
@@ -21,6 +24,8 @@ import sys
 import threading
 import time
 from pathlib import Path
+
+from fel.viewer.errors import ViewerError
 
 EXIT_OK = 0
 EXIT_SERVER_DIED = 1
@@ -83,24 +88,16 @@ def _interrupt(signum, frame):
 
 def run_view(args: argparse.Namespace) -> int:
     """Run ``fel view`` with parsed arguments; returns the exit code."""
-    from fel import viewer  # pinocchio and meshcat load only when the command runs
-
     cycles = args.cycles if args.cycles else ("first", "last")
     if args.html is not None:
-        try:
-            path = viewer.write_viewer_html(args.run_dir, args.html, seed=args.seed, cycles=cycles, desired=args.desired)
-        except viewer.ViewerError as exc:
-            return _error(str(exc))
-        except OSError as exc:
-            return _error(f"cannot write {args.html}: {exc}")
-        print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in any browser, it plays offline")
-        return EXIT_OK
+        return _write_html(args, cycles)
+    from fel.viewer.server import serve_run  # pinocchio and meshcat load only when the command runs
 
     try:
-        server, playback, run, selection = viewer.serve_run(
+        server, playback, run, selection = serve_run(
             args.run_dir, seed=args.seed, cycles=cycles, port=args.port, host=args.host, desired=args.desired
         )
-    except viewer.ViewerError as exc:
+    except ViewerError as exc:
         return _error(str(exc))
     try:
         legend = "solid = actual motion q"
@@ -127,8 +124,21 @@ def run_view(args: argparse.Namespace) -> int:
         server.close()
 
 
+def _write_html(args: argparse.Namespace, cycles) -> int:
+    from fel.viewer.html import write_viewer_html  # pinocchio and meshcat load only when the command runs
+
+    try:
+        path = write_viewer_html(args.run_dir, args.html, seed=args.seed, cycles=cycles, desired=args.desired)
+    except ViewerError as exc:
+        return _error(str(exc))
+    except OSError as exc:
+        return _error(f"cannot write {args.html}: {exc}")
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB): open it in any browser, it plays offline")
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
-    """``python -m fel.view_command RUN_DIR ...``: the subcommand on its own."""
+    """``python -m fel.viewer.command RUN_DIR ...``: the subcommand on its own."""
     parser = argparse.ArgumentParser(prog="fel")
     subparsers = parser.add_subparsers(dest="command", required=True)
     add_view_parser(subparsers)
