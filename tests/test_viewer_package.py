@@ -78,6 +78,12 @@ def test_public_names_resolve():
         fel.viewer.nothing
 
 
+def test_errors_are_fel_errors():
+    from fel.errors import FelError
+
+    assert issubclass(fel.viewer.ViewerError, FelError)
+
+
 def test_the_cli_parser_loads_neither_pinocchio_nor_meshcat():
     code = (
         "import sys, fel.cli, fel.viewer\n"

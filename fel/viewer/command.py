@@ -25,7 +25,7 @@ import threading
 import time
 from pathlib import Path
 
-from fel.viewer.errors import ViewerError
+from fel.errors import FelError
 
 EXIT_OK = 0
 EXIT_SERVER_DIED = 1
@@ -97,7 +97,7 @@ def run_view(args: argparse.Namespace) -> int:
         server, playback, run, selection = serve_run(
             args.run_dir, seed=args.seed, cycles=cycles, port=args.port, host=args.host, desired=args.desired
         )
-    except ViewerError as exc:
+    except FelError as exc:  # ViewerError (a bad folder or selection, a busy port, ...) is a FelError
         return _error(str(exc))
     try:
         legend = "solid = actual motion q"
@@ -129,7 +129,7 @@ def _write_html(args: argparse.Namespace, cycles) -> int:
 
     try:
         path = write_viewer_html(args.run_dir, args.html, seed=args.seed, cycles=cycles, desired=args.desired)
-    except ViewerError as exc:
+    except FelError as exc:
         return _error(str(exc))
     except OSError as exc:
         return _error(f"cannot write {args.html}: {exc}")

@@ -1,9 +1,11 @@
-"""The viewer's errors."""
+"""The viewer's errors. They are :class:`fel.errors.FelError` subclasses: bad input, reported without a traceback."""
 
 from __future__ import annotations
 
+from fel.errors import FelError
 
-class ViewerError(Exception):
+
+class ViewerError(FelError):
     """A run folder, a selection or a server that cannot be shown. The message says what is wrong and the fix."""
 
 
