@@ -20,16 +20,12 @@ import numpy as np
 import pytest
 import umsgpack
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import viewer_runs  # noqa: E402
-from viewer_runs import ARM_DT_S, REPO, scene_commands, write_arm_run, write_walker_run  # noqa: E402
-
-from fel import viewer  # noqa: E402
-from fel.viewer._meshcat import meshcat  # noqa: E402
-from fel.viewer.command import EXIT_USAGE, add_view_parser, run_view  # noqa: E402
-from fel.viewer.html import offline_visualizer  # noqa: E402
-from fel.viewer.live import _TransformPipe  # noqa: E402
-from fel.viewer.scene import draw_robot  # noqa: E402
+from fel import viewer
+from fel.viewer._meshcat import meshcat
+from fel.viewer.command import EXIT_USAGE, add_view_parser, run_view
+from fel.viewer.html import offline_visualizer
+from fel.viewer.live import _TransformPipe
+from fel.viewer.scene import draw_robot
 
 POSITION_TOL_M = 1e-9  # closed form vs keyframes (float64 all the way)
 
@@ -81,23 +77,13 @@ def _arm_link_centres(q):
     return lower, upper
 
 
-@pytest.fixture
-def arm_run(tmp_path):
-    return write_arm_run(tmp_path / "arm_run")
-
-
-@pytest.fixture
-def walker_run(tmp_path):
-    return write_walker_run(tmp_path / "walker" / "run")
-
-
 # ----------------------------------------------------------------------------------------------------------------------
 # Run folder and selection
 
 
-def test_load_run_reads_the_run_folder(arm_run):
+def test_load_run_reads_the_run_folder(arm_run, root):
     run = viewer.load_run(arm_run)
-    assert run.urdf == REPO / "robots" / "two_link_arm.urdf"
+    assert run.urdf == root / "robots" / "two_link_arm.urdf"
     assert run.q.shape == (2, 2, 100, 2) and run.joint_names == ("shoulder", "elbow")
     assert list(run.seeds) == [0, 3] and not run.is_walker and run.period_s == 2.0
     with pytest.raises(ValueError):
@@ -126,7 +112,7 @@ def test_unsaved_or_unknown_cycle_lists_the_saved_ones(arm_run):
         viewer.select_rollout(run, cycles=["middle"])
 
 
-def test_selection_of_seed_and_cycles(arm_run, tmp_path):
+def test_selection_of_seed_and_cycles(arm_run, tmp_path, write_arm_run):
     run = viewer.load_run(arm_run)
     selection = viewer.select_rollout(run, seed=3, cycles=["last", "first", "9"])
     assert (selection.seed, selection.seed_index, selection.cycles, selection.cycle_positions) == (3, 1, (9, 0), (1, 0))
@@ -135,7 +121,7 @@ def test_selection_of_seed_and_cycles(arm_run, tmp_path):
     assert viewer.select_rollout(single).cycles == (0,)  # first = last: played once
 
 
-def test_joint_names_that_do_not_match_the_urdf_are_an_error(tmp_path):
+def test_joint_names_that_do_not_match_the_urdf_are_an_error(tmp_path, write_arm_run):
     run_dir = write_arm_run(tmp_path / "arm")
     data = dict(np.load(run_dir / "rollouts.npz"))
     data["joint_names"] = np.array(["elbow", "shoulder"])
@@ -148,7 +134,7 @@ def test_joint_names_that_do_not_match_the_urdf_are_an_error(tmp_path):
 # Scene and animation (offline: meshcat's own server code, in process)
 
 
-def test_scene_holds_the_geometry_and_one_frame_per_saved_sample(arm_run):
+def test_scene_holds_the_geometry_and_one_frame_per_saved_sample(arm_run, scene_commands):
     html_path = viewer.write_viewer_html(arm_run)
     assert html_path == arm_run / "viewer.html"
     html = html_path.read_text()
@@ -169,12 +155,12 @@ def test_scene_holds_the_geometry_and_one_frame_per_saved_sample(arm_run):
     n_samples = run.t.shape[1] * run.t.shape[2]  # first and last cycle of the first seed
     assert len(animation["animations"]) == 4
     for item in animation["animations"]:
-        assert item["clip"]["fps"] == pytest.approx(1 / ARM_DT_S)  # real time
+        assert item["clip"]["fps"] == pytest.approx(50)  # real time: the arm run saves a sample every 0.02 s
         for track in item["clip"]["tracks"]:
             assert [k["time"] for k in track["keys"]] == list(range(n_samples))
 
 
-def test_keyframes_follow_the_saved_motion(arm_run):
+def test_keyframes_follow_the_saved_motion(arm_run, scene_commands):
     """Link centres in the animation = closed-form kinematics of the saved q (actual) and q_desired (ghost)."""
     commands = scene_commands(viewer.write_viewer_html(arm_run, cycles=["last", "first"]).read_text())
     animation = _animation(commands)
@@ -193,7 +179,7 @@ def test_keyframes_follow_the_saved_motion(arm_run):
     assert np.abs(np.abs(np.sum(axis * np.stack([np.cos(q1), 0 * q1, np.sin(q1)], -1), axis=-1)) - 1).max() < 1e-9
 
 
-def test_desired_beside_and_none(arm_run, tmp_path):
+def test_desired_beside_and_none(arm_run, tmp_path, scene_commands):
     beside = _animation(scene_commands(viewer.write_viewer_html(arm_run, tmp_path / "b.html", desired="beside").read_text()))
     run = viewer.load_run(arm_run)
     lower, _ = _arm_link_centres(np.concatenate([run.q_desired[0, 0], run.q_desired[0, 1]]))
@@ -206,7 +192,7 @@ def test_desired_beside_and_none(arm_run, tmp_path):
         viewer.write_viewer_html(arm_run, tmp_path / "x.html", desired="solid")
 
 
-def test_walker_has_a_floor_a_moving_base_and_a_stance_marker(walker_run):
+def test_walker_has_a_floor_a_moving_base_and_a_stance_marker(walker_run, scene_commands):
     commands = scene_commands(viewer.write_viewer_html(walker_run).read_text())
     paths = {c["path"] for c in commands if c["type"] == "set_object"}
     assert {f"{viewer.ROOT}/floor/slab", f"{viewer.ROOT}/floor/grid", f"{viewer.ROOT}/stance_foot"} <= paths
@@ -230,7 +216,7 @@ def test_walker_has_a_floor_a_moving_base_and_a_stance_marker(walker_run):
     assert grid_hidden and grid_hidden[-1]["value"] is False
 
 
-def test_example_robot_data_robot_renders_with_its_meshes(tmp_path):
+def test_example_robot_data_robot_renders_with_its_meshes(tmp_path, scene_commands):
     share = _erd_share()
     urdf = share / "example-robot-data" / "robots" / "double_pendulum_description" / "urdf" / "double_pendulum.urdf"
     robot = viewer.RobotScene(urdf, [share])
@@ -246,7 +232,7 @@ def test_example_robot_data_robot_renders_with_its_meshes(tmp_path):
         viewer.RobotScene(urdf, [tmp_path])  # package:// does not resolve there
 
 
-def test_example_robot_data_collada_meshes_keep_their_materials():
+def test_example_robot_data_collada_meshes_keep_their_materials(scene_commands):
     share = _erd_share()
     urdf = share / "example-robot-data" / "robots" / "panda_description" / "urdf" / "panda.urdf"
     vis = offline_visualizer()
@@ -261,7 +247,7 @@ def test_example_robot_data_collada_meshes_keep_their_materials():
     assert all(g["materials"][0]["transparent"] for g in ghost)
 
 
-def test_non_finite_samples_hold_the_last_finite_pose(tmp_path, caplog):
+def test_non_finite_samples_hold_the_last_finite_pose(tmp_path, caplog, scene_commands, write_arm_run):
     run_dir = write_arm_run(tmp_path / "arm", seeds=(0,))
     data = dict(np.load(run_dir / "rollouts.npz"))
     data["q"][0, 0, 50:] = np.nan  # diverged half way
@@ -277,7 +263,7 @@ def test_non_finite_samples_hold_the_last_finite_pose(tmp_path, caplog):
 # A real meshcat server
 
 
-def test_real_server_holds_the_scene_and_the_animation(arm_run):
+def test_real_server_holds_the_scene_and_the_animation(arm_run, scene_commands):
     server, playback, run, selection = viewer.serve_run(arm_run, seed=3, cycles=["first", "last"])
     try:
         assert server.web_url.startswith("http://127.0.0.1:") and server.alive
@@ -347,7 +333,7 @@ def test_view_command_errors_exit_2_without_traceback(arm_run, tmp_path, capsys)
         assert message in err and "Traceback" not in err and err.count("\n") == 1
 
 
-def test_view_command_writes_html(arm_run, tmp_path, capsys):
+def test_view_command_writes_html(arm_run, tmp_path, capsys, scene_commands):
     target = tmp_path / "out" / "arm.html"
     assert run_view(_parse([str(arm_run), "--seed", "3", "--cycle", "last", "--html", str(target)])) == 0
     assert f"wrote {target}" in capsys.readouterr().out
@@ -355,12 +341,12 @@ def test_view_command_writes_html(arm_run, tmp_path, capsys):
     assert len(_track(animation["animations"][0]["clip"], "position")["keys"]) == 100  # one cycle
 
 
-def test_view_command_serves_until_ctrl_c(arm_run):
+def test_view_command_serves_until_ctrl_c(arm_run, root):
     port = _free_port()
-    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     process = subprocess.Popen(
         [sys.executable, "-m", "fel.viewer.command", str(arm_run), "--port", str(port)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=REPO,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=root,
     )
     try:
         first = process.stdout.readline()
@@ -396,8 +382,8 @@ def test_transform_pipe_packs_as_meshcat_does():
     assert _TransformPipe.pack(head, matrix) == expected
 
 
-def test_live_view_draws_throttled_and_the_server_gets_the_pose():
-    urdf = REPO / "robots" / "two_link_arm.urdf"
+def test_live_view_draws_throttled_and_the_server_gets_the_pose(scene_commands, root):
+    urdf = root / "robots" / "two_link_arm.urdf"
     with viewer.LiveView(urdf, [], None, min_interval_s=0.05) as live:
         assert live.url.startswith("http://127.0.0.1:")
         q = np.array([0.3, 1.0])
@@ -428,8 +414,8 @@ def test_live_view_draws_throttled_and_the_server_gets_the_pose():
     assert not server.alive  # the LiveView started it, the LiveView stopped it
 
 
-def test_throttled_show_is_only_a_clock_read():
-    urdf = REPO / "robots" / "two_link_arm.urdf"
+def test_throttled_show_is_only_a_clock_read(root):
+    urdf = root / "robots" / "two_link_arm.urdf"
     with viewer.LiveView(urdf, min_interval_s=1000.0) as live:
         q = np.zeros(2)
         assert live.show(q, q)  # the first call draws
@@ -444,10 +430,9 @@ def test_throttled_show_is_only_a_clock_read():
             live._draw(np.zeros(3), None, None)
 
 
-def test_live_view_of_a_walker_follows_the_base(tmp_path):
-    urdf = tmp_path / "walker.urdf"
-    urdf.write_text(viewer_runs.WALKER_URDF)
-    with viewer.LiveView(urdf, contact_frames=viewer_runs.WALKER_FEET, min_interval_s=0.0) as live:
+def test_live_view_of_a_walker_follows_the_base(walker_run, scene_commands):
+    run = viewer.load_run(walker_run)  # the test walker: its URDF and its feet (left_foot, right_foot)
+    with viewer.LiveView(run.urdf, contact_frames=run.contact_frames, min_interval_s=0.0) as live:
         q = np.array([3.0, 0.8, 0.0, 0.2, -0.2])
         assert live.show(q, q, stance_foot=1)
         q[0] = 3.5
@@ -464,8 +449,8 @@ def test_live_view_of_a_walker_follows_the_base(tmp_path):
         assert transforms[viewer.ROOT][0, 3] == pytest.approx(live._shift[0] - 3.5, abs=1e-12)
 
 
-def test_live_view_stops_quietly_when_the_server_dies(caplog):
-    urdf = REPO / "robots" / "two_link_arm.urdf"
+def test_live_view_stops_quietly_when_the_server_dies(caplog, root):
+    urdf = root / "robots" / "two_link_arm.urdf"
     with viewer.LiveView(urdf, min_interval_s=0.0) as live:
         q = np.zeros(2)
         assert live.show(q, q)

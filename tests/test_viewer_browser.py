@@ -10,16 +10,12 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from viewer_runs import write_arm_run, write_walker_run  # noqa: E402
-
-from fel import viewer  # noqa: E402
+from fel import viewer
 
 WINDOW = (800, 600)
 MIN_ROBOT_PIXELS = 800  # a drawn arm covers ~2000 warm pixels of 800 x 600; a blank page none
@@ -64,10 +60,9 @@ def _robot_pixels(rgb: np.ndarray) -> np.ndarray:
     return rgb[..., 0] > rgb[..., 2] + 40
 
 
-def test_viewer_html_draws_the_arm_and_plays_its_animation(tmp_path):
-    run_dir = write_arm_run(tmp_path / "arm_run")  # cycle 0 (0-2 s): actual lags desired; cycle 9 (2-4 s): matches
-    html = viewer.write_viewer_html(run_dir)
-    assert html == run_dir / "viewer.html"
+def test_viewer_html_draws_the_arm_and_plays_its_animation(tmp_path, arm_run):
+    html = viewer.write_viewer_html(arm_run)  # cycle 0 (0-2 s): actual lags desired; cycle 9 (2-4 s): matches
+    assert html == arm_run / "viewer.html"
     early = _screenshot(html, tmp_path / "early.png", 1000, tmp_path / "profile")
     late = _screenshot(html, tmp_path / "late.png", 3000, tmp_path / "profile")
     assert early.shape == late.shape == (WINDOW[1], WINDOW[0], 3)
@@ -78,19 +73,17 @@ def test_viewer_html_draws_the_arm_and_plays_its_animation(tmp_path):
     assert changed > MIN_CHANGED_FRACTION, f"the animation did not move: {changed:.4f} of the pixels changed"
 
 
-def test_viewer_html_draws_the_walker_on_its_floor(tmp_path):
-    run_dir = write_walker_run(tmp_path / "walker" / "run")
-    rgb = _screenshot(viewer.write_viewer_html(run_dir), tmp_path / "walker.png", 500, tmp_path / "profile")
+def test_viewer_html_draws_the_walker_on_its_floor(tmp_path, walker_run):
+    rgb = _screenshot(viewer.write_viewer_html(walker_run), tmp_path / "walker.png", 500, tmp_path / "profile")
     assert _robot_pixels(rgb).sum() > MIN_ROBOT_PIXELS, "no robot drawn"
     grey = (np.ptp(rgb, axis=-1) < 12) & (rgb.mean(axis=-1) > 150)  # the light grey floor
     assert grey.mean() > 0.10, f"no floor drawn: {grey.mean():.3f} of the pixels are floor grey"
 
 
-def test_served_page_draws_the_robot(tmp_path):
+def test_served_page_draws_the_robot(tmp_path, arm_run):
     """`fel view` without --html: a browser at the server's URL gets the scene over the websocket and draws it."""
     _chromium()
-    run_dir = write_arm_run(tmp_path / "arm_run")
-    server, _, _, _ = viewer.serve_run(run_dir)
+    server, _, _, _ = viewer.serve_run(arm_run)
     try:
         rgb = _screenshot(server.web_url, tmp_path / "served.png", 2000, tmp_path / "profile")
     finally:
