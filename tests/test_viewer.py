@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import umsgpack
+import yaml
 
 from fel import viewer
 from fel.viewer._meshcat import meshcat
@@ -88,6 +89,26 @@ def test_load_run_reads_the_run_folder(arm_run, root):
     assert list(run.seeds) == [0, 3] and not run.is_walker and run.period_s == 2.0
     with pytest.raises(ValueError):
         run.q[0, 0, 0, 0] = 1.0  # read-only
+
+
+def test_example_robot_data_urdf_resolves_as_the_robot_layer_does(arm_run, tmp_path, capsys):
+    from fel.robot import resolve_urdf
+
+    config = yaml.safe_load((arm_run / "config.yaml").read_text())
+    config["robot"]["urdf"] = "example-robot-data:ur5_robot"
+    (arm_run / "config.yaml").write_text(yaml.safe_dump(config))
+    urdf, share = resolve_urdf("example-robot-data:ur5_robot")
+    run = viewer.load_run(arm_run)
+    assert run.urdf == urdf and run.urdf.is_file() and Path(share[0]) in run.package_dirs
+    assert viewer.RobotScene("example-robot-data:ur5_robot").urdf == urdf  # the same loader for a LiveView
+
+    config["robot"]["urdf"] = "example-robot-data:ur5_robto"
+    (arm_run / "config.yaml").write_text(yaml.safe_dump(config))
+    with pytest.raises(viewer.ViewerError, match=r"config.yaml: robot.urdf: example-robot-data has no robot 'ur5_robto'"):
+        viewer.load_run(arm_run)
+    assert run_view(_parse([str(arm_run), "--html", str(tmp_path / "v.html")])) == EXIT_USAGE
+    err = capsys.readouterr().err
+    assert "did you mean 'ur5_robot'?" in err and "Traceback" not in err and err.count("\n") == 1
 
 
 def test_missing_run_folder_says_what_is_expected(tmp_path):

@@ -13,7 +13,7 @@ and each cycle shifted along x so that its mean base position is at x = 0 (the b
 Modules, each importing only those above it in this list:
 
 - ``errors``: :class:`ViewerError`, :class:`PortBusyError` (both :class:`fel.errors.FelError`);
-- ``run_folder``: reading a run folder; seed/cycle selection;
+- ``run_folder``: reading a run folder, the robot resolved by :func:`fel.robot.resolve_urdf`; seed/cycle selection;
 - ``scene``: :class:`RobotScene` and drawing (robot, ghost, floor, stance marker, camera);
 - ``animation``: :func:`show_rollout`, :class:`Playback`;
 - ``html``: the offline scene and :func:`write_viewer_html`; ``server``: :class:`MeshcatServer`, :func:`serve_run`;

@@ -107,7 +107,8 @@ class LiveView:
     dropped while the server has not yet answered for more than ``4`` frames (a slow browser or server).
 
     Args:
-        urdf, package_dirs, root_joint: the robot, as in the config's ``robot`` section.
+        urdf, package_dirs, root_joint: the robot, as in the config's ``robot`` section (``urdf`` may be
+            ``example-robot-data:<name>``).
         min_interval_s: least wall time between drawn frames [s] (1/30 s: 30 frames per second at most).
         contact_frames: the walker's foot frames; when given, a floor is drawn, the view follows the base and
             ``show(..., stance_foot=i)`` marks ``contact_frames[i]``.

@@ -1,7 +1,9 @@
 """Reading a run folder written by ``fel run``, and picking the seed and cycles to show.
 
 A run folder holds ``config.yaml`` (the resolved config: the robot), ``rollouts.npz`` (the saved motions) and
-``summary.json`` (the period).
+``summary.json`` (the period). The robot's URDF and mesh folders are resolved by the robot layer's loader,
+:func:`fel.robot.resolve_urdf`, the one ``fel run`` uses, so every ``robot.urdf`` form it accepts (a path, or
+``example-robot-data:<name>``) opens here too.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from typing import Iterable, Sequence
 import numpy as np
 import yaml
 
+from fel.errors import FelError
+from fel.robot import resolve_urdf
 from fel.viewer.errors import ViewerError
 
 _log = logging.getLogger(__name__)
@@ -50,11 +54,34 @@ class RunRollouts:
         return self.stance_foot is not None
 
 
-def _resolve_path(value, run_dir: Path) -> Path:
+def robot_files(
+    urdf: str | os.PathLike,
+    package_dirs: Iterable[str | os.PathLike] = (),
+    base_dir: Path | None = None,
+    source: str | None = None,
+) -> tuple[Path, tuple[Path, ...]]:
+    """The URDF file and the mesh folders of a robot, as :func:`fel.robot.resolve_urdf` resolves ``robot.urdf``.
+
+    ``example-robot-data:<name>`` becomes the installed URDF, and that package's ``share`` folder joins the package
+    dirs. With ``base_dir``, relative paths are taken beside it when they exist there, else against the working
+    directory. ``source`` names the file the values come from, for messages. Raises ViewerError.
+    """
+    try:
+        path, extra_dirs = resolve_urdf(str(urdf), source)
+    except FelError as exc:  # an unknown example-robot-data name, the package missing: one line, as the viewer reports
+        raise ViewerError("; ".join(line.strip() for line in str(exc).splitlines() if line.strip())) from exc
+    dirs = [Path(p) for p in package_dirs]
+    if base_dir is not None:
+        path = _resolve_path(path, base_dir)
+        dirs = [_resolve_path(p, base_dir) for p in dirs]
+    return path, tuple(dict.fromkeys([*dirs, *(Path(p) for p in extra_dirs)]))
+
+
+def _resolve_path(value, base_dir: Path) -> Path:
     path = Path(str(value)).expanduser()
     if path.is_absolute():
         return path
-    beside = run_dir / path
+    beside = base_dir / path
     return beside if beside.exists() else path.resolve()
 
 
@@ -108,8 +135,7 @@ def _read_robot(run_dir: Path) -> tuple[Path, tuple[Path, ...], str | None]:
     robot = config.get("robot") if isinstance(config, dict) else None
     if not isinstance(robot, dict) or not robot.get("urdf"):
         raise ViewerError(f"{config_path} has no robot.urdf: expected the resolved config of `fel run`")
-    urdf = _resolve_path(robot["urdf"], run_dir)
-    package_dirs = tuple(_resolve_path(p, run_dir) for p in (robot.get("package_dirs") or ()))
+    urdf, package_dirs = robot_files(robot["urdf"], robot.get("package_dirs") or (), run_dir, str(config_path))
     return urdf, package_dirs, robot.get("root_joint")
 
 

@@ -18,6 +18,7 @@ import pinocchio as pin
 
 from fel.viewer._meshcat import meshcat, mg
 from fel.viewer.errors import ViewerError
+from fel.viewer.run_folder import robot_files
 
 _log = logging.getLogger(__name__)
 
@@ -60,14 +61,15 @@ class RobotScene:
     """A robot's Pinocchio model and visual geometry, and the world placement of each visual for a configuration.
 
     Args:
-        urdf: path of the URDF.
+        urdf: path of the URDF, or ``example-robot-data:<name>`` (resolved by :func:`fel.robot.resolve_urdf`, which
+            then adds that package's ``share`` folder to the package dirs).
         package_dirs: folders that ``package://`` and relative mesh paths resolve against.
         root_joint: None (fixed base, or a base made of ordinary joints in the URDF), "freeflyer" or "planar".
     """
 
     def __init__(self, urdf: str | os.PathLike, package_dirs: Iterable[str | os.PathLike] = (), root_joint=None):
-        self.urdf = Path(urdf)
-        self.package_dirs = tuple(str(p) for p in package_dirs)
+        self.urdf, dirs = robot_files(urdf, package_dirs)
+        self.package_dirs = tuple(str(p) for p in dirs)
         if not self.urdf.is_file():
             raise ViewerError(f"URDF {self.urdf} not found (robot.urdf of the run's config.yaml)")
         joint = _root_joint_model(root_joint)
