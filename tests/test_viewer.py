@@ -78,6 +78,16 @@ def _arm_link_centres(q):
     return lower, upper
 
 
+def _server_transforms(live, scene_commands) -> tuple[dict, list]:
+    """The transforms (path -> 4x4) the live view's server holds once it answered every command sent, and its scene."""
+    deadline = time.monotonic() + 10
+    while live._pipe.collect() and time.monotonic() < deadline:
+        time.sleep(0.01)
+    commands = scene_commands(live._server.visualizer().static_html())
+    transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
+    return transforms, commands
+
+
 # ----------------------------------------------------------------------------------------------------------------------
 # Run folder and selection
 
@@ -421,11 +431,7 @@ def test_live_view_draws_throttled_and_the_server_gets_the_pose(scene_commands, 
         assert 1 <= live.frames_drawn <= elapsed / 0.05 + 2  # at most one frame per min_interval_s
         assert live.draw_time_s / elapsed < 0.10  # the viewer's share of the wall time
         assert calls > 10 * live.frames_drawn
-        deadline = time.monotonic() + 10
-        while live._pipe.collect() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        commands = scene_commands(live._server.visualizer().static_html())
-        transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
+        transforms, _ = _server_transforms(live, scene_commands)
         lower, upper = _arm_link_centres(q)
         lower_d, _ = _arm_link_centres(q_d)
         assert np.abs(transforms[f"{viewer.ROOT}/actual/lower_link_0"][:3, 3] - lower).max() < POSITION_TOL_M
@@ -451,23 +457,33 @@ def test_throttled_show_is_only_a_clock_read(root):
             live._draw(np.zeros(3), None, None)
 
 
-def test_live_view_of_a_walker_follows_the_base(walker_run, scene_commands):
+def test_live_view_of_a_walker_marks_the_stance_foot_and_follows_the_base(walker_run, scene_commands):
     run = viewer.load_run(walker_run)  # the test walker: its URDF and its feet (left_foot, right_foot)
+    marker = f"{viewer.ROOT}/stance_foot"
+
+    def foot(q, hip):  # closed form, torso upright: the leg turned by its hip angle, the foot 0.8 m down it
+        return np.array([q[0] - 0.8 * np.sin(q[hip]), 0.0, q[1] - 0.8 * np.cos(q[hip])])
+
     with viewer.LiveView(run.urdf, contact_frames=run.contact_frames, min_interval_s=0.0) as live:
         q = np.array([3.0, 0.8, 0.0, 0.2, -0.2])
-        assert live.show(q, q, stance_foot=1)
+        assert live.show(q, q, stance_foot=0)
+        transforms, commands = _server_transforms(live, scene_commands)
+        sphere = [c for c in commands if c["type"] == "set_object" and c["path"] == marker]
+        assert sphere and sphere[0]["object"]["geometries"][0]["type"] == "SphereGeometry"  # the marker is drawn
+        assert np.abs(transforms[marker][:3, 3] - foot(q, 3)).max() < POSITION_TOL_M  # on the left foot
+
         q[0] = 3.5
         live._next_s = 0.0  # past the throttle (the first frame's cost / max_overhead)
         assert live.show(q, q, stance_foot=1)
-        deadline = time.monotonic() + 10
-        while live._pipe.collect() and time.monotonic() < deadline:
-            time.sleep(0.01)
-        commands = scene_commands(live._server.visualizer().static_html())
-        transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
-        foot = transforms[f"{viewer.ROOT}/stance_foot"][:3, 3]
-        assert np.abs(foot - [3.5 - 0.8 * np.sin(-0.2), 0.0, 0.8 - 0.8 * np.cos(-0.2)]).max() < POSITION_TOL_M
+        transforms, _ = _server_transforms(live, scene_commands)
+        assert np.abs(transforms[marker][:3, 3] - foot(q, 4)).max() < POSITION_TOL_M  # moved to the right foot
         # The view follows the base: the whole content moved back by the 0.5 m the base went forward.
         assert transforms[viewer.ROOT][0, 3] == pytest.approx(live._shift[0] - 3.5, abs=1e-12)
+
+        live._next_s = 0.0
+        assert live.show(q, q)  # no stance foot (in flight): the marker goes out of sight below the floor
+        transforms, _ = _server_transforms(live, scene_commands)
+        assert transforms[marker][2, 3] < -10
 
 
 def test_live_view_stops_quietly_when_the_server_dies(caplog, root):

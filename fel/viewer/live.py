@@ -180,7 +180,10 @@ class LiveView:
         return self._server.web_url
 
     def show(self, q, q_desired=None, stance_foot: int | None = None) -> bool:
-        """Draw configuration q (nq,) and the desired q_desired (nq,) unless throttled; True when drawn."""
+        """Draw configuration q (nq,) and the desired q_desired (nq,) unless throttled; True when drawn.
+
+        ``stance_foot`` (walkers) is an index into ``contact_frames``: that foot is marked; None hides the marker.
+        """
         if _clock() < self._next_s:
             return False
         return self._draw(q, q_desired, stance_foot)
