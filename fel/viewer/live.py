@@ -38,9 +38,9 @@ _F64 = np.dtype([("tag", "u1"), ("value", ">f8")])  # a msgpack float 64: 0xcb, 
 class _TransformPipe:
     """Sends meshcat set_transform commands without waiting for each answer (a DEALER socket to the server's REP).
 
-    A blocking REQ round trip costs ~0.3 ms a command on this kind of machine, nearly all of it waiting for the
-    server; here a frame's commands go out back to back and the answers are collected later. A command is packed as
-    ``umsgpack.packb(SetTransform(matrix, path).lower())`` would pack it, in a few microseconds.
+    A blocking REQ round trip spends nearly all its time waiting for the server; here a frame's commands go out back
+    to back and the answers are collected later. A command is packed as
+    ``umsgpack.packb(SetTransform(matrix, path).lower())`` would pack it, without building the command objects.
     """
 
     def __init__(self, zmq_url: str, stale_s: float = 10.0):
