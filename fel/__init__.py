@@ -2,16 +2,31 @@
 
 Data flow: config -> robot -> primitive -> feedforward / feedback -> learner -> experiment -> results -> plots.
 The public face (see :mod:`fel.api`): ``load_config``, ``run``, ``write_run_folder``, and the result and error types.
+Names load on first use, so ``import fel`` (and ``fel --help``) stays light: Pinocchio loads with the first run.
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 __version__ = "0.1.0"
 
-from fel.api import load_config, run, write_run_folder  # noqa: E402
-from fel.build import build_experiment  # noqa: E402
-from fel.config import ExperimentConfig  # noqa: E402
-from fel.errors import ConfigError, FelError, RobotModelError  # noqa: E402
-from fel.experiment import RunResult, SavedCycle  # noqa: E402
-from fel.results import summarize  # noqa: E402
+_PUBLIC = {
+    "ConfigError": "fel.errors", "ExperimentConfig": "fel.config", "FelError": "fel.errors",
+    "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result", "SavedCycle": "fel.experiment.result",
+    "build_experiment": "fel.build", "load_config": "fel.config", "run": "fel.api", "summarize": "fel.results",
+    "write_run_folder": "fel.output",
+}
 
-__all__ = ["ConfigError", "ExperimentConfig", "FelError", "RobotModelError", "RunResult", "SavedCycle",
-           "__version__", "build_experiment", "load_config", "run", "summarize", "write_run_folder"]
+__all__ = sorted([*_PUBLIC, "__version__"])
+
+
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        return getattr(importlib.import_module(_PUBLIC[name]), name)
+    raise AttributeError(f"module 'fel' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return __all__

@@ -76,6 +76,7 @@ class CycleOutcome:
         closed_loop_sensitivity: gives G = de/dtheta (S, N, nv, n_learn, n_basis) of the periodic closed loop.
         target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
             of the forward trajectory against their targets [rad] over the cycle's M samples.
+        dq_dtheta: (N, n_basis) the primitive's ``dq_d/dtheta`` over the cycle (shared by every DoF).
     """
 
     feedback: np.ndarray
@@ -83,6 +84,7 @@ class CycleOutcome:
     jacobian: Callable[[], np.ndarray]
     closed_loop_sensitivity: Callable[[], np.ndarray] | None = None
     target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+    dq_dtheta: np.ndarray | None = None  # (N, n_basis) dq_d/dtheta over the cycle, to bound a step's change of q_d
 
 
 class FeedbackErrorLearner:

@@ -264,6 +264,26 @@ class Robot:
         shape = q.shape + (nv,)
         return dq.reshape(shape), dv.reshape(shape), mass.reshape(shape)
 
+    def forward_dynamics_derivatives(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
+                                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(da/dq, da/dv, da/dtau = M^-1)`` of ABA for a batch of samples (..., nv), each (..., nv, nv)
+        [1/s^2, 1/s, 1/(kg m^2)]."""
+        nv = self.nv
+        fq, fv, ft = (np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, tau))
+        dq = np.empty((fq.shape[0], nv, nv))
+        dv = np.empty_like(dq)
+        minv = np.empty_like(dq)
+        model, data = self.model, self.data
+        for i in range(fq.shape[0]):
+            pin.computeABADerivatives(model, data, fq[i], fv[i], ft[i])
+            dq[i] = data.ddq_dq
+            dv[i] = data.ddq_dv
+            minv[i] = data.Minv
+        upper = np.triu(np.ones((nv, nv), bool), 1)
+        minv = np.where(upper.T, minv.transpose(0, 2, 1), minv)  # Pinocchio fills only the upper triangle of M^-1
+        shape = q.shape + (nv,)
+        return dq.reshape(shape), dv.reshape(shape), minv.reshape(shape)
+
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint accelerations under torque ``tau`` by ABA [rad/s^2]."""
         return pin.aba(self.model, self.data, q, v, tau)

@@ -20,6 +20,7 @@ import numpy as np
 from fel.config import ExperimentConfig
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.divergence import DivergenceCheck
+from fel.experiment.lifted import periodic_sensitivity, zero_order_hold
 from fel.experiment.plant import BatchPlant
 from fel.experiment.result import SavedCycle
 from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
@@ -155,9 +156,15 @@ class FixedBaseExperiment(ExperimentBase):
         if not rollout.learner.online:
             rollout.state = rollout.trajectory.end
         learn_joints = law.joints[self.learn_dofs]
-        feed = desired.feed
+        feed, traj = desired.feed, rollout.trajectory
+        if feed is None:  # online: no whole-cycle trajectory to linearize along
+            return CycleOutcome(feedback=feedback, error=error, jacobian=lambda: None)
+        q_log, v_log = rollout.q_log.copy(), rollout.v_log.copy()
         return CycleOutcome(feedback=feedback, error=error,
-                            jacobian=lambda: self._torque_sensitivity(feed, learn_joints))
+                            jacobian=lambda: self._torque_sensitivity(feed, learn_joints),
+                            closed_loop_sensitivity=lambda: self._closed_loop_sensitivity(q_log, v_log, torque, feed, traj),
+                            target_residual=lambda: self._target_residual(desired.q_des, traj),
+                            dq_dtheta=traj.dq_dtheta)
 
     def _save_cycle(self, rollout: FixedBaseRollout, cycle) -> SavedCycle:
         n_steps, desired = self.steps_per_cycle, rollout.desired
@@ -206,6 +213,42 @@ class FixedBaseExperiment(ExperimentBase):
         for array, part in zip(full, (traj.q, traj.qd, traj.qdd)):
             array[:, :, joints] = part
         return full[0], full[1], full[2]
+
+    def _closed_loop_sensitivity(self, q_log: np.ndarray, v_log: np.ndarray, torque: np.ndarray, feed: tuple,
+                                 traj: Trajectory) -> np.ndarray:
+        """``G = de/dtheta`` (S, N, nv, n_learn, n_basis) of the periodic closed loop along the measured cycle
+        (:mod:`fel.experiment.lifted`)."""
+        law, nb = self.law, self.params.n_basis
+        jac = self._torque_sensitivity(feed, law.joints[self.learn_dofs])  # (S, N, nv, n_learn, nb)
+        n_seeds, n_steps, nv = jac.shape[:3]
+        w = jac.reshape(n_seeds, n_steps, nv, -1)
+        da_dq, da_dv, minv = self.robot.forward_dynamics_derivatives(q_log, v_log, torque)
+        phi, gam = zero_order_hold(da_dq, da_dv, minv, self.dt)
+        gain_q, gain_v = law.gains()
+        d = None
+        tracking_learners = [i for i, dof in enumerate(self.learn_dofs) if law.tracking[dof]]
+        if tracking_learners:  # the references of tracking roles move with their own weights
+            d = np.zeros((n_steps, len(law.names), len(self.learn_dofs), nb))
+            for i in tracking_learners:
+                dof = self.learn_dofs[i]
+                d[:, dof, i] = law.kp[dof] * traj.dq_dtheta + law.kd[dof] * traj.dqd_dtheta
+            d = np.broadcast_to(d.reshape(n_steps, len(law.names), -1), (n_seeds,) + d.shape[:2] + (w.shape[-1],))
+        g = periodic_sensitivity(phi, gam, np.hstack([gain_q, gain_v]), law.actuation, law.error_mask, w, d)
+        return g.reshape(jac.shape)
+
+    def _target_residual(self, q_des: np.ndarray, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
+        """The stabilized coordinates of the forward trajectory against their targets, ``r = y_d - y*``
+        (S, N * n_stab) [rad], and ``dr/dtheta`` (S, N * n_stab, n_learn, n_basis)."""
+        law = self.law
+        stab = np.flatnonzero(law.stabilizing)
+        y_d = law.coordinates(q_des)[:, :, stab]  # (S, N, n_stab)
+        residual = y_d - law.target[stab]
+        selection = law.selection[np.ix_(stab, law.joints[self.learn_dofs])]  # (n_stab, n_learn)
+        jac = selection[None, :, :, None] * traj.dq_dtheta[:, None, None, :]  # (N, n_stab, n_learn, nb)
+        n_seeds = q_des.shape[0]
+        return (residual.reshape(n_seeds, -1),
+                np.broadcast_to(jac.reshape((1, -1) + jac.shape[2:]), (n_seeds,) + (jac.shape[0] * jac.shape[1],)
+                                + jac.shape[2:]))
 
     def _torque_sensitivity(self, feed: tuple, learn_joints: np.ndarray) -> np.ndarray:
         """``J = df/dtheta`` (S, N, nv, n_learn, n_basis) where ``f`` was evaluated: ``feed = (q, v, a, traj)``."""
