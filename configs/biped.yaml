@@ -40,8 +40,8 @@ joints:                       # the three absolute angles from the vertical (pos
     kp: 10000.0
     kd: 500.0
     init:
-      random: {std: 0.1, baseline: pi/6}  # [rad] random weights: an unknown trajectory wandering about the target
-                                          # (Fig. 6a); with baseline 0 see docs/biped.md, section 6
+      random: {std: 0.1, baseline: 0.0}   # [rad] random weights about 0, as the paper's Fig. 6a: an unknown
+                                          # trajectory some 0.5 rad from the target (docs/biped.md, section 6)
     learn: true
 control:
   rate_hz: 200                # as in the paper
@@ -50,9 +50,10 @@ control:
 learning:
   error: all                  # underactuated robot (paper Sec. II-D): the sum of squares of all three feedbacks
   gradient: full              # df/dtheta with its position and velocity terms (Eq. 10 keeps only M dqdd/dtheta)
-  update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md, section 7)
+  update: online              # every control step; per_cycle makes force spikes (docs/biped.md, section 7)
   skip_cycles: 1
-  step: {rule: normalized, eta: 0.25}   # eta 1.0 diverges (docs/biped.md, section 7)
+  step: {rule: gauss_newton, eta: 0.25, damping: 0.1}  # damped Newton on the quasi-static model (fel/gauss_newton.py)
+  target_weight: 1.0          # prior toward the target: w = 1.0 Kp = 1e4 N m/rad on the torso's forward trajectory
 run:
   cycles: 60                  # 60 s = 120 steps
   seeds: 20

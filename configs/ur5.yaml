@@ -64,7 +64,8 @@ learning:
   error: stabilizing
   gradient: full
   skip_cycles: 1
-  step: {rule: normalized, eta: 0.5}
+  step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
+  target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
   cycles: 500
   seeds: 20

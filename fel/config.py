@@ -23,7 +23,7 @@ from fel.errors import ConfigError
 ROLES = ("track", "stabilize")
 ERROR_SIGNALS = ("stabilizing", "all")
 UPDATE_MODES = ("per_cycle", "online")
-STEP_RULES = ("normalized", "constant")
+STEP_RULES = ("gauss_newton", "normalized", "constant")
 GRADIENTS = ("mass_matrix", "full")
 FEEDFORWARD_POINTS = ("sample", "midpoint")
 
@@ -108,27 +108,32 @@ class RobotConfig:
 class ControlConfig:
     rate_hz: float = 100.0  # control (zero-order hold) rate [Hz]
     substeps: int = 2  # RK4 steps of the plant per control interval
-    feedforward: str = "sample"  # u_ff at the sample ("sample", the paper) or at the interval's middle ("midpoint")
+    feedforward: str = "midpoint"  # u_ff at the sample ("sample", the paper) or at the interval's middle ("midpoint")
 
 
 @dataclass(frozen=True)
 class StepConfig:
-    """Step size ``alpha_h``. rule ``normalized``: ``eta_h / lambda_max(sum_k J_k^T J_k)``;
-    ``constant``: ``alpha_h``."""
+    """The update rule. ``gauss_newton``: Levenberg-Marquardt on the closed-loop model (:mod:`fel.gauss_newton`);
+    ``normalized``: Eq. 10 with ``alpha_h = eta_h / lambda_max(sum_k J_k^T J_k)``; ``constant``: Eq. 10 with
+    ``alpha_h``."""
 
-    rule: str = "normalized"
+    rule: str = "gauss_newton"
     eta: float = 0.5  # [1] (normalized)
     alpha: float = 0.0  # (constant) [rad^2 / (N^2 m^2)]: theta [rad] per (J [N m/rad] times e [N m])
     decay_cycles: float | None = None  # h_0 in alpha_h = alpha_0 / (1 + h / h_0); None: constant
+    damping: float = 1e-3  # (gauss_newton) initial relative damping mu [1]
+    max_change: float | None = 0.2  # (gauss_newton) largest change of a learning joint's q_d per cycle [rad]
+    undo: bool = False  # (gauss_newton) take back a step that raised the cost
 
 
 @dataclass(frozen=True)
 class LearningConfig:
     error: str = "stabilizing"
     update: str = "per_cycle"
-    gradient: str = "mass_matrix"
+    gradient: str = "full"
     skip_cycles: int = 1
     step: StepConfig = field(default_factory=StepConfig)
+    target_weight: float = 0.01  # w_j / Kp_j of the prior on the forward trajectory's stabilized coordinates [1]
 
 
 @dataclass(frozen=True)
@@ -357,26 +362,34 @@ def _parse_control(reader: Reader, raw: Any) -> ControlConfig:
     ctrl_raw = reader.mapping(raw, "control", ("rate_hz", "substeps", "feedforward"))
     return ControlConfig(rate_hz=reader.number(ctrl_raw, "rate_hz", "control", 100.0, positive=True),
                          substeps=reader.integer(ctrl_raw, "substeps", "control", 2, minimum=1),
-                         feedforward=reader.choice(ctrl_raw, "feedforward", "control", FEEDFORWARD_POINTS, "sample"))
+                         feedforward=reader.choice(ctrl_raw, "feedforward", "control", FEEDFORWARD_POINTS,
+                                                   "midpoint"))
 
 
 def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
-    learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step"))
-    step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles"))
-    step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "normalized"),
+    learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step",
+                                                 "target_weight"))
+    step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles",
+                                                                       "damping", "max_change", "undo"))
+    step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "gauss_newton"),
                       eta=reader.number(step_raw, "eta", "learning.step", 0.5, positive=True),
                       alpha=reader.number(step_raw, "alpha", "learning.step", 0.0, nonnegative=True),
                       decay_cycles=reader.number(step_raw, "decay_cycles", "learning.step", None, positive=True,
-                                                 allow_none=True))
+                                                 allow_none=True),
+                      damping=reader.number(step_raw, "damping", "learning.step", 1e-3, positive=True),
+                      max_change=reader.number(step_raw, "max_change", "learning.step", 0.2, positive=True,
+                                               allow_none=True),
+                      undo=reader.boolean(step_raw, "undo", "learning.step", False))
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")
     return LearningConfig(
         error=reader.choice(learn_raw, "error", "learning", ERROR_SIGNALS, "stabilizing"),
         update=reader.choice(learn_raw, "update", "learning", UPDATE_MODES, "per_cycle"),
-        gradient=reader.choice(learn_raw, "gradient", "learning", GRADIENTS, "mass_matrix"),
+        gradient=reader.choice(learn_raw, "gradient", "learning", GRADIENTS, "full"),
         skip_cycles=reader.integer(learn_raw, "skip_cycles", "learning", 1, minimum=0),
         step=step,
+        target_weight=reader.number(learn_raw, "target_weight", "learning", 0.01, nonnegative=True),
     )
 
 

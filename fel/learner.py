@@ -20,7 +20,7 @@ Schedules (:class:`Learner`): an experiment reports every control step to :meth:
 to :meth:`Learner.finish_cycle`; the learner decides when ``theta`` changes. ``per_cycle`` updates once at the end of
 each learning cycle; ``online`` updates at every control step with the step size of the previous cycle's curvature.
 Cycles ``h < learning.skip_cycles`` and the last cycle only measure. A new schedule or rule is one subclass of
-:class:`Learner`, registered in :data:`SCHEDULES`.
+:class:`Learner`, registered in :func:`fel.learning.build_learner`.
 """
 
 from __future__ import annotations
@@ -28,10 +28,11 @@ from __future__ import annotations
 import abc
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from fel.config import LearningConfig, StepConfig
+from fel.config import StepConfig
 
 
 @dataclass
@@ -58,6 +59,8 @@ class StepSignal:
     stance_foot: (S,) index into ``contact_frames`` of the foot in contact, or None (fixed base).
     error: (S, 1, nv) the step's learning error e_k [N m], or None when no learner needs steps.
     jacobian: gives J_k = df/dtheta (S, 1, nv, n_learn, n_basis), or None likewise.
+    target_residual: gives ``(r_k, dr_k/dtheta)``, (S, n_stab) [rad] and (S, n_stab, n_learn, n_basis): the
+        stabilized coordinates of the step's forward trajectory against their targets, or None.
     """
 
     q: np.ndarray
@@ -65,6 +68,7 @@ class StepSignal:
     stance_foot: np.ndarray | None = None
     error: np.ndarray | None = None
     jacobian: Callable[[], np.ndarray] | None = None
+    target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass
@@ -73,7 +77,8 @@ class CycleOutcome:
     [N m], and ``jacobian()`` giving J (S, N, nv, n_learn, n_basis) if the learner asks for it.
 
     Optional, where the experiment can give them (a learner that needs one checks for None):
-        closed_loop_sensitivity: gives G = de/dtheta (S, N, nv, n_learn, n_basis) of the periodic closed loop.
+        closed_loop: gives the periodic closed loop's model (``.sensitivity`` G = de/dtheta (S, N, nv, n_learn,
+            n_basis) and ``.steady_error`` (S, N, nv), the error without the cycle's start-up transient).
         target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
             of the forward trajectory against their targets [rad] over the cycle's M samples.
         dq_dtheta: (N, n_basis) the primitive's ``dq_d/dtheta`` over the cycle (shared by every DoF).
@@ -82,7 +87,7 @@ class CycleOutcome:
     feedback: np.ndarray
     error: np.ndarray
     jacobian: Callable[[], np.ndarray]
-    closed_loop_sensitivity: Callable[[], np.ndarray] | None = None
+    closed_loop: Callable[[], Any] | None = None
     target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
     dq_dtheta: np.ndarray | None = None  # (N, n_basis) dq_d/dtheta over the cycle, to bound a step's change of q_d
 
@@ -146,9 +151,12 @@ class Learner(abc.ABC):
         online: True if ``theta`` changes within a cycle (the experiment must then step its primitive one control
             step at a time, with the weights of that moment).
         step_sizes: (S, cycles) the step ``alpha_h`` used in each cycle, 0 where no update was made.
+        shifts_primitive: True if the experiment should move its primitive onto the limit cycle of the new weights
+            at the cycle boundary (no transient of ``q_d`` after an update); False keeps the paper's behaviour.
     """
 
     online: bool = False
+    shifts_primitive: bool = False
 
     def __init__(self, rule: FeedbackErrorLearner, skip_cycles: int, n_seeds: int, cycles: int):
         self.rule = rule
@@ -228,13 +236,3 @@ class OnlineLearner(Learner):
 
     def finish_cycle(self, theta, outcome, active) -> None:
         self._curvature = self._pending
-
-
-SCHEDULES: dict[str, type[Learner]] = {"per_cycle": PerCycleLearner, "online": OnlineLearner}
-
-
-def build_learner(learning: LearningConfig, learn_dofs: np.ndarray, projection: np.ndarray, n_seeds: int,
-                  cycles: int) -> Learner:
-    """The learner a config's ``learning`` section describes, for ``n_seeds`` seeds and ``cycles`` cycles."""
-    rule = FeedbackErrorLearner(learning.step, learn_dofs, projection)
-    return SCHEDULES[learning.update](rule, learning.skip_cycles, n_seeds, cycles)

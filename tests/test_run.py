@@ -65,7 +65,8 @@ def test_wrong_sign_of_the_update_makes_it_worse(root, monkeypatch):
 
     original = FeedbackErrorLearner.step_size
     monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, *args: -original(self, *args))
-    result = FixedBaseExperiment(load_config(root / "configs" / "arm.yaml")).run([0], 15)
+    result = FixedBaseExperiment(load_config(root / "configs" / "arm.yaml", ["learning.step.rule=normalized"])).run(
+        [0], 15)
     feedback = result.feedback_per_cycle[0]
     assert result.diverged[0] or np.nanmean(feedback[-3:]) > feedback[0]
 
@@ -92,7 +93,7 @@ def test_unknown_names_get_suggestions(root, tmp_path, capsys, argv, fragment):
 def test_online_updates_learn_too(root):
     """learning.update: online (theta changes every control step, the primitive stepped one step at a time) also
     brings the stabilizing feedback below 10 % of its first cycle within 60 cycles."""
-    config = load_config(root / "configs" / "arm.yaml", ["learning.update=online"])
+    config = load_config(root / "configs" / "arm.yaml", ["learning.update=online", "learning.step.rule=normalized"])
     result = FixedBaseExperiment(config).run([0], 60)
     assert not result.diverged.any()
     assert result.feedback_per_cycle[0, -5:].mean() < 0.1 * result.feedback_per_cycle[0, 0]

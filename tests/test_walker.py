@@ -221,7 +221,7 @@ def test_same_seed_same_walk_whatever_the_batch(root):
 
 
 def test_per_cycle_update_changes_theta_once_per_cycle(root):
-    config = load_config(root / BIPED, ["learning.update=per_cycle"])
+    config = load_config(root / BIPED, ["learning.update=per_cycle", "learning.step.rule=normalized"])
     experiment = WalkerExperiment(config)
     result = experiment.run([0], 3)
     assert result.step_sizes[0, 0] == 0 and result.step_sizes[0, 1] > 0
@@ -274,15 +274,17 @@ def test_merge_keeps_shared_arrays_once_and_joins_per_seed_ones():
 
 @pytest.mark.slow
 def test_biped_acceptance_20_seeds(root):
-    """Issue 3's acceptance, configs/biped.yaml with 20 seeds x 60 s (about 55 s on 2 cores). Measured: no fall, min
-    normal force after 3 cycles 631.6 N, last10/first2 worst 0.343, reduction by 40 s worst 0.845
-    (docs/biped.md, Result)."""
+    """The learner issue's biped acceptance, configs/biped.yaml (torso primitive random about 0, as the paper's
+    Fig. 6a) with 20 seeds x 60 s: none falls, the normal force stays positive after 3 cycles, the torso's forward
+    trajectory ends within 0.08 rad of pi/6, and the last 10 cycles' summed feedback is at most 40 % of the first 2
+    cycles' (measured numbers: docs/biped.md, Result)."""
     from fel.runner import run_seeds
 
     config = load_config(root / BIPED)
+    assert config.joints[2].init.baseline == 0.0
     result = run_seeds(config, list(range(20)), 60, jobs=2)
     summary = result.extras.summary_per_seed
     assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
     assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
-    assert max(summary["last10_over_first2"]) <= 0.6
-    assert min(summary["reduction_fraction_by_40s"]) >= 0.5
+    assert np.all(result.target_error <= 0.08), result.target_error.max()
+    assert max(summary["last10_over_first2"]) <= 0.4

@@ -29,7 +29,8 @@ from fel.demonstration import resolve_period, sample_demonstration
 from fel.errors import ConfigError
 from fel.experiment.result import Extras, RunResult, SavedCycle
 from fel.imitation import fit_fourier, imitate
-from fel.learner import CycleOutcome, Learner, StepSignal, build_learner
+from fel.learner import CycleOutcome, Learner, StepSignal
+from fel.learning import build_learner
 from fel.primitive import PrimitiveParameters, RhythmicPrimitive
 from fel.robot import Robot
 from fel.validation import LoopEstimate
@@ -140,7 +141,8 @@ class ExperimentBase(abc.ABC):
         theta = np.stack([w for w, _ in initial])
         g = np.stack([b for _, b in initial])
         theta_initial = theta.copy()
-        learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles)
+        learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles,
+                                self.target_stiffness())
         status = SeedStatus(seeds)
         rollout = self._start(theta, g, status, learner, cycles)
         feedback = np.full((len(seeds), cycles), np.nan)
@@ -158,7 +160,10 @@ class ExperimentBase(abc.ABC):
                     learner.observe(theta, step, status.active, k == n_steps - 1)
             outcome = self._end_cycle(rollout, cycle)
             feedback[:, cycle] = outcome.feedback
+            before = theta.copy() if learner.shifts_primitive else None
             learner.finish_cycle(theta, outcome, status.active)
+            if before is not None:
+                self._shift_primitive(rollout, theta - before)
             if cycle in save:
                 saved[cycle] = self._save_cycle(rollout, cycle)
             if cycle == cycles - 1:
@@ -174,6 +179,11 @@ class ExperimentBase(abc.ABC):
                          primitive_names=self.primitive_names, extras=extras)
 
     # ---------------------------------------------------------------- what a kind supplies
+
+    def target_stiffness(self) -> np.ndarray | None:
+        """(n_stab,) [N m/rad] the Kp of the stabilizing roles, in the order of the target residual; None if the
+        kind offers no target residual."""
+        return None
 
     @abc.abstractmethod
     def error_projection(self) -> np.ndarray:
@@ -209,6 +219,11 @@ class ExperimentBase(abc.ABC):
     def _target_error(self, rollout: Any) -> np.ndarray:
         """(S,) [rad] the stabilized coordinates of the cycle just closed, on the forward trajectory, from their
         targets (largest over the cycle)."""
+
+    def _shift_primitive(self, rollout: Any, change: np.ndarray) -> None:
+        """Move the primitive's state at the cycle boundary onto the limit cycle of the changed weights
+        (``change`` (S, n_dof, n_basis)), for learners with ``shifts_primitive``."""
+        raise NotImplementedError(f"{type(self).__name__} cannot shift its primitive's state")
 
     def _extras(self, rollout: Any, feedback: np.ndarray, status: SeedStatus, cycles: int) -> Extras:
         """The kind's own results, after the last cycle."""

@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fel.closed_loop import ClosedLoopModel, closed_loop_model, zero_order_hold
 from fel.config import ExperimentConfig
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.divergence import DivergenceCheck
-from fel.experiment.lifted import periodic_sensitivity, zero_order_hold
 from fel.experiment.plant import BatchPlant
 from fel.experiment.result import SavedCycle
 from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
@@ -86,6 +86,9 @@ class FixedBaseExperiment(ExperimentBase):
 
     def error_projection(self) -> np.ndarray:
         return self.law.error_projection()
+
+    def target_stiffness(self) -> np.ndarray:
+        return self.law.kp[self.law.stabilizing]
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
         """For Fig. 3: the first learning joint's forward trajectory and system output over a saved cycle [rad],
@@ -160,11 +163,20 @@ class FixedBaseExperiment(ExperimentBase):
         if feed is None:  # online: no whole-cycle trajectory to linearize along
             return CycleOutcome(feedback=feedback, error=error, jacobian=lambda: None)
         q_log, v_log = rollout.q_log.copy(), rollout.v_log.copy()
+        x_end = np.hstack([rollout.q, rollout.v])  # where the cycle ended (a stopped seed: parked, error 0)
         return CycleOutcome(feedback=feedback, error=error,
                             jacobian=lambda: self._torque_sensitivity(feed, learn_joints),
-                            closed_loop_sensitivity=lambda: self._closed_loop_sensitivity(q_log, v_log, torque, feed, traj),
+                            closed_loop=lambda: self._closed_loop(q_log, v_log, torque, feed, traj, error, x_end),
                             target_residual=lambda: self._target_residual(desired.q_des, traj),
                             dq_dtheta=traj.dq_dtheta)
+
+    def _shift_primitive(self, rollout: FixedBaseRollout, change: np.ndarray) -> None:
+        """The periodic solution of Eq. 1 is linear in theta, and the state's sensitivities are those of the limit
+        cycle at phase 0: adding them times the change puts the primitive on the new limit cycle, with no transient
+        (a jump of ``q_d`` and ``qd_d`` at the boundary instead of a spike of ``qdd_d`` after it)."""
+        state = rollout.state
+        state.q = state.q + change @ state.dq_dtheta
+        state.qd = state.qd + change @ state.dqd_dtheta
 
     def _save_cycle(self, rollout: FixedBaseRollout, cycle) -> SavedCycle:
         n_steps, desired = self.steps_per_cycle, rollout.desired
@@ -214,14 +226,19 @@ class FixedBaseExperiment(ExperimentBase):
             array[:, :, joints] = part
         return full[0], full[1], full[2]
 
-    def _closed_loop_sensitivity(self, q_log: np.ndarray, v_log: np.ndarray, torque: np.ndarray, feed: tuple,
-                                 traj: Trajectory) -> np.ndarray:
-        """``G = de/dtheta`` (S, N, nv, n_learn, n_basis) of the periodic closed loop along the measured cycle
-        (:mod:`fel.experiment.lifted`)."""
+    def _closed_loop(self, q_log: np.ndarray, v_log: np.ndarray, torque: np.ndarray, feed: tuple,
+                     traj: Trajectory, error: np.ndarray, x_end: np.ndarray) -> ClosedLoopModel:
+        """The periodic closed loop along the measured cycle (:mod:`fel.closed_loop`): ``G = de/dtheta``
+        (S, N, nv, n_learn, n_basis) and the cycle's steady-state error."""
         law, nb = self.law, self.params.n_basis
         jac = self._torque_sensitivity(feed, law.joints[self.learn_dofs])  # (S, N, nv, n_learn, nb)
         n_seeds, n_steps, nv = jac.shape[:3]
         w = jac.reshape(n_seeds, n_steps, nv, -1)
+        finite = np.isfinite(q_log).all(axis=(1, 2)) & np.isfinite(v_log).all(axis=(1, 2)) & np.isfinite(torque).all(
+            axis=(1, 2))
+        if not finite.all():  # a diverged seed: linearize it anywhere harmless, its step is discarded
+            q_log, v_log, torque = (np.where(finite[:, None, None], x, 0.0) for x in (q_log, v_log, torque))
+            x_end = np.where(finite[:, None], x_end, 0.0)
         da_dq, da_dv, minv = self.robot.forward_dynamics_derivatives(q_log, v_log, torque)
         phi, gam = zero_order_hold(da_dq, da_dv, minv, self.dt)
         gain_q, gain_v = law.gains()
@@ -233,8 +250,11 @@ class FixedBaseExperiment(ExperimentBase):
                 dof = self.learn_dofs[i]
                 d[:, dof, i] = law.kp[dof] * traj.dq_dtheta + law.kd[dof] * traj.dqd_dtheta
             d = np.broadcast_to(d.reshape(n_steps, len(law.names), -1), (n_seeds,) + d.shape[:2] + (w.shape[-1],))
-        g = periodic_sensitivity(phi, gam, np.hstack([gain_q, gain_v]), law.actuation, law.error_mask, w, d)
-        return g.reshape(jac.shape)
+        x_start = np.hstack([q_log[:, 0], v_log[:, 0]])
+        model = closed_loop_model(phi, gam, np.hstack([gain_q, gain_v]), law.actuation, law.error_mask, w, d, error,
+                                  x_start, x_end)
+        model.sensitivity = model.sensitivity.reshape(jac.shape)
+        return model
 
     def _target_residual(self, q_des: np.ndarray, traj: Trajectory) -> tuple[np.ndarray, np.ndarray]:
         """The stabilized coordinates of the forward trajectory against their targets, ``r = y_d - y*``

@@ -10,7 +10,7 @@ import logging
 import math
 import os
 import time
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import umsgpack
@@ -272,7 +272,7 @@ class LiveView:
         if getattr(self, "_server", None) is not None and self._owns_server:
             self._server.close()
 
-    def __enter__(self) -> "LiveView":
+    def __enter__(self) -> LiveView:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Iterable
+from collections.abc import Iterable
 
 import zmq
 
@@ -125,7 +125,7 @@ class MeshcatServer:
             _log.debug("meshcat server %d stopped", self.process.pid)
         atexit.unregister(self.close)
 
-    def __enter__(self) -> "MeshcatServer":
+    def __enter__(self) -> MeshcatServer:
         return self
 
     def __exit__(self, *exc) -> None:

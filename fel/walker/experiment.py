@@ -120,6 +120,10 @@ class WalkerExperiment(ExperimentBase):
                                                           "cannot be split into two steps of whole control periods",
                               "choose period * control.rate_hz even")
         self.learn_dofs = np.array([TORSO])
+        if config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle":
+            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule needs the closed-loop model "
+                                                         "of the cycle, which a walker does not offer",
+                              "use learning.update: online (its damped Newton step), or step.rule: normalized")
         self._build_actuation()
 
     def _build_actuation(self) -> None:
@@ -179,6 +183,15 @@ class WalkerExperiment(ExperimentBase):
 
     def error_projection(self) -> np.ndarray:
         return np.diag(self.error_mask)
+
+    def target_stiffness(self) -> np.ndarray:
+        return np.array([self.config.joints[TORSO].kp])
+
+    def _target_residual(self, torso: np.ndarray, dq_dtheta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The torso's forward trajectory against its target at a step, ``r`` (S, 1) [rad], and ``dr/dtheta``
+        (S, 1, 1, n_basis)."""
+        residual = (torso - self.target)[:, None]
+        return residual, np.broadcast_to(dq_dtheta, (len(torso), 1, 1, len(dq_dtheta)))
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
         """For Fig. 6: the torso's forward trajectory (its primitive) and its actual absolute angle [rad]."""
@@ -246,8 +259,10 @@ class WalkerExperiment(ExperimentBase):
         rollout.jac_log[:, k, :, 0, :] = jac
         rollout.error_log[:, k] = error
         rollout.pstate = here.end
+        torso, dq_dtheta = pstate.q[:, TORSO], pstate.dq_dtheta
         return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
-                          error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1])
+                          error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1],
+                          target_residual=lambda: self._target_residual(torso, dq_dtheta))
 
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
         """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""

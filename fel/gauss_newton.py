@@ -1,0 +1,213 @@
+"""A second-order rule for feedback error learning: Levenberg-Marquardt on the cycle's closed-loop linear model.
+
+The cost of cycle h is the paper's (Eq. 5) plus an optional prior that picks the physical forward trajectory::
+
+    C(theta) = 1/2 sum_k |e_k|^2  +  1/2 sum_k sum_j (w_j (y_d,j^k - y*_j))^2
+
+with ``e_k`` the learning error [N m] and ``y_d,j = C_j q_d + c0_j`` the stabilized coordinate of the forward
+trajectory [rad], ``w_j = learning.target_weight * Kp_j`` [N m/rad] (``target_weight = 0`` gives the paper's cost).
+Among the forward trajectories whose feedback vanishes, the prior prefers the one whose stabilized coordinate is at
+its target, which is where the robot's own output is (a second zero-feedback solution a turn away has the same
+feedback and is not physical).
+
+Model. ``e(theta + d) ~ e^ss + G d``, with ``G = de/dtheta`` the sensitivity of the periodic closed loop
+(:mod:`fel.closed_loop`: the PD loop's answer to a feedforward change, linearized along the measured cycle) and
+``e^ss`` the measured error with the cycle's start-up transient (left by the previous update) taken out,
+and ``r(theta + d) = r + R d`` exactly (the primitive is linear in theta). The step minimizes the model's cost with a
+Levenberg-Marquardt damping ``lambda = mu trace(H) / P``::
+
+    d = -(H + lambda I)^-1 (G^T e + R^T r),     H = G^T G + R^T R      (P = n_learn n_basis weights)
+
+then scaled down so that no learning joint's forward trajectory moves by more than ``learning.step.max_change``
+[rad] anywhere in the cycle. The damping adapts from the measured change of the cost (a trust region): with
+``rho = (C_h - C_{h+1}) / (C_h - C_model)``, ``mu`` grows 4-fold when ``rho < 1/4`` (the step raised the cost or did
+far less than predicted) and shrinks 3-fold when ``rho > 3/4``. With ``learning.step.undo: true`` a step that raised
+the cost is taken back before the next one.
+
+Recorded per cycle (``step_sizes``): the fraction of the damped step that was taken (1 unless the bound cut it).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fel.closed_loop import safe_solve
+from fel.learner import CycleOutcome, FeedbackErrorLearner, Learner, StepSignal
+
+MU_MIN, MU_MAX = 1e-8, 1e4  # bounds of the relative damping [1]
+
+
+class GaussNewtonLearner(Learner):
+    """Levenberg-Marquardt per cycle on the closed-loop model (see the module docstring).
+
+    Args:
+        rule: Eq. 10's rule (its step config holds ``damping``, ``max_change``, ``undo``); learn_dofs from it.
+        skip_cycles, n_seeds, cycles: as :class:`~fel.learner.Learner`.
+        target_weights: (n_stab,) ``w_j`` [N m/rad] of the prior, or None for the paper's cost.
+    """
+
+    online = False
+    shifts_primitive = True
+
+    def __init__(self, rule: FeedbackErrorLearner, skip_cycles: int, n_seeds: int, cycles: int,
+                 target_weights: np.ndarray | None = None):
+        super().__init__(rule, skip_cycles, n_seeds, cycles)
+        step = rule.step
+        self.max_change = step.max_change
+        self.undo = step.undo
+        self.target_weights = target_weights
+        self.mu = np.full(n_seeds, step.damping)
+        self.cost = np.full(n_seeds, np.nan)  # C of the last measured cycle
+        self.predicted = np.full(n_seeds, np.nan)  # the model's C after the last step
+        self.previous: np.ndarray | None = None  # theta before the last step (for undo)
+        self.costs = np.full((n_seeds, cycles), np.nan)  # measured C per cycle [N^2 m^2]
+
+    def observe(self, theta: np.ndarray, step: StepSignal, active: np.ndarray, last_step: bool) -> None:
+        return None
+
+    def finish_cycle(self, theta: np.ndarray, outcome: CycleOutcome, active: np.ndarray) -> None:
+        n_seeds = theta.shape[0]
+        model = outcome.closed_loop()
+        error = np.where(active[:, None, None], model.steady_error, 0.0).reshape(n_seeds, -1)
+        residual, residual_jac = self._prior(outcome, active)
+        cost = 0.5 * (error**2).sum(axis=1) + (0.5 * (residual**2).sum(axis=1) if residual is not None else 0.0)
+        self.costs[:, self.cycle] = np.where(active, cost, np.nan)
+        undone = self._adapt(theta, cost, active)
+        self.cost = cost
+        if not self.learning:
+            return
+        g_full = model.sensitivity  # (S, N, nv, n_learn, nb)
+        n_weights = g_full.shape[3] * g_full.shape[4]
+        sens = np.where(active[:, None, None, None, None], g_full, 0.0).reshape(n_seeds, -1, n_weights)
+        rows, values = [sens], [error]
+        if residual is not None:
+            rows.append(residual_jac.reshape(n_seeds, -1, n_weights))
+            values.append(residual)
+        jac = np.concatenate(rows, axis=1)  # (S, M, P)
+        value = np.concatenate(values, axis=1)  # (S, M)
+        step = self._damped_step(jac, value)
+        fraction = self._bound(step, outcome.dq_dtheta, g_full.shape[3:])
+        step *= fraction[:, None]
+        failed = ~np.isfinite(step).all(axis=1) & active  # the model of an unstable loop: no step, more damping
+        self.mu[failed] = np.minimum(self.mu[failed] * 4.0, MU_MAX)
+        step[~active | undone | failed] = 0.0  # an undone seed measures its restored weights first
+        fraction[failed] = 0.0
+        self.predicted = 0.5 * ((value + np.einsum("smp,sp->sm", jac, step)) ** 2).sum(axis=1)
+        self.previous = theta.copy()
+        theta[:, self.rule.learn_dofs, :] += step.reshape((n_seeds,) + g_full.shape[3:])
+        self.step_sizes[:, self.cycle] = np.where(active, fraction, 0.0)
+
+    def _prior(self, outcome: CycleOutcome, active: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The weighted target residual ``w (y_d - y*)`` (S, M) and its Jacobian, or (None, None)."""
+        if self.target_weights is None or outcome.target_residual is None or not self.target_weights.any():
+            return None, None
+        residual, jac = outcome.target_residual()
+        n_stab = len(self.target_weights)
+        weights = np.tile(self.target_weights, residual.shape[1] // n_stab)  # the samples are (step, role) ordered
+        residual = np.where(active[:, None], residual * weights, 0.0)
+        return residual, jac * weights[None, :, None, None]
+
+    def _adapt(self, theta: np.ndarray, cost: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """Trust region: compare the measured cost with the cost the last step's model predicted. Returns the seeds
+        (S,) whose last step was taken back (``undo``)."""
+        undone = np.zeros(len(cost), dtype=bool)
+        measured = np.isfinite(self.predicted) & np.isfinite(self.cost) & active
+        if not measured.any():
+            return undone
+        predicted_gain = self.cost - self.predicted
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rho = (self.cost - cost) / np.where(predicted_gain > 0, predicted_gain, np.nan)
+        worse = measured & ~(rho >= 0.25)  # includes a raised cost and a NaN ratio
+        better = measured & (rho > 0.75)
+        self.mu = np.clip(np.where(worse, self.mu * 4.0, np.where(better, self.mu / 3.0, self.mu)), MU_MIN, MU_MAX)
+        if self.undo and self.previous is not None:
+            undone = measured & (cost > self.cost)
+            theta[undone] = self.previous[undone]
+            cost[undone] = self.cost[undone]  # back where the last step started
+        self.predicted = np.full_like(self.predicted, np.nan)
+        return undone
+
+    def _damped_step(self, jac: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """``-(H + lambda I)^-1 J^T r`` per seed, (S, P)."""
+        hessian = np.einsum("smp,smq->spq", jac, jac)
+        gradient = np.einsum("smp,sm->sp", jac, value)
+        n_weights = hessian.shape[-1]
+        scale = np.trace(hessian, axis1=1, axis2=2) / n_weights
+        damped = hessian + (self.mu * np.where(scale > 0, scale, 1.0))[:, None, None] * np.eye(n_weights)
+        finite = np.isfinite(damped).all(axis=(1, 2)) & np.isfinite(gradient).all(axis=1)
+        damped[~finite], gradient[~finite] = np.eye(n_weights), np.nan
+        return -safe_solve(damped, gradient[:, :, None])[:, :, 0]
+
+    def _bound(self, step: np.ndarray, dq_dtheta: np.ndarray | None, shape: tuple[int, ...]) -> np.ndarray:
+        """The fraction (S,) of ``step`` that moves no learning joint's ``q_d`` by more than ``max_change``."""
+        if dq_dtheta is None or self.max_change is None:
+            return np.ones(step.shape[0])
+        change = np.einsum("nb,slb->snl", dq_dtheta, step.reshape((step.shape[0],) + tuple(shape)))
+        largest = np.abs(change).max(axis=(1, 2))
+        with np.errstate(divide="ignore"):
+            return np.minimum(1.0, np.where(largest > 0, self.max_change / largest, 1.0))
+
+
+class OnlineGaussNewtonLearner(Learner):
+    """The online form (``learning.update: online``, for walkers): a damped Newton step spread over the cycle's
+    control steps, on the quasi-static model (the feedback absorbs each feedforward change, ``de = -P J dtheta``)::
+
+        theta += eta (H + lambda I)^-1 (J_k^T e_k - R_k^T r_k)      at every control step k
+        H = sum_k (J_k^T P J_k + R_k^T R_k) of the previous cycle,   lambda = mu trace(H) / P
+
+    ``eta = learning.step.eta`` (a cycle of such steps is about ``eta`` of one Newton step), ``mu =
+    learning.step.damping``. The preconditioner moves the slow directions that one global step leaves behind (the
+    walker torso's offset: a time constant of about 1300 cycles under the normalized step). The quasi-static model is
+    poor for the basis' higher harmonics when the PD loop is slow (the arm), which the damping covers; a fixed-base
+    robot should use the per-cycle rule, whose model is the closed loop's.
+    """
+
+    online = True
+
+    def __init__(self, rule: FeedbackErrorLearner, skip_cycles: int, n_seeds: int, cycles: int,
+                 target_weights: np.ndarray | None = None):
+        super().__init__(rule, skip_cycles, n_seeds, cycles)
+        self.target_weights = target_weights
+        self._curvature: np.ndarray | None = None
+        self._pending: np.ndarray | None = None
+        self._inverse: np.ndarray | None = None  # eta (H + lambda I)^-1 of the previous cycle, (S, P, P)
+
+    def start_cycle(self, cycle: int) -> None:
+        super().start_cycle(cycle)
+        self._pending = None
+        if self._curvature is None:
+            self._inverse = None
+            return
+        hessian = self._curvature
+        n_weights = hessian.shape[-1]
+        scale = np.trace(hessian, axis1=1, axis2=2) / n_weights
+        damped = hessian + (self.rule.step.damping * np.where(scale > 0, scale, 1.0))[:, None, None] * np.eye(n_weights)
+        finite = np.isfinite(damped).all(axis=(1, 2))
+        damped[~finite] = np.eye(n_weights)
+        self._inverse = self.rule.step.eta * safe_solve(damped, np.broadcast_to(np.eye(n_weights), damped.shape))
+        self._inverse[~finite] = 0.0
+
+    def observe(self, theta: np.ndarray, step: StepSignal, active: np.ndarray, last_step: bool) -> None:
+        n_seeds = theta.shape[0]
+        jac = np.where(active[:, None, None, None, None], step.jacobian(), 0.0)  # (S, 1, nv, n_learn, nb)
+        shape = jac.shape[3:]
+        flat = jac.reshape(n_seeds, -1, int(np.prod(shape)))  # (S, nv, P)
+        error = np.where(active[:, None], step.error.reshape(n_seeds, -1), 0.0)  # (S, nv)
+        projected = np.einsum("rq,sqp->srp", self.rule.projection, flat)
+        curvature = np.einsum("srp,src->spc", flat, projected)
+        gradient = np.einsum("srp,sr->sp", flat, error)  # J^T e: the descent direction of 1/2 |e|^2
+        if self.target_weights is not None and step.target_residual is not None and self.target_weights.any():
+            residual, residual_jac = step.target_residual()
+            rows = (residual_jac * self.target_weights[None, :, None, None]).reshape(n_seeds, -1, flat.shape[-1])
+            rows = np.where(active[:, None, None], rows, 0.0)
+            value = np.where(active[:, None], residual * self.target_weights, 0.0)
+            curvature = curvature + np.einsum("smp,smc->spc", rows, rows)
+            gradient = gradient - np.einsum("smp,sm->sp", rows, value)
+        self._pending = curvature if self._pending is None else self._pending + curvature
+        if self.learning and self._inverse is not None:
+            change = np.einsum("spc,sc->sp", self._inverse, gradient) * active[:, None]
+            theta[:, self.rule.learn_dofs, :] += change.reshape((n_seeds,) + shape)
+            self.step_sizes[:, self.cycle] = np.where(active, self.rule.step.eta, 0.0)
+
+    def finish_cycle(self, theta: np.ndarray, outcome: CycleOutcome, active: np.ndarray) -> None:
+        self._curvature = self._pending
