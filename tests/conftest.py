@@ -40,20 +40,25 @@ ARM_DT_S = 0.02
 WALKER_URDF = """<?xml version="1.0"?>
 <robot name="test_walker">
   <link name="world_link"/>
-  <link name="slider_x"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
-  <link name="slider_z"><inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+  <link name="slider_x">
+    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
+  <link name="slider_z">
+    <inertial><mass value="0"/><inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/></inertial></link>
   <link name="torso">
-    <inertial><origin xyz="0 0 0.25"/><mass value="10"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
+    <inertial><origin xyz="0 0 0.25"/><mass value="10"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
     <visual><origin xyz="0 0 0.25"/><geometry><box size="0.12 0.12 0.5"/></geometry>
       <material name="torso_material"><color rgba="0.8 0.3 0.6 1"/></material></visual>
   </link>
   <link name="left_leg">
-    <inertial><origin xyz="0 0 -0.4"/><mass value="2"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
+    <inertial><origin xyz="0 0 -0.4"/><mass value="2"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
     <visual><origin xyz="0 0 -0.4"/><geometry><cylinder radius="0.035" length="0.8"/></geometry>
       <material name="left_material"><color rgba="0.2 0.4 0.8 1"/></material></visual>
   </link>
   <link name="right_leg">
-    <inertial><origin xyz="0 0 -0.4"/><mass value="2"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
+    <inertial><origin xyz="0 0 -0.4"/><mass value="2"/>
+      <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/></inertial>
     <visual><origin xyz="0 0 -0.4"/><geometry><cylinder radius="0.035" length="0.8"/></geometry>
       <material name="right_material"><color rgba="0.9 0.5 0.1 1"/></material></visual>
   </link>
@@ -69,8 +74,10 @@ WALKER_URDF = """<?xml version="1.0"?>
     <limit lower="-6.3" upper="6.3" effort="100" velocity="100"/></joint>
   <joint name="right_hip" type="revolute"><parent link="torso"/><child link="right_leg"/><axis xyz="0 1 0"/>
     <limit lower="-6.3" upper="6.3" effort="100" velocity="100"/></joint>
-  <joint name="left_ankle" type="fixed"><parent link="left_leg"/><child link="left_foot"/><origin xyz="0 0 -0.8"/></joint>
-  <joint name="right_ankle" type="fixed"><parent link="right_leg"/><child link="right_foot"/><origin xyz="0 0 -0.8"/></joint>
+  <joint name="left_ankle" type="fixed"><parent link="left_leg"/><child link="left_foot"/>
+    <origin xyz="0 0 -0.8"/></joint>
+  <joint name="right_ankle" type="fixed"><parent link="right_leg"/><child link="right_foot"/>
+    <origin xyz="0 0 -0.8"/></joint>
 </robot>
 """
 WALKER_JOINTS = ("base_x", "base_z", "base_pitch", "left_hip", "right_hip")

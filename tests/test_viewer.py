@@ -114,7 +114,8 @@ def test_example_robot_data_urdf_resolves_as_the_robot_layer_does(arm_run, tmp_p
 
     config["robot"]["urdf"] = "example-robot-data:ur5_robto"
     (arm_run / "config.yaml").write_text(yaml.safe_dump(config))
-    with pytest.raises(viewer.ViewerError, match=r"config.yaml: robot.urdf: example-robot-data has no robot 'ur5_robto'"):
+    no_robot = r"config.yaml: robot.urdf: example-robot-data has no robot 'ur5_robto'"
+    with pytest.raises(viewer.ViewerError, match=no_robot):
         viewer.load_run(arm_run)
     assert run_view(_parse([str(arm_run), "--html", str(tmp_path / "v.html")])) == EXIT_USAGE
     err = capsys.readouterr().err
@@ -122,7 +123,8 @@ def test_example_robot_data_urdf_resolves_as_the_robot_layer_does(arm_run, tmp_p
 
 
 def test_missing_run_folder_says_what_is_expected(tmp_path):
-    with pytest.raises(viewer.ViewerError, match=r"does not exist: expected a run folder .*config.yaml and rollouts.npz"):
+    expected = r"does not exist: expected a run folder .*config.yaml and rollouts.npz"
+    with pytest.raises(viewer.ViewerError, match=expected):
         viewer.load_run(tmp_path / "nowhere")
     (tmp_path / "empty").mkdir()
     with pytest.raises(viewer.ViewerError, match=r"not a run folder: config.yaml and rollouts.npz missing"):
@@ -157,7 +159,8 @@ def test_joint_names_that_do_not_match_the_urdf_are_an_error(tmp_path, write_arm
     data = dict(np.load(run_dir / "rollouts.npz"))
     data["joint_names"] = np.array(["elbow", "shoulder"])
     np.savez(run_dir / "rollouts.npz", **data)
-    with pytest.raises(viewer.ViewerError, match=r"joint_names \['elbow', 'shoulder'\] do not match .*\['shoulder', 'elbow'\]"):
+    mismatch = r"joint_names \['elbow', 'shoulder'\] do not match .*\['shoulder', 'elbow'\]"
+    with pytest.raises(viewer.ViewerError, match=mismatch):
         viewer.write_viewer_html(run_dir)
 
 
@@ -175,7 +178,8 @@ def test_scene_holds_the_geometry_and_one_frame_per_saved_sample(arm_run, scene_
     for robot in ("actual", "desired"):
         for link in ("lower_link_0", "upper_link_0"):
             geometry = objects[f"{viewer.ROOT}/{robot}/{link}"]["geometries"][0]
-            assert geometry["type"] == "CylinderGeometry" and geometry["height"] == 1.0 and geometry["radiusTop"] == 0.04
+            assert geometry["type"] == "CylinderGeometry"
+            assert geometry["height"] == 1.0 and geometry["radiusTop"] == 0.04
     ghost_material = objects[f"{viewer.ROOT}/desired/lower_link_0"]["materials"][0]
     assert ghost_material["transparent"] and ghost_material["opacity"] < 0.5
     assert objects[f"{viewer.ROOT}/actual/lower_link_0"]["materials"][0]["color"] == 0x3366CC  # URDF rgba 0.2 0.4 0.8
@@ -211,7 +215,8 @@ def test_keyframes_follow_the_saved_motion(arm_run, scene_commands):
 
 
 def test_desired_beside_and_none(arm_run, tmp_path, scene_commands):
-    beside = _animation(scene_commands(viewer.write_viewer_html(arm_run, tmp_path / "b.html", desired="beside").read_text()))
+    beside_html = viewer.write_viewer_html(arm_run, tmp_path / "b.html", desired="beside").read_text()
+    beside = _animation(scene_commands(beside_html))
     run = viewer.load_run(arm_run)
     lower, _ = _arm_link_centres(np.concatenate([run.q_desired[0, 0], run.q_desired[0, 1]]))
     keys = _track(_clip(beside, f"{viewer.ROOT}/desired/lower_link_0"), "position")["keys"]
@@ -239,7 +244,8 @@ def test_walker_has_a_floor_a_moving_base_and_a_stance_marker(walker_run, scene_
     foot = np.stack([x - 0.8 * np.sin(th + hip), 0 * x, z - 0.8 * np.cos(th + hip)], axis=-1)
     keys = _track(_clip(animation, f"{viewer.ROOT}/stance_foot"), "position")["keys"]
     assert np.abs(np.array([k["value"] for k in keys]) - foot).max() < POSITION_TOL_M
-    torso = np.array([k["value"] for k in _track(_clip(animation, f"{viewer.ROOT}/actual/torso_0"), "position")["keys"]])
+    keys = _track(_clip(animation, f"{viewer.ROOT}/actual/torso_0"), "position")["keys"]
+    torso = np.array([k["value"] for k in keys])
     expected = np.stack([x + 0.25 * np.sin(th), 0 * x, z + 0.25 * np.cos(th)], axis=-1)  # box centre 0.25 m up
     assert np.abs(torso - expected).max() < POSITION_TOL_M
     assert np.ptp(torso[:80, 0]) > 0.3  # the base moves within a cycle (one 0.4 m stride)
@@ -257,7 +263,7 @@ def test_example_robot_data_robot_renders_with_its_meshes(tmp_path, scene_comman
     commands = scene_commands(vis.static_html())
     meshes = [c["object"]["geometries"][0] for c in commands if c["type"] == "set_object"]
     assert [m["format"] for m in meshes] == ["stl"] * 3
-    link1 = (share / "example-robot-data" / "robots" / "double_pendulum_description" / "meshes" / "link1.stl").read_bytes()
+    link1 = (urdf.parent.parent / "meshes" / "link1.stl").read_bytes()
     assert any(m["data"].data == link1 for m in meshes)  # the mesh file itself is embedded
     with pytest.raises(viewer.ViewerError, match=r"cannot load the visual geometry .*package_dirs"):
         viewer.RobotScene(urdf, [tmp_path])  # package:// does not resolve there
@@ -305,7 +311,8 @@ def test_real_server_holds_the_scene_and_the_animation(arm_run, scene_commands):
             assert b"MeshCat" in page.read() or page.status == 200
         commands = scene_commands(server.visualizer().static_html())  # asks the server for its scene
         objects = {c["path"] for c in commands if c["type"] == "set_object"}
-        assert {f"{viewer.ROOT}/{r}/{l}" for r in ("actual", "desired") for l in ("lower_link_0", "upper_link_0")} <= objects
+        links = ("lower_link_0", "upper_link_0")
+        assert {f"{viewer.ROOT}/{r}/{link}" for r in ("actual", "desired") for link in links} <= objects
         animation = _animation(commands)
         for item in animation["animations"]:
             for track in item["clip"]["tracks"]:

@@ -23,7 +23,8 @@ MIN_CHANGED_FRACTION = 0.005  # later in the animation the arm has moved: ~2.5 %
 
 
 def _chromium() -> str:
-    for name in (os.environ.get("FEL_CHROMIUM"), "chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+    names = (os.environ.get("FEL_CHROMIUM"), "chromium", "chromium-browser", "google-chrome", "google-chrome-stable")
+    for name in names:
         if name and shutil.which(name):
             return shutil.which(name)
     if os.environ.get("FEL_REQUIRE_BROWSER"):  # CI installs Chromium: its absence there is a failure, not a skip

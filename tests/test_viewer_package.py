@@ -75,7 +75,7 @@ def test_public_names_resolve():
     assert set(fel.viewer.__all__) <= set(namespace)
     assert issubclass(fel.viewer.PortBusyError, fel.viewer.ViewerError)
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
-        fel.viewer.nothing
+        _ = fel.viewer.nothing
 
 
 def test_errors_are_fel_errors():

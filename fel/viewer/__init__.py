@@ -29,14 +29,24 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from fel.viewer.animation import Playback, show_rollout
-    from fel.viewer.errors import PortBusyError, ViewerError
-    from fel.viewer.html import offline_visualizer, write_viewer_html
-    from fel.viewer.live import LiveView
-    from fel.viewer.run_folder import RunRollouts, Selection, load_run, select_rollout
-    from fel.viewer.scene import DESIRED_MODES, ROOT, RobotScene
-    from fel.viewer.server import MeshcatServer, serve_run, start_server
+if TYPE_CHECKING:  # the names of _EXPORTS, for type checkers (``X as X``: an explicit re-export)
+    from fel.viewer.animation import Playback as Playback
+    from fel.viewer.animation import show_rollout as show_rollout
+    from fel.viewer.errors import PortBusyError as PortBusyError
+    from fel.viewer.errors import ViewerError as ViewerError
+    from fel.viewer.html import offline_visualizer as offline_visualizer
+    from fel.viewer.html import write_viewer_html as write_viewer_html
+    from fel.viewer.live import LiveView as LiveView
+    from fel.viewer.run_folder import RunRollouts as RunRollouts
+    from fel.viewer.run_folder import Selection as Selection
+    from fel.viewer.run_folder import load_run as load_run
+    from fel.viewer.run_folder import select_rollout as select_rollout
+    from fel.viewer.scene import DESIRED_MODES as DESIRED_MODES
+    from fel.viewer.scene import ROOT as ROOT
+    from fel.viewer.scene import RobotScene as RobotScene
+    from fel.viewer.server import MeshcatServer as MeshcatServer
+    from fel.viewer.server import serve_run as serve_run
+    from fel.viewer.server import start_server as start_server
 
 _EXPORTS = {
     "DESIRED_MODES": "scene",

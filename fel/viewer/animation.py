@@ -75,7 +75,8 @@ def _finite_rows(q: np.ndarray, what: str) -> np.ndarray:
 
 
 def _quaternions_xyzw(rotations: np.ndarray) -> np.ndarray:
-    return np.array([pin.Quaternion(r).coeffs() for r in rotations.reshape(-1, 3, 3)]).reshape(rotations.shape[:-2] + (4,))
+    quaternions = [pin.Quaternion(r).coeffs() for r in rotations.reshape(-1, 3, 3)]
+    return np.array(quaternions).reshape(rotations.shape[:-2] + (4,))
 
 
 def check_joint_names(robot: RobotScene, run: RunRollouts) -> None:
@@ -96,7 +97,8 @@ def _placements(robot: RobotScene, q: np.ndarray, contact_ids) -> tuple[np.ndarr
         bases.append(base)
         feet.append(frames)
     n = len(q)
-    return np.array(poses).reshape(n, -1, 4, 4), np.array(bases).reshape(n, 3), np.array(feet).reshape(n, len(contact_ids), 3)
+    return (np.array(poses).reshape(n, -1, 4, 4), np.array(bases).reshape(n, 3),
+            np.array(feet).reshape(n, len(contact_ids), 3))
 
 
 def _cycle_frames(
@@ -165,8 +167,8 @@ def _draw_scene(vis: meshcat.Visualizer, robot: RobotScene, frames: _Frames) -> 
         homogeneous[:, :3, 3] = frames.marker
         tracks.append((marker_path, homogeneous))
         points.append(frames.marker)
-    points = np.vstack(points)
-    lo, hi = points.min(axis=0) - 0.1, points.max(axis=0) + 0.1
+    stacked = np.vstack(points)
+    lo, hi = stacked.min(axis=0) - 0.1, stacked.max(axis=0) + 0.1
     if walker:
         draw_floor(vis, (float(lo[0]), float(hi[0])))
         lo[2] = min(lo[2], 0.0)
@@ -213,8 +215,9 @@ def show_rollout(
     check_joint_names(robot, run)
     contact_ids = [robot.frame_id(name) for name in run.contact_frames] if run.is_walker else []
     labels = selection.labels(run)
+    seed = selection.seed_index
     cycles = [
-        _cycle_frames(robot, run, selection.seed_index, position, f"seed {selection.seed} {label}", desired, contact_ids)
+        _cycle_frames(robot, run, seed, position, f"seed {selection.seed} {label}", desired, contact_ids)
         for position, label in zip(selection.cycle_positions, labels)
     ]
     frames = _join(cycles, desired)

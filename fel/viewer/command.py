@@ -60,12 +60,16 @@ def add_view_parser(subparsers) -> argparse.ArgumentParser:
         metavar="first|last|N",
         help="saved cycles to play, in order (default: first last)",
     )
-    parser.add_argument("--html", type=Path, default=None, metavar="FILE", help="write a static HTML file instead of serving")
     parser.add_argument(
-        "--port", type=int, default=None, metavar="P", help="web port of the meshcat server (default: first free from 7000)"
+        "--html", type=Path, default=None, metavar="FILE", help="write a static HTML file instead of serving"
     )
     parser.add_argument(
-        "--host", default="127.0.0.1", help="address the server binds (default 127.0.0.1; use ssh -L rather than 0.0.0.0)"
+        "--port", type=int, default=None, metavar="P",
+        help="web port of the meshcat server (default: first free from 7000)",
+    )
+    parser.add_argument(
+        "--host", default="127.0.0.1",
+        help="address the server binds (default 127.0.0.1; use ssh -L rather than 0.0.0.0)",
     )
     parser.add_argument(
         "--desired",

@@ -15,7 +15,8 @@ class PortBusyError(ViewerError):
     def __init__(self, port: int, host: str, detail: str = ""):
         self.port = port
         self.host = host
+        said = f": {detail}" if detail else ""
         super().__init__(
-            f"port {port} on {host} is busy (another meshcat server or program uses it){': ' + detail if detail else ''}; "
+            f"port {port} on {host} is busy (another meshcat server or program uses it){said}; "
             f"pick another with --port, or leave --port out to take the next free port from 7000"
         )

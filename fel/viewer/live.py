@@ -10,7 +10,7 @@ import logging
 import math
 import os
 import time
-from typing import Iterable, Sequence
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 import umsgpack
@@ -45,13 +45,13 @@ class _TransformPipe:
 
     def __init__(self, zmq_url: str, stale_s: float = 10.0):
         self.zmq_url = zmq_url
-        self._socket = zmq.Context.instance().socket(zmq.DEALER)
+        self._socket: zmq.Socket[bytes] = zmq.Context.instance().socket(zmq.DEALER)
         self._socket.setsockopt(zmq.LINGER, 0)
         self._socket.connect(zmq_url)
         self._stale_s = stale_s
         self._prefixes: dict[str, tuple[bytes, bytes]] = {}
         self.pending = 0  # commands sent and not answered yet
-        self._waiting_since = None
+        self._waiting_since: float | None = None  # [s] on _clock: when answers stopped coming
 
     def _prefix(self, path: str) -> tuple[bytes, bytes]:
         if path not in self._prefixes:
@@ -83,7 +83,9 @@ class _TransformPipe:
             if self._waiting_since is None:
                 self._waiting_since = now
             elif now - self._waiting_since > self._stale_s:
-                raise ViewerError(f"the meshcat server at {self.zmq_url} stopped answering ({self.pending} commands unanswered)")
+                raise ViewerError(
+                    f"the meshcat server at {self.zmq_url} stopped answering ({self.pending} commands unanswered)"
+                )
         return self.pending
 
     def send(self, path: str, matrix: np.ndarray) -> None:
@@ -157,9 +159,9 @@ class LiveView:
             raise
         self._max_pending = 4 * (len(self._actual) + len(self._ghost) + 2)
         self._next_s = 0.0
-        self._shift = None  # [m] applied to ROOT so that the robot is in the camera's view
+        self._shift: np.ndarray | None = None  # [m] applied to ROOT so that the robot is in the camera's view
         self._floor_x = 0.0
-        self._ghost_offset_x = None
+        self._ghost_offset_x: float | None = None  # [m] desired="beside": the ghost's shift along x
         self.frames_drawn = 0
         self.draw_time_s = 0.0  # wall time spent in drawn frames [s]
         self.last_frame_cost_s = 0.0
@@ -272,7 +274,7 @@ class LiveView:
         if getattr(self, "_server", None) is not None and self._owns_server:
             self._server.close()
 
-    def __enter__(self) -> "LiveView":
+    def __enter__(self) -> LiveView:
         return self
 
     def __exit__(self, *exc) -> None:

@@ -11,9 +11,9 @@ from __future__ import annotations
 import json
 import logging
 import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 import yaml
@@ -199,11 +199,12 @@ class Selection:
 
     def labels(self, run: RunRollouts) -> tuple[str, ...]:
         saved = run.cycles[self.seed_index]
-        words = {int(saved.min()): "first", int(saved.max()): "last"}
-        return tuple(f"cycle {c}" + (f" ({words[c]})" if c in words and len(set(saved)) > 1 else "") for c in self.cycles)
+        words = {int(saved.min()): "first", int(saved.max()): "last"} if len(set(saved)) > 1 else {}
+        return tuple(f"cycle {c}" + (f" ({words[c]})" if c in words else "") for c in self.cycles)
 
 
-def select_rollout(run: RunRollouts, seed: int | None = None, cycles: Iterable[str | int] | None = ("first", "last")) -> Selection:
+def select_rollout(run: RunRollouts, seed: int | None = None,
+                   cycles: Iterable[str | int] | None = ("first", "last")) -> Selection:
     """Pick a saved seed (default: the first saved) and saved cycles: "first", "last" or cycle indices N.
 
     ``cycles=None`` takes every saved cycle. Repeated picks are dropped (with one cycle saved, first = last).
@@ -251,7 +252,8 @@ def _wanted_cycles(cycles: Iterable[str | int], saved: list[int], seed: int) -> 
                 ) from None
             if index not in saved:
                 raise ViewerError(
-                    f"cycle {index} was not saved for seed {seed}; saved cycles: {_listing(saved)} (or say first / last)"
+                    f"cycle {index} was not saved for seed {seed}; saved cycles: {_listing(saved)} "
+                    f"(or say first / last)"
                 )
             wanted.append(index)
     if not wanted:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import logging
 import math
 import os
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -54,7 +54,9 @@ def _root_joint_model(root_joint):
         return pin.JointModelPlanar()
     if key in ("", "none", "null", "fixed"):
         return None
-    raise ViewerError(f"unknown robot.root_joint {root_joint!r}: use null (fixed base) or one of {', '.join(ROOT_JOINTS)}")
+    raise ViewerError(
+        f"unknown robot.root_joint {root_joint!r}: use null (fixed base) or one of {', '.join(ROOT_JOINTS)}"
+    )
 
 
 class RobotScene:
@@ -217,9 +219,9 @@ def _meshcat_object(geometry_object, rgba, keep_file_materials: bool):
     return mg.Mesh(geometry, _material(rgba))
 
 
-def draw_robot(vis: meshcat.Visualizer, robot: RobotScene, name: str, ghost: bool) -> list[str]:
+def draw_robot(vis: meshcat.Visualizer, robot: RobotScene, name: str, ghost: bool) -> list[str | None]:
     """Put the robot's visuals under ROOT/name; returns the node path of each visual (None where not drawn)."""
-    paths = []
+    paths: list[str | None] = []
     for geometry_object in robot.visual_model.geometryObjects:
         path = f"{ROOT}/{name}/{geometry_object.name}"
         if ghost:

@@ -15,7 +15,7 @@ import subprocess
 import sys
 import threading
 import time
-from typing import Iterable
+from collections.abc import Iterable
 
 import zmq
 
@@ -125,7 +125,7 @@ class MeshcatServer:
             _log.debug("meshcat server %d stopped", self.process.pid)
         atexit.unregister(self.close)
 
-    def __enter__(self) -> "MeshcatServer":
+    def __enter__(self) -> MeshcatServer:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -166,7 +166,8 @@ def start_server(port: int | None = None, host: str = "127.0.0.1", timeout_s: fl
 def _wait_for_urls(process: subprocess.Popen, lines: queue.Queue, port: int | None, host: str,
                    timeout_s: float) -> dict[str, str]:
     """The zmq and web URLs the server prints when it is up; raises (and reaps it) when it fails or takes too long."""
-    urls, seen = {}, []
+    urls: dict[str, str] = {}
+    seen: list[str] = []
     deadline = time.monotonic() + timeout_s
     while len(urls) < 2:
         try:
@@ -174,7 +175,9 @@ def _wait_for_urls(process: subprocess.Popen, lines: queue.Queue, port: int | No
         except queue.Empty:
             process.kill()
             process.wait()
-            raise ViewerError(f"the meshcat server did not start within {timeout_s:.0f} s; it said: {' | '.join(seen[-5:])}") from None
+            raise ViewerError(
+                f"the meshcat server did not start within {timeout_s:.0f} s; it said: {' | '.join(seen[-5:])}"
+            ) from None
         if line is None:
             process.wait()
             busy = [s for s in seen if s.startswith("fel_error=port_busy")]
