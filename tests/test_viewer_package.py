@@ -1,4 +1,4 @@
-"""The shape of the fel.viewer package: its layers, its limits, its public names, its lazy loading."""
+"""The shape of the fel.viewer package: its layers, its public names, its lazy loading."""
 
 from __future__ import annotations
 
@@ -26,8 +26,7 @@ LAYERS = {
     "command": 6,
 }
 ALLOWED_FEL = {"fel.errors", "fel.robot"}  # the lower layers of fel; never experiment, walker, runner or cli
-MAX_MODULE_LINES = 500
-MAX_FUNCTION_LINES = 80
+# Module and function sizes: tests/test_code_size.py (the whole package); the layers of fel: tests/test_layers.py.
 
 
 def _fel_imports(path: Path) -> set[str]:
@@ -56,17 +55,6 @@ def test_modules_import_only_lower_layers(name):
             assert module in ALLOWED_FEL, f"{name} imports {module}"
 
 
-def test_modules_and_functions_stay_small():
-    for path in sorted(PACKAGE.glob("*.py")):
-        text = path.read_text()
-        assert text.count("\n") <= MAX_MODULE_LINES, f"{path.name} has {text.count(chr(10))} lines"
-        for node in ast.walk(ast.parse(text)):
-            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                first = min([node.lineno] + [d.lineno for d in node.decorator_list])
-                length = node.end_lineno - first + 1
-                assert length <= MAX_FUNCTION_LINES, f"{path.name}:{node.lineno} {node.name} has {length} lines"
-
-
 def test_public_names_resolve():
     for name in fel.viewer.__all__:
         assert getattr(fel.viewer, name) is not None
@@ -76,6 +64,19 @@ def test_public_names_resolve():
     assert issubclass(fel.viewer.PortBusyError, fel.viewer.ViewerError)
     with pytest.raises(AttributeError, match="no attribute 'nothing'"):
         _ = fel.viewer.nothing
+
+
+def test_type_checkers_see_the_lazy_names():
+    """The ``if TYPE_CHECKING:`` imports of __init__ name the same modules as its lazy _EXPORTS."""
+    tree = ast.parse((PACKAGE / "__init__.py").read_text())
+    block = next(n for n in tree.body if isinstance(n, ast.If) and ast.unparse(n.test) == "TYPE_CHECKING")
+    declared = {}
+    for node in block.body:
+        assert isinstance(node, ast.ImportFrom) and node.module.startswith("fel.viewer.")
+        for alias in node.names:
+            assert alias.asname == alias.name, f"{alias.name}: re-export it as '{alias.name} as {alias.name}'"
+            declared[alias.name] = node.module.removeprefix("fel.viewer.")
+    assert declared == fel.viewer._EXPORTS
 
 
 def test_errors_are_fel_errors():
