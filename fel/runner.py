@@ -6,6 +6,7 @@ seeds were split, so ``jobs`` changes the wall time only.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import multiprocessing
 import os
@@ -39,6 +40,27 @@ def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress
     return experiment.run(seeds, cycles, report)
 
 
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextlib.contextmanager
+def _one_blas_thread_per_worker():
+    """Workers spawned in this block run their linear algebra (the ILC's lifted solves) on one BLAS thread: the
+    workers are the parallelism, and a BLAS pool per worker on the same cores made a 20-seed ILC run 10x slower.
+    The caller's own environment is restored afterwards; a value the caller set is kept."""
+    saved = {name: os.environ.get(name) for name in BLAS_THREADS}
+    for name in BLAS_THREADS:
+        os.environ.setdefault(name, "1")
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int = 1,
               progress: Callable[[int], None] | None = None,
               on_step: StepCallback | None = None, experiment: ExperimentBase | None = None) -> RunResult:
@@ -53,7 +75,7 @@ def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int
         return experiment.run(seeds, cycles, (lambda _: progress(len(seeds))) if progress else None, on_step)
     batches = [list(chunk) for chunk in np.array_split(np.array(seeds), jobs)]
     context = multiprocessing.get_context("spawn")
-    with context.Manager() as manager:
+    with _one_blas_thread_per_worker(), context.Manager() as manager:
         progress_queue = manager.Queue()
         with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
             futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles, progress_queue)
