@@ -127,7 +127,7 @@ def command_run(args) -> int:
         resolved = config.to_dict()
         resolved["run"].update(seeds=n_seeds, cycles=cycles)
         summary.update(fel_version=__version__, config_file=str(Path(args.config).resolve()),
-                       overrides=list(args.overrides))
+                       overrides=list(args.overrides), method=config.learning.method)
         folder.write_yaml("config.yaml", resolved)
         folder.write_json("summary.json", summary)
         folder.write_npz("rollouts.npz", rollout_arrays(result, experiment.robot.joint_names))

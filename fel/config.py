@@ -26,6 +26,8 @@ UPDATE_MODES = ("per_cycle", "online")
 STEP_RULES = ("normalized", "constant")
 GRADIENTS = ("mass_matrix", "full")
 FEEDFORWARD_POINTS = ("sample", "midpoint")
+METHODS = ("fel", "ilc")
+ILC_MODELS = ("lifted", "identity")
 
 
 @dataclass(frozen=True)
@@ -121,12 +123,26 @@ class StepConfig:
 
 
 @dataclass(frozen=True)
+class IlcConfig:
+    """Iterative learning control of a feedforward torque per phase sample (``learning.method: ilc``, see
+    :mod:`fel.ilc`): ``w_{j+1} = Q[w_j + gain * L e_j]``."""
+
+    model: str = "lifted"  # L: "lifted" (Tikhonov-regularized inverse of the linearized cycle) or "identity"
+    gain: float = 1.0  # [1] the fraction of the model's correction applied per cycle
+    regularization: float = 0.1  # [1] Tikhonov weight (lifted; the lifted map is torque to torque)
+    lead: int = 1  # [control steps] the phase lead of e (identity)
+    cutoff_hz: float | None = 20.0  # [Hz] Q: harmonics of the cycle above this are removed; None: no filter
+
+
+@dataclass(frozen=True)
 class LearningConfig:
     error: str = "stabilizing"
     update: str = "per_cycle"
     gradient: str = "mass_matrix"
     skip_cycles: int = 1
     step: StepConfig = field(default_factory=StepConfig)
+    method: str = "fel"  # "fel": feedback error learning of theta; "ilc": a learned feedforward torque (fel.ilc)
+    ilc: IlcConfig = field(default_factory=IlcConfig)
 
 
 @dataclass(frozen=True)
@@ -313,6 +329,14 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     if learning.skip_cycles >= run.cycles:
         raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
                                                    f"{run.cycles} cycles to learn in", "lower it or run more cycles")
+    if learning.method == "ilc" and top.get("walker") is not None:
+        raise reader.error("learning.method", "ILC is implemented for fixed-base robots only: the walker's plant "
+                                              "(stance switches, actuator map) adds no learned feedforward torque and "
+                                              "has no linearization of its cycle yet",
+                           "use 'method: fel' for a walker")
+    if learning.method == "ilc" and learning.update != "per_cycle":
+        raise reader.error("learning.update", "ILC updates its torque once per cycle, from the whole cycle",
+                           "remove 'update' or set 'update: per_cycle' with 'method: ilc'")
     walker = None
     if top.get("walker") is not None:
         from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
@@ -359,13 +383,15 @@ def _parse_control(reader: Reader, raw: Any) -> ControlConfig:
 
 
 def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
-    learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step"))
+    learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step", "method",
+                                                 "ilc"))
     step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles"))
     step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "normalized"),
                       eta=reader.number(step_raw, "eta", "learning.step", 0.5, positive=True),
                       alpha=reader.number(step_raw, "alpha", "learning.step", 0.0, nonnegative=True),
                       decay_cycles=reader.number(step_raw, "decay_cycles", "learning.step", None, positive=True,
                                                  allow_none=True))
+    method = reader.choice(learn_raw, "method", "learning", METHODS, "fel")
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")
@@ -375,7 +401,19 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
         gradient=reader.choice(learn_raw, "gradient", "learning", GRADIENTS, "mass_matrix"),
         skip_cycles=reader.integer(learn_raw, "skip_cycles", "learning", 1, minimum=0),
         step=step,
+        method=method,
+        ilc=_parse_ilc(reader, learn_raw.get("ilc")),
     )
+
+
+def _parse_ilc(reader: Reader, raw: Any) -> IlcConfig:
+    key = "learning.ilc"
+    ilc_raw = reader.mapping(raw, key, ("model", "gain", "regularization", "lead", "cutoff_hz"))
+    return IlcConfig(model=reader.choice(ilc_raw, "model", key, ILC_MODELS, "lifted"),
+                     gain=reader.number(ilc_raw, "gain", key, 1.0, positive=True),
+                     regularization=reader.number(ilc_raw, "regularization", key, 0.1, nonnegative=True),
+                     lead=reader.integer(ilc_raw, "lead", key, 1, minimum=0),
+                     cutoff_hz=reader.number(ilc_raw, "cutoff_hz", key, 20.0, positive=True, allow_none=True))
 
 
 def _parse_run(reader: Reader, raw: Any) -> RunConfig:

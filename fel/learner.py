@@ -68,6 +68,23 @@ class StepSignal:
 
 
 @dataclass
+class CycleModel:
+    """A cycle's closed loop linearized about its measured motion, per control step k (state x = (q, v), n = 2 nv)::
+
+        dx_{k+1} = A_k dx_k + B_k du_k        du_k: a torque (nv,) [N m] added to u_ff and held over step k
+        de_k     = C dx_k                     de_k: the change of the learning error (nv,) [N m]
+
+    transition A (S, N, n, n) (the feedback law included), input B (S, N, n, nv), output C (nv, n); drift
+    (S, n): ``x(N) - x(0)`` of the measured cycle (zero in periodic steady state), or None.
+    """
+
+    transition: np.ndarray
+    input: np.ndarray
+    output: np.ndarray
+    drift: np.ndarray | None = None
+
+
+@dataclass
 class CycleOutcome:
     """A cycle's learning signal: feedback (S,) [N m] (NaN for a seed stopped before the cycle), error e (S, N, nv)
     [N m], and ``jacobian()`` giving J (S, N, nv, n_learn, n_basis) if the learner asks for it.
@@ -76,6 +93,7 @@ class CycleOutcome:
         closed_loop_sensitivity: gives G = de/dtheta (S, N, nv, n_learn, n_basis) of the periodic closed loop.
         target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
             of the forward trajectory against their targets [rad] over the cycle's M samples.
+        cycle_model: gives the cycle's :class:`CycleModel` (a model-inverse ILC, :mod:`fel.ilc`).
     """
 
     feedback: np.ndarray
@@ -83,6 +101,7 @@ class CycleOutcome:
     jacobian: Callable[[], np.ndarray]
     closed_loop_sensitivity: Callable[[], np.ndarray] | None = None
     target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+    cycle_model: Callable[[], CycleModel] | None = None
 
 
 class FeedbackErrorLearner:
@@ -232,7 +251,13 @@ SCHEDULES: dict[str, type[Learner]] = {"per_cycle": PerCycleLearner, "online": O
 
 
 def build_learner(learning: LearningConfig, learn_dofs: np.ndarray, projection: np.ndarray, n_seeds: int,
-                  cycles: int) -> Learner:
-    """The learner a config's ``learning`` section describes, for ``n_seeds`` seeds and ``cycles`` cycles."""
+                  cycles: int, period: float | None = None) -> Learner:
+    """The learner a config's ``learning`` section describes, for ``n_seeds`` seeds and ``cycles`` cycles:
+    ``method: ilc`` gives :class:`fel.ilc.IlcLearner` (which needs the ``period`` [s] for its filter), ``fel`` the
+    schedule ``update`` names."""
+    if learning.method == "ilc":
+        from fel.ilc import IlcLearner  # fel.ilc builds on this module
+
+        return IlcLearner(learning.ilc, projection, period, learning.skip_cycles, n_seeds, cycles)
     rule = FeedbackErrorLearner(learning.step, learn_dofs, projection)
     return SCHEDULES[learning.update](rule, learning.skip_cycles, n_seeds, cycles)

@@ -8,14 +8,16 @@ end, so an interrupted or failed run leaves nothing half-written behind.
     feedback_per_cycle [N m] (mean over each cycle of the summed absolute learning error; null after a divergence),
     diverged, diverged_cycle (null if not), divergence_reason,
     first_cycle_feedback, last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
-    target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets).
+    target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets),
+    and from the command line fel_version, config_file, overrides and method (``learning.method``: fel or ilc).
 
 ``rollouts.npz`` arrays (S saved seeds, C saved cycles, N steps per cycle):
     seeds (S,), cycles (S, C), t (S, C, N) [s], q, q_desired (S, C, N, nq), v (S, C, N, nv),
     q_d (S, C, N, n_dof) the primitives' forward trajectory with primitive_names (n_dof,),
     u_ff, u_fb, error (S, C, N, nv) [N m], joint_names (nq,), feedback_per_cycle (S, cycles),
     theta_initial, theta_final (S, n_dof, n_basis) the primitive weights before and after learning,
-    step_sizes (S, cycles) the step alpha_h of each cycle's update (0: no update).
+    step_sizes (S, cycles) the step alpha_h of each cycle's update (0: no update; ILC: its gain),
+    ilc_torque (S, N, nv) [N m] with ``learning.method: ilc`` only: the learned torque of the last cycle.
 """
 
 from __future__ import annotations

@@ -139,7 +139,8 @@ class ExperimentBase(abc.ABC):
         theta = np.stack([w for w, _ in initial])
         g = np.stack([b for _, b in initial])
         theta_initial = theta.copy()
-        learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles)
+        learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles,
+                                self.period)
         status = SeedStatus(seeds)
         rollout = self._start(theta, g, status, learner, cycles)
         feedback = np.full((len(seeds), cycles), np.nan)
@@ -165,6 +166,9 @@ class ExperimentBase(abc.ABC):
             if progress is not None:
                 progress(cycle)
         extras = self._extras(rollout, feedback, status, cycles)
+        learned_torque = learner.feedforward_offset()
+        if learned_torque is not None:  # a torque learner (ILC): its torque of the last cycle, for rollouts.npz
+            extras.rollouts_per_seed["ilc_torque"] = learned_torque
         target_error[~status.active] = np.nan
         return RunResult(seeds=list(seeds), cycles=cycles, period=self.period, dt=self.dt,
                          feedback_per_cycle=feedback, diverged=~status.active, diverged_cycle=status.stopped_cycle,

@@ -23,7 +23,7 @@ from fel.experiment.divergence import DivergenceCheck
 from fel.experiment.plant import BatchPlant
 from fel.experiment.result import SavedCycle
 from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
-from fel.learner import CycleOutcome, Learner, StepSignal
+from fel.learner import CycleModel, CycleOutcome, Learner, StepSignal
 from fel.feedforward import midpoint, primitive_step, torque_sensitivity
 from fel.primitive import PrimitiveState, Trajectory
 from fel.validation import check_gains, check_roles, nominal_configuration
@@ -157,7 +157,24 @@ class FixedBaseExperiment(ExperimentBase):
         learn_joints = law.joints[self.learn_dofs]
         feed = desired.feed
         return CycleOutcome(feedback=feedback, error=error,
-                            jacobian=lambda: self._torque_sensitivity(*feed, learn_joints))
+                            jacobian=lambda: self._torque_sensitivity(*feed, learn_joints),
+                            cycle_model=lambda: self._cycle_model(rollout, torque))
+
+    def _cycle_model(self, rollout: FixedBaseRollout, torque: np.ndarray) -> CycleModel:
+        """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.ilc`): the
+        plant's hold intervals (:meth:`BatchPlant.linearization`) closed by ``u_fb = base - K (q, v)``, whose change
+        ``-K dx`` through the actuators and the error mask is the change of the learning error. Stopped seeds are
+        linearized at their parking state."""
+        law, active = self.law, rollout.status.active[:, None, None]
+        q = np.where(active, rollout.q_log, rollout.q0[:, None])
+        v = np.where(active, rollout.v_log, rollout.v0[:, None])
+        plant_a, plant_b = rollout.plant.linearization(q, v, np.where(active, torque, 0.0), self.dt,
+                                                       self.config.control.substeps)
+        gain = np.hstack(law.gains())  # K (n_roles, 2nv)
+        transition = plant_a - plant_b @ (law.actuation @ gain)
+        output = -law.actuation @ (law.error_mask[:, None] * gain)
+        drift = np.concatenate([rollout.q - q[:, 0], rollout.v - v[:, 0]], axis=1) * active[:, 0]
+        return CycleModel(transition=transition, input=plant_b, output=output, drift=drift)
 
     def _save_cycle(self, rollout: FixedBaseRollout, cycle) -> SavedCycle:
         n_steps, desired = self.steps_per_cycle, rollout.desired

@@ -68,3 +68,33 @@ class BatchPlant:
         out = np.zeros((nv, q2.shape[0]), order="F")
         pin.rneaInParallel(self.THREADS, self._pool, q2.T, v2.T, a2.T, out)
         return out.T.reshape(shape)
+
+    def linearization(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float, substeps: int
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """The hold interval's motion linearized about ``(q, v, tau)`` (..., nv): ``(A, B)``, (..., 2nv, 2nv) and
+        (..., 2nv, nv), with ``d(q, v)_{k+1} = A d(q, v)_k + B dtau_k``.
+
+        The continuous Jacobians ``J = [[0, I], [da/dq, da/dv]]``, ``[0; M^-1]`` (Pinocchio's ABA derivatives) are
+        frozen at the interval's start and stepped as :meth:`step` steps: ``substeps`` RK4 steps, which on a linear
+        system with a held input are the 4th-order Taylor series of the exponential of ``[[J, Bc], [0, 0]] h``.
+        """
+        nv = self.robot.nv
+        shape = q.shape[:-1]
+        fq, fv, ft = (np.ascontiguousarray(x.reshape(-1, nv)) for x in (q, v, tau))
+        n = 2 * nv
+        augmented = np.zeros((fq.shape[0], n + nv, n + nv))
+        augmented[:, :nv, nv:n] = np.eye(nv)
+        model, data = self.robot.model, self.robot.data
+        for i in range(fq.shape[0]):
+            da_dq, da_dv, minv = pin.computeABADerivatives(model, data, fq[i], fv[i], ft[i])
+            augmented[i, nv:n, :nv] = da_dq
+            augmented[i, nv:n, nv:n] = da_dv
+            augmented[i, nv:n, n:] = minv
+        z = augmented * (dt / substeps)
+        step = np.eye(n + nv) + z
+        term = z
+        for order in (2, 3, 4):
+            term = term @ z / order
+            step = step + term
+        whole = np.linalg.matrix_power(step, substeps) if substeps > 1 else step
+        return whole[:, :n, :n].reshape(shape + (n, n)), whole[:, :n, n:].reshape(shape + (n, nv))
