@@ -20,7 +20,8 @@ The update, once per learning cycle (the first ``learning.skip_cycles`` cycles a
 closed loop is, per step k, with state ``x = (q, v)`` (:class:`fel.learner.CycleModel`, built by the experiment from
 Pinocchio's ABA derivatives and the PD law ``u_fb = base - K x``)::
 
-    dx(k+1) = A_k dx(k) + B_k U dw(k)        A_k = A_plant,k - B_k B K       [A: 1, B_k: (rad, rad/s) per N m]
+    dx(k+1) = A_k dx(k) + B_k U dw(k)        A_k = A_plant,k - B_k B K       [A_k: state to state;
+                                                                              B_k: (rad, rad/s) per N m]
     deps(k) = U^T C dx(k)                    C = -B diag(mask) K             [N m per (rad, rad/s)]
 
 A torque held over step k first shows in the feedback at step k + 1: this one-step relative degree is the "lead" the
@@ -50,17 +51,19 @@ right. ``lambda`` keeps the step small where G is small (high frequencies, where
 
 **The classic law (``ilc.model: identity``).** ``L eps(k) = eps(k + lead)`` (indices modulo N, ``ilc.lead`` steps):
 ``w += gain * u_fb`` advanced by ``lead`` steps, the inverse of ``G ~ -I`` with the delay compensated by hand.
-The error's harmonic ``m`` then contracts by ``|1 - gain G_m e^{i 2 pi m lead / N}|`` per cycle, which is near 0 for
-slow harmonics and near 1 (no learning) where the feedback does not respond.
+The error's harmonic ``m`` then changes by the factor ``|1 + gain G_m e^{i 2 pi m lead / N}|`` per cycle (G_m the
+periodic closed loop's response at that harmonic, ``~ -1`` for slow ones): near ``1 - gain`` for slow harmonics,
+near 1 (no learning) where the feedback does not respond, and above 1 (divergence) where the lead does not match
+the loop's phase lag. Hence the gain and the lead are per robot (docs/method.md measures it).
 
 **The filter Q.** A zero-phase low-pass over the periodic cycle: the harmonics ``m`` of ``w`` with ``m / T`` above
 ``ilc.cutoff_hz`` [Hz] are removed (DFT over the N samples, no phase shift, no start or end effect). It keeps the
 learned torque from chasing what the model gets wrong at high frequency; the error content above the cutoff is
 left to the feedback. ``cutoff_hz: null`` keeps every harmonic.
 
-What ILC does not do: it learns nothing that carries over to another robot, gain or tempo. Its torque is the
-residual of this robot's feedforward along this cycle, where FEL's ``theta`` is a plan whose inverse dynamics fits
-any mass (docs/method.md, "ILC, the baseline").
+What ILC does not do: learn anything that carries over to another robot. Its torque is the residual of this
+robot's feedforward along this cycle, where FEL's ``theta`` is a plan whose inverse dynamics fits any mass
+(docs/method.md, "ILC, the baseline", measures both on the heavy arm).
 """
 
 from __future__ import annotations
@@ -119,7 +122,10 @@ def lifted_step(gmap: np.ndarray, error: np.ndarray, regularization: float) -> n
     size = gmap.shape[-1]
     normal = np.swapaxes(gmap, 1, 2) @ gmap + regularization * np.eye(size)
     rhs = np.einsum("smc,sm->sc", gmap, error)
-    return -np.linalg.solve(normal, rhs[..., None])[..., 0]
+    try:
+        return -np.linalg.solve(normal, rhs[..., None])[..., 0]
+    except np.linalg.LinAlgError:  # lambda = 0 and a singular G: the least-squares step of least norm
+        return -np.einsum("smc,sc->sm", np.linalg.pinv(normal), rhs)
 
 
 def lowpass(signal: np.ndarray, period: float, cutoff_hz: float | None) -> np.ndarray:
