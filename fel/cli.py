@@ -125,7 +125,8 @@ def command_run(args) -> int:
         raise
     path = write_run_folder(result, config, folder, experiment=experiment, wall_s=timer.seconds,
                             viewer_html=not args.no_viewer_html,
-                            metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides)))
+                            metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides),
+                                          method=config.learning.method))
     summary = summarize(result, timer.seconds)
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "

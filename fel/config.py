@@ -26,6 +26,8 @@ UPDATE_MODES = ("per_cycle", "online")
 STEP_RULES = ("gauss_newton", "normalized", "constant")
 GRADIENTS = ("mass_matrix", "full")
 FEEDFORWARD_POINTS = ("sample", "midpoint")
+METHODS = ("fel", "ilc")
+ILC_MODELS = ("lifted", "identity")
 
 
 @dataclass(frozen=True)
@@ -127,6 +129,18 @@ class StepConfig:
 
 
 @dataclass(frozen=True)
+class IlcConfig:
+    """Iterative learning control of a feedforward torque per phase sample (``learning.method: ilc``, see
+    :mod:`fel.ilc`): ``w_{j+1} = Q[w_j + gain * L e_j]``."""
+
+    model: str = "lifted"  # L: "lifted" (Tikhonov-regularized inverse of the linearized cycle) or "identity"
+    gain: float = 1.0  # [1] the fraction of the model's correction applied per cycle
+    regularization: float = 0.1  # [1] Tikhonov weight (lifted; the lifted map is torque to torque)
+    lead: int = 1  # [control steps] the phase lead of e (identity)
+    cutoff_hz: float | None = 20.0  # [Hz] Q: harmonics of the cycle above this are removed; None: no filter
+
+
+@dataclass(frozen=True)
 class LearningConfig:
     error: str = "stabilizing"
     update: str = "per_cycle"
@@ -134,6 +148,8 @@ class LearningConfig:
     skip_cycles: int = 1
     step: StepConfig = field(default_factory=StepConfig)
     target_weight: float = 0.01  # w_j / Kp_j of the prior on the forward trajectory's stabilized coordinates [1]
+    method: str = "fel"  # "fel": feedback error learning of theta; "ilc": a learned feedforward torque (fel.ilc)
+    ilc: IlcConfig = field(default_factory=IlcConfig)
 
 
 @dataclass(frozen=True)
@@ -320,6 +336,14 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     if learning.skip_cycles >= run.cycles:
         raise reader.error("learning.skip_cycles", f"{learning.skip_cycles} skipped cycles leave none of the "
                                                    f"{run.cycles} cycles to learn in", "lower it or run more cycles")
+    if learning.method == "ilc" and top.get("walker") is not None:
+        raise reader.error("learning.method", "ILC is implemented for fixed-base robots only: the walker's plant "
+                                              "(stance switches, actuator map) adds no learned feedforward torque and "
+                                              "has no linearization of its cycle yet",
+                           "use 'method: fel' for a walker")
+    if learning.method == "ilc" and learning.update != "per_cycle":
+        raise reader.error("learning.update", "ILC updates its torque once per cycle, from the whole cycle",
+                           "remove 'update' or set 'update: per_cycle' with 'method: ilc'")
     walker = None
     if top.get("walker") is not None:
         from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
@@ -368,7 +392,7 @@ def _parse_control(reader: Reader, raw: Any) -> ControlConfig:
 
 def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
     learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step",
-                                                 "target_weight"))
+                                                 "target_weight", "method", "ilc"))
     step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles",
                                                                        "damping", "max_change", "undo"))
     step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "gauss_newton"),
@@ -380,6 +404,7 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
                       max_change=reader.number(step_raw, "max_change", "learning.step", 0.2, positive=True,
                                                allow_none=True),
                       undo=reader.boolean(step_raw, "undo", "learning.step", False))
+    method = reader.choice(learn_raw, "method", "learning", METHODS, "fel")
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")
@@ -390,7 +415,19 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
         skip_cycles=reader.integer(learn_raw, "skip_cycles", "learning", 1, minimum=0),
         step=step,
         target_weight=reader.number(learn_raw, "target_weight", "learning", 0.01, nonnegative=True),
+        method=method,
+        ilc=_parse_ilc(reader, learn_raw.get("ilc")),
     )
+
+
+def _parse_ilc(reader: Reader, raw: Any) -> IlcConfig:
+    key = "learning.ilc"
+    ilc_raw = reader.mapping(raw, key, ("model", "gain", "regularization", "lead", "cutoff_hz"))
+    return IlcConfig(model=reader.choice(ilc_raw, "model", key, ILC_MODELS, "lifted"),
+                     gain=reader.number(ilc_raw, "gain", key, 1.0, positive=True),
+                     regularization=reader.number(ilc_raw, "regularization", key, 0.1, nonnegative=True),
+                     lead=reader.integer(ilc_raw, "lead", key, 1, minimum=0),
+                     cutoff_hz=reader.number(ilc_raw, "cutoff_hz", key, 20.0, positive=True, allow_none=True))
 
 
 def _parse_run(reader: Reader, raw: Any) -> RunConfig:

@@ -72,6 +72,23 @@ class StepSignal:
 
 
 @dataclass
+class CycleModel:
+    """A cycle's closed loop linearized about its measured motion, per control step k (state x = (q, v), n = 2 nv)::
+
+        dx_{k+1} = A_k dx_k + B_k du_k        du_k: a torque (nv,) [N m] added to u_ff and held over step k
+        de_k     = C dx_k                     de_k: the change of the learning error (nv,) [N m]
+
+    transition A (S, N, n, n) (the feedback law included), input B (S, N, n, nv), output C (nv, n); drift
+    (S, n): ``x(N) - x(0)`` of the measured cycle (zero in periodic steady state), or None.
+    """
+
+    transition: np.ndarray
+    input: np.ndarray
+    output: np.ndarray
+    drift: np.ndarray | None = None
+
+
+@dataclass
 class CycleOutcome:
     """A cycle's learning signal: feedback (S,) [N m] (NaN for a seed stopped before the cycle), error e (S, N, nv)
     [N m], and ``jacobian()`` giving J (S, N, nv, n_learn, n_basis) if the learner asks for it.
@@ -82,6 +99,7 @@ class CycleOutcome:
         target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
             of the forward trajectory against their targets [rad] over the cycle's M samples.
         dq_dtheta: (N, n_basis) the primitive's ``dq_d/dtheta`` over the cycle (shared by every DoF).
+        cycle_model: gives the cycle's :class:`CycleModel` (a model-inverse ILC, :mod:`fel.ilc`).
     """
 
     feedback: np.ndarray
@@ -90,6 +108,7 @@ class CycleOutcome:
     closed_loop: Callable[[], Any] | None = None
     target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
     dq_dtheta: np.ndarray | None = None  # (N, n_basis) dq_d/dtheta over the cycle, to bound a step's change of q_d
+    cycle_model: Callable[[], CycleModel] | None = None
 
 
 class FeedbackErrorLearner:

@@ -142,7 +142,7 @@ class ExperimentBase(abc.ABC):
         g = np.stack([b for _, b in initial])
         theta_initial = theta.copy()
         learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles,
-                                self.target_stiffness())
+                                self.target_stiffness(), self.period)
         status = SeedStatus(seeds)
         rollout = self._start(theta, g, status, learner, cycles)
         feedback = np.full((len(seeds), cycles), np.nan)
@@ -171,6 +171,9 @@ class ExperimentBase(abc.ABC):
             if progress is not None:
                 progress(cycle)
         extras = self._extras(rollout, feedback, status, cycles)
+        learned_torque = learner.feedforward_offset()
+        if learned_torque is not None:  # a torque learner (ILC): what it learned, for the run folder
+            extras.rollouts_per_seed["ilc_torque"] = learned_torque
         target_error[~status.active] = np.nan
         return RunResult(seeds=list(seeds), cycles=cycles, period=self.period, dt=self.dt,
                          feedback_per_cycle=feedback, diverged=~status.active, diverged_cycle=status.stopped_cycle,
