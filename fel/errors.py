@@ -42,6 +42,10 @@ class RobotModelError(FelError):
     """A URDF cannot be loaded or does not fit what the experiment needs."""
 
 
+class WalkerModelError(RobotModelError, ValueError):
+    """A walker's model does not fit the pinned-stance walker: not planar, a missing foot frame, ``nq != nv``."""
+
+
 def did_you_mean(name: str, options: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest option, or an empty string."""
     close = difflib.get_close_matches(name, list(options), n=1)

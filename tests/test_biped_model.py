@@ -40,7 +40,7 @@ import pinocchio as pin
 import pytest
 import yourdfpy
 
-from fel.walker.contact import BipedLayout, PointContact, absolute_angle_jacobian
+from fel.walker.contact import PointContact
 from tests.support.closed_forms import (
     L_TORSO,
     L_TORSO_COM,
@@ -48,6 +48,7 @@ from tests.support.closed_forms import (
     M_LEG,
     M_TORSO,
     R_LEG,
+    biped_pinned,
     closed_form_C_dq,
     closed_form_G,
     closed_form_M,
@@ -158,8 +159,7 @@ def test_pinned_mass_matrix_and_bias_match_closed_form(model, stance):
 def test_pinned_accelerations_match_closed_form(model, stance, solver):
     """Floating model + stance-foot contact constraint, hip torques and an ankle torque, against the closed form."""
     contact = PointContact(model, f"{stance}_foot", solver=solver)
-    layout = BipedLayout.from_model(model)
-    A = absolute_angle_jacobian(layout, stance)
+    A = biped_pinned(model).angle_map(stance)
     st, sw = (3, 4) if stance == "left" else (4, 3)
     for th, thd, rng in random_pinned_states(30, seed=4):
         q, v, _, _ = floating_state(th, thd, stance)

@@ -20,15 +20,14 @@ import pinocchio as pin
 import pytest
 
 from fel.walker.contact import (
-    BipedLayout,
     PointContact,
-    absolute_angles,
     foot_drift,
     foot_jacobian,
     foot_jacobian_and_drift,
     foot_position,
     foot_velocity,
 )
+from tests.support.closed_forms import biped_pinned
 
 URDF = "robots/planar_biped.urdf"
 M_LEG, M_HIP, M_TORSO = 15.0, 10.0, 40.0  # [kg], as stated in the URDF header
@@ -150,9 +149,10 @@ def test_foot_kinematics_match_closed_form(model, leg):
 
 @pytest.mark.parametrize("stance", LEGS)
 def test_absolute_angles_from_geometry(model, stance):
-    """Angles from the atan2 of the link vectors (lower end to upper end) measured on Pinocchio's frames."""
+    """The walker's absolute angles (PinnedStance.angle_map) against the atan2 of the link vectors (lower end to upper
+    end) measured on Pinocchio's frames."""
     swing = "right" if stance == "left" else "left"
-    layout = BipedLayout.from_model(model)
+    angle_map = biped_pinned(model).angle_map(stance)
     data = model.createData()
     rng = np.random.default_rng(11)
     for _ in range(20):
@@ -169,7 +169,7 @@ def test_absolute_angles_from_geometry(model, stance):
             from_vertical(f"{swing}_foot", "hip"),
             from_vertical("hip", "torso_top"),
         ]
-        np.testing.assert_allclose(absolute_angles(layout, q, stance), expected, atol=1e-12)
+        np.testing.assert_allclose(angle_map @ q, expected, atol=1e-12)
 
 
 # ---------------------------------------------------------------- constrained dynamics
@@ -300,7 +300,7 @@ def test_passive_pinned_walker_conserves_energy_rk4(model):
     assert worst < 1e-7
     foot, foot_vel, _ = foot_kinematics(x[:5], x[5:], None, "left")
     assert np.max(np.abs(foot)) < 1e-10 and np.max(np.abs(foot_vel)) < 1e-10
-    assert abs(absolute_angles(BipedLayout.from_model(model), x[:5], "left")[2] - th3) > 1.0  # it really moved
+    assert abs((biped_pinned(model).angle_map("left") @ x[:5])[2] - th3) > 1.0  # it really moved
 
 
 # ---------------------------------------------------------------- errors
@@ -318,11 +318,6 @@ def test_wrong_shape_is_reported(model):
     contact = PointContact(model, "left_foot", solver="kkt")
     with pytest.raises(ValueError, match=r"Expected tau with shape \(5,\), got shape \(2,\)"):
         contact.dynamics(np.zeros(5), np.zeros(5), np.zeros(2))
-
-
-def test_unknown_stance_leg(model):
-    with pytest.raises(ValueError, match=r"Unknown leg 'middle'"):
-        absolute_angles(BipedLayout.from_model(model), np.zeros(5), "middle")
 
 
 def test_friction_ratio_infinite_without_normal_force():

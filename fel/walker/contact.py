@@ -21,14 +21,13 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from fel.errors import WalkerModelError
+
 __all__ = [
     "SOLVERS",
-    "BipedLayout",
     "ContactSolution",
     "ImpactSolution",
     "PointContact",
-    "absolute_angle_jacobian",
-    "absolute_angles",
     "foot_drift",
     "foot_jacobian",
     "foot_jacobian_and_drift",
@@ -47,8 +46,7 @@ LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 #   rank).
 # "proximal": pin.constraintDynamics with a CONTACT_3D RigidConstraintModel. On a planar model its y row is empty, so
 #   the problem is rank-deficient: the default ProximalSettings() returns NaN, the settings below converge in ~4
-#   iterations to the "kkt" answer within ~1e-12. Measured per dynamics call (Python glue included): kkt ~30 us,
-#   proximal ~20 us; impact ~12 us.
+#   iterations to the "kkt" answer within ~1e-12.
 # Impacts use pin.impulseDynamics with the 2-row Jacobian for both solvers: its constraint-model overload does not
 #   iterate in pin 4.1.0 (iter 0) and is off by O(mu) (2.4e-6 in velocity at mu = 1e-8).
 SOLVERS = ("kkt", "proximal")
@@ -56,8 +54,6 @@ PROXIMAL_ACCURACY = 1e-12  # absolute accuracy of the proximal iterations
 PROXIMAL_MU = 1e-8  # proximal regularization
 PROXIMAL_MAX_ITER = 50
 
-STANCE_LEGS = ("left", "right")
-JOINT_NAMES = ("base_x", "base_z", "base_pitch", "left_hip", "right_hip")
 
 
 def _check_vector(name: str, x, size: int) -> np.ndarray:
@@ -68,12 +64,12 @@ def _check_vector(name: str, x, size: int) -> np.ndarray:
 
 
 def frame_id(model: pin.Model, name: str) -> int:
-    """Index of the frame called `name`; raises ValueError listing close matches (Pinocchio returns nframes)."""
+    """Index of the frame called `name`; raises WalkerModelError listing close matches (Pinocchio returns nframes)."""
     names = [f.name for f in model.frames]
     if name not in names:
         close = difflib.get_close_matches(name, names, n=3)
         hint = f" Did you mean {close}?" if close else ""
-        raise ValueError(f"Frame {name!r} not in model {model.name!r}.{hint} Valid frames: {names}")
+        raise WalkerModelError(f"Frame {name!r} not in model {model.name!r}.{hint} Valid frames: {names}")
     return model.getFrameId(name)
 
 
@@ -112,58 +108,6 @@ def foot_jacobian_and_drift(
     J = pin.getFrameJacobian(model, data, foot_id, LWA)[PLANE, :].copy()
     drift = pin.getFrameClassicalAcceleration(model, data, foot_id, LWA).linear[PLANE].copy()
     return J, drift
-
-
-@dataclass(frozen=True)
-class BipedLayout:
-    """Indices of the biped's joints in q and v (nq == nv), read from the model by joint name."""
-
-    base_x: int
-    base_z: int
-    base_pitch: int
-    left_hip: int
-    right_hip: int
-    nv: int
-
-    @classmethod
-    def from_model(cls, model: pin.Model) -> BipedLayout:
-        names = list(model.names)
-        missing = [n for n in JOINT_NAMES if n not in names]
-        if missing:
-            raise ValueError(f"Model {model.name!r} lacks joints {missing}; it has {names[1:]}")
-        if model.nq != model.nv:
-            raise ValueError(f"Expected nq == nv for the planar biped, got nq={model.nq}, nv={model.nv}")
-        idx = {n: model.joints[model.getJointId(n)].idx_v for n in JOINT_NAMES}
-        return cls(nv=model.nv, **idx)
-
-    def hip_index(self, leg: str) -> int:
-        """Index in q of the hip joint of `leg` ('left' or 'right')."""
-        _check_leg(leg)
-        return self.left_hip if leg == "left" else self.right_hip
-
-
-def _check_leg(leg: str) -> None:
-    if leg not in STANCE_LEGS:
-        raise ValueError(f"Unknown leg {leg!r}; valid legs: {list(STANCE_LEGS)}")
-
-
-def absolute_angle_jacobian(layout: BipedLayout, stance: str) -> np.ndarray:
-    """Constant matrix A (3, nv) with theta = A q, theta = (stance leg, swing leg, torso) absolute angles [rad].
-
-    theta_leg = base_pitch + hip of that leg, theta_torso = base_pitch. A is also d(theta)/dq and maps v to
-    d(theta)/dt.
-    """
-    swing = "right" if stance == "left" else "left"
-    A = np.zeros((3, layout.nv))
-    A[:, layout.base_pitch] = 1.0
-    A[0, layout.hip_index(stance)] = 1.0
-    A[1, layout.hip_index(swing)] = 1.0
-    return A
-
-
-def absolute_angles(layout: BipedLayout, q: np.ndarray, stance: str) -> np.ndarray:
-    """Absolute angles (stance leg, swing leg, torso) from the vertical [rad], shape (3,)."""
-    return absolute_angle_jacobian(layout, stance) @ _check_vector("q", q, layout.nv)
 
 
 @dataclass(frozen=True)
@@ -214,7 +158,8 @@ class PointContact:
             hint = f" Did you mean {close[0]!r}?" if close else ""
             raise ValueError(f"Unknown contact solver {solver!r}.{hint} Valid solvers: {list(SOLVERS)}")
         if model.nq != model.nv:
-            raise ValueError(f"PointContact needs nq == nv, got nq={model.nq}, nv={model.nv}")
+            raise WalkerModelError(f"PointContact needs nq == nv, got nq={model.nq}, nv={model.nv}: build the "
+                                   "floating base from prismatic and revolute joints (no 'continuous' or 'planar')")
         self.model = model
         self.data = model.createData()
         self.foot = foot

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from fel.errors import WalkerModelError
 from fel.walker.contact import LWA, PLANE, frame_id
 
 __all__ = ["PinnedInverseDynamics", "PinnedStance", "PinnedState"]
@@ -99,7 +100,7 @@ class PinnedStance:
         self._base_xz = np.array([self.base_x, self.base_z])
         self._rest = np.array([i for i in range(self.nv) if i not in (self.base_x, self.base_z)])
         if self.nv != 5 or len(self._rest) != 3:
-            raise ValueError(f"PinnedStance needs a planar walker with nv = 5 (x, z, pitch, two hips), "
+            raise WalkerModelError(f"PinnedStance needs a planar walker with nv = 5 (x, z, pitch, two hips), "
                              f"got nv = {self.nv}")
         self._rest_inverse = {}
         for stance in self.legs:
@@ -109,7 +110,7 @@ class PinnedStance:
         for leg in self.legs:
             jac = pin.computeFrameJacobian(model, self.data, q0, self.foot_ids[leg], LWA)[PLANE, :]
             if not np.allclose(jac[:, self._base_xz], np.eye(2), atol=1e-12):
-                raise ValueError("the base x and z joints must be prismatic along the world x and z axes "
+                raise WalkerModelError("the base x and z joints must be prismatic along the world x and z axes "
                                  f"(foot Jacobian columns {jac[:, self._base_xz].tolist()})")
 
     def other(self, leg: str) -> str:
@@ -126,13 +127,13 @@ class PinnedStance:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.foot_ids[leg]].translation[PLANE].copy()
 
-    def configuration(self, theta: np.ndarray, stance: str, foot: np.ndarray) -> np.ndarray:
-        """q = Q(th; p): the configuration with angles ``theta`` (3,) and the stance foot at ``foot`` (x, z) [m]."""
+    def configuration(self, th: np.ndarray, stance: str, foot: np.ndarray) -> np.ndarray:
+        """q = Q(th; p): the configuration with angles ``th`` (3,) and the stance foot at ``foot`` (x, z) [m]."""
         swing = self.other(stance)
         q = np.zeros(self.nv)
-        q[self.base_pitch] = theta[2]
-        q[self.hips[stance]] = theta[0] - theta[2]
-        q[self.hips[swing]] = theta[1] - theta[2]
+        q[self.base_pitch] = th[2]
+        q[self.hips[stance]] = th[0] - th[2]
+        q[self.hips[swing]] = th[1] - th[2]
         offset = self.foot_position(q, stance)  # foot relative to the hip (base x, z = 0)
         q[self.base_x] = foot[0] - offset[0]
         q[self.base_z] = foot[1] - offset[1]
@@ -155,29 +156,29 @@ class PinnedStance:
         phi, _ = self.velocity_map(q, stance)
         return phi @ (self._angle_maps[stance] @ v)
 
-    def state(self, theta: np.ndarray, theta_dot: np.ndarray, theta_ddot: np.ndarray, stance: str,
+    def state(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
               foot: np.ndarray) -> PinnedState:
         """The floating (q, v, a) that moves the angles as given with the stance foot pinned at ``foot``."""
-        q = self.configuration(theta, stance, foot)
+        q = self.configuration(th, stance, foot)
         model, data, foot_id = self.model, self.data, self.foot_ids[stance]
         pin.computeJointJacobians(model, data, q)
         jac = pin.getFrameJacobian(model, data, foot_id, LWA)[PLANE, :]
         phi = self._phi(jac, stance)
-        v = phi @ theta_dot
+        v = phi @ th_dot
         pin.forwardKinematics(model, data, q, v, np.zeros(self.nv))
         drift = pin.getFrameClassicalAcceleration(model, data, foot_id, LWA).linear[PLANE]
-        a = phi @ theta_ddot
+        a = phi @ th_ddot
         a[self._base_xz] -= drift
         return PinnedState(q=q, v=v, a=a, phi=phi, foot_jacobian=jac)
 
     # ---------------------------------------------------------------- dynamics
 
-    def inverse_dynamics(self, theta: np.ndarray, theta_dot: np.ndarray, theta_ddot: np.ndarray, stance: str,
+    def inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
                          foot: np.ndarray, column: int, full: bool = False) -> PinnedInverseDynamics:
         """``f`` and its derivatives with respect to angle ``column`` (1 = swing or 2 = torso; see the module doc).
 
         Args:
-            theta, theta_dot, theta_ddot: (3,) angles (stance, swing, torso) [rad, rad/s, rad/s^2].
+            th, th_dot, th_ddot: (3,) angles (stance, swing, torso) [rad, rad/s, rad/s^2].
             stance: the stance leg; foot: its pinned (x, z) [m].
             column: the angle the learned primitive drives.
             full: also the position and velocity derivatives (RNEA derivatives), else the mass-matrix term only.
@@ -185,7 +186,7 @@ class PinnedStance:
         if column == 0:
             raise ValueError("the stance column of df/dtheta has terms not implemented here (Phi moves with the "
                              "stance angle); learn the torso or the swing leg")
-        s = self.state(theta, theta_dot, theta_ddot, stance, foot)
+        s = self.state(th, th_dot, th_ddot, stance, foot)
         phi_t = s.phi.T
         direction = s.phi[:, column]
         model, data = self.model, self.data
@@ -202,9 +203,3 @@ class PinnedStance:
         mass = pin.crba(model, data, s.q)  # full symmetric from Python (see PINOCCHIO_NOTES)
         return PinnedInverseDynamics(torque=torque, d_acceleration=phi_t @ (mass @ direction), d_position=None,
                                      d_velocity=None)
-
-    def mass_matrix(self, theta: np.ndarray, stance: str) -> np.ndarray:
-        """The pinned walker's inertia matrix in absolute angles, Phi^T M Phi (3, 3) [kg m^2]."""
-        q = self.configuration(theta, stance, np.zeros(2))
-        phi, _ = self.velocity_map(q, stance)
-        return phi.T @ pin.crba(self.model, self.data, q) @ phi

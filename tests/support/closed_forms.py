@@ -80,3 +80,15 @@ def floating_state(th, thd, stance):
     a0 = np.zeros(5)
     a0[0], a0[1] = -r * np.sin(th1) * thd[0] ** 2, -r * np.cos(th1) * thd[0] ** 2
     return q, Phi @ thd, Phi, a0
+
+
+def biped_pinned(model):
+    """The production PinnedStance of robots/planar_biped.urdf, its joints found by name (nq == nv)."""
+    from fel.walker.pinned import PinnedStance
+
+    def index(name):
+        return model.joints[model.getJointId(name)].idx_v
+
+    base = (index("base_x"), index("base_z"), index("base_pitch"))
+    hips = {"left": index("left_hip"), "right": index("right_hip")}
+    return PinnedStance(model, base, hips, {"left": "left_foot", "right": "right_foot"})
