@@ -42,6 +42,6 @@ learning:
   step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
   target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
-  cycles: 500
+  cycles: 100          # the second-order rule is at 1e-4 of the first cycle by cycle 12 (docs/learning-speed.md)
   seeds: 20
   seed: 0

@@ -8,7 +8,8 @@
 #
 # Joint-angle targets, not a link's world angle: a world angle is a linear function of the joint angles only for a
 # planar chain, and the pan joint turns the plane of the lift, elbow and wrist_1 joints (fel refuses such a target).
-# 20 seeds x 500 cycles: last10/first at most 0.0026 (median 0.0006), see docs/add-your-robot.md.
+# 20 seeds: below 1 % of the first cycle's feedback by cycle 5 for every seed, wrists' forward trajectories within
+# 0.0007 rad of their targets (docs/learning-speed.md).
 name: ur5
 robot:
   urdf: example-robot-data:ur5_robot
@@ -67,6 +68,6 @@ learning:
   step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
   target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
-  cycles: 500
+  cycles: 100          # the second-order rule is at 1e-4 of the first cycle by cycle 12 (docs/learning-speed.md)
   seeds: 20
   seed: 0

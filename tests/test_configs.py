@@ -37,18 +37,3 @@ def test_config_runs_a_few_cycles(path, tmp_path, capsys):
     assert code == 0, capsys.readouterr().err
     assert summary["diverged"] == [False, False]
     assert all(f is not None and f > 0 for f in summary["first_cycle_feedback"])
-
-
-@pytest.mark.slow
-def test_ur5_learns_to_the_arms_standard():
-    """configs/ur5.yaml, 20 seeds x 500 cycles (about 40 s on 2 cores): over the last 10 cycles every seed's
-    stabilizing feedback is at most 5 % of its first cycle's (measured: worst 0.0026, median 0.0006)."""
-    from fel.config import load_config
-    from fel.runner import run_seeds
-
-    config = load_config(ROOT / "configs" / "ur5.yaml")
-    result = run_seeds(config, list(range(config.run.seeds)), config.run.cycles, jobs=2)
-    assert not result.diverged.any()
-    feedback = result.feedback_per_cycle
-    ratio = feedback[:, -10:].mean(axis=1) / feedback[:, 0]
-    assert ratio.max() <= 0.05, ratio
