@@ -288,3 +288,15 @@ def test_biped_acceptance_20_seeds(root):
     assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
     assert np.all(result.target_error <= 0.08), result.target_error.max()
     assert max(summary["last10_over_first2"]) <= 0.4
+
+
+def test_each_control_step_reports_the_stance_foot_to_a_live_viewer(root):
+    """on_step(q, q_desired, stance_foot): the walker names the foot in contact (an index into contact_frames), the
+    first-stance leg in the first half of each cycle and the other leg in the second (the live viewer's marker)."""
+    experiment = build_experiment(load_config(root / BIPED))
+    seen = []
+    experiment.run([0], 1, on_step=lambda q, q_desired, stance_foot: seen.append(int(stance_foot[0])))
+    half = experiment.steps_per_cycle // 2
+    first = experiment.legs.index(experiment.walker.first_stance)
+    assert seen == [first] * half + [1 - first] * half
+    assert experiment.contact_frames[first] == f"{experiment.walker.first_stance}_foot"
