@@ -68,21 +68,38 @@ def _load_and_validate(path: str, overrides: list[str]):
 
 
 def command_check(args) -> int:
-    from fel.validation import stable_kd_range
-
     config, experiment = _load_and_validate(args.config, args.overrides)
     print(f"{args.config}: ok ({len(config.joints)} joints: "
           + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
-    loops = experiment.loops
-    if loops:
-        dt = 1.0 / config.control.rate_hz
-        print(f"sampled PD loops at {config.control.rate_hz:g} Hz (nominal configuration):")
-        print(f"  {'joint':<22} {'inertia [kg m^2]':>17} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}")
-        for joint, loop in zip(config.joints, loops):
-            low, high = stable_kd_range(joint.kp, loop.inertia, dt)
-            print(f"  {joint.name:<22} {loop.inertia:>17.4g} {joint.kp:>9g} {joint.kd:>9g} "
-                  f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f}")
+    if experiment.loops:
+        _print_gain_report(experiment.gain_report, config)
     return EXIT_OK
+
+
+def _print_gain_report(report, config: ExperimentConfig) -> None:
+    """Each role's sampled PD loop alone at the nominal configuration, and all roles together (fel.validation)."""
+    from fel.validation import MARGIN_WARNING, stable_kd_range
+
+    dt = 1.0 / config.control.rate_hz
+    coupled = report.coupled
+    print(f"sampled PD loops at {config.control.rate_hz:g} Hz: each role alone (nominal configuration) and all "
+          f"roles together ({len(coupled.labels)} configurations: nominal and along the initial motion of seed "
+          f"{config.run.seed})")
+    print(f"  {'joint':<22} {'inertia [kg m^2]':>17} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}"
+          f" {'coupled kd range':>21} {'kd margin':>9}")
+    for j, (joint, loop) in enumerate(zip(config.joints, report.loops)):
+        low, high = stable_kd_range(joint.kp, loop.inertia, dt)
+        interval = coupled.gain_interval(j, "kd")
+        together = "-" if interval is None else f"({interval[0]:.3g}, {interval[1]:.4g})"
+        margin = "-" if interval is None or joint.kd == 0 else f"{interval[1] / joint.kd:.3g}"
+        print(f"  {joint.name:<22} {loop.inertia:>17.4g} {joint.kp:>9g} {joint.kd:>9g} "
+              f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f} {together:>21} {margin:>9}")
+    low_margin = " (LOW: see the warning)" if report.gain_margin < MARGIN_WARNING else ""
+    print("  (coupled kd range: each kd with the other gains fixed, at every configuration; kd margin: its upper "
+          "end / kd)")
+    print(f"all roles together: spectral radius {report.radius:.4f} (the largest, at {report.where}); "
+          f"gain margin {report.gain_margin:.3g}{low_margin}: every kp and kd may grow {report.gain_margin:.3g} "
+          f"times before the loop is unstable (warned below {MARGIN_WARNING:g})")
 
 
 def command_run(args) -> int:

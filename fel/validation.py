@@ -3,28 +3,57 @@
 1. Coverage: every movable joint of a fixed-base robot has a role, and every joint is actuated (URDF effort limit
    > 0): fel feeds the inverse dynamics ``u_ff = f(q_d, qd_d, qdd_d)`` to all joints, so a passive joint cannot be
    represented.
-2. Sampled-loop stability of each PD role at the control rate, from the mass matrix at the nominal configuration.
+2. Sampled-loop stability of all PD roles together at the control rate (the coupled check, which decides), with a
+   per-role estimate beside it (which explains).
 
-The stability estimate treats each role ``j`` as a unit double integrator: its feedback torque enters through the
-actuation column ``B_j`` and moves its coordinate ``y_j = C_j q`` with the effective inertia
-``m_j = 1 / (C M^-1 B)_jj`` [kg m^2] (the other joints free, which is what they are at the high frequencies where a
-sampled loop fails). The torque ``u_k = -Kp y_k - Kd ydot_k`` is held over each control period ``dt``, so the exact
-sampled system is ``x_{k+1} = (Phi - Gamma K) x_k`` with ``Phi = [[1, dt], [0, 1]]``, ``Gamma = [dt^2/2, dt] / m``,
-``K = [Kp, Kd]``. Its eigenvalues lie inside the unit circle exactly when ``Kp dt / 2 < Kd < 2 m / dt``
-(Jury's test on the characteristic polynomial). Gravity and velocity terms are left out: they matter at low
-frequencies, where the continuous-time gains decide.
+**Per-role estimate.** Each role ``j`` is treated as a unit double integrator: its feedback torque enters through
+the actuation column ``B_j`` and moves its coordinate ``y_j = C_j q`` with the effective inertia
+``m_j = 1 / (C M^-1 B)_jj`` [kg m^2] (the other joints free). The torque ``u_k = -Kp y_k - Kd ydot_k`` is held over
+each control period ``dt``, so the exact sampled system is ``x_{k+1} = (Phi - Gamma K) x_k`` with
+``Phi = [[1, dt], [0, 1]]``, ``Gamma = [dt^2/2, dt] / m``, ``K = [Kp, Kd]``. Its eigenvalues lie inside the unit
+circle exactly when ``Kp dt / 2 < Kd < 2 m / dt`` (Jury's test on the characteristic polynomial). It misses what the
+other roles' feedback does to joint ``j``: two coaxial joints under PD (the Panda's first and third) share one light
+mode whose damping is the sum of their ``Kd``, so each can pass alone while together they are unstable.
+
+**Coupled check.** The plant is linearized at rest about a configuration ``q``:
+``M(q) dqdd + G(q) dq = B du`` with ``G = dg/dq`` [N m/rad] the gravity stiffness (RNEA derivatives at ``v = a = 0``;
+velocity terms are left out, they are slow and vary along the motion). With ``x = (dq, dv)`` (2 nv,), the
+continuous plant is ``xdot = A x + B_c u``, ``A = [[0, I], [-M^-1 G, 0]]``, ``B_c = [[0], [M^-1 B]]``. Under the zero-
+order hold the plant is discretized exactly, ``expm([[A, B_c], [0, 0]] dt) = [[Phi, Gamma], [0, I]]``, and the
+feedback of every role is applied from the sampled state, ``u_k = -[Kp C, Kd C] x_k``, so the sampled closed loop is
+``x_{k+1} = (Phi - Gamma [Kp C, Kd C]) x_k`` (2 nv, 2 nv). Its spectral radius is computed at the nominal
+configuration (:func:`nominal_configuration`) and at ``MOTION_SAMPLES`` configurations evenly spaced over one cycle
+of the primitives' initial trajectories for seed ``run.seed`` (tracking joints on their ``q_d``, stabilized
+coordinates at their target). A radius >= 1 at any of them is refused: the error names the roles whose coordinates
+move most in the unstable mode (the eigenvector's ``C dq``), the stable range of the most involved role's gain with
+the others fixed (bisection), and the control rate at which the loop would be stable.
+
+**Gain margin.** The margin reported and warned about is the factor ``gamma`` by which every ``Kp`` and ``Kd``
+together may be multiplied before the sampled closed loop has an eigenvalue on the unit circle at one of the checked
+configurations (1 = at the edge). A factor means the same at every control rate, where the spectral radius does not:
+at 1000 Hz every well-damped loop has a radius near 1. A margin below ``MARGIN_WARNING`` is logged as a warning
+(``fel check`` and ``fel run`` print it): the learned motion leaves the initial one, and the model leaves out
+velocity terms, so a thin margin is not a safe one.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm
 
 from fel.config import ExperimentConfig
 from fel.errors import ConfigError
 from fel.feedback import FeedbackLaw, initial_plant_state
+from fel.primitive import RhythmicPrimitive
 from fel.robot import Robot
+
+log = logging.getLogger(__name__)
+
+MOTION_SAMPLES = 16  # configurations along one cycle of the initial motion, besides the nominal one
+MARGIN_WARNING = 1.5  # a gain margin below this is warned about [1]
 
 
 def check_roles(config: ExperimentConfig, robot: Robot) -> None:
@@ -104,22 +133,302 @@ def estimate_loops(law: FeedbackLaw, mass: np.ndarray, dt: float) -> list[LoopEs
     return estimates
 
 
-def check_gains(config: ExperimentConfig, law: FeedbackLaw, mass: np.ndarray) -> list[LoopEstimate]:
-    """Reject PD gains whose sampled loop is unstable at ``control.rate_hz``; return the estimates otherwise.
+# ---------------------------------------------------------------------------------------------- the coupled loop
+
+
+def operating_configurations(law: FeedbackLaw, primitive: RhythmicPrimitive, theta: np.ndarray, g: np.ndarray,
+                             nv: int, samples: int = MOTION_SAMPLES) -> tuple[tuple[str, ...], np.ndarray]:
+    """Where the coupled check linearizes: the nominal configuration and ``samples`` steps evenly spaced over one
+    cycle of the primitives' trajectories with weights ``theta`` (n_roles, n_basis) and baselines ``g`` (n_roles,)
+    [rad], settled onto their limit cycle. Tracking coordinates sit on ``q_d``, stabilized ones at their target.
+
+    Returns labels for messages (``"the nominal configuration"``, ``"the configuration at t = 0.25 s of the initial
+    cycle"``) and ``q`` (1 + samples, nv).
+    """
+    state = primitive.settle(theta[None], g[None])
+    trajectory = primitive.cycle(theta[None], g[None], state)
+    steps = np.unique(np.linspace(0, primitive.steps, samples, endpoint=False).astype(int))
+    q_d = np.concatenate([g[None], trajectory.q[0, steps]])
+    q, _ = initial_plant_state(law, q_d, np.zeros_like(q_d), nv)
+    labels = ("the nominal configuration",) + tuple(f"the configuration at t = {k * primitive.dt:.3g} s of the "
+                                                    "initial cycle" for k in steps)
+    return labels, q
+
+
+def zero_order_hold(mass: np.ndarray, stiffness: np.ndarray, actuation: np.ndarray, dt: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The exact sampled plant ``x_{k+1} = Phi x_k + Gamma u_k`` of ``M dqdd + G dq = B u``, ``x = (dq, dv)``, with
+    ``u`` held over ``dt`` [s]: ``expm([[A, B_c], [0, 0]] dt)``. ``mass``, ``stiffness`` (P, nv, nv) at P
+    configurations, ``actuation`` B (nv, n_roles). Returns ``Phi`` (P, 2 nv, 2 nv) and ``Gamma`` (P, 2 nv, n_roles).
+
+    With ``K = M^-1 G`` and ``X = -K dt^2`` the exponential has the blocks of a cosine and a sine:
+    ``Phi = [[Cs, Sn dt], [-K Sn dt, Cs]]``, ``Gamma = [[Sq dt^2], [Sn dt]] M^-1 B``, where ``Cs = sum X^n / (2n)!``,
+    ``Sn = sum X^n / (2n+1)!``, ``Sq = sum X^n / (2n+2)!``. For ``|X| <= 1`` (every robot at a usable rate) 12 terms
+    are exact to rounding; otherwise scipy's ``expm`` of the augmented matrix is used. (The series, not ``expm``,
+    because scipy's ``expm`` runs its Pade step through multi-threaded BLAS, which on a loaded 2-core machine took
+    23 ms for one 27 x 27 matrix against 0.5 ms single-threaded.)
+    """
+    n_points, nv = mass.shape[:2]
+    n_roles = actuation.shape[1]
+    stiff = np.linalg.solve(mass, stiffness)  # K
+    drive = np.linalg.solve(mass, np.broadcast_to(actuation, (n_points, nv, n_roles)))  # M^-1 B
+    x = -stiff * dt**2
+    if np.abs(x).sum(axis=2).max(initial=0.0) > 1.0:  # the infinity norm of X: the series would lose digits
+        size = 2 * nv + n_roles
+        augmented = np.zeros((n_points, size, size))
+        augmented[:, :nv, nv:2 * nv] = np.eye(nv)
+        augmented[:, nv:2 * nv, :nv] = -stiff
+        augmented[:, nv:2 * nv, 2 * nv:] = drive
+        transition = expm(augmented * dt)
+        return transition[:, :2 * nv, :2 * nv], transition[:, :2 * nv, 2 * nv:]
+    power = np.broadcast_to(np.eye(nv), x.shape).copy()
+    cosine, sine, square = np.zeros_like(x), np.zeros_like(x), np.zeros_like(x)
+    factorial = 1.0  # (2n)!
+    for n in range(12):
+        cosine += power / factorial
+        sine += power / (factorial * (2 * n + 1))
+        square += power / (factorial * (2 * n + 1) * (2 * n + 2))
+        factorial *= (2 * n + 1) * (2 * n + 2)
+        power = power @ x
+    phi = np.empty((n_points, 2 * nv, 2 * nv))
+    phi[:, :nv, :nv] = cosine
+    phi[:, :nv, nv:] = sine * dt
+    phi[:, nv:, :nv] = -stiff @ sine * dt
+    phi[:, nv:, nv:] = cosine
+    gamma = np.concatenate([square @ drive * dt**2, sine @ drive * dt], axis=1)
+    return phi, gamma
+
+
+@dataclass(frozen=True)
+class UnstableMode:
+    """The least stable eigenvalue ``z`` of the sampled closed loop over the checked configurations."""
+
+    radius: float  # |z| [1]
+    point: int  # index of the configuration
+    participation: np.ndarray  # (n_roles,) |C dq| of its eigenvector, the largest scaled to 1
+    sensitivity: np.ndarray  # (n_roles,) d radius / d ln kd_j at that configuration [1]: whose kd drives it
+
+
+class SampledLoop:
+    """The sampled closed loop of all PD roles at a set of configurations (see the module docstring).
+
+    Args:
+        mass, stiffness: ``M`` and ``G = dg/dq`` at each configuration, (P, nv, nv) [kg m^2], [N m/rad].
+        law: The feedback law (selection C, actuation B, the gains kp, kd).
+        dt: The control period [s].
+        labels: (P,) where each configuration comes from, for messages.
+    """
+
+    def __init__(self, mass: np.ndarray, stiffness: np.ndarray, law: FeedbackLaw, dt: float,
+                 labels: tuple[str, ...]):
+        self.mass, self.stiffness, self.law, self.dt, self.labels = mass, stiffness, law, float(dt), labels
+        self.phi, self.gamma = zero_order_hold(mass, stiffness, law.actuation, dt)
+
+    def at_rate(self, rate_hz: float) -> SampledLoop:
+        """The same loop sampled at another control rate."""
+        return SampledLoop(self.mass, self.stiffness, self.law, 1.0 / rate_hz, self.labels)
+
+    def closed_loop(self, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
+        """``Phi - Gamma [Kp C, Kd C]`` (P, 2 nv, 2 nv) for gains ``kp``, ``kd`` (n_roles,)."""
+        selection = self.law.selection
+        gain = np.hstack([kp[:, None] * selection, kd[:, None] * selection])
+        return self.phi - self.gamma @ gain
+
+    def radii(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None) -> np.ndarray:
+        """The spectral radius at each configuration (P,); the law's own gains by default."""
+        kp = self.law.kp if kp is None else kp
+        kd = self.law.kd if kd is None else kd
+        return np.abs(np.linalg.eigvals(self.closed_loop(kp, kd))).max(axis=1)
+
+    def stable(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None) -> bool:
+        return bool(self.radii(kp, kd).max() < 1.0)
+
+    def mode(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None) -> UnstableMode:
+        """The eigenvalue of largest modulus over all configurations, and which roles its eigenvector moves."""
+        kp = self.law.kp if kp is None else kp
+        kd = self.law.kd if kd is None else kd
+        radii = self.radii(kp, kd)
+        point = int(np.argmax(radii >= radii.max() * (1 - 1e-9)))  # ties (gravity-only modes): the first
+        values, vectors = np.linalg.eig(self.closed_loop(kp, kd)[point])
+        k = int(np.argmax(np.abs(values)))
+        nv = self.mass.shape[1]
+        moved = np.abs(self.law.selection @ vectors[:nv, k])
+        step = 0.01  # a forward difference of 1 % in each kd
+        sensitivity = np.empty(len(kd))
+        for j in range(len(kd)):
+            raised = kd.copy()
+            raised[j] *= 1.0 + step
+            closed = self.phi[point] - self.gamma[point] @ np.hstack([kp[:, None] * self.law.selection,
+                                                                      raised[:, None] * self.law.selection])
+            sensitivity[j] = (np.abs(np.linalg.eigvals(closed)).max() - np.abs(values[k])) / np.log1p(step)
+        return UnstableMode(radius=float(np.abs(values[k])), point=point, participation=moved / moved.max(),
+                            sensitivity=sensitivity)
+
+    def gain_interval(self, role: int, gain: str) -> tuple[float, float] | None:
+        """The stable range ``(low, high)`` of one role's ``gain`` (``"kp"`` or ``"kd"``) with every other gain
+        fixed: the stable interval that holds the current value, or else the one nearest to it (``high`` may be
+        inf, ``low`` 0). ``None`` if no value of that gain is stable. Searched: 0, the current value, and 57 values
+        from ``1e-4 s`` to ``8 s``, ``s`` the per-role bound ``2 m_j / dt`` for kd and the current value for kp,
+        then bisection on the edges."""
+        kp, kd = self.law.kp.copy(), self.law.kd.copy()
+        current = float((kp if gain == "kp" else kd)[role])
+        scale = current
+        if gain == "kd":
+            inertia = 1.0 / (self.law.selection[role] @ np.linalg.solve(self.mass[0], self.law.actuation[:, role]))
+            scale = 2.0 * inertia / self.dt if np.isfinite(inertia) and inertia > 0 else current
+        scale = scale if scale > 0 else 1.0
+
+        def is_stable(value: float) -> bool:
+            (kp if gain == "kp" else kd)[role] = value
+            return self.stable(kp, kd)
+
+        grid = np.unique(np.concatenate([[0.0, current], scale * np.geomspace(1e-4, 8.0, 57)]))
+        flags = np.array([is_stable(v) for v in grid])
+        if not flags.any():
+            return None
+        here = int(np.searchsorted(grid, current))
+        stable_at = np.flatnonzero(flags)
+        tiny = 1e-6 * scale
+        first = here if flags[here] else \
+            stable_at[np.argmin(np.abs(np.log(grid[stable_at] + tiny) - np.log(current + tiny)))]
+        low_index = first
+        while low_index > 0 and flags[low_index - 1]:
+            low_index -= 1
+        high_index = first
+        while high_index < len(grid) - 1 and flags[high_index + 1]:
+            high_index += 1
+        low = 0.0 if low_index == 0 else _edge(is_stable, grid[low_index - 1], grid[low_index])
+        high = np.inf if high_index == len(grid) - 1 else _edge(is_stable, grid[high_index + 1], grid[high_index])
+        return low, high
+
+    def gain_margin(self, limit: float = 1e3) -> float:
+        """The factor by which all gains together may grow before the loop is unstable somewhere (module
+        docstring); ``inf`` if it stays stable up to ``limit``. Assumes the current gains are stable."""
+        kp, kd = self.law.kp, self.law.kd
+
+        def is_stable(factor: float) -> bool:
+            return self.stable(factor * kp, factor * kd)
+
+        factor = 1.0
+        while factor < limit:
+            if not is_stable(1.1 * factor):
+                return _edge(is_stable, 1.1 * factor, factor)
+            factor *= 1.1
+        return np.inf
+
+    def rate_needed(self, rate_hz: float, limit: float = 100.0) -> float | None:
+        """The lowest control rate above ``rate_hz`` [Hz] (up to ``limit`` times it) at which the loop is stable
+        with the current gains, or ``None``."""
+
+        def is_stable(rate: float) -> bool:
+            return self.at_rate(rate).stable()
+
+        rate = rate_hz
+        while rate < limit * rate_hz:
+            if is_stable(1.25 * rate):
+                return _edge(is_stable, rate, 1.25 * rate, iterations=16)
+            rate *= 1.25
+        return None
+
+
+def _edge(is_stable, unstable: float, stable: float, iterations: int = 30) -> float:
+    """Bisection for the boundary between an unstable and a stable value (returns the stable side)."""
+    for _ in range(iterations):
+        middle = 0.5 * (unstable + stable)
+        if is_stable(middle):
+            stable = middle
+        else:
+            unstable = middle
+    return stable
+
+
+def sampled_loop(law: FeedbackLaw, robot: Robot, configurations: np.ndarray, dt: float,
+                 labels: tuple[str, ...]) -> SampledLoop:
+    """The coupled sampled loop linearized at ``configurations`` (P, nv): ``M`` and ``G = dg/dq`` from the
+    robot's RNEA derivatives at rest."""
+    zero = np.zeros_like(configurations)
+    stiffness, _, mass = robot.inverse_dynamics_derivatives(configurations, zero, zero)
+    return SampledLoop(mass, stiffness, law, dt, labels)
+
+
+# ---------------------------------------------------------------------------------------------------------- the check
+
+
+@dataclass(frozen=True)
+class GainReport:
+    """What the gain check found: the per-role estimates and the coupled sampled loop.
+
+    loops: per-role estimates at the nominal configuration (:class:`LoopEstimate`).
+    coupled: the sampled loop of all roles at the checked configurations.
+    radius: its spectral radius, the largest over the configurations [1]; ``where``: that configuration's label.
+    gain_margin: the factor all gains may grow by before it is unstable (module docstring) [1].
+    """
+
+    loops: list[LoopEstimate]
+    coupled: SampledLoop
+    radius: float
+    where: str
+    gain_margin: float
+
+
+def _involved(mode: UnstableMode, share: float = 0.5) -> list[int]:
+    """The roles whose coordinates move at least ``share`` as much as the most moved one, most moved first."""
+    order = np.argsort(-mode.participation)
+    return [int(j) for j in order if mode.participation[j] >= share]
+
+
+def _drivers(mode: UnstableMode) -> list[int]:
+    """The roles whose kd raises the mode's radius, the strongest first."""
+    order = np.argsort(-mode.sensitivity)
+    return [int(j) for j in order if mode.sensitivity[j] > 0]
+
+
+def _describe(law: FeedbackLaw, mode: UnstableMode) -> str:
+    moved = ", ".join(f"'{law.names[j]}' ({mode.participation[j]:.2f})" for j in _involved(mode))
+    return f"a mode that moves {moved} (|C dq| of its eigenvector)"
+
+
+def check_gains(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primitive: RhythmicPrimitive,
+                theta: np.ndarray, g: np.ndarray) -> GainReport:
+    """Refuse PD gains whose sampled closed loop is unstable at ``control.rate_hz`` (module docstring); warn when
+    the gain margin is below ``MARGIN_WARNING``; return what was found.
 
     Args:
         config: The experiment (gains, control rate, source file for messages).
         law: Its feedback law.
-        mass: M at the nominal configuration (nv, nv) [kg m^2].
+        robot: The robot (mass matrix and gravity stiffness at each configuration).
+        primitive, theta, g: The primitives and the initial weights (n_roles, n_basis) and baselines (n_roles,)
+            [rad] of seed ``run.seed``, whose motion the check samples.
     """
     rate = config.control.rate_hz
     dt = 1.0 / rate
-    estimates = estimate_loops(law, mass, dt)
-    for j, loop in enumerate(estimates):
-        if loop.radius < 1.0:
-            continue
+    labels, configurations = operating_configurations(law, primitive, theta, g, robot.nv)
+    loops = estimate_loops(law, robot.mass_matrix(configurations[0]), dt)
+    _check_directions(config, loops)
+    coupled = sampled_loop(law, robot, configurations, dt, labels)
+    radii = coupled.radii()
+    worst = int(np.argmax(radii >= radii.max() * (1 - 1e-9)))  # ties (gravity-only modes): the first
+    if radii[worst] >= 1.0:
+        raise _unstable(config, coupled, loops)
+    margin = coupled.gain_margin()
+    report = GainReport(loops=loops, coupled=coupled, radius=float(radii[worst]), where=labels[worst],
+                        gain_margin=margin)
+    if margin < MARGIN_WARNING:
+        edge = coupled.mode(margin * law.kp, margin * law.kd)
+        drivers = _drivers(edge) or _involved(edge)
+        log.warning("%s: the sampled loop of the PD gains at control.rate_hz = %g has a gain margin of only %.3g "
+                    "(warned below %g): every kp and kd %.3g times larger makes it unstable at %s, "
+                    "in %s. The motion may differ from the one checked; consider lowering joints.%s.kd (the kd that "
+                    "drives that mode most) or raising control.rate_hz", config.source, rate, margin, MARGIN_WARNING, margin, labels[edge.point],
+                    _describe(law, edge), law.names[drivers[0]])
+    return report
+
+
+def _check_directions(config: ExperimentConfig, loops: list[LoopEstimate]) -> None:
+    """A role whose feedback cannot move its coordinate, or moves it away from the target, is a config error
+    whatever the gains."""
+    for loop in loops:
         key = f"joints.{loop.name}"
-        kp, kd = float(law.kp[j]), float(law.kd[j])
         if not np.isfinite(loop.inertia):
             raise ConfigError(config.source, f"{key}.target",
                               f"the feedback of '{loop.name}' cannot move its coordinate: the controlled angle does "
@@ -130,16 +439,43 @@ def check_gains(config: ExperimentConfig, law: FeedbackLaw, mass: np.ndarray) ->
                               "the joint positive makes the controlled angle smaller (about the given axis)",
                               "reverse target.axis and negate target.angle (the world angle measured about the "
                               "opposite axis)")
-        low, high = stable_kd_range(kp, loop.inertia, dt)
-        where = (f"the sampled PD loop of '{loop.name}' is unstable at control.rate_hz = {rate:g} "
-                 f"(spectral radius {loop.radius:.3g} >= 1; effective inertia {loop.inertia:.4g} kg m^2 at the "
-                 f"nominal configuration; stable for {low:.3g} < kd < {high:.4g}, i.e. kp*dt/2 < kd < 2*m/dt)")
-        if kd >= high:
-            raise ConfigError(config.source, f"{key}.kd", f"kd = {kd:g} is too high: {where}",
-                              f"lower {key}.kd below {high:.3g} (e.g. {0.5 * high:.3g}), or raise control.rate_hz "
-                              f"above {kd / (2.0 * loop.inertia):.4g}")
-        raise_kd = f"raise {key}.kd above {low:.3g} (and below {high:.3g})"
-        raise ConfigError(config.source, f"{key}.kp", f"kp = {kp:g} is too high for kd = {kd:g}: {where}",
-                          f"lower {key}.kp below {2.0 * kd / dt:.4g}, or {raise_kd}" if kd > 0 else
-                          f"{raise_kd}: under a zero-order hold a PD loop needs damping")
-    return estimates
+
+
+def _unstable(config: ExperimentConfig, coupled: SampledLoop, loops: list[LoopEstimate]) -> ConfigError:
+    """The refusal of an unstable sampled loop: where, which roles, and the nearest stable gain or rate."""
+    law, rate = coupled.law, config.control.rate_hz
+    mode = coupled.mode()
+    where = (f"the sampled closed loop of the PD roles is unstable at control.rate_hz = {rate:g}: spectral radius "
+             f"{mode.radius:.4g} >= 1 at {coupled.labels[mode.point]}, in {_describe(law, mode)}")
+    fixes, key, problem = [], None, None
+    candidates = list(dict.fromkeys(_drivers(mode) + _involved(mode)))
+    for gain in ("kd", "kp"):  # the kd of the role that drives the mode, else of any role it moves; then a kp
+        for j in candidates:
+            interval = coupled.gain_interval(j, gain)
+            if interval is None:
+                continue
+            low, high = interval
+            value = float((law.kd if gain == "kd" else law.kp)[j])
+            key = f"joints.{law.names[j]}.{gain}"
+            if value >= high:
+                problem = f"{gain} = {value:g} is too high: {where}"
+                fixes.append(f"lower {key} below {high:.3g} (e.g. {0.5 * high:.3g})")
+            else:
+                problem = f"{gain} = {value:g} is too low: {where}"
+                fixes.append(f"raise {key} above {low:.3g}" + (f" (and below {high:.3g})" if np.isfinite(high)
+                                                                 else ""))
+            problem += f"; with the other gains fixed it is stable for {low:.3g} < {gain} < {high:.4g}"
+            if gain == "kd":
+                low_1, high_1 = stable_kd_range(float(law.kp[j]), loops[j].inertia, coupled.dt)
+                problem += f" (the single-joint estimate at the nominal configuration: {low_1:.3g} < kd < {high_1:.4g})"
+            break
+        if key is not None:
+            break
+    needed = coupled.rate_needed(rate)
+    if needed is not None:
+        fixes.append(f"raise control.rate_hz above {needed:.4g}")
+    if key is None:
+        key = f"joints.{law.names[candidates[0]]}"
+        problem = f"{where}; no single gain of these joints makes it stable"
+    return ConfigError(config.source, key, problem, ", or ".join(fixes) if fixes else
+                       "lower the kd of the joints named, or raise control.rate_hz")

@@ -7,6 +7,7 @@ Each case derives a config (and, where needed, a URDF) from configs/arm.yaml in 
 import json
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -174,14 +175,19 @@ def test_missing_urdf_file(tmp_path, capsys):
 
 
 def test_unstable_gain_names_the_gain_and_a_bound(tmp_path, capsys):
-    """The issue's prototype: at 100 Hz, Kd = 40 on the upper link diverged (Kd = 10 worked)."""
+    """The issue's prototype: at 100 Hz, Kd = 40 on the upper link diverged (Kd = 10 worked). The coupled bound at the
+    nominal configuration is 19.95 (the single-joint estimate, 21.21, is quoted beside it); tests/test_coupled_check.py
+    checks that bound against the simulation."""
     message = refused(ARM, tmp_path, capsys, "joints.elbow.kd=40")
-    assert "joints.elbow.kd" in message and "lower joints.elbow.kd below 21.2" in message
+    assert "joints.elbow.kd: kd = 40 is too high" in message and "lower joints.elbow.kd below 19.9" in message
+    assert "0.25 < kd < 21.21" in message and "raise control.rate_hz above 19" in message
 
 
-def test_proportional_gain_without_damping_is_refused(tmp_path, capsys):
-    message = refused(ARM, tmp_path, capsys, "joints.elbow.kd=0")
-    assert "joints.elbow.kp" in message and "raise joints.elbow.kd above 0.25" in message
+def test_proportional_gains_without_damping_are_refused(tmp_path, capsys):
+    """No kd anywhere: under a zero-order hold nothing damps the loop (the elbow alone at kd = 0 borrows the
+    shoulder's damping and passes: tests/test_coupled_check.py)."""
+    message = refused(ARM, tmp_path, capsys, "joints.elbow.kd=0", "joints.shoulder.kd=0")
+    assert "joints.elbow.kd: kd = 0 is too low" in message and "raise joints.elbow.kd above" in message
 
 
 def test_feedback_of_the_wrong_sign_is_refused(tmp_path, capsys):
@@ -221,7 +227,7 @@ def test_effective_inertias_of_the_arm_match_the_closed_form():
 def test_the_gain_check_agrees_with_the_simulation(monkeypatch):
     """Simulated without the check, the arm's elbow loop is calm at kd = 15 (accepted) and shakes at kd = 25 (refused,
     bound 21.2): its stabilizing feedback is some 20 times larger from the first cycle on."""
-    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains", lambda *args: None)
+    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains", lambda *args: SimpleNamespace(loops=[]))
     feedback = {}
     for kd in (15, 25):
         result = FixedBaseExperiment(load_config(ARM, [f"joints.elbow.kd={kd}"])).run([0, 1], 2)
@@ -271,10 +277,13 @@ def test_a_nan_stops_only_its_own_seed():
 
 
 def test_check_prints_each_loops_stable_gain_range(capsys):
-    """`fel check` reports the sampled loop of every role; the arm's elbow bound is 2 m / dt = 21.21 N m s/rad."""
+    """`fel check` reports the sampled loop of every role: the arm's elbow alone, 2 m / dt = 21.21 N m s/rad; with the
+    shoulder's feedback and along the motion, 19.95 (kd margin 2.0 at kd = 10); and the loop of all roles."""
     from fel.cli import main as cli_main
 
     assert cli_main(["check", str(ROOT / "configs" / "arm.yaml")]) == 0
     out = capsys.readouterr().out
     elbow = next(line for line in out.splitlines() if line.strip().startswith("elbow"))
-    assert "(0.25, 21.21)" in elbow
+    assert "(0.25, 21.21)" in elbow and "(0, 19.95)" in elbow and elbow.split()[-1] == "1.99"
+    together = next(line for line in out.splitlines() if line.startswith("all roles together"))
+    assert "spectral radius 0.975" in together and "gain margin 1.88" in together and "LOW" not in together

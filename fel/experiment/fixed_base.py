@@ -27,7 +27,7 @@ from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
 from fel.feedforward import midpoint, primitive_step, torque_sensitivity
 from fel.learner import CycleModel, CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState, Trajectory
-from fel.validation import check_gains, check_roles, nominal_configuration
+from fel.validation import check_gains, check_roles
 
 
 @dataclass
@@ -80,9 +80,9 @@ class FixedBaseExperiment(ExperimentBase):
         self._gain_q_t, self._gain_v_t = np.ascontiguousarray(gain_q.T), np.ascontiguousarray(gain_v.T)
         self._actuation_t = np.ascontiguousarray(self.law.actuation.T)
         check_roles(config, self.robot)
-        _, baselines = self.initial_weights(config.run.seed)
-        nominal = nominal_configuration(self.law, baselines, self.robot.nv)
-        self.loops = check_gains(config, self.law, self.robot.mass_matrix(nominal))
+        self.gain_report = check_gains(config, self.law, self.robot, self.primitive,
+                                       *self.initial_weights(config.run.seed))
+        self.loops = self.gain_report.loops
 
     def error_projection(self) -> np.ndarray:
         return self.law.error_projection()
