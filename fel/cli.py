@@ -1,7 +1,8 @@
 """The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel view RUN_DIR``.
 
-Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
-URDF, arguments), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written.
+Exit codes: 0 success; 1 the run finished but some seeds are not ``ok``: diverged, drifting or not learning (their
+``status`` and ``status_reason`` in summary.json); 2 bad input (config, URDF, arguments), nothing written; 3 an internal
+error (a bug: the traceback is printed), nothing written.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from fel.errors import FelError
 
 log = logging.getLogger("fel")
 
-EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_OK, EXIT_SEEDS_NOT_OK, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -106,7 +107,7 @@ def command_run(args) -> int:
     from tqdm import tqdm
 
     from fel.experiment import check_save_cycles
-    from fel.output import reserve_run_folder, write_run_folder
+    from fel.output import learning_ranges, reserve_run_folder, write_run_folder
     from fel.results import summarize
     from fel.runner import Timer, default_jobs, run_seeds
 
@@ -144,15 +145,24 @@ def command_run(args) -> int:
                             viewer_html=not args.no_viewer_html,
                             metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides),
                                           method=config.learning.method))
-    summary = summarize(result, timer.seconds)
+    summary = summarize(result, timer.seconds, learning_ranges(experiment))
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
           f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
-    if any(summary["diverged"]):
-        bad = [s for s, d in zip(summary["seeds"], summary["diverged"]) if d]
-        print(f"error: seeds {bad} diverged (see divergence_reason in {path / 'summary.json'})", file=sys.stderr)
-        return EXIT_DIVERGED
-    return EXIT_OK
+    return _report_status(summary, path)
+
+
+def _report_status(summary: dict, path: Path) -> int:
+    """Exit 1, with one stderr line per kind of failure, if any seed's status is not ``ok``."""
+    failed = False
+    for status in ("diverged", "drifting", "not learning"):
+        seeds = [s for s, x in zip(summary["seeds"], summary["status"]) if x == status]
+        if seeds:
+            failed = True
+            see = "divergence_reason" if status == "diverged" else "status_reason"
+            verb = "diverged" if status == "diverged" else f"are {status}" if len(seeds) > 1 else f"is {status}"
+            print(f"error: seeds {seeds} {verb} (see {see} in {path / 'summary.json'})", file=sys.stderr)
+    return EXIT_SEEDS_NOT_OK if failed else EXIT_OK
 
 
 def _first_seed(live):
@@ -180,13 +190,18 @@ def _fmt(value, spec: str) -> str:
 def _print_table(summary: dict, config: ExperimentConfig) -> None:
     print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'target err [rad]':>17}  status")
     for i, seed in enumerate(summary["seeds"]):
-        status = f"diverged in cycle {summary['diverged_cycle'][i]}" if summary["diverged"][i] else "ok"
+        status = summary["status"][i]
+        if status == "diverged":
+            status = f"diverged in cycle {summary['diverged_cycle'][i]}"
         print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
               f"{_fmt(summary['last10_feedback'][i], '13.4f')} {_fmt(summary['reduction'][i], '13.4f')} "
               f"{_fmt(summary['target_error_rad'][i], '17.4f')}  {status}")
     ratios = [r for r in summary["reduction"] if r is not None]
     if ratios:
         print(f"last10/first over seeds: median {np.median(ratios):.4f}, worst {max(ratios):.4f}")
+    for seed, status, reason in zip(summary["seeds"], summary["status"], summary["status_reason"]):
+        if status != "ok":
+            print(f"seed {seed} {status}: {reason}")
 
 
 def main(argv: list[str] | None = None) -> int:

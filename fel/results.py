@@ -9,6 +9,7 @@ end, so an interrupted or failed run leaves nothing half-written behind.
     diverged, diverged_cycle (null if not), divergence_reason,
     first_cycle_feedback, last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
     target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets),
+    status, status_reason (per seed; see :func:`seed_status`),
     and from the command line fel_version, config_file, overrides and method (``learning.method``: fel or ilc).
 
 ``rollouts.npz`` arrays (S saved seeds, C saved cycles, N steps per cycle):
@@ -28,6 +29,7 @@ import math
 import os
 import shutil
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -43,14 +45,83 @@ def _finite_or_none(value: float) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
-def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
-    """The JSON summary of a run (see the module docstring)."""
+NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
+STATUSES = ("ok", "diverged", "drifting", "not learning")
+
+
+@dataclass(frozen=True)
+class JointRange:
+    """The URDF range [rad or m] of the joint that a learning primitive DoF drives (its forward trajectory)."""
+
+    dof: int  # index of the primitive DoF (into ``q_d``'s last axis)
+    name: str
+    lower: float
+    upper: float
+
+
+def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple[list[str], list[str]]:
+    """Each seed's status and the reason, the first that applies of:
+
+    ``diverged``: stopped by the divergence check (its ``divergence_reason``);
+    ``drifting``: in a saved cycle (``run.save_cycles``) the forward trajectory ``q_d`` of a learning DoF left the URDF
+    range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
+    ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
+    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
+    ``ok``: none of these. The reason is ``""`` for ``ok``.
+    """
+    feedback = result.feedback_per_cycle
+    tail = min(10, result.cycles)
+    statuses, reasons = [], []
+    for s in range(len(result.seeds)):
+        if result.diverged[s]:
+            statuses.append("diverged")
+            reasons.append(result.divergence_reason[s])
+            continue
+        drift = _drift(result, s, ranges)
+        if drift:
+            statuses.append("drifting")
+            reasons.append(drift)
+            continue
+        first, last = float(feedback[s, 0]), float(feedback[s, -tail:].mean())
+        if last > NOT_LEARNING_GROWTH * first:
+            statuses.append("not learning")
+            reasons.append(f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} cycles "
+                           f"against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times counts as "
+                           "not learning)")
+            continue
+        statuses.append("ok")
+        reasons.append("")
+    return statuses, reasons
+
+
+def _drift(result: RunResult, seed: int, ranges: tuple[JointRange, ...]) -> str:
+    """Why seed number ``seed``'s forward trajectory left a joint's range in a saved cycle, or ``""``."""
+    for cycle in sorted(result.saved):
+        q_d = result.saved[cycle].q_d
+        if q_d is None:
+            continue
+        for joint in ranges:
+            if joint.lower >= joint.upper:
+                continue
+            path = q_d[seed, :, joint.dof]
+            outside = (path < joint.lower) | (path > joint.upper)
+            if outside.any():
+                k = int(np.argmax(outside))
+                return (f"the forward trajectory of '{joint.name}' reached {path[k]:.4g} at step {k} of cycle {cycle}, "
+                        f"outside its URDF range [{joint.lower:.4g}, {joint.upper:.4g}]")
+    return ""
+
+
+def summarize(result: RunResult, wall_s: float, ranges: tuple[JointRange, ...] = ()) -> dict[str, Any]:
+    """The JSON summary of a run (see the module docstring); ``ranges``: the joints the learning DoFs drive, for the
+    ``drifting`` status."""
     feedback = result.feedback_per_cycle
     first = feedback[:, 0]
     tail = min(10, result.cycles)
     with np.errstate(invalid="ignore"):
         last10 = np.where(result.diverged, np.nan, feedback[:, -tail:].mean(axis=1))
         reduction = last10 / first
+    status, status_reason = seed_status(result, ranges)
     return {
         "seeds": [int(s) for s in result.seeds],
         "cycles": int(result.cycles),
@@ -66,6 +137,8 @@ def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
         "last10_feedback": [_finite_or_none(x) for x in last10],
         "reduction": [_finite_or_none(x) for x in reduction],
         "target_error_rad": [_finite_or_none(x) for x in result.target_error],
+        "status": status,
+        "status_reason": status_reason,
         **result.extras.summary_per_seed,
         **result.extras.summary_shared,
     }
