@@ -8,8 +8,10 @@
 # Gains. The sampled loop runs at 1000 Hz. In the upright arm the roll joints 1, 3 and 5 turn about nearly the same
 # vertical axis and share one light mode, whose damping is the sum of their kd: the check of all PD roles together
 # (`fel check`, docs/configuration.md) puts the stable kd of joints 1 and 3 far below the single-joint estimates, which
-# see each joint alone. kd = 5 on joints 1 and 3 leaves a gain margin of about 1.8; kd = 25 on both is refused (and,
-# simulated without the check, diverges in cycle 0).
+# see each joint alone. kd = 5 on joints 1 and 3 leaves a gain margin of 1.76; kd = 20 on both passes with a warning
+# (margin 1.10); kd = 25 on both is refused (joint 3's coupled bound is then 22.7) and, simulated without the check,
+# diverges in cycle 0, although each is far below its single-joint bound (74.7 and 62.7).
+# 4 seeds x 100 cycles: last10/first median 0.034, worst 0.073, no seed diverged (11 s).
 name: panda
 robot:
   urdf: example-robot-data:panda

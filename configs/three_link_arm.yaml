@@ -4,11 +4,13 @@
 # holds the end link vertical (world angle pi/2) with a stabilizing PD. Feedback error learning adapts the wrist's
 # primitive until that stabilizing feedback has little left to do.
 #
-# Gains. The end link is light: alone, at the nominal configuration, its loop is stable at 100 Hz for kd < 3.2, but
-# checked with the other roles' feedback and along the motion (`fel check`) the bound is 1.8: where the elbow
-# straightens (t = 0.5-0.7 s of the cycle), the wrist's effective inertia falls to 0.012 kg m^2 and the wrist and
-# elbow loops share a mode. kd = 2 is refused; held in that configuration, the arm shakes apart with kd = 2 and not
-# with kd = 1.8. The elbow's kd is kept at 6 for the same reason (coupled bound 15 where it straightens).
+# Gains. The end link is light. Alone, at the nominal configuration, its loop is stable at 100 Hz for kd < 3.2; checked
+# with the other roles' feedback and along the motion (`fel check`), for kd < 1.8 with the elbow at the arm's kd = 10:
+# where the elbow straightens (t = 0.5-0.7 s of the cycle) the wrist's effective inertia falls to 0.012 kg m^2 and
+# the wrist and elbow loops share a mode. There wrist kd = 2 is refused (held in that configuration, the arm shakes
+# apart with kd = 2 and not with kd = 1.8), and kd = 1 passes with a thin gain margin (1.33). With the elbow's kd at 6,
+# as here, the wrist may go up to kd = 2.1 and kd = 1 leaves a gain margin of 1.71.
+# 20 seeds x 200 cycles: last10/first median 0.030, worst 0.079, no seed diverged (5.9 s on 2 cores).
 name: three_link_arm
 robot:
   urdf: ../robots/three_link_arm.urdf

@@ -371,7 +371,7 @@ class GainReport:
     gain_margin: float
 
 
-def _involved(mode: UnstableMode, share: float = 0.5) -> list[int]:
+def _involved(mode: UnstableMode, share: float = 0.3) -> list[int]:
     """The roles whose coordinates move at least ``share`` as much as the most moved one, most moved first."""
     order = np.argsort(-mode.participation)
     return [int(j) for j in order if mode.participation[j] >= share]
