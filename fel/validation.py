@@ -247,8 +247,7 @@ class SampledLoop:
         """The eigenvalue of largest modulus over all configurations, and which roles its eigenvector moves."""
         kp = self.law.kp if kp is None else kp
         kd = self.law.kd if kd is None else kd
-        radii = self.radii(kp, kd)
-        point = int(np.argmax(radii >= radii.max() * (1 - 1e-9)))  # ties (gravity-only modes): the first
+        point = _worst(self.radii(kp, kd))
         values, vectors = np.linalg.eig(self.closed_loop(kp, kd)[point])
         k = int(np.argmax(np.abs(values)))
         nv = self.mass.shape[1]
@@ -258,9 +257,8 @@ class SampledLoop:
         for j in range(len(kd)):
             raised = kd.copy()
             raised[j] *= 1.0 + step
-            closed = self.phi[point] - self.gamma[point] @ np.hstack([kp[:, None] * self.law.selection,
-                                                                      raised[:, None] * self.law.selection])
-            sensitivity[j] = (np.abs(np.linalg.eigvals(closed)).max() - np.abs(values[k])) / np.log1p(step)
+            radius = np.abs(np.linalg.eigvals(self.closed_loop(kp, raised)[point])).max()
+            sensitivity[j] = (radius - np.abs(values[k])) / np.log1p(step)
         return UnstableMode(radius=float(np.abs(values[k])), point=point, participation=moved / moved.max(),
                             sensitivity=sensitivity)
 
@@ -329,6 +327,12 @@ class SampledLoop:
                 return _edge(is_stable, rate, 1.25 * rate, iterations=16)
             rate *= 1.25
         return None
+
+
+def _worst(radii: np.ndarray) -> int:
+    """The configuration of the largest radius; of (near) ties, the first (a gravity mode is the same at every
+    configuration of a chain whose upper links do not turn)."""
+    return int(np.argmax(radii >= radii.max() * (1 - 1e-9)))
 
 
 def _edge(is_stable, unstable: float, stable: float, iterations: int = 30) -> float:
@@ -407,7 +411,7 @@ def check_gains(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primit
     _check_directions(config, loops)
     coupled = sampled_loop(law, robot, configurations, dt, labels)
     radii = coupled.radii()
-    worst = int(np.argmax(radii >= radii.max() * (1 - 1e-9)))  # ties (gravity-only modes): the first
+    worst = _worst(radii)
     if radii[worst] >= 1.0:
         raise _unstable(config, coupled, loops)
     margin = coupled.gain_margin()
@@ -417,10 +421,10 @@ def check_gains(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primit
         edge = coupled.mode(margin * law.kp, margin * law.kd)
         drivers = _drivers(edge) or _involved(edge)
         log.warning("%s: the sampled loop of the PD gains at control.rate_hz = %g has a gain margin of only %.3g "
-                    "(warned below %g): every kp and kd %.3g times larger makes it unstable at %s, "
-                    "in %s. The motion may differ from the one checked; consider lowering joints.%s.kd (the kd that "
-                    "drives that mode most) or raising control.rate_hz", config.source, rate, margin, MARGIN_WARNING, margin, labels[edge.point],
-                    _describe(law, edge), law.names[drivers[0]])
+                    "(warned below %g): every kp and kd %.3g times larger makes it unstable at %s, in %s. The motion "
+                    "may differ from the one checked; consider lowering joints.%s.kd (the kd that drives that mode "
+                    "most) or raising control.rate_hz", config.source, rate, margin, MARGIN_WARNING, margin,
+                    labels[edge.point], _describe(law, edge), law.names[drivers[0]])
     return report
 
 
@@ -467,7 +471,8 @@ def _unstable(config: ExperimentConfig, coupled: SampledLoop, loops: list[LoopEs
             problem += f"; with the other gains fixed it is stable for {low:.3g} < {gain} < {high:.4g}"
             if gain == "kd":
                 low_1, high_1 = stable_kd_range(float(law.kp[j]), loops[j].inertia, coupled.dt)
-                problem += f" (the single-joint estimate at the nominal configuration: {low_1:.3g} < kd < {high_1:.4g})"
+                problem += (f" (the single-joint estimate at the nominal configuration: {low_1:.3g} < kd < "
+                            f"{high_1:.4g})")
             break
         if key is not None:
             break

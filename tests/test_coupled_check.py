@@ -122,7 +122,7 @@ def test_two_coaxial_joints_share_their_damping():
     assert loop_of(law_of(kp, [0.98 * alone.min()] * 2), mass, dt=dt).radii()[0] > 1  # each alone would pass
 
 
-# ---------------------------------------------------------------------------------------------------- against the simulation
+# ------------------------------------------------------------------------------------------ against the simulation
 
 
 def held(q: dict[str, float], *overrides: str) -> list[str]:
