@@ -11,7 +11,8 @@
 # see each joint alone. kd = 5 on joints 1 and 3 leaves a gain margin of 1.76; kd = 20 on both passes with a warning
 # (margin 1.10); kd = 25 on both is refused (joint 3's coupled bound is then 22.7) and, simulated without the check,
 # diverges in cycle 0, although each is far below its single-joint bound (74.7 and 62.7).
-# 4 seeds x 100 cycles: last10/first median 0.034, worst 0.073, no seed diverged (11 s).
+# 4 seeds x 50 cycles: the feedback falls below 1 % of the first cycle's in 4 cycles and to 0.0000 N m in the last 10
+# (50 s on 2 cores); `fel run configs/panda.yaml --seeds 2 --cycles 20` takes 15 s.
 name: panda
 robot:
   urdf: example-robot-data:panda
@@ -79,8 +80,9 @@ learning:
   error: stabilizing
   gradient: full
   skip_cycles: 1
-  step: {rule: normalized, eta: 0.5}
+  step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
+  target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
-  cycles: 100
+  cycles: 30
   seeds: 4
   seed: 0

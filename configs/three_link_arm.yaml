@@ -10,7 +10,8 @@
 # the wrist and elbow loops share a mode. There wrist kd = 2 is refused (held in that configuration, the arm shakes
 # apart with kd = 2 and not with kd = 1.8), and kd = 1 passes with a thin gain margin (1.33). With the elbow's kd at 6,
 # as here, the wrist may go up to kd = 2.1 and kd = 1 leaves a gain margin of 1.71.
-# 20 seeds x 200 cycles: last10/first median 0.030, worst 0.079, no seed diverged (5.9 s on 2 cores).
+# 20 seeds x 100 cycles: the feedback falls below 1 % of the first cycle's in 5-12 cycles; last10/first median 0.0005,
+# worst 0.0008, no seed diverged (7 s on 2 cores).
 name: three_link_arm
 robot:
   urdf: ../robots/three_link_arm.urdf
@@ -51,8 +52,9 @@ learning:
   error: stabilizing
   gradient: full
   skip_cycles: 1
-  step: {rule: normalized, eta: 0.5}
+  step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
+  target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
-  cycles: 200
+  cycles: 100
   seeds: 20
   seed: 0

@@ -19,7 +19,8 @@ mode whose damping is the sum of their ``Kd``, so each can pass alone while toge
 ``M(q) dqdd + G(q) dq = B du`` with ``G = dg/dq`` [N m/rad] the gravity stiffness (RNEA derivatives at ``v = a = 0``;
 velocity terms are left out, they are slow and vary along the motion). With ``x = (dq, dv)`` (2 nv,), the
 continuous plant is ``xdot = A x + B_c u``, ``A = [[0, I], [-M^-1 G, 0]]``, ``B_c = [[0], [M^-1 B]]``. Under the zero-
-order hold the plant is discretized exactly, ``expm([[A, B_c], [0, 0]] dt) = [[Phi, Gamma], [0, I]]``, and the
+order hold the plant is discretized exactly, ``expm([[A, B_c], [0, 0]] dt) = [[Phi, Gamma], [0, I]]``
+(:func:`fel.closed_loop.zero_order_hold`, shared with the learners' linearization), and the
 feedback of every role is applied from the sampled state, ``u_k = -[Kp C, Kd C] x_k``, so the sampled closed loop is
 ``x_{k+1} = (Phi - Gamma [Kp C, Kd C]) x_k`` (2 nv, 2 nv). Its spectral radius is computed at the nominal
 configuration (:func:`nominal_configuration`) and at ``MOTION_SAMPLES`` configurations evenly spaced over one cycle
@@ -42,8 +43,8 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
+from fel.closed_loop import zero_order_hold
 from fel.config import ExperimentConfig
 from fel.errors import ConfigError
 from fel.feedback import FeedbackLaw, initial_plant_state
@@ -155,48 +156,15 @@ def operating_configurations(law: FeedbackLaw, primitive: RhythmicPrimitive, the
     return labels, q
 
 
-def zero_order_hold(mass: np.ndarray, stiffness: np.ndarray, actuation: np.ndarray, dt: float
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def sampled_plant(mass: np.ndarray, stiffness: np.ndarray, actuation: np.ndarray, dt: float
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """The exact sampled plant ``x_{k+1} = Phi x_k + Gamma u_k`` of ``M dqdd + G dq = B u``, ``x = (dq, dv)``, with
-    ``u`` held over ``dt`` [s]: ``expm([[A, B_c], [0, 0]] dt)``. ``mass``, ``stiffness`` (P, nv, nv) at P
-    configurations, ``actuation`` B (nv, n_roles). Returns ``Phi`` (P, 2 nv, 2 nv) and ``Gamma`` (P, 2 nv, n_roles).
-
-    With ``K = M^-1 G`` and ``X = -K dt^2`` the exponential has the blocks of a cosine and a sine:
-    ``Phi = [[Cs, Sn dt], [-K Sn dt, Cs]]``, ``Gamma = [[Sq dt^2], [Sn dt]] M^-1 B``, where ``Cs = sum X^n / (2n)!``,
-    ``Sn = sum X^n / (2n+1)!``, ``Sq = sum X^n / (2n+2)!``. For ``|X| <= 1`` (every robot at a usable rate) 12 terms
-    are exact to rounding; otherwise scipy's ``expm`` of the augmented matrix is used. (The series, not ``expm``,
-    because scipy's ``expm`` runs its Pade step through multi-threaded BLAS, which on a loaded 2-core machine took
-    23 ms for one 27 x 27 matrix against 0.5 ms single-threaded.)
-    """
-    n_points, nv = mass.shape[:2]
-    n_roles = actuation.shape[1]
-    stiff = np.linalg.solve(mass, stiffness)  # K
-    drive = np.linalg.solve(mass, np.broadcast_to(actuation, (n_points, nv, n_roles)))  # M^-1 B
-    x = -stiff * dt**2
-    if np.abs(x).sum(axis=2).max(initial=0.0) > 1.0:  # the infinity norm of X: the series would lose digits
-        size = 2 * nv + n_roles
-        augmented = np.zeros((n_points, size, size))
-        augmented[:, :nv, nv:2 * nv] = np.eye(nv)
-        augmented[:, nv:2 * nv, :nv] = -stiff
-        augmented[:, nv:2 * nv, 2 * nv:] = drive
-        transition = expm(augmented * dt)
-        return transition[:, :2 * nv, :2 * nv], transition[:, :2 * nv, 2 * nv:]
-    power = np.broadcast_to(np.eye(nv), x.shape).copy()
-    cosine, sine, square = np.zeros_like(x), np.zeros_like(x), np.zeros_like(x)
-    factorial = 1.0  # (2n)!
-    for n in range(12):
-        cosine += power / factorial
-        sine += power / (factorial * (2 * n + 1))
-        square += power / (factorial * (2 * n + 1) * (2 * n + 2))
-        factorial *= (2 * n + 1) * (2 * n + 2)
-        power = power @ x
-    phi = np.empty((n_points, 2 * nv, 2 * nv))
-    phi[:, :nv, :nv] = cosine
-    phi[:, :nv, nv:] = sine * dt
-    phi[:, nv:, :nv] = -stiff @ sine * dt
-    phi[:, nv:, nv:] = cosine
-    gamma = np.concatenate([square @ drive * dt**2, sine @ drive * dt], axis=1)
-    return phi, gamma
+    ``u`` (n_roles,) held over ``dt`` [s]: :func:`fel.closed_loop.zero_order_hold` of ``da/dq = -M^-1 G``,
+    ``da/dv = 0``, then ``Gamma = Gam B``. ``mass``, ``stiffness`` (P, nv, nv) at P configurations, ``actuation``
+    B (nv, n_roles). Returns ``Phi`` (P, 2 nv, 2 nv) and ``Gamma`` (P, 2 nv, n_roles)."""
+    minv = np.linalg.inv(mass)
+    phi, gam = zero_order_hold(-minv @ stiffness, np.zeros_like(mass), minv, dt)
+    return phi, gam @ actuation
 
 
 @dataclass(frozen=True)
@@ -222,7 +190,7 @@ class SampledLoop:
     def __init__(self, mass: np.ndarray, stiffness: np.ndarray, law: FeedbackLaw, dt: float,
                  labels: tuple[str, ...]):
         self.mass, self.stiffness, self.law, self.dt, self.labels = mass, stiffness, law, float(dt), labels
-        self.phi, self.gamma = zero_order_hold(mass, stiffness, law.actuation, dt)
+        self.phi, self.gamma = sampled_plant(mass, stiffness, law.actuation, dt)
 
     def at_rate(self, rate_hz: float) -> SampledLoop:
         """The same loop sampled at another control rate."""

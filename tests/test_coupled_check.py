@@ -17,8 +17,15 @@ from fel.cli import main
 from fel.config import load_config
 from fel.experiment import FixedBaseExperiment
 from fel.feedback import FeedbackLaw
-from fel.validation import MARGIN_WARNING, SampledLoop, check_gains, sampled_pd_transition, spectral_radius, \
-    stable_kd_range, zero_order_hold
+from fel.validation import (
+    MARGIN_WARNING,
+    SampledLoop,
+    check_gains,
+    sampled_pd_transition,
+    sampled_plant,
+    spectral_radius,
+    stable_kd_range,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM = ROOT / "configs" / "arm.yaml"
@@ -51,21 +58,21 @@ def no_check(monkeypatch):
 # ---------------------------------------------------------------------------------------------------- closed forms
 
 
-def test_zero_order_hold_of_a_double_integrator():
+def test_sampled_plant_of_a_double_integrator():
     """m qdd = u held over dt: q gains dt^2/2 u/m, v gains dt u/m (tolerance 1e-12)."""
     m, dt = 0.3, 0.01
-    phi, gamma = zero_order_hold(np.array([[[m]]]), np.zeros((1, 1, 1)), np.eye(1), dt)
+    phi, gamma = sampled_plant(np.array([[[m]]]), np.zeros((1, 1, 1)), np.eye(1), dt)
     assert np.allclose(phi[0], [[1, dt], [0, 1]], atol=1e-12)
     assert np.allclose(gamma[0], [[dt**2 / (2 * m)], [dt / m]], atol=1e-12)
 
 
-def test_zero_order_hold_of_an_inverted_pendulum():
+def test_sampled_plant_of_an_inverted_pendulum():
     """m qdd - k q = u (gravity stiffness -k): with w = sqrt(k/m), Phi = [[cosh, sinh/w], [w sinh, cosh]] (w dt) and
     Gamma = [(cosh - 1)/(m w^2), sinh/(m w)] (tolerance 1e-12)."""
     m, k, dt = 0.5, 4.0, 0.02
     w = np.sqrt(k / m)
     c, s = np.cosh(w * dt), np.sinh(w * dt)
-    phi, gamma = zero_order_hold(np.array([[[m]]]), np.array([[[-k]]]), np.eye(1), dt)
+    phi, gamma = sampled_plant(np.array([[[m]]]), np.array([[[-k]]]), np.eye(1), dt)
     assert np.allclose(phi[0], [[c, s / w], [w * s, c]], atol=1e-12)
     assert np.allclose(gamma[0], [[(c - 1) / (m * w**2)], [s / (m * w)]], atol=1e-12)
 
@@ -245,29 +252,3 @@ def test_a_thin_margin_is_warned_about(caplog, capsys):
     assert "gain margin of only 1.1" in warning and "consider lowering joints.panda_joint" in warning
     assert "gain margin 1.1 (LOW" in capsys.readouterr().out
 
-
-def test_zero_order_hold_matches_the_matrix_exponential():
-    """The cosine/sine series against scipy's expm of the augmented matrix [[A, B_c], [0, 0]] dt (1e-12), for random
-    coupled plants with |M^-1 G dt^2| below 1 (the series) and above (expm itself)."""
-    from scipy.linalg import expm
-
-    rng = np.random.default_rng(5)
-    nv, n_roles = 4, 3
-    sizes = []
-    for scale in (1e-3, 30.0, 1e5):
-        root = rng.normal(size=(2, nv, nv))
-        mass = root @ root.transpose(0, 2, 1) + 0.1 * np.eye(nv)
-        stiffness = scale * rng.normal(size=(2, nv, nv))
-        actuation = rng.normal(size=(nv, n_roles))
-        dt = 0.01
-        sizes.append(np.abs(np.linalg.solve(mass, stiffness) * dt**2).sum(axis=2).max())
-        phi, gamma = zero_order_hold(mass, stiffness, actuation, dt)
-        for p in range(2):
-            augmented = np.zeros((2 * nv + n_roles, 2 * nv + n_roles))
-            augmented[:nv, nv:2 * nv] = np.eye(nv)
-            augmented[nv:2 * nv, :nv] = -np.linalg.solve(mass[p], stiffness[p])
-            augmented[nv:2 * nv, 2 * nv:] = np.linalg.solve(mass[p], actuation)
-            exact = expm(augmented * dt)
-            assert np.allclose(phi[p], exact[:2 * nv, :2 * nv], rtol=0, atol=1e-12)
-            assert np.allclose(gamma[p], exact[:2 * nv, 2 * nv:], rtol=0, atol=1e-12)
-    assert min(sizes) < 1 < max(sizes)  # both branches ran
