@@ -11,7 +11,7 @@
 # see each joint alone. kd = 5 on joints 1 and 3 leaves a gain margin of 1.76; kd = 20 on both passes with a warning
 # (margin 1.10); kd = 25 on both is refused (joint 3's coupled bound is then 22.7) and, simulated without the check,
 # diverges in cycle 0, although each is far below its single-joint bound (74.7 and 62.7).
-# 4 seeds x 50 cycles: the feedback falls below 1 % of the first cycle's in 4 cycles and to 0.0000 N m in the last 10
+# 4 seeds x 50 cycles: the feedback falls below 1 % of the first cycle's within 5 cycles, to 0.0000 N m in the last 10
 # (50 s on 2 cores); `fel run configs/panda.yaml --seeds 2 --cycles 20` takes 15 s.
 name: panda
 robot:

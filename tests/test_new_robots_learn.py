@@ -2,8 +2,8 @@
 
 configs/three_link_arm.yaml and configs/panda.yaml, 20 seeds each with the default rule: every seed's feedback falls
 below 1 % of its first cycle's within the cycles given, no seed diverges or is otherwise not ``ok``, and the forward
-trajectory of the stabilized coordinates ends within 0.02 rad of its target. Measured: the Panda's first 4 seeds below 1 %
-in cycle 5, the three-link arm's 20 seeds in cycles 6-13.
+trajectory of the stabilized coordinates ends within 0.02 rad of its target. Measured (cycles counted from 1): the
+Panda's first 4 seeds below 1 % in cycle 5, the three-link arm's 20 seeds in cycles 6-13.
 """
 
 import numpy as np
