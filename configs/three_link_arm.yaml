@@ -10,8 +10,8 @@
 # the wrist and elbow loops share a mode. There wrist kd = 2 is refused (held in that configuration, the arm shakes
 # apart with kd = 2 and not with kd = 1.8), and kd = 1 passes with a thin gain margin (1.33). With the elbow's kd at 6,
 # as here, the wrist may go up to kd = 2.1 and kd = 1 leaves a gain margin of 1.71.
-# 20 seeds x 100 cycles: the feedback falls below 1 % of the first cycle's within 6-13 cycles; last10/first median 0.0005,
-# worst 0.0008, no seed diverged (7 s on 2 cores).
+# 20 seeds x 100 cycles: the feedback falls below 1 % of the first cycle's within 6-13 cycles; last10/first median
+# 0.0005, worst 0.0008, no seed diverged (7 s on 2 cores).
 name: three_link_arm
 robot:
   urdf: ../robots/three_link_arm.urdf
