@@ -154,8 +154,10 @@ def command_run(args) -> int:
 
 def _report_status(summary: dict, path: Path) -> int:
     """Exit 1, with one stderr line per kind of failure, if any seed's status is not ``ok``."""
+    from fel.results import STATUSES
+
     failed = False
-    for status in ("diverged", "drifting", "not learning"):
+    for status in STATUSES[1:]:  # all but "ok"
         seeds = [s for s, x in zip(summary["seeds"], summary["status"]) if x == status]
         if seeds:
             failed = True

@@ -46,7 +46,7 @@ def _finite_or_none(value: float) -> float | None:
 
 
 NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
-STATUSES = ("ok", "diverged", "drifting", "not learning")
+STATUSES = ("ok", "diverged", "drifting", "not learning")  # "ok" first, the others in the order they are decided
 
 
 @dataclass(frozen=True)

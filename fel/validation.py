@@ -149,8 +149,9 @@ def operating_configurations(law: FeedbackLaw, primitive: RhythmicPrimitive, the
     state = primitive.settle(theta[None], g[None])
     trajectory = primitive.cycle(theta[None], g[None], state)
     steps = np.unique(np.linspace(0, primitive.steps, samples, endpoint=False).astype(int))
-    q_d = np.concatenate([g[None], trajectory.q[0, steps]])
-    q, _ = initial_plant_state(law, q_d, np.zeros_like(q_d), nv)
+    q_d = trajectory.q[0, steps]
+    along, _ = initial_plant_state(law, q_d, np.zeros_like(q_d), nv)
+    q = np.vstack([nominal_configuration(law, g, nv), along])
     labels = ("the nominal configuration",) + tuple(f"the configuration at t = {k * primitive.dt:.3g} s of the "
                                                     "initial cycle" for k in steps)
     return labels, q
