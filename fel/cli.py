@@ -1,7 +1,8 @@
 """The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel view RUN_DIR``.
 
-Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
-URDF, arguments), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written.
+Exit codes: 0 success; 1 the run finished but some seeds are not ``ok``: diverged, drifting or not learning (their
+``status`` and ``status_reason`` in summary.json); 2 bad input (config, URDF, arguments), nothing written; 3 an internal
+error (a bug: the traceback is printed), nothing written.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from fel.errors import FelError
 
 log = logging.getLogger("fel")
 
-EXIT_OK, EXIT_DIVERGED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+EXIT_OK, EXIT_SEEDS_NOT_OK, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -68,28 +69,45 @@ def _load_and_validate(path: str, overrides: list[str]):
 
 
 def command_check(args) -> int:
-    from fel.validation import stable_kd_range
-
     config, experiment = _load_and_validate(args.config, args.overrides)
     print(f"{args.config}: ok ({len(config.joints)} joints: "
           + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
-    loops = experiment.loops
-    if loops:
-        dt = 1.0 / config.control.rate_hz
-        print(f"sampled PD loops at {config.control.rate_hz:g} Hz (nominal configuration):")
-        print(f"  {'joint':<22} {'inertia [kg m^2]':>17} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}")
-        for joint, loop in zip(config.joints, loops):
-            low, high = stable_kd_range(joint.kp, loop.inertia, dt)
-            print(f"  {joint.name:<22} {loop.inertia:>17.4g} {joint.kp:>9g} {joint.kd:>9g} "
-                  f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f}")
+    if experiment.loops:
+        _print_gain_report(experiment.gain_report, config)
     return EXIT_OK
+
+
+def _print_gain_report(report, config: ExperimentConfig) -> None:
+    """Each role's sampled PD loop alone at the nominal configuration, and all roles together (fel.validation)."""
+    from fel.validation import MARGIN_WARNING, stable_kd_range
+
+    dt = 1.0 / config.control.rate_hz
+    coupled = report.coupled
+    print(f"sampled PD loops at {config.control.rate_hz:g} Hz: each role alone (nominal configuration) and all "
+          f"roles together ({len(coupled.labels)} configurations: nominal and along the initial motion of seed "
+          f"{config.run.seed})")
+    print(f"  {'joint':<22} {'inertia [kg m^2]':>17} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}"
+          f" {'coupled kd range':>21} {'kd margin':>9}")
+    for j, (joint, loop) in enumerate(zip(config.joints, report.loops)):
+        low, high = stable_kd_range(joint.kp, loop.inertia, dt)
+        interval = coupled.gain_interval(j, "kd")
+        together = "-" if interval is None else f"({interval[0]:.3g}, {interval[1]:.4g})"
+        margin = "-" if interval is None or joint.kd == 0 else f"{interval[1] / joint.kd:.3g}"
+        print(f"  {joint.name:<22} {loop.inertia:>17.4g} {joint.kp:>9g} {joint.kd:>9g} "
+              f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f} {together:>21} {margin:>9}")
+    low_margin = " (LOW: see the warning)" if report.gain_margin < MARGIN_WARNING else ""
+    print("  (coupled kd range: each kd with the other gains fixed, at every configuration; kd margin: its upper "
+          "end / kd)")
+    print(f"all roles together: spectral radius {report.radius:.4f} (the largest, at {report.where}); "
+          f"gain margin {report.gain_margin:.3g}{low_margin}: every kp and kd may grow {report.gain_margin:.3g} "
+          f"times before the loop is unstable (warned below {MARGIN_WARNING:g})")
 
 
 def command_run(args) -> int:
     from tqdm import tqdm
 
     from fel.experiment import check_save_cycles
-    from fel.output import reserve_run_folder, write_run_folder
+    from fel.output import learning_ranges, reserve_run_folder, write_run_folder
     from fel.results import summarize
     from fel.runner import Timer, default_jobs, run_seeds
 
@@ -127,15 +145,26 @@ def command_run(args) -> int:
                             viewer_html=not args.no_viewer_html,
                             metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides),
                                           method=config.learning.method))
-    summary = summarize(result, timer.seconds)
+    summary = summarize(result, timer.seconds, learning_ranges(experiment))
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
           f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
-    if any(summary["diverged"]):
-        bad = [s for s, d in zip(summary["seeds"], summary["diverged"]) if d]
-        print(f"error: seeds {bad} diverged (see divergence_reason in {path / 'summary.json'})", file=sys.stderr)
-        return EXIT_DIVERGED
-    return EXIT_OK
+    return _report_status(summary, path)
+
+
+def _report_status(summary: dict, path: Path) -> int:
+    """Exit 1, with one stderr line per kind of failure, if any seed's status is not ``ok``."""
+    from fel.results import STATUSES
+
+    failed = False
+    for status in STATUSES[1:]:  # all but "ok"
+        seeds = [s for s, x in zip(summary["seeds"], summary["status"]) if x == status]
+        if seeds:
+            failed = True
+            see = "divergence_reason" if status == "diverged" else "status_reason"
+            verb = "diverged" if status == "diverged" else f"are {status}" if len(seeds) > 1 else f"is {status}"
+            print(f"error: seeds {seeds} {verb} (see {see} in {path / 'summary.json'})", file=sys.stderr)
+    return EXIT_SEEDS_NOT_OK if failed else EXIT_OK
 
 
 def _first_seed(live):
@@ -163,13 +192,18 @@ def _fmt(value, spec: str) -> str:
 def _print_table(summary: dict, config: ExperimentConfig) -> None:
     print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'target err [rad]':>17}  status")
     for i, seed in enumerate(summary["seeds"]):
-        status = f"diverged in cycle {summary['diverged_cycle'][i]}" if summary["diverged"][i] else "ok"
+        status = summary["status"][i]
+        if status == "diverged":
+            status = f"diverged in cycle {summary['diverged_cycle'][i]}"
         print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
               f"{_fmt(summary['last10_feedback'][i], '13.4f')} {_fmt(summary['reduction'][i], '13.4f')} "
               f"{_fmt(summary['target_error_rad'][i], '17.4f')}  {status}")
     ratios = [r for r in summary["reduction"] if r is not None]
     if ratios:
         print(f"last10/first over seeds: median {np.median(ratios):.4f}, worst {max(ratios):.4f}")
+    for seed, status, reason in zip(summary["seeds"], summary["status"], summary["status_reason"]):
+        if status != "ok":
+            print(f"seed {seed} {status}: {reason}")
 
 
 def main(argv: list[str] | None = None) -> int:
