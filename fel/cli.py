@@ -190,17 +190,17 @@ def _fmt(value, spec: str) -> str:
 
 
 def _print_table(summary: dict, config: ExperimentConfig) -> None:
-    print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'target err [rad]':>17}  status")
+    print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}  status")
     for i, seed in enumerate(summary["seeds"]):
         status = summary["status"][i]
         if status == "diverged":
             status = f"diverged in cycle {summary['diverged_cycle'][i]}"
         print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
-              f"{_fmt(summary['last10_feedback'][i], '13.4f')} {_fmt(summary['reduction'][i], '13.4f')} "
-              f"{_fmt(summary['target_error_rad'][i], '17.4f')}  {status}")
+              f"{_fmt(summary['last10_feedback'][i], '13.4g')} {_fmt(summary['reduction'][i], '13.3g')} "
+              f"{_fmt(summary['target_error_rad'][i], '18.3g')}  {status}")
     ratios = [r for r in summary["reduction"] if r is not None]
     if ratios:
-        print(f"last10/first over seeds: median {np.median(ratios):.4f}, worst {max(ratios):.4f}")
+        print(f"last10/first over seeds: median {np.median(ratios):.3g}, worst {max(ratios):.3g}")
     for seed, status, reason in zip(summary["seeds"], summary["status"], summary["status_reason"]):
         if status != "ok":
             print(f"seed {seed} {status}: {reason}")
