@@ -190,7 +190,8 @@ def _fmt(value, spec: str) -> str:
 
 
 def _print_table(summary: dict, config: ExperimentConfig) -> None:
-    print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}  status")
+    print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}"
+          "  status")
     for i, seed in enumerate(summary["seeds"]):
         status = summary["status"][i]
         if status == "diverged":
