@@ -248,41 +248,30 @@ class Robot:
     def inverse_dynamics_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(df/dq, df/dv, df/da = M)`` of RNEA for a batch of samples (..., nv), each (..., nv, nv)."""
-        nv = self.nv
-        fq, fv, fa = (x.reshape(-1, nv) for x in (q, v, a))
-        dq = np.empty((fq.shape[0], nv, nv))
-        dv = np.empty_like(dq)
-        mass = np.empty_like(dq)
-        model, data = self.model, self.data
-        for i in range(fq.shape[0]):
-            pin.computeRNEADerivatives(model, data, fq[i], fv[i], fa[i])
-            dq[i] = data.dtau_dq
-            dv[i] = data.dtau_dv
-            mass[i] = data.M
-        upper = np.triu(np.ones((nv, nv), bool), 1)
-        mass = np.where(upper.T, mass.transpose(0, 2, 1), mass)  # Pinocchio fills only the upper triangle of M
-        shape = q.shape + (nv,)
-        return dq.reshape(shape), dv.reshape(shape), mass.reshape(shape)
+        return self._batched_derivatives(pin.computeRNEADerivatives, ("dtau_dq", "dtau_dv", "M"), q, v, a)
 
     def forward_dynamics_derivatives(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(da/dq, da/dv, da/dtau = M^-1)`` of ABA for a batch of samples (..., nv), each (..., nv, nv)
         [1/s^2, 1/s, 1/(kg m^2)]."""
+        return self._batched_derivatives(pin.computeABADerivatives, ("ddq_dq", "ddq_dv", "Minv"), q, v, tau)
+
+    def _batched_derivatives(self, compute, fields: tuple[str, str, str], q: np.ndarray, v: np.ndarray,
+                             third: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Pinocchio's ``compute(model, data, q, v, third)`` for each sample of a batch (..., nv), returning the three
+        ``data`` fields, each (..., nv, nv); the last is symmetric and Pinocchio fills only its upper triangle."""
         nv = self.nv
-        fq, fv, ft = (np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, tau))
-        dq = np.empty((fq.shape[0], nv, nv))
-        dv = np.empty_like(dq)
-        minv = np.empty_like(dq)
+        fq, fv, ft = (np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, third))
+        out = np.empty((3, fq.shape[0], nv, nv))
         model, data = self.model, self.data
         for i in range(fq.shape[0]):
-            pin.computeABADerivatives(model, data, fq[i], fv[i], ft[i])
-            dq[i] = data.ddq_dq
-            dv[i] = data.ddq_dv
-            minv[i] = data.Minv
+            compute(model, data, fq[i], fv[i], ft[i])
+            for j, name in enumerate(fields):
+                out[j, i] = getattr(data, name)
         upper = np.triu(np.ones((nv, nv), bool), 1)
-        minv = np.where(upper.T, minv.transpose(0, 2, 1), minv)  # Pinocchio fills only the upper triangle of M^-1
-        shape = q.shape + (nv,)
-        return dq.reshape(shape), dv.reshape(shape), minv.reshape(shape)
+        out[2] = np.where(upper.T, out[2].transpose(0, 2, 1), out[2])
+        shape = np.shape(q) + (nv,)
+        return out[0].reshape(shape), out[1].reshape(shape), out[2].reshape(shape)
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint accelerations under torque ``tau`` by ABA [rad/s^2]."""
