@@ -72,7 +72,7 @@ def command_check(args) -> int:
     config, experiment = _load_and_validate(args.config, args.overrides)
     print(f"{args.config}: ok ({len(config.joints)} joints: "
           + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
-    if experiment.loops:
+    if experiment.gain_report is not None:
         _print_gain_report(experiment.gain_report, config)
     return EXIT_OK
 

@@ -33,7 +33,7 @@ from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.learning import build_learner
 from fel.primitive import PrimitiveParameters, RhythmicPrimitive
 from fel.robot import Robot
-from fel.validation import LoopEstimate
+from fel.validation import GainReport, LoopEstimate
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +75,7 @@ class ExperimentBase(abc.ABC):
         learn_dofs: (n_learn,) the primitive DoFs whose weights learn.
         primitive_names: what each primitive DoF drives.
         loops: the sampled PD loop of each role (fixed base, see :mod:`fel.validation`); empty for a walker.
+        gain_report: the coupled sampled-loop check of all roles together (fixed base), or None.
         contact_frames: frames the ``stance_foot`` of a step indexes into; empty for a fixed base.
     """
 
@@ -91,6 +92,7 @@ class ExperimentBase(abc.ABC):
                                           beta_z=p.beta_z, width=p.width)
         self.primitive = RhythmicPrimitive(self.params, self.dt)
         self.loops: list[LoopEstimate] = []
+        self.gain_report: GainReport | None = None  # the coupled sampled-loop check (fixed base)
         self.contact_frames: tuple[str, ...] = ()
 
     @property
