@@ -1,7 +1,8 @@
 """fel: feedback error learning for rhythmic motor primitives (Gopalan, Deisenroth, Peters).
 
 Data flow: config -> robot -> primitive -> feedforward / feedback -> learner -> experiment -> results -> plots.
-The public face (see :mod:`fel.api`): ``load_config``, ``run``, ``write_run_folder``, and the result and error types.
+The public face (see :mod:`fel.api`): ``load_config``, ``run``, ``write_run_folder``, ``sweep`` (:mod:`fel.sweeps`),
+and the result and error types.
 Names load on first use, so ``import fel`` (and ``fel --help``) stays light: Pinocchio loads with the first run.
 """
 
@@ -16,7 +17,7 @@ _PUBLIC = {
     "ConfigError": "fel.errors", "ExperimentConfig": "fel.config", "FelError": "fel.errors",
     "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result", "SavedCycle": "fel.experiment.result",
     "build_experiment": "fel.build", "load_config": "fel.config", "run": "fel.api", "summarize": "fel.results",
-    "write_run_folder": "fel.output",
+    "sweep": "fel.sweeps", "write_run_folder": "fel.output",
 }
 
 __all__ = sorted([*_PUBLIC, "__version__"])

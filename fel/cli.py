@@ -1,4 +1,4 @@
-"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel view RUN_DIR``.
+"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel sweep CONFIG``, ``fel view RUN_DIR``.
 
 Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
 URDF, arguments), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written.
@@ -47,10 +47,33 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
 
+    _add_sweep_parser(commands)
+
     from fel.viewer.command import add_view_parser
 
     add_view_parser(commands)
     return parser
+
+
+def _add_sweep_parser(commands) -> None:
+    sweep = commands.add_parser("sweep", help="run a config over a grid of values, many seeds each, resumable")
+    sweep.add_argument("config", help="experiment YAML, e.g. configs/arm.yaml")
+    sweep.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...", required=True,
+                       help="a key and its values (read like --set); the points are the product of all --grid")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a config value at every point (repeatable)")
+    sweep.add_argument("--seeds", type=int, help="seeds per point (default: run.seeds of the config)")
+    sweep.add_argument("--cycles", type=int, help="learning cycles per seed (default: run.cycles)")
+    sweep.add_argument("--out", help="sweep folder (default: runs/<name>-sweep-<date>-<time>); the same command "
+                                     "again resumes it")
+    sweep.add_argument("--scheduler", default="local",
+                       help="'local' (worker processes on this machine, the default) or a Dask scheduler's "
+                            "address, tcp://HOST:PORT")
+    sweep.add_argument("--jobs", type=int, help="local worker processes (default: one per core)")
+    sweep.add_argument("--batch", type=int, default=5, help="seeds per task (default 5)")
+    sweep.add_argument("--overwrite", action="store_true", help="discard the sweep folder's points and start over")
+    sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
+    sweep.add_argument("--no-viewer-html", action="store_true", help="no viewer.html in the points' run folders")
 
 
 def _positive(value: int | None, name: str) -> None:
@@ -138,6 +161,30 @@ def command_run(args) -> int:
     return EXIT_OK
 
 
+def command_sweep(args) -> int:
+    from fel.sweeps import parse_grid, run_sweep
+
+    _positive(args.jobs, "--jobs")
+    try:
+        outcome = run_sweep(args.config, parse_grid(args.grid), overrides=args.overrides, seeds=args.seeds,
+                            cycles=args.cycles, scheduler=args.scheduler, out=args.out, jobs=args.jobs,
+                            batch=args.batch, overwrite=args.overwrite, progress=not args.no_progress,
+                            viewer_html=not args.no_viewer_html, echo=print)
+    except KeyboardInterrupt:
+        out = args.out or "the sweep folder"
+        print(f"interrupted: the finished points are in {out}; the same command again runs the rest",
+              file=sys.stderr)
+        return 130
+    print(outcome.table)
+    print(f"{len(outcome.points)} points ({len(outcome.ran)} run now); results in {outcome.out} "
+          f"(sweep.csv, sweep.png, points/)")
+    diverged = sorted({row["point"] for row in outcome.rows if row["diverged"]})
+    if diverged:
+        print(f"error: seeds diverged at points {diverged} (see sweep.csv)", file=sys.stderr)
+        return EXIT_DIVERGED
+    return EXIT_OK
+
+
 def _first_seed(live):
     """The run's on_step callback that shows the first seed (and its stance foot) in the live view."""
 
@@ -178,7 +225,7 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     from fel.viewer.command import run_view
 
-    handlers = {"run": command_run, "check": command_check, "view": run_view}
+    handlers = {"run": command_run, "check": command_check, "sweep": command_sweep, "view": run_view}
     try:
         return handlers[args.command](args)
     except FelError as exc:
