@@ -25,6 +25,7 @@ import logging
 import os
 import re
 import shutil
+import signal
 import sys
 import threading
 import uuid
@@ -280,10 +281,12 @@ def connect(scheduler: str, jobs: int | None, n_tasks: int) -> Iterator[Any]:
 
         workers = max(1, min(jobs or os.cpu_count() or 1, n_tasks))
         env = {name: os.environ.get(name, "1") for name in BLAS_THREADS}  # the workers are the parallelism
-        with _quiet_dask(), LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                         dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR,
-                                         env=env) as cluster, Client(cluster) as client:
-            yield client
+        with _quiet_dask():
+            with _ignoring_sigint():  # the workers inherit it: Ctrl-C stops the sweep, which then closes them
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=env)
+            with cluster, Client(cluster) as client:
+                yield client
         return
     try:
         client = Client(scheduler, timeout="10s")
@@ -294,6 +297,18 @@ def connect(scheduler: str, jobs: int | None, n_tasks: int) -> Iterator[Any]:
         yield client
     finally:
         client.close()
+
+
+@contextlib.contextmanager
+def _ignoring_sigint() -> Iterator[None]:
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextlib.contextmanager
@@ -474,7 +489,7 @@ def run_sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Any], *,
 def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any]], seeds: int | None = None,
           cycles: int | None = None, scheduler: str = "local", out: str | Path | None = None,
           overrides: Sequence[str] = (), jobs: int | None = None, batch: int = DEFAULT_BATCH,
-          overwrite: bool = False, progress: bool = False) -> list[dict[str, Any]]:
+          overwrite: bool = False, progress: bool = False, viewer_html: bool = True) -> list[dict[str, Any]]:
     """Run ``config`` (a loaded config or a YAML path) at every point of ``grid`` and return sweep.csv's rows.
 
     Args:
@@ -485,10 +500,11 @@ def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any
         out: the sweep folder (default ``runs/<name>-sweep-<date>-<time>``); the same call again resumes it.
         overrides: ``KEY=VALUE`` overrides for every point, as with ``--set``.
         batch: seeds per task (the numbers do not depend on it beyond round-off; a resumed sweep keeps it).
+        progress: a progress bar on stderr; viewer_html: write viewer.html into each point's run folder.
     Returns:
         one dict per point and seed: ``point``, the grid values, ``seed``, ``first_feedback``, ``last10_feedback``,
         ``last10_over_first``, ``cycles_to_5pct``, ``cycles_to_1pct``, ``target_error_rad``, ``diverged``,
         ``wall_s`` (see :mod:`fel.sweep_report`).
     """
     return run_sweep(config, grid, overrides=overrides, seeds=seeds, cycles=cycles, scheduler=scheduler, out=out,
-                     jobs=jobs, batch=batch, overwrite=overwrite, progress=progress).rows
+                     jobs=jobs, batch=batch, overwrite=overwrite, progress=progress, viewer_html=viewer_html).rows
