@@ -480,6 +480,9 @@ def run_sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Any], *,
         try:
             with connect(scheduler, jobs, n_tasks) as client:
                 execute(client, todo, write_point, bar)
+        except KeyboardInterrupt:
+            report(out, points, figure=False)  # the rows of every point written, up to the last one
+            raise
         finally:
             bar.close()
     rows, table = report(out, points)
