@@ -1,0 +1,80 @@
+"""`fel sweep --scheduler tcp://...` against a real Dask cluster on localhost (`dask scheduler` and two `dask worker`
+processes, see tests/support/dask_cluster.py): the same numbers as the local sweep, and a worker killed in the middle
+of a sweep costs nothing (every point, every seed, once)."""
+
+from __future__ import annotations
+
+import re
+import threading
+import time
+
+import pytest
+
+from fel.cli import main
+from fel.sweep_report import read_csv
+from tests.support.dask_cluster import dask_cluster
+
+GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
+POINTS = {"kd=8,rule=normalized", "kd=8,rule=gauss_newton", "kd=10,rule=normalized", "kd=10,rule=gauss_newton"}
+
+
+def _argv(root, out, cycles: int, scheduler: str = "local") -> list[str]:
+    return ["sweep", str(root / "configs" / "arm.yaml"), *GRID, "--seeds", "4", "--cycles", str(cycles),
+            "--batch", "1", "--out", str(out), "--scheduler", scheduler, "--no-progress", "--no-viewer-html"]
+
+
+def _numbers(rows: list[dict]) -> list[dict]:
+    """The rows without the wall time, the only column that depends on where a task ran."""
+    return [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
+
+
+@pytest.fixture(scope="module")
+def local_reference(tmp_path_factory):
+    """The 2 x 2 grid x 4 seeds sweep run locally, 60 cycles, one seed per task."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    out = tmp_path_factory.mktemp("local") / "sweep"
+    assert main(_argv(root, out, 60) + ["--jobs", "2"]) == 0
+    return read_csv(out / "sweep.csv")
+
+
+def test_a_cluster_sweep_gives_the_local_numbers(root, tmp_path, local_reference):
+    with dask_cluster(tmp_path) as cluster:
+        out = tmp_path / "sweep"
+        assert main(_argv(root, out, 60, cluster.address)) == 0
+    rows = read_csv(out / "sweep.csv")
+    assert len(rows) == 16 and {r["point"] for r in rows} == POINTS
+    assert _numbers(rows) == _numbers(local_reference)  # exactly: the same text, float for float
+    assert {p.name for p in (out / "points").iterdir()} == POINTS
+
+
+def test_a_worker_killed_mid_sweep_loses_nothing(root, tmp_path, local_reference):
+    """SIGKILL one of two workers (nanny and all) while it runs a task, once the first point is written: the
+    scheduler reruns its tasks on the other worker; every point and seed is there once, with the local numbers."""
+    from distributed import Client
+
+    with dask_cluster(tmp_path) as cluster:
+        out = tmp_path / "sweep"
+        codes: list[int] = []
+        sweep = threading.Thread(target=lambda: codes.append(main(_argv(root, out, 60, cluster.address))))
+        sweep.start()
+        try:
+            with Client(cluster.address, timeout="30s") as client:
+                victim = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w0")
+                deadline = time.monotonic() + 120
+                while time.monotonic() < deadline and sweep.is_alive():
+                    written = [p for p in (out / "points").glob("*") if not p.name.startswith(".")] \
+                        if (out / "points").exists() else []
+                    if written and client.processing(workers=[victim]).get(victim):
+                        break
+                    time.sleep(0.02)
+                assert sweep.is_alive() and len(written) < 4, "the sweep ended before the worker could be killed"
+                cluster.kill_worker(0)
+        finally:
+            sweep.join(timeout=180)
+        assert not sweep.is_alive() and codes == [0]
+    rows = read_csv(out / "sweep.csv")
+    assert len(rows) == 16 and len({(r["point"], r["seed"]) for r in rows}) == 16
+    assert _numbers(rows) == _numbers(local_reference)
+    assert re.search(r"Remove worker .* name: w0", (tmp_path / "scheduler.log").read_text())  # it did go
