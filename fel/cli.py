@@ -162,7 +162,8 @@ def command_run(args) -> int:
 
 
 def command_sweep(args) -> int:
-    from fel.sweeps import parse_grid, run_sweep
+    from fel.sweep_grid import parse_grid
+    from fel.sweeps import run_sweep
 
     _positive(args.jobs, "--jobs")
     try:

@@ -23,7 +23,6 @@ import itertools
 import json
 import logging
 import os
-import re
 import shutil
 import signal
 import sys
@@ -41,11 +40,13 @@ from fel import __version__
 from fel.config import ExperimentConfig, apply_overrides, parse_config, read_yaml
 from fel.errors import FelError
 from fel.experiment import RunResult
+from fel.sweep_grid import grid_texts, point_names
 
 log = logging.getLogger(__name__)
 
 DEFAULT_BATCH = 5  # seeds per task: a batch runs vectorized, and 5 seeds keep 2 cores busy on a 20-seed point
 PROGRESS_TOPIC = "fel-sweep-progress"
+CONNECT_TIMEOUT = "10s"  # to reach a --scheduler address
 
 
 @dataclass
@@ -73,83 +74,7 @@ def _yaml_value(text: str) -> Any:
 
 
 # --------------------------------------------------------------------------------------------------------------------
-# The grid
-
-
-def split_values(text: str) -> list[str]:
-    """``V1,V2,...`` split at the commas outside brackets, braces and quotes (a value may be a YAML list)."""
-    values, depth, quote, current = [], 0, "", ""
-    for char in text:
-        if quote:
-            quote = "" if char == quote else quote
-        elif char in "'\"":
-            quote = char
-        elif char in "[{":
-            depth += 1
-        elif char in "]}":
-            depth -= 1
-        elif char == "," and depth == 0:
-            values.append(current.strip())
-            current = ""
-            continue
-        current += char
-    values.append(current.strip())
-    return values
-
-
-def parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
-    """``--grid KEY=V1,V2,...`` options as {key: [value text, ...]}, in the order given."""
-    grid: dict[str, list[str]] = {}
-    for item in items:
-        key, sep, text = item.partition("=")
-        key = key.strip()
-        if not sep or not key:
-            raise FelError(f"--grid {item!r} is not KEY=V1,V2,...; write e.g. --grid joints.elbow.kd=5,10")
-        values = split_values(text)
-        if any(v == "" for v in values):
-            raise FelError(f"--grid {item!r} has an empty value; write e.g. --grid joints.elbow.kd=5,10")
-        if key in grid:
-            raise FelError(f"--grid {key} is given twice; put all its values in one --grid")
-        grid[key] = values
-    if not grid:
-        raise FelError("a sweep needs at least one --grid KEY=V1,V2,...")
-    return grid
-
-
-def _grid_texts(grid: Mapping[str, Any]) -> dict[str, list[str]]:
-    """A grid of the Python API ({key: [values]}, values as text or Python values) as texts."""
-    if not grid:
-        raise FelError("a sweep needs a grid: {key: [value, ...]} with at least one key")
-    texts: dict[str, list[str]] = {}
-    for key, values in grid.items():
-        if isinstance(values, (str, bytes)) or not isinstance(values, Sequence) or not values:
-            raise FelError(f"grid key {key}: give a non-empty list of values, got {values!r}")
-        texts[str(key)] = [v if isinstance(v, str) else json.dumps(v) for v in values]
-    return texts
-
-
-def _short_keys(keys: list[str]) -> dict[str, str]:
-    """Each key's shortest dotted suffix that no other key ends with (joints.elbow.kd -> kd, or elbow.kd)."""
-    short = {}
-    for key in keys:
-        parts = key.split(".")
-        for n in range(1, len(parts) + 1):
-            suffix = ".".join(parts[-n:])
-            if not any(other != key and (other == suffix or other.endswith("." + suffix)) for other in keys):
-                break
-        short[key] = suffix
-    return short
-
-
-def point_names(points: list[dict[str, str]]) -> list[str]:
-    """Folder names like ``kd=5,rule=normalized``; characters other than letters, digits and ``.+-_=,`` become
-    ``_``; an index is prefixed if two points would still share a name."""
-    short = _short_keys(list(points[0])) if points else {}
-    names = [",".join(f"{short[k]}={re.sub(r'[^A-Za-z0-9.+_-]', '_', v)}" for k, v in p.items()) for p in points]
-    if len(set(names)) < len(names):
-        width = len(str(len(names) - 1))
-        names = [f"{i:0{width}d}-{name}" for i, name in enumerate(names)]
-    return names
+# The points
 
 
 def _base_data(config: ExperimentConfig | str | Path) -> tuple[Any, str, Path]:
@@ -215,18 +140,13 @@ def _point_folder_ok(path: Path, point: Point) -> bool:
     return data.get("seeds") == point.seeds and data.get("cycles") == point.cycles
 
 
-def prepare_out(out: Path, spec: dict[str, Any], points: list[Point], overwrite: bool) -> list[Point]:
-    """Make ``out`` ready and return the points still to run: all of them for a new sweep (or ``overwrite``), the
-    ones without a complete run folder for a rerun of the same sweep. Refuses another sweep's folder."""
-    spec_file = out / "sweep.json"
+def check_out(out: Path, spec: dict[str, Any], points: list[Point], overwrite: bool) -> list[Point]:
+    """The points still to run in ``out``, writing nothing: all of them for a new sweep (or ``overwrite``), the ones
+    without a complete run folder for a rerun of the same sweep. Refuses another sweep's folder (FelError)."""
     if overwrite:
-        for name in ("points", "sweep.csv", "sweep.png", "sweep.json"):
-            target = out / name
-            if target.is_dir():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
-    elif spec_file.is_file():
+        return list(points)
+    spec_file = out / "sweep.json"
+    if spec_file.is_file():
         old = json.loads(spec_file.read_text())
         old.pop("fel_version", None)
         if old != spec:
@@ -234,15 +154,27 @@ def prepare_out(out: Path, spec: dict[str, Any], points: list[Point], overwrite:
                            f"cycles or batch); choose another --out or pass --overwrite")
     elif out.exists() and any(out.iterdir()):
         raise FelError(f"output folder {out} exists and is not a sweep; choose another --out or pass --overwrite")
-    (out / "points").mkdir(parents=True, exist_ok=True)
-    for stale in (out / "points").glob(".*"):  # staging folders of points in flight when a sweep was killed
-        shutil.rmtree(stale, ignore_errors=True)
     for point in points:
         folder = out / "points" / point.name
         if folder.exists() and not _point_folder_ok(folder, point):
             raise FelError(f"{folder} is not a complete run folder of this sweep; remove it or pass --overwrite")
-    spec_file.write_text(json.dumps({**spec, "fel_version": __version__}, indent=1))
     return [p for p in points if not (out / "points" / p.name).exists()]
+
+
+def make_out(out: Path, spec: dict[str, Any], overwrite: bool) -> None:
+    """``out`` ready to write points into: an earlier sweep's files gone if ``overwrite``, the staging folders of
+    points in flight when a sweep was killed removed, sweep.json written."""
+    if overwrite:
+        for name in ("points", "sweep.csv", "sweep.png", "sweep.json"):
+            target = out / name
+            if target.is_dir():
+                shutil.rmtree(target)
+            elif target.exists():
+                target.unlink()
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    for stale in (out / "points").glob(".*"):
+        shutil.rmtree(stale, ignore_errors=True)
+    (out / "sweep.json").write_text(json.dumps({**spec, "fel_version": __version__}, indent=1))
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -289,7 +221,7 @@ def connect(scheduler: str, jobs: int | None, n_tasks: int) -> Iterator[Any]:
                 yield client
         return
     try:
-        client = Client(scheduler, timeout="10s")
+        client = Client(scheduler, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         raise FelError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); start one with `dask scheduler` "
                        f"or use --scheduler local") from None
@@ -457,13 +389,13 @@ def run_sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Any], *,
               overwrite: bool = False, progress: bool = False, viewer_html: bool = True,
               echo=None) -> SweepOutcome:
     """The whole sweep (see :func:`sweep`); ``echo(text)`` gets the one-line plan before anything runs."""
-    texts = _grid_texts(grid)
+    texts = grid_texts(grid)
     points = plan_points(config, texts, overrides, seeds, cycles, batch)
     name = config.name if isinstance(config, ExperimentConfig) else points[0].config.name
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = Path(out) if out is not None else Path("runs") / f"{name}-sweep-{stamp}"
     spec = sweep_spec(config, texts, overrides, points, batch)
-    todo = prepare_out(out, spec, points, overwrite)
+    todo = check_out(out, spec, points, overwrite)
     n_tasks = sum(len(p.batches) for p in todo)
     if echo is not None:
         echo(f"fel sweep: {len(points)} points ({len(points) - len(todo)} done before, {len(todo)} to run) x "
@@ -478,10 +410,12 @@ def run_sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Any], *,
     if todo:
         bar = Progress(todo, progress)
         try:
-            with connect(scheduler, jobs, n_tasks) as client:
+            with connect(scheduler, jobs, n_tasks) as client:  # an unreachable scheduler: nothing written
+                make_out(out, spec, overwrite)
                 execute(client, todo, write_point, bar)
         except KeyboardInterrupt:
-            report(out, points, figure=False)  # the rows of every point written, up to the last one
+            if (out / "points").is_dir():
+                report(out, points, figure=False)  # the rows of every point written, up to the last one
             raise
         finally:
             bar.close()

@@ -15,8 +15,8 @@ import pytest
 import fel
 from fel.cli import main
 from fel.errors import FelError
+from fel.sweep_grid import parse_grid, point_names, split_values
 from fel.sweep_report import cycles_below, read_csv
-from fel.sweeps import parse_grid, point_names, split_values
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
 
@@ -55,6 +55,16 @@ def test_a_bad_point_exits_2_and_writes_nothing(root, tmp_path, capsys, grid, fr
                  "--out", str(out), "--no-progress"])
     assert code == 2
     assert fragment in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_an_unreachable_scheduler_exits_2_and_writes_nothing(root, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("fel.sweeps.CONNECT_TIMEOUT", "1s")
+    out = tmp_path / "sweep"
+    code = main(["sweep", str(root / "configs" / "arm.yaml"), "--grid", "joints.elbow.kd=8,10", "--seeds", "1",
+                 "--cycles", "3", "--out", str(out), "--scheduler", "tcp://127.0.0.1:1", "--no-progress"])
+    assert code == 2
+    assert "cannot reach the Dask scheduler at tcp://127.0.0.1:1" in capsys.readouterr().err
     assert not out.exists()
 
 
