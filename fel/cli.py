@@ -70,7 +70,7 @@ def _add_sweep_parser(commands) -> None:
                        help="'local' (worker processes on this machine, the default) or a Dask scheduler's "
                             "address, tcp://HOST:PORT")
     sweep.add_argument("--jobs", type=int, help="local worker processes (default: one per core)")
-    sweep.add_argument("--batch", type=int, default=5, help="seeds per task (default 5)")
+    sweep.add_argument("--batch", type=int, help="seeds per task (default 10)")
     sweep.add_argument("--overwrite", action="store_true", help="discard the sweep folder's points and start over")
     sweep.add_argument("--no-progress", action="store_true", help="no progress bar")
     sweep.add_argument("--no-viewer-html", action="store_true", help="no viewer.html in the points' run folders")
@@ -163,13 +163,14 @@ def command_run(args) -> int:
 
 def command_sweep(args) -> int:
     from fel.sweep_grid import parse_grid
-    from fel.sweeps import run_sweep
+    from fel.sweeps import DEFAULT_BATCH, run_sweep
 
     _positive(args.jobs, "--jobs")
+    batch = DEFAULT_BATCH if args.batch is None else args.batch
     try:
         outcome = run_sweep(args.config, parse_grid(args.grid), overrides=args.overrides, seeds=args.seeds,
-                            cycles=args.cycles, scheduler=args.scheduler, out=args.out, jobs=args.jobs,
-                            batch=args.batch, overwrite=args.overwrite, progress=not args.no_progress,
+                            cycles=args.cycles, scheduler=args.scheduler, out=args.out, jobs=args.jobs, batch=batch,
+                            overwrite=args.overwrite, progress=not args.no_progress,
                             viewer_html=not args.no_viewer_html, echo=print)
     except KeyboardInterrupt:
         out = args.out or "the sweep folder"

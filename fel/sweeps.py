@@ -44,7 +44,8 @@ from fel.sweep_grid import grid_texts, point_names
 
 log = logging.getLogger(__name__)
 
-DEFAULT_BATCH = 5  # seeds per task: a batch runs vectorized, and 5 seeds keep 2 cores busy on a 20-seed point
+DEFAULT_BATCH = 10  # seeds per task: a batch runs vectorized (10 seeds cost far less than 10 x 1 seed), as the
+# 2 batches of `fel run --jobs 2` over 20 seeds do; smaller batches spread one point over more workers
 PROGRESS_TOPIC = "fel-sweep-progress"
 CONNECT_TIMEOUT = "10s"  # to reach a --scheduler address
 
