@@ -268,7 +268,7 @@ class Progress:
         self.points_done = 0
         self.sizes: dict[str, int] = {}
         self.partial: dict[str, int] = {}
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()  # events come in on the client's thread, task results on the caller's
         total = sum(len(p.seeds) * p.cycles for p in points)
         self.bar = tqdm(total=total, unit="seed-cycle", disable=not enabled or None, file=sys.stderr,
                         dynamic_ncols=True)
@@ -284,19 +284,20 @@ class Progress:
             key = message["key"]
             if key in self.sizes:
                 self.partial[key] = min(self.partial.get(key, 0) + message["count"], self.sizes[key])
+                self.refresh()
 
     def task_done(self, key: str) -> None:
         with self.lock:
             self.partial[key] = self.sizes.pop(key, self.partial.get(key, 0))
 
     def point_done(self) -> None:
-        self.points_done += 1
-        self._postfix()
+        with self.lock:
+            self.points_done += 1
+            self._postfix()
 
     def refresh(self) -> None:
         with self.lock:
-            done = sum(self.partial.values())
-        self.bar.update(done - self.bar.n)
+            self.bar.update(sum(self.partial.values()) - self.bar.n)
 
     def close(self) -> None:
         self.refresh()

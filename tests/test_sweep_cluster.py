@@ -50,8 +50,8 @@ def test_a_cluster_sweep_gives_the_local_numbers(root, tmp_path, local_reference
 
 
 def test_a_worker_killed_mid_sweep_loses_nothing(root, tmp_path, local_reference):
-    """SIGKILL one of two workers (nanny and all) while it runs a task, once the first point is written: the
-    scheduler reruns its tasks on the other worker; every point and seed is there once, with the local numbers."""
+    """SIGKILL one of two workers (nanny and all) while it holds tasks past the first point's: the scheduler reruns
+    its tasks on the other worker; every point and seed is there once, with the local numbers."""
     from distributed import Client
 
     with dask_cluster(tmp_path) as cluster:
@@ -63,13 +63,14 @@ def test_a_worker_killed_mid_sweep_loses_nothing(root, tmp_path, local_reference
             with Client(cluster.address, timeout="30s") as client:
                 victim = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w0")
                 deadline = time.monotonic() + 120
+                running: tuple = ()
                 while time.monotonic() < deadline and sweep.is_alive():
-                    written = [p for p in (out / "points").glob("*") if not p.name.startswith(".")] \
-                        if (out / "points").exists() else []
-                    if written and client.processing(workers=[victim]).get(victim):
+                    running = client.processing(workers=[victim]).get(victim, ())
+                    if any(int(key.split("-")[-2]) >= 1 for key in running):  # past the first point, mid-task
                         break
                     time.sleep(0.02)
-                assert sweep.is_alive() and len(written) < 4, "the sweep ended before the worker could be killed"
+                written = [p for p in (out / "points").glob("*") if not p.name.startswith(".")]
+                assert sweep.is_alive() and running and len(written) < 4, "the sweep ended before the kill"
                 cluster.kill_worker(0)
         finally:
             sweep.join(timeout=180)
