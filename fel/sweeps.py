@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import contextlib
 import datetime
+import hashlib
 import itertools
 import json
 import logging
@@ -126,11 +127,17 @@ def plan_points(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequen
 
 def sweep_spec(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[str]], overrides: Sequence[str],
                points: list[Point], batch: int) -> dict[str, Any]:
-    """What sweep.json holds: enough to tell whether a folder holds this sweep."""
+    """What sweep.json holds: enough to tell whether a folder holds this sweep (each point's resolved config too)."""
     source = config.source if isinstance(config, ExperimentConfig) else str(config)
     return {"config_file": str(Path(source).resolve()), "overrides": list(overrides),
             "grid": {k: list(v) for k, v in grid.items()}, "batch": batch,
-            "points": {p.name: {"values": p.texts, "seeds": p.seeds, "cycles": p.cycles} for p in points}}
+            "points": {p.name: {"values": p.texts, "seeds": p.seeds, "cycles": p.cycles,
+                                "config_sha256": _config_hash(p.config)} for p in points}}
+
+
+def _config_hash(config: ExperimentConfig) -> str:
+    """A point's resolved config, hashed: an edit of the config file (or another config object) is another sweep."""
+    return hashlib.sha256(json.dumps(config.to_dict(), sort_keys=True).encode()).hexdigest()
 
 
 def _point_folder_ok(path: Path, point: Point) -> bool:
@@ -151,8 +158,8 @@ def check_out(out: Path, spec: dict[str, Any], points: list[Point], overwrite: b
         old = json.loads(spec_file.read_text())
         old.pop("fel_version", None)
         if old != spec:
-            raise FelError(f"{out} holds a different sweep (its sweep.json differs: config, --set, --grid, seeds, "
-                           f"cycles or batch); choose another --out or pass --overwrite")
+            raise FelError(f"{out} holds a different sweep (its sweep.json differs: the config or its file, --set, "
+                           f"--grid, seeds, cycles or batch); choose another --out or pass --overwrite")
     elif out.exists() and any(out.iterdir()):
         raise FelError(f"output folder {out} exists and is not a sweep; choose another --out or pass --overwrite")
     for point in points:
@@ -308,7 +315,7 @@ def execute(client: Any, points: list[Point], write_point, progress: Progress) -
     """Submit one task per (point, batch) in point order, and write each point (``write_point(point, parts)``) as
     soon as its last batch is in. A task lost with a dead worker is rerun by the scheduler; its result is taken
     once. On any error or interrupt the tasks not yet done are cancelled."""
-    from distributed import as_completed
+    from distributed import KilledWorker, as_completed
 
     token = uuid.uuid4().hex[:12]
     tasks: dict[Any, tuple[int, int, str]] = {}
@@ -324,7 +331,12 @@ def execute(client: Any, points: list[Point], write_point, progress: Progress) -
                     (i, j, key)
         for future in as_completed(list(tasks)):
             i, j, key = tasks.pop(future)
-            parts[i][j] = future.result()  # raises a task's error (and KilledWorker after repeated worker deaths)
+            try:
+                parts[i][j] = future.result()  # raises a task's own error as it is
+            except KilledWorker as exc:
+                raise FelError(f"a task of point {points[i].name} (seeds {points[i].batches[j]}) was on workers that "
+                               f"died each time ({exc}); the finished points are kept: run the same command again "
+                               f"to resume") from None
             future.release()
             progress.task_done(key)
             progress.refresh()
