@@ -302,9 +302,15 @@ class Progress:
             self.points_done += 1
             self._postfix()
 
+    @property
+    def done(self) -> int:
+        """Seed-cycles done so far."""
+        with self.lock:
+            return sum(self.partial.values())
+
     def refresh(self) -> None:
         with self.lock:
-            self.bar.update(sum(self.partial.values()) - self.bar.n)
+            self.bar.update(self.done - self.bar.n)
 
     def close(self) -> None:
         self.refresh()

@@ -95,6 +95,9 @@ def test_local_sweep_writes_points_csv_figure_and_resumes(root, tmp_path, capsys
         assert float(row["last10_feedback"]) == plain.feedback_per_cycle[i, -10:].mean()
     assert all(r["cycles_to_5pct"] for r in mine)  # the second-order rule gets there in 12 cycles
 
+    assert main(["view", str(out / "points" / "kd=8,rule=normalized"), "--html", str(tmp_path / "v.html")]) == 0
+    assert (tmp_path / "v.html").stat().st_size > 100_000  # fel view plays a point's run folder
+
     csv_before = (out / "sweep.csv").read_text()
     assert main(argv) == 0
     assert "4 points (4 done before, 0 to run)" in capsys.readouterr().out
@@ -109,6 +112,33 @@ def test_python_sweep_returns_the_table(root, tmp_path):
     assert [(r["point"], r["seed"]) for r in rows] == [("kd=8.0", 0), ("kd=8.0", 1), ("kd=10.0", 0), ("kd=10.0", 1)]
     assert rows[0]["joints.elbow.kd"] == 8.0 and rows[0]["diverged"] is False
     assert isinstance(rows[0]["last10_over_first"], float) and rows[0]["wall_s"] > 0
+    again = fel.sweep(root / "configs" / "arm.yaml", {"joints.elbow.kd": [8.0]}, seeds=1, cycles=4,
+                      out=tmp_path / "s", jobs=1, viewer_html=False, overwrite=True)  # another sweep, same folder
+    assert [(r["point"], r["seed"]) for r in again] == [("kd=8.0", 0)]
+    assert sorted(p.name for p in (tmp_path / "s" / "points").iterdir()) == ["kd=8.0"]
+    assert again[0]["last10_over_first"] == pytest.approx(rows[0]["last10_over_first"], rel=1e-12)
+
+
+def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():
+    from fel.sweeps import Progress
+
+    class FakePoint:
+        seeds, cycles = [0, 1], 10
+
+    progress = Progress([FakePoint()], enabled=False)
+    progress.sizes.update(a=10, b=10)
+    progress.on_event((0.0, {"key": "a", "count": 1}))
+    progress.on_event({"key": "a", "count": 1})
+    progress.on_event({"key": "other-sweep", "count": 5})  # another sweep's task on the same cluster: ignored
+    assert progress.done == 2
+    for _ in range(15):  # a rerun after a lost worker reports its cycles again: never more than the task's size
+        progress.on_event({"key": "b", "count": 1})
+    assert progress.done == 12
+    progress.task_done("a")
+    progress.on_event({"key": "a", "count": 1})  # late events of a finished task change nothing
+    progress.refresh()
+    assert progress.done == 20
+    progress.close()
 
 
 def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
