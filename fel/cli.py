@@ -212,7 +212,7 @@ def command_sweep(args) -> int:
     diverged = sorted({row["point"] for row in outcome.rows if row["diverged"]})
     if diverged:
         print(f"error: seeds diverged at points {diverged} (see sweep.csv)", file=sys.stderr)
-        return EXIT_DIVERGED
+        return EXIT_SEEDS_NOT_OK
     return EXIT_OK
 
 
