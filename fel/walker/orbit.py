@@ -1,0 +1,208 @@
+"""The zero-dynamics orbit of the hip-only walker: the torso motion that makes a leg gait need no stance-foot torque.
+
+A point foot transmits no torque, and the hip motors are internal: they cannot change the angular momentum about the
+stance foot. On the pinned walker (:mod:`fel.walker.pinned`) the torques on the absolute angles ``u = f(th, th_dot,
+th_ddot)`` that two hips can deliver are those with ``u_stance + u_swing + u_torso = 0`` (each hip puts ``(1, 0, -1)``
+or ``(0, 1, -1)`` on the angles); the sum ``1^T f`` is the torque the ground would have to put on the stance foot
+(the ``stance_ankle`` actuator of configs/biped.yaml). With the legs prescribed, ``th_stance(t)`` and ``th_swing(t)``,
+the condition::
+
+    1^T f(th, th_dot, (th_ddot_stance, th_ddot_swing, th_ddot_torso)) = 0
+
+is linear in the torso acceleration (``f`` is linear in ``th_ddot``) and fixes it: a second-order ODE for the torso,
+the walker's zero dynamics. Its periodic solution over one walk cycle (two steps, the legs relabeled at the switch and
+the torso rate passed through the plant's impact map) is the orbit: the only torso motion along which the hips alone
+produce the leg gait. It is found by Newton's method on the torso's initial (angle, rate) (shooting over one walk
+cycle, RK4 with ``substeps`` per control period). The orbit is open-loop unstable (its Poincare map has an eigenvalue
+of magnitude > 1, :attr:`Orbit.monodromy`): a stabilizer must keep the walker on it (:mod:`fel.walker.lqr`).
+
+The leg motion is given as samples over a cycle (the leg primitives' limit cycle) and evaluated between them as a
+periodic Fourier series (:class:`LegMotion`), so the ODE has smooth inputs at every RK4 stage.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fel.errors import WalkerModelError
+from fel.walker.pinned import PinnedStance
+from fel.walker.plant import WalkerPlant
+
+__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "zero_dynamics_orbit"]
+
+TORSO = 2
+
+
+class LegMotion:
+    """Two leg angles over a walk cycle as periodic Fourier series, from ``samples`` (N, 2) [rad] at ``t_k = k T / N``.
+
+    Column 0 is the leg in stance during the first half cycle, column 1 the other leg.
+    """
+
+    def __init__(self, samples: np.ndarray, period: float):
+        samples = np.asarray(samples, dtype=float)
+        n = samples.shape[0]
+        self.period = float(period)
+        self.coefficients = np.fft.rfft(samples, axis=0) / n  # (n // 2 + 1, 2)
+        self.coefficients[1:] *= 2.0
+        if n % 2 == 0:
+            self.coefficients[-1] *= 0.5  # the Nyquist term is real, counted once
+        self.omega = 2.0 * np.pi * np.arange(self.coefficients.shape[0]) / self.period
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Angles, rates and accelerations of the two legs at time ``t`` [s], each (2,)."""
+        phase = np.exp(1j * self.omega * t)[:, None]
+        terms = self.coefficients * phase
+        w = self.omega[:, None]
+        return (terms.real.sum(axis=0), (1j * w * terms).real.sum(axis=0), (-(w**2) * terms).real.sum(axis=0))
+
+
+def ankle_torque(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str) -> float:
+    """``1^T f`` [N m]: the torque the ground must put on the stance foot for this motion of the pinned walker."""
+    return float(pinned.inverse_dynamics(th, th_dot, th_ddot, stance, np.zeros(2), TORSO).torque.sum())
+
+
+def torso_acceleration(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, leg_ddot: np.ndarray,
+                       stance: str) -> float:
+    """The torso acceleration [rad/s^2] that makes ``1^T f = 0`` with the legs' accelerations ``leg_ddot`` (2,)."""
+    inv = pinned.inverse_dynamics(th, th_dot, np.array([leg_ddot[0], leg_ddot[1], 0.0]), stance, np.zeros(2), TORSO)
+    return float(-inv.torque.sum() / inv.d_acceleration.sum())
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """The periodic zero-dynamics motion over one walk cycle, at the N control samples ``t_k = k dt`` and at the
+    middles of the holds, in roles (stance, swing, torso) of each sample's step.
+
+    th, th_dot, th_ddot: (N, 3) at the samples; mid_th, mid_th_dot, mid_th_ddot: (N, 3) at ``t_k + dt / 2``.
+    stance: (N,) the stance leg of each sample. start: (2,) the torso's (angle, rate) at t = 0.
+    residual: (2,) the torso's state after one cycle minus ``start`` (periodicity). monodromy: (2, 2) the cycle's
+    Poincare map of the torso state (legs prescribed), by finite differences. max_ankle_torque: the largest ``|1^T f|``
+    [N m] over the samples and middles, with the torso acceleration from the ODE (round-off only).
+    """
+
+    dt: float
+    th: np.ndarray
+    th_dot: np.ndarray
+    th_ddot: np.ndarray
+    mid_th: np.ndarray
+    mid_th_dot: np.ndarray
+    mid_th_ddot: np.ndarray
+    stance: tuple[str, ...]
+    start: np.ndarray
+    residual: np.ndarray
+    monodromy: np.ndarray
+    max_ankle_torque: float
+
+
+class _Shooter:
+    """Integrates the torso's zero dynamics over a walk cycle with the legs prescribed."""
+
+    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
+                 substeps: int):
+        self.pinned, self.plant, self.legs, self.first = pinned, plant, legs, first
+        self.steps, self.substeps = steps, substeps
+        self.dt = legs.period / steps
+
+    def roles(self, t: float, stance_first: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        q, qd, qdd = self.legs(t)
+        order = [0, 1] if stance_first else [1, 0]
+        return q[order], qd[order], qdd[order]
+
+    def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(d/dt of the torso state (2,), the full angles' (th, th_dot, th_ddot) (3, 3))."""
+        stance = self.first if stance_first else self.pinned.other(self.first)
+        q, qd, qdd = self.roles(t, stance_first)
+        th, th_dot = np.array([q[0], q[1], z[0]]), np.array([qd[0], qd[1], z[1]])
+        acc = torso_acceleration(self.pinned, th, th_dot, qdd, stance)
+        return np.array([z[1], acc]), np.stack([th, th_dot, np.array([qdd[0], qdd[1], acc])])
+
+    def switch(self, t: float, z: np.ndarray, stance_first: bool) -> np.ndarray:
+        """The torso state after the plant's impact at time ``t`` (the step that ends had ``stance_first``)."""
+        stance = self.first if stance_first else self.pinned.other(self.first)
+        q, qd, _ = self.roles(t, stance_first)
+        state = self.pinned.state(np.array([q[0], q[1], z[0]]), np.array([qd[0], qd[1], z[1]]), np.zeros(3), stance,
+                                  np.zeros(2))
+        pos, vel = state.q.copy(), state.v.copy()
+        landing = self.pinned.other(stance)
+        self.plant.switch(pos, vel, landing)
+        angle_map = self.pinned.angle_map(landing)
+        return np.array([angle_map[TORSO] @ pos, angle_map[TORSO] @ vel])
+
+    def cycle(self, z0: np.ndarray, record: bool = False, half: bool = False):
+        """The torso state after one cycle from ``z0`` (2,) (or after the first step, relabeled, if ``half``), and
+        (if ``record``) the samples and middles."""
+        z, h = np.array(z0, dtype=float), self.dt / self.substeps
+        samples, middles = [], []
+        for k in range(self.steps // 2 if half else self.steps):
+            if k == self.steps // 2:
+                z = self.switch(k * self.dt, z, True)
+            first = k < self.steps // 2
+            for i in range(self.substeps):
+                t = k * self.dt + i * h
+                d1, full = self.derivative(t, z, first)
+                if record and i == 0:
+                    samples.append(full)
+                if record and 2 * i == self.substeps:
+                    middles.append(full)
+                d2, mid = self.derivative(t + h / 2, z + h / 2 * d1, first)
+                if record and 2 * i + 1 == self.substeps:
+                    middles.append(mid)
+                d3, _ = self.derivative(t + h / 2, z + h / 2 * d2, first)
+                d4, _ = self.derivative(t + h, z + h * d3, first)
+                z = z + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
+        z = self.switch(self.legs.period / 2, z, True) if half else self.switch(self.legs.period, z, False)
+        return z, np.array(samples), np.array(middles)
+
+
+def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
+                        substeps: int = 4, guess: tuple[float, float] = (-0.1, 2.4), tolerance: float = 1e-10,
+                        max_iterations: int = 30) -> Orbit:
+    """The periodic torso motion with zero stance-foot torque (see the module docstring).
+
+    Args:
+        pinned, plant: the walker's pinned-stance model and plant (its impact map is used at the switches).
+        legs: the leg motion over one walk cycle; first: the leg in stance during the first half.
+        steps: control steps per cycle (even); substeps: RK4 steps per control period, even (the middles of the holds
+            are RK4 stage points).
+        guess: the torso's initial (angle [rad], rate [rad/s]).
+    """
+    if steps % 2 or substeps % 2 and substeps != 1:
+        raise WalkerModelError(f"the orbit needs an even number of control steps ({steps}) and of RK4 substeps "
+                               f"({substeps}) or one substep")
+    shooter = _Shooter(pinned, plant, legs, first, steps, substeps)
+    z0, _ = _newton(shooter, np.array(guess, dtype=float), True, tolerance * 1e2, max_iterations)  # one step first
+    z0, jacobian = _newton(shooter, z0, False, tolerance, max_iterations)
+    end, samples, middles = shooter.cycle(z0, record=True)
+    stance = tuple(first if k < steps // 2 else pinned.other(first) for k in range(steps))
+    torques = [abs(ankle_torque(pinned, s[0], s[1], s[2], stance[k % steps]))
+               for k, s in enumerate(np.concatenate([samples, middles]))]
+    return Orbit(dt=shooter.dt, th=samples[:, 0], th_dot=samples[:, 1], th_ddot=samples[:, 2], mid_th=middles[:, 0],
+                 mid_th_dot=middles[:, 1], mid_th_ddot=middles[:, 2], stance=stance, start=z0, residual=end - z0,
+                 monodromy=jacobian, max_ankle_torque=float(max(torques)))
+
+
+def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """A fixed point of the torso's return map (one step relabeled if ``half``, else a walk cycle) near ``z0``, and
+    the map's Jacobian there (central differences). Newton steps are limited to 0.2 (rad, rad/s)."""
+    eps = 1e-6
+    residual = np.full(2, np.nan)
+    for _ in range(max_iterations):
+        residual = shooter.cycle(z0, half=half)[0] - z0
+        columns = []
+        for i in range(2):
+            dz = np.zeros(2)
+            dz[i] = eps
+            columns.append((shooter.cycle(z0 + dz, half=half)[0] - shooter.cycle(z0 - dz, half=half)[0]) / (2 * eps))
+        jacobian = np.column_stack(columns)
+        if not np.isfinite(residual).all() or not np.isfinite(jacobian).all():
+            break
+        if np.abs(residual).max() < tolerance:
+            return z0, jacobian
+        change = np.linalg.solve(jacobian - np.eye(2), residual)
+        z0 = z0 - change * min(1.0, 0.2 / np.abs(change).max())
+    raise WalkerModelError(f"the zero-dynamics orbit did not converge in {max_iterations} Newton iterations from the "
+                           f"torso state {z0.tolist()} (residual {residual.tolist()}); try another guess")

@@ -1,0 +1,84 @@
+"""The zero-dynamics orbit of the hip-only walker (fel.walker.orbit): periodic, and the two hips alone produce it.
+
+Independent checks: Pinocchio's constrained forward dynamics of the floating walker (fel.walker.contact) driven by
+the hip torques only, and the paper's pi/6 torso against benchmarks/biped_feasibility.py's numbers.
+"""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from fel.build import build_experiment
+from fel.config import load_config
+from fel.walker.orbit import LegMotion, ankle_torque, zero_dynamics_orbit
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.fixture(scope="module")
+def walker():
+    return build_experiment(load_config(ROOT / "configs/biped_hip_only.yaml"))
+
+
+@pytest.fixture(scope="module")
+def legs(walker):
+    theta, g = walker.initial_weights(0)
+    primitive = walker.primitive
+    trajectory = primitive.cycle(theta[None], g[None], primitive.settle(theta[None], g[None]))
+    return LegMotion(trajectory.q[0, :, :2], walker.config.primitive.period)
+
+
+@pytest.fixture(scope="module")
+def orbit(walker, legs):
+    return zero_dynamics_orbit(walker.pinned, walker.plant, legs, walker.walker.first_stance, walker.primitive.steps)
+
+
+def test_leg_motion_interpolates_its_samples(walker, legs):
+    t = np.linspace(0.0, 1.0, 200, endpoint=False)
+    values = np.array([legs(x)[0] for x in t])
+    np.testing.assert_allclose(values[:, 0], -np.pi / 18 * np.cos(2 * np.pi * t), atol=1e-5)
+    h = 1e-5  # the derivatives are those of the series
+    for x in (0.1, 0.37, 0.8):
+        q0, qd0, qdd0 = legs(x)
+        np.testing.assert_allclose(qd0, (legs(x + h)[0] - legs(x - h)[0]) / (2 * h), atol=1e-5)
+        np.testing.assert_allclose(qdd0, (legs(x + h)[1] - legs(x - h)[1]) / (2 * h), atol=1e-4)
+
+
+def test_orbit_is_periodic_upright_and_unstable(orbit):
+    assert np.abs(orbit.residual).max() < 1e-9
+    torso = orbit.th[:, 2]
+    assert abs(torso.mean()) < 1e-3 and 0.10 < np.abs(torso).max() < 0.15  # upright on average, about +-0.125 rad
+    assert 2.0 < orbit.th_dot[0, 2] < 3.0 and abs(orbit.th_dot[100, 2] - orbit.th_dot[0, 2]) < 1e-6
+    assert np.abs(np.linalg.eigvals(orbit.monodromy)).max() > 5.0  # open-loop unstable (about 10 per cycle)
+
+
+def test_orbit_needs_no_stance_foot_torque(walker, orbit):
+    """The hips' share of f alone, applied to the floating walker on its point foot, gives the orbit's accelerations,
+    and the torque the ground would have to add is zero (round-off) on the orbit."""
+    assert orbit.max_ankle_torque < 1e-8
+    pinned, contacts = walker.pinned, walker.plant.contacts
+    for k in range(0, 200, 7):
+        stance = orbit.stance[k]
+        swing = pinned.other(stance)
+        th, thd, thdd = orbit.th[k], orbit.th_dot[k], orbit.th_ddot[k]
+        u = pinned.inverse_dynamics(th, thd, thdd, stance, np.zeros(2), 2).torque
+        state = pinned.state(th, thd, np.zeros(3), stance, np.zeros(2))
+        tau = np.zeros(pinned.nv)
+        tau[pinned.hips[stance]] = -(u[1] + u[2])  # stance hip: (1, 0, -1) on the angles
+        tau[pinned.hips[swing]] = u[1]  # swing hip: (0, 1, -1)
+        a = contacts[stance].dynamics(state.q, state.v, tau).a
+        np.testing.assert_allclose(pinned.angle_map(stance) @ a, thdd, atol=1e-8)
+
+
+def test_paper_torso_needs_the_stance_foot_torque(walker):
+    """With the torso held at pi/6 the same legs need +592 .. -812 N m at the foot (benchmarks/biped_feasibility.py)."""
+    w, amp = 2 * np.pi, np.pi / 18
+    torques = []
+    for t in np.linspace(0.0, 0.5, 101):
+        c, s = np.cos(w * t), np.sin(w * t)
+        th = np.array([-amp * c, amp * c, np.pi / 6])
+        thd = np.array([amp * w * s, -amp * w * s, 0.0])
+        thdd = np.array([amp * w**2 * c, -amp * w**2 * c, 0.0])
+        torques.append(ankle_torque(walker.pinned, th, thd, thdd, "left"))
+    assert max(torques) == pytest.approx(591.6, abs=0.5) and min(torques) == pytest.approx(-811.7, abs=0.5)
