@@ -82,3 +82,47 @@ def test_paper_torso_needs_the_stance_foot_torque(walker):
         thdd = np.array([amp * w**2 * c, -amp * w**2 * c, 0.0])
         torques.append(ankle_torque(walker.pinned, th, thd, thdd, "left"))
     assert max(torques) == pytest.approx(591.6, abs=0.5) and min(torques) == pytest.approx(-811.7, abs=0.5)
+
+
+# ---------------------------------------------------------------- the periodic LQR about the orbit
+Q_WEIGHTS = np.array([1e4, 1e4, 1e3, 10.0, 10.0, 10.0])
+
+
+@pytest.fixture(scope="module")
+def lqr(walker, orbit):
+    from fel.walker.lqr import PeriodicLQR
+
+    return PeriodicLQR(walker.pinned, walker.plant, orbit, Q_WEIGHTS, 1e-2, substeps=1)
+
+
+def test_linearized_map_predicts_the_plant(walker, orbit, lqr):
+    """A_k dx + B_k du against the plant's own step (incl. the switch at k = 99 and 199) for small random changes."""
+    from fel.walker.lqr import _StepMap
+
+    step = _StepMap(walker.pinned, walker.plant, orbit, 1)
+    rng = np.random.default_rng(3)
+    for k in (0, 42, 99, 150, 199):
+        x, u = lqr.reference[k], lqr.cycle.nominal_input[k]
+        dx, du = 1e-4 * rng.standard_normal(6), 1e-1 * rng.standard_normal(2)
+        change = step(k, x + dx, u + du) - step(k, x, u)
+        predicted = lqr.cycle.transition[k] @ dx + lqr.cycle.input[k] @ du
+        assert np.abs(change - predicted).max() < 1e-3 * np.abs(change).max()
+
+
+def test_orbit_defect_is_small_and_the_loop_is_stable(lqr):
+    assert np.abs(lqr.cycle.defect[:, :3]).max() < 1e-5  # the zero-order hold keeps the plant on the orbit
+    assert lqr.open_loop_radius > 100.0
+    assert lqr.spectral_radius < 0.5
+
+
+def test_lqr_puts_no_torque_on_the_stance_foot_and_brings_the_plant_back(walker, orbit, lqr):
+    from fel.walker.lqr import _StepMap
+
+    step = _StepMap(walker.pinned, walker.plant, orbit, 1)
+    x = lqr.reference[0] + np.array([0.01, -0.01, 0.05, 0.1, 0.1, -0.3])
+    for k in range(800):  # four walk cycles (0.3 rad/s off at the start)
+        u_fb = lqr.feedback(x[None, :3], x[None, 3:], None, None, orbit.stance[k % 200], k % 200)
+        assert abs(u_fb.sum()) < 1e-9
+        x = step(k % 200, x, lqr.cycle.nominal_input[k % 200] + lqr.hip_feedback(x[None, :3], x[None, 3:],
+                                                                                k % 200)[0])
+    assert np.abs(x - lqr.reference[0]).max() < 0.002

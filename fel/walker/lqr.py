@@ -1,0 +1,157 @@
+"""A periodic LQR on the two hip torques about the zero-dynamics orbit: the stabilizer of the hip-only walker.
+
+State and input. With the stance foot pinned the walker's state is ``x = (th, th_dot)`` (6,), the absolute angles
+(stance, swing, torso) and their rates; the input is the two hip torques ``u = (stance_hip, swing_hip)`` [N m] held
+over a control step. One control step of the real plant (:class:`fel.walker.plant.WalkerPlant`: RK4 on the point
+contact, then at the end of a step the switch with the configured impact and the relabeling of the legs) is a map
+``x_{k+1} = F_k(x_k, u_k)``. Along the orbit (:mod:`fel.walker.orbit`), with the nominal hip torques
+``u*_k`` (the hips' share of ``f`` at the middle of the hold), it is linearized by central differences::
+
+    dx_{k+1} = A_k dx_k + B_k du_k          (k = 0 .. N-1, the switch inside the maps that end a step)
+
+Gains. The periodic discrete Riccati recursion, iterated backward over whole cycles until the gains repeat::
+
+    K_k = (R + B_k^T P_{k+1} B_k)^-1 B_k^T P_{k+1} A_k,     P_k = Q + A_k^T P_{k+1} (A_k - B_k K_k),   P_N = P_0
+
+The closed loop's monodromy ``prod_k (A_k - B_k K_k)`` must lie inside the unit circle (:attr:`PeriodicLQR.spectral_
+radius`). The feedback is ``du = -K_k (x - x*_k)`` on the hips, reported on the angles as ``u_fb = B_theta du``
+(``B_theta`` (3, 2): each hip's torques on the angles), so ``1^T u_fb = 0``: no torque at the stance foot, by
+construction. The desired angles the core passes are not used: the reference is the orbit (the legs' primitives are
+the orbit's legs; the torso primitive is the feedforward's, learned by FEL toward the orbit).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from fel.errors import WalkerModelError
+from fel.walker.feedback import WalkerFeedback
+from fel.walker.orbit import Orbit
+from fel.walker.pinned import PinnedStance
+from fel.walker.plant import WalkerPlant
+
+__all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "hip_torques", "linearize", "periodic_riccati"]
+
+HIP_ANGLES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])  # B_theta: (stance_hip, swing_hip) -> the angles
+
+
+def hip_torques(u: np.ndarray) -> np.ndarray:
+    """The hip torques (stance_hip, swing_hip) that put ``u`` (3,) on the angles when ``1^T u = 0``."""
+    return np.array([-(u[1] + u[2]), u[1]])
+
+
+@dataclass(frozen=True)
+class LinearizedCycle:
+    """A (N, 6, 6), B (N, 6, 2) of the control steps along the orbit; u (N, 2) the nominal hip torques [N m];
+    defect (N, 6): ``F_k(x*_k, u*_k) - x*_{k+1}`` (the zero-order hold's departure from the orbit)."""
+
+    transition: np.ndarray
+    input: np.ndarray
+    nominal_input: np.ndarray
+    defect: np.ndarray
+
+
+class _StepMap:
+    """``F_k``: one control step of the plant from the pinned state ``x`` under the hip torques ``u``."""
+
+    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int):
+        self.pinned, self.plant, self.orbit, self.substeps = pinned, plant, orbit, substeps
+        self.steps = len(orbit.stance)
+
+    def __call__(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        pinned, stance = self.pinned, self.orbit.stance[k]
+        state = pinned.state(x[:3], x[3:], np.zeros(3), stance, np.zeros(2))
+        q, v = state.q.copy(), state.v.copy()
+        tau = np.zeros(pinned.nv)
+        tau[pinned.hips[stance]] = u[0]
+        tau[pinned.hips[pinned.other(stance)]] = u[1]
+        self.plant.step(q, v, tau, stance, self.orbit.dt, self.substeps)
+        following = self.orbit.stance[(k + 1) % self.steps]
+        if k + 1 in (self.steps // 2, self.steps):
+            self.plant.switch(q, v, following)
+        angle_map = pinned.angle_map(following)
+        return np.concatenate([angle_map @ q, angle_map @ v])
+
+
+def linearize(pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int, eps_x: float = 1e-6,
+              eps_u: float = 1e-3) -> LinearizedCycle:
+    """``A_k``, ``B_k`` by central differences of the plant's control step (see the module docstring)."""
+    step = _StepMap(pinned, plant, orbit, substeps)
+    n = step.steps
+    states = np.concatenate([orbit.th, orbit.th_dot], axis=1)
+    nominal = np.array([hip_torques(pinned.inverse_dynamics(orbit.mid_th[k], orbit.mid_th_dot[k],
+                                                            orbit.mid_th_ddot[k], orbit.stance[k], np.zeros(2),
+                                                            2).torque) for k in range(n)])
+    transition, inputs, defect = np.empty((n, 6, 6)), np.empty((n, 6, 2)), np.empty((n, 6))
+    for k in range(n):
+        x, u = states[k], nominal[k]
+        defect[k] = step(k, x, u) - states[(k + 1) % n]
+        for i in range(6):
+            dx = np.zeros(6)
+            dx[i] = eps_x
+            transition[k, :, i] = (step(k, x + dx, u) - step(k, x - dx, u)) / (2 * eps_x)
+        for j in range(2):
+            du = np.zeros(2)
+            du[j] = eps_u
+            inputs[k, :, j] = (step(k, x, u + du) - step(k, x, u - du)) / (2 * eps_u)
+    return LinearizedCycle(transition=transition, input=inputs, nominal_input=nominal, defect=defect)
+
+
+def periodic_riccati(transition: np.ndarray, inputs: np.ndarray, q: np.ndarray, r: np.ndarray,
+                     tolerance: float = 1e-10, max_cycles: int = 500) -> tuple[np.ndarray, np.ndarray]:
+    """The periodic LQR gains ``K`` (N, m, n) and cost-to-go ``P`` (N, n, n) (see the module docstring)."""
+    n_steps = transition.shape[0]
+    p_next = q.copy()
+    gains = np.zeros((n_steps, inputs.shape[2], transition.shape[1]))
+    costs = np.zeros((n_steps,) + q.shape)
+    for _ in range(max_cycles):
+        previous = gains.copy()
+        for k in range(n_steps - 1, -1, -1):
+            a, b = transition[k], inputs[k]
+            gains[k] = np.linalg.solve(r + b.T @ p_next @ b, b.T @ p_next @ a)
+            p_next = q + a.T @ p_next @ (a - b @ gains[k])
+            p_next = 0.5 * (p_next + p_next.T)
+            costs[k] = p_next
+        if np.abs(gains - previous).max() <= tolerance * max(1.0, np.abs(gains).max()):
+            return gains, costs
+    raise WalkerModelError(f"the periodic Riccati recursion did not converge in {max_cycles} cycles")
+
+
+def monodromy(transition: np.ndarray, inputs: np.ndarray, gains: np.ndarray) -> np.ndarray:
+    """``prod_k (A_k - B_k K_k)`` over a cycle, (n, n) (K = 0: the open loop's)."""
+    product = np.eye(transition.shape[1])
+    for k in range(transition.shape[0]):
+        product = (transition[k] - inputs[k] @ gains[k]) @ product
+    return product
+
+
+class PeriodicLQR(WalkerFeedback):
+    """``u_fb = B_theta (-K_k (x - x*_k))`` about the orbit (see the module docstring).
+
+    Args:
+        pinned, plant: the walker's model and plant; orbit: the zero-dynamics orbit.
+        q: (6,) state weights [N^2 m^2 / rad^2 ...]; r: input weight [1] (R = r I); substeps: the plant's.
+    """
+
+    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, q: np.ndarray, r: float,
+                 substeps: int):
+        self.orbit = orbit
+        self.reference = np.concatenate([orbit.th, orbit.th_dot], axis=1)  # (N, 6)
+        self.cycle = linearize(pinned, plant, orbit, substeps)
+        self.gains, _ = periodic_riccati(self.cycle.transition, self.cycle.input, np.diag(q), r * np.eye(2))
+        closed = monodromy(self.cycle.transition, self.cycle.input, self.gains)
+        self.spectral_radius = float(np.abs(np.linalg.eigvals(closed)).max())
+        self.open_loop_radius = float(np.abs(np.linalg.eigvals(
+            monodromy(self.cycle.transition, self.cycle.input, np.zeros_like(self.gains)))).max())
+
+    def hip_feedback(self, th: np.ndarray, th_dot: np.ndarray, k: int) -> np.ndarray:
+        """``du`` (S, 2) [N m] on (stance_hip, swing_hip)."""
+        x = np.concatenate([th, th_dot], axis=1) - self.reference[k]
+        return -x @ self.gains[k].T
+
+    def feedback(self, th, th_dot, desired, desired_dot, stance, k) -> np.ndarray:
+        if stance != self.orbit.stance[k]:
+            raise WalkerModelError(f"step {k}: the orbit has {self.orbit.stance[k]} in stance, the walker {stance}")
+        return self.hip_feedback(th, th_dot, k) @ HIP_ANGLES.T
