@@ -27,6 +27,11 @@ Keys (all required unless a default is given)::
         stance_hip: [0, -1, -1]
         swing_hip: [0, 1, 0]
       fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]
+      stabilizer:              # optional; default pd: the joints' PD gains (Eq. 3)
+        kind: lqr              # pd | lqr: periodic LQR on the two hips about the zero-dynamics orbit (fel.walker.lqr)
+        q: [1e4, 1e4, 1e3, 10, 10, 10]   # LQR state weights on (th, th_dot) (stance, swing, torso)
+        r: 0.01                # LQR input weight (R = r I on the two hip torques)
+      push: {time: 30.0, force: 100.0, duration: 0.1}   # optional: a horizontal push on the hip [s], [N], [s]
 
 The learning rule's update (``online`` or ``per_cycle``) is the core's ``learning.update``.
 """
@@ -61,6 +66,23 @@ class FallConfig:
     max_torso_angle: float = math.pi / 2  # [rad] the torso farther than this from the vertical is a fall
 
 
+STABILIZERS = ("pd", "lqr")
+
+
+@dataclass(frozen=True)
+class StabilizerConfig:
+    kind: str = "pd"  # pd: the joints' PD gains; lqr: periodic LQR on the hips about the zero-dynamics orbit
+    q: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)  # LQR state weights on (th, th_dot)
+    r: float = 1e-2  # LQR input weight on each hip torque
+
+
+@dataclass(frozen=True)
+class PushConfig:
+    time: float  # [s] from the start of the run
+    force: float  # [N] horizontal, on the hip (+x forward)
+    duration: float  # [s]
+
+
 @dataclass(frozen=True)
 class WalkerConfig:
     """The parsed ``walker`` section (see the module docstring)."""
@@ -75,6 +97,8 @@ class WalkerConfig:
     actuators: tuple[str, ...]
     mapping: tuple[tuple[float, float, float], ...]  # T, (n_actuators, 3): rows in the order of ``actuators``
     fall: FallConfig
+    stabilizer: StabilizerConfig = StabilizerConfig()
+    push: PushConfig | None = None
 
 
 def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
@@ -86,7 +110,8 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         base_dir: the config file's folder (unused: the section holds no paths).
     """
     key = "walker"
-    body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "fall"))
+    body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "fall",
+                                                  "stabilizer", "push"))
     for required in ("base", "legs", "first_stance", "contact", "actuators"):
         if required not in body:
             raise reader.error(f"{key}.{required}", "missing required key", _FIXES[required])
@@ -130,7 +155,37 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     )
     return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
                         first_stance=first_stance, solver=solver, impact=impact, actuators=tuple(actuators_raw),
-                        mapping=tuple(rows), fall=fall)
+                        mapping=tuple(rows), fall=fall, stabilizer=_stabilizer(reader, body.get("stabilizer"), key),
+                        push=_push(reader, body.get("push"), key))
+
+
+def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
+    skey = f"{key}.stabilizer"
+    body = reader.mapping(raw, skey, ("kind", "q", "r"))
+    kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
+    default = StabilizerConfig()
+    weights = body.get("q", list(default.q))
+    if not isinstance(weights, (list, tuple)) or len(weights) != 6:
+        raise reader.error(f"{skey}.q", f"expected 6 state weights (stance, swing, torso angles, then their rates), "
+                                        f"got {weights!r}", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
+    q = tuple(reader._to_float(x, f"{skey}.q") for x in weights)
+    if min(q) < 0:
+        raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
+    r = float(reader.number(body, "r", skey, default.r, positive=True))
+    if kind == "pd" and ("q" in body or "r" in body):
+        raise reader.error(skey, "q and r are the LQR's weights; the pd stabilizer uses the joints' kp and kd",
+                           "set 'kind: lqr' or remove q and r")
+    return StabilizerConfig(kind=kind, q=q, r=r)
+
+
+def _push(reader, raw: Any, key: str) -> PushConfig | None:
+    pkey = f"{key}.push"
+    body = reader.mapping(raw, pkey, ("time", "force", "duration"))
+    if not body:
+        return None
+    return PushConfig(time=float(reader.number(body, "time", pkey, positive=True)),
+                      force=float(reader.number(body, "force", pkey)),
+                      duration=float(reader.number(body, "duration", pkey, positive=True)))
 
 
 _FIXES = {

@@ -39,6 +39,8 @@ from fel.feedforward import primitive_step
 from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
 from fel.walker.feedback import PDFeedback, WalkerFeedback
+from fel.walker.lqr import HIP_ANGLES, PeriodicLQR
+from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
 from fel.walker.stats import StepStats
@@ -125,6 +127,35 @@ class WalkerExperiment(ExperimentBase):
                                                          "of the cycle, which a walker does not offer",
                               "use learning.update: online (its damped Newton step), or step.rule: normalized")
         self._build_actuation()
+        self.orbit: Orbit | None = None
+        self.lqr: PeriodicLQR | None = None
+        if walker.stabilizer.kind == "lqr":
+            self._build_lqr()
+
+    def _build_lqr(self) -> None:
+        """The zero-dynamics orbit of the leg primitives' gait and the periodic LQR about it (the hips only)."""
+        source, cfg = self.config.source, self.walker.stabilizer
+        hips = np.array([[float(name == "stance_hip"), float(name == "swing_hip")] for name in self.actuator_names])
+        if set(self.actuator_names) != {"stance_hip", "swing_hip"} or not np.allclose(self.mapping @ HIP_ANGLES, hips):
+            raise ConfigError(source, "walker.actuators", "the lqr stabilizer drives the two hips: it needs the "
+                                                          "actuators stance_hip and swing_hip with T B_theta = I",
+                              "declare 'stance_hip: [0, -1, -1]' and 'swing_hip: [0, 1, 0]' only")
+        theta, g = self.initial_weights(self.config.run.seed)
+        self._orbit_legs = theta[:2].copy()
+        start = self.primitive.settle(theta[None], g[None])
+        legs = self.primitive.cycle(theta[None], g[None], start).q[0, :, :2]
+        self.orbit = zero_dynamics_orbit(self.pinned, self.plant, LegMotion(legs, self.period),
+                                         self.walker.first_stance, self.primitive.steps)
+        self.lqr = PeriodicLQR(self.pinned, self.plant, self.orbit, np.array(cfg.q), cfg.r,
+                               self.config.control.substeps)
+        self.stabilizer = self.lqr
+        log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
+                 self.orbit.th[:, TORSO].min(), self.orbit.th[:, TORSO].max(), self.lqr.spectral_radius,
+                 self.lqr.open_loop_radius)
+
+    def torso_reference(self, k: int) -> float:
+        """The torso's reference at step k [rad]: the orbit's (lqr) or the target angle (pd)."""
+        return self.target if self.orbit is None else float(self.orbit.th[k, TORSO])
 
     def _build_actuation(self) -> None:
         """T (n_act, 3) from the config; B_theta (3, n_act) what each actuator puts on the angles."""
@@ -187,10 +218,11 @@ class WalkerExperiment(ExperimentBase):
     def target_stiffness(self) -> np.ndarray:
         return np.array([self.config.joints[TORSO].kp])
 
-    def _target_residual(self, torso: np.ndarray, dq_dtheta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The torso's forward trajectory against its target at a step, ``r`` (S, 1) [rad], and ``dr/dtheta``
+    def _target_residual(self, torso: np.ndarray, dq_dtheta: np.ndarray, k: int
+                         ) -> tuple[np.ndarray, np.ndarray]:
+        """The torso's forward trajectory against its reference at step k, ``r`` (S, 1) [rad], and ``dr/dtheta``
         (S, 1, 1, n_basis)."""
-        residual = (torso - self.target)[:, None]
+        residual = (torso - self.torso_reference(k))[:, None]
         return residual, np.broadcast_to(dq_dtheta, (len(torso), 1, 1, len(dq_dtheta)))
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
@@ -205,9 +237,15 @@ class WalkerExperiment(ExperimentBase):
         pstate = self.primitive.settle(theta, g)
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))
+        if self.orbit is not None and not np.allclose(theta[:, :2], self._orbit_legs[None], rtol=0, atol=1e-12):
+            raise ConfigError(self.config.source, "joints", "the lqr stabilizer's orbit is that of one leg gait; "
+                                                            "these seeds' leg primitives differ",
+                              "give the legs an 'imitate' init (the same for every seed)")
         for s in range(n_seeds):
             angles = np.array([pstate.q[s, 0], pstate.q[s, 1], self.target])
             rates = np.array([pstate.qd[s, 0], pstate.qd[s, 1], 0.0])
+            if self.orbit is not None:  # the walker starts on its orbit (the torso moving at 2.4 rad/s)
+                angles, rates = self.orbit.th[0], self.orbit.th_dot[0]
             state = self.pinned.state(angles, rates, np.zeros(3), self.walker.first_stance, foot[s])
             q[s], v[s] = state.q, state.v
         sizes = {"nv": (nv,), "n_act": (len(self.actuator_names),), None: (), 2: (2,), 3: (3,)}
@@ -243,6 +281,8 @@ class WalkerExperiment(ExperimentBase):
         th, th_d = q @ angle_map.T, v @ angle_map.T
         u_fb = self.stabilizer.feedback(th, th_d, des, des_d, stance, k)
         jac = self._feedforward(rollout, feed, order, stance)
+        if not self.exact_actuation:  # the feedforward as delivered, B_theta T f: what the feedback has to make up
+            jac = np.einsum("ij,sjb->sib", self.delivered, jac)
         # actuators and generalized force
         u_act = (rollout.u_ff + u_fb) @ self.mapping.T
         forces = self._actuator_forces[stance]
@@ -252,7 +292,7 @@ class WalkerExperiment(ExperimentBase):
         rollout.stance_log[:, k] = self.legs.index(stance)
         for log_array in logs.values():  # seeds that have fallen: nothing to record
             log_array[~active, k] = np.nan
-        self._move(rollout, u_act @ forces.T, u_act, stance, cycle, k)
+        self._move(rollout, self._push(u_act @ forces.T, cycle, k), u_act, stance, cycle, k)
         # learning signal (the primitives' state moves on with the weights held over this step)
         error[~active] = 0.0
         jac[~active] = 0.0
@@ -262,7 +302,7 @@ class WalkerExperiment(ExperimentBase):
         torso, dq_dtheta = pstate.q[:, TORSO], pstate.dq_dtheta
         return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
                           error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1],
-                          target_residual=lambda: self._target_residual(torso, dq_dtheta))
+                          target_residual=lambda: self._target_residual(torso, dq_dtheta, k))
 
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
         """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""
@@ -330,7 +370,8 @@ class WalkerExperiment(ExperimentBase):
 
     def _target_error(self, rollout: WalkerRollout) -> np.ndarray:
         with np.errstate(invalid="ignore"):
-            return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - self.target).max(axis=1)
+            reference = np.array([self.torso_reference(k) for k in range(self.primitive.steps)])
+            return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - reference).max(axis=1)
 
     def _extras(self, rollout: WalkerRollout, feedback, status, cycles) -> Extras:
         for s in np.flatnonzero(status.active).tolist():  # close the last step's statistics
@@ -344,6 +385,9 @@ class WalkerExperiment(ExperimentBase):
                       max_friction_per_cycle=rollout.max_friction_cycle)
         names = dict(contact_frames=np.array(self.contact_frames, dtype=str), angle_names=np.array(ANGLES, dtype=str),
                      actuator_names=np.array(self.actuator_names, dtype=str))
+        if self.orbit is not None and self.lqr is not None:  # the torso's reference, found by fel
+            names.update(orbit_angles=self.orbit.th, orbit_rates=self.orbit.th_dot, lqr_gains=self.lqr.gains,
+                         orbit_hip_torque=self.lqr.cycle.nominal_input)
         return Extras(summary_per_seed=per_seed, summary_shared=shared, rollouts_per_seed=arrays,
                       rollouts_shared=names)
 
@@ -362,6 +406,19 @@ class WalkerExperiment(ExperimentBase):
             full[:, pinned.hips[swing]] = angles[:, 1] - angles[:, TORSO]
             out.append(full)
         return out[0], out[1]
+
+    def _push(self, tau: np.ndarray, cycle: int, k: int) -> np.ndarray:
+        """``tau`` (S, nv) plus the configured push (a horizontal force on the hip, the base x joint) if the control
+        step starting at ``(cycle N + k) dt`` lies in it."""
+        push = self.walker.push
+        if push is None:
+            return tau
+        t = (cycle * self.primitive.steps + k) * self.dt
+        if not push.time - 1e-9 <= t < push.time + push.duration - 1e-9:
+            return tau
+        tau = tau.copy()
+        tau[:, self.pinned.base_x] += push.force
+        return tau
 
     def _switch(self, rollout: WalkerRollout, landing: str) -> None:
         """Every standing seed ends its step and lands on ``landing``."""

@@ -96,5 +96,21 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "update": experiment.config.learning.update,
         "solver": experiment.walker.solver,
         "angles": list(ANGLES),
+        "stabilizer": experiment.walker.stabilizer.kind,
     }}
+    if experiment.orbit is not None:
+        orbit, lqr = experiment.orbit, experiment.lqr
+        torso = orbit.th[:, 2]
+        shared["walker"]["orbit"] = {
+            "torso_start_rad": float(orbit.start[0]), "torso_rate_start_rad_s": float(orbit.start[1]),
+            "torso_min_rad": float(torso.min()), "torso_max_rad": float(torso.max()),
+            "torso_mean_rad": float(torso.mean()), "periodicity_residual": float(np.abs(orbit.residual).max()),
+            "max_stance_foot_torque_Nm": orbit.max_ankle_torque,
+            "open_loop_poincare_eigenvalues_legs_prescribed": [abs(complex(x)) for x in np.linalg.eigvals(
+                orbit.monodromy)],
+            "lqr_q": list(experiment.walker.stabilizer.q), "lqr_r": experiment.walker.stabilizer.r,
+            "lqr_closed_loop_monodromy_radius": lqr.spectral_radius,
+            "lqr_open_loop_monodromy_radius": lqr.open_loop_radius,
+            "torso_reference": [float(x) for x in torso],
+        }
     return per_seed, shared
