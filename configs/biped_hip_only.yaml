@@ -1,8 +1,13 @@
-# configs/biped.yaml with only the two hip motors: the paper's actuation. It shows what happens when the paper's desired
-# motion (torso at pi/6, legs on the +-pi/18 sinusoid) is asked of a walker that cannot produce it: the hips cannot
-# change the angular momentum about the stance foot, and that motion needs a stance-foot torque of +592 .. -812 N m
-# within every step (benchmarks/biped_feasibility.py). The run goes to the end and records every seed's fall
-# (fell, fell_time_s, fall_reason in summary.json).
+# configs/biped.yaml with only the two hip motors (the paper's actuation) and a point foot: no torque at the stance
+# foot. The paper's motion (torso held at pi/6 while the legs follow the +-pi/18 sinusoid) cannot be produced so: the
+# hips cannot change the angular momentum about the stance foot, and that motion needs a stance-foot torque of
+# +592 .. -812 N m within every step (benchmarks/biped_feasibility.py). With walker.stabilizer: pd this config falls
+# at 1.4 s for every seed (docs/biped.md).
+#
+# What fel does instead (docs/biped.md, "The hip-only walker"): it computes the torso motion that makes the leg gait
+# need no stance-foot torque (the zero-dynamics orbit: periodic, upright on average, +-0.125 rad, open-loop unstable),
+# stabilizes the walker about it with a periodic LQR on the two hip torques, and learns the torso primitive from a
+# random start by feedback error learning with the LQR's feedback as the learning error.
 name: biped_hip_only
 robot:
   urdf: ../robots/planar_biped.urdf
@@ -29,11 +34,11 @@ joints:
         sine: {offset: 0.0, amplitude: pi/18, phase: pi/2}
   torso:
     role: stabilize
-    target: {angle: pi/6}
-    kp: 10000.0
+    target: {angle: 0.0}      # unused by the lqr stabilizer: the torso's reference is the zero-dynamics orbit
+    kp: 10000.0               # unused by the lqr stabilizer (the PD gains of walker.stabilizer: pd)
     kd: 500.0
     init:
-      random: {std: 0.1, baseline: pi/6}
+      random: {std: 0.1, baseline: 0.0}   # [rad] a random forward trajectory about the vertical
     learn: true
 control:
   rate_hz: 200
@@ -44,7 +49,8 @@ learning:
   gradient: full
   update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md, section 7)
   skip_cycles: 1
-  step: {rule: normalized, eta: 0.25}
+  step: {rule: gauss_newton, eta: 0.25, damping: 0.1}  # damped Newton on the quasi-static model (fel/gauss_newton.py)
+  target_weight: 0.0          # no prior: the torso primitive learns from the LQR's feedback alone
 run:
   cycles: 60
   seeds: 20
@@ -59,9 +65,15 @@ walker:
     solver: kkt
     impact: plastic
   # Hips only: the torso and the swing leg get their torques exactly, the stance leg gets what is left, -(u_swing +
-  # u_torso), instead of u_stance (B_theta T = [[0, -1, -1], [0, 1, 0], [0, 0, 1]]): the usual choice for an
-  # underactuated walker (the stance leg is the unactuated degree of freedom).
+  # u_torso), instead of u_stance (B_theta T = [[0, -1, -1], [0, 1, 0], [0, 0, 1]]). The LQR's feedback has
+  # u_stance = -(u_swing + u_torso) and reaches the hips exactly; of the feedforward, the stance-foot part 1^T u_ff
+  # (zero on the orbit) is lost.
   actuators:
     stance_hip: [0, -1, -1]
     swing_hip: [0, 1, 0]
   fall: {min_hip_height: 0.8, max_torso_angle: pi/2}
+  # The stabilizer: a periodic LQR on the two hip torques about the zero-dynamics orbit of the leg gait (found by fel at
+  # start-up, fel/walker/orbit.py; the walker starts on it), linearized per control step through the plant's step and
+  # impact (fel/walker/lqr.py). Weights on the deviation of (stance, swing, torso) [rad] and their rates [rad/s], and
+  # on each hip torque [N m]. Its feedback is B_theta du: no torque at the stance foot by construction.
+  stabilizer: {kind: lqr, q: [1.0e+4, 1.0e+4, 1.0e+3, 10.0, 10.0, 10.0], r: 0.01}

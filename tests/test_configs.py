@@ -21,8 +21,9 @@ def test_config_checks(path, capsys):
     assert "ok" in capsys.readouterr().out
 
 
-# Configs that exist to show a failure: the paper's hip-only biped cannot produce its motion and falls (docs/biped.md).
-EXPECTED_TO_FALL = {"biped_hip_only"}
+# Configs that exist to show a failure (none at present: configs/biped_hip_only.yaml walks with its LQR; its PD form,
+# which falls, is run by tests/test_walker.py with walker.stabilizer: pd).
+EXPECTED_TO_FALL: set[str] = set()
 
 
 @pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)

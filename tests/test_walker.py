@@ -201,15 +201,56 @@ def test_short_biped_run_walks_and_writes_a_run_folder(root, tmp_path, capsys):
 
 
 def test_hip_only_runs_to_the_end_and_records_falls(root, tmp_path):
+    """The hips alone with the PD stabilizer and the paper's torso at pi/6: every seed falls (docs/biped.md)."""
     out = tmp_path / "hips"
     code = main(["run", str(root / HIP_ONLY), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
-                 "--no-progress"])
+                 "--no-progress", "--set", "walker.stabilizer={kind: pd}", "--set", "joints.torso.target.angle=pi/6",
+                 "--set", "joints.torso.init={random: {std: 0.1, baseline: pi/6}}"])
     assert code == 1  # finished, with seeds that fell (recorded)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["fell"] == [True, True]
     assert all(0.0 < t < 3.0 for t in summary["fell_time_s"])
     assert all("fell at t =" in r for r in summary["fall_reason"])
     assert summary["walker"]["exact_actuation"] is False
+
+
+def test_hip_only_lqr_walks_on_its_orbit(root, tmp_path):
+    """configs/biped_hip_only.yaml (the LQR about the zero-dynamics orbit): no fall, no stance-foot torque, the orbit
+    in the run folder."""
+    out = tmp_path / "lqr"
+    code = main(["run", str(root / HIP_ONLY), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
+                 "--no-progress", "--no-viewer-html"])
+    assert code == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["fell"] == [False, False]
+    orbit = summary["walker"]["orbit"]
+    assert summary["walker"]["stabilizer"] == "lqr" and orbit["lqr_closed_loop_monodromy_radius"] < 1.0
+    assert orbit["max_stance_foot_torque_Nm"] < 1e-8 and len(orbit["torso_reference"]) == 200
+    rollouts = np.load(out / "rollouts.npz")
+    assert rollouts["orbit_angles"].shape == (200, 3) and rollouts["lqr_gains"].shape == (200, 2, 6)
+    feedback = rollouts["feedback_angles"]
+    assert np.abs(np.nansum(feedback, axis=-1)).max() < 1e-8  # the LQR puts nothing on the stance foot
+    assert summary["walker"]["actuators"] == ["stance_hip", "swing_hip"]
+
+
+def test_lqr_stabilizer_needs_the_hips_only(root):
+    config = load_config(root / BIPED, overrides=["walker.stabilizer={kind: lqr}"])
+    with pytest.raises(ConfigError, match="stance_hip and swing_hip"):
+        build_experiment(config)
+
+
+def test_push_adds_a_horizontal_force_on_the_hip(experiment):
+    from dataclasses import replace
+
+    from fel.walker_config import PushConfig
+
+    pushed = WalkerExperiment.__new__(WalkerExperiment)
+    pushed.__dict__.update(experiment.__dict__)
+    pushed.walker = replace(experiment.walker, push=PushConfig(time=0.5, force=100.0, duration=0.1))
+    tau = np.zeros((2, experiment.robot.nv))
+    assert np.all(pushed._push(tau, 0, 99) == 0.0) and np.all(pushed._push(tau, 0, 120) == 0.0)
+    out = pushed._push(tau, 0, 100)
+    assert np.all(out[:, experiment.pinned.base_x] == 100.0) and np.abs(out).sum() == 200.0
 
 
 def test_same_seed_same_walk_whatever_the_batch(root):
