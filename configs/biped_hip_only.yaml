@@ -49,7 +49,7 @@ learning:
   gradient: full
   update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md, section 7)
   skip_cycles: 1
-  step: {rule: gauss_newton, eta: 0.25, damping: 0.1}  # damped Newton on the quasi-static model (fel/gauss_newton.py)
+  step: {rule: gauss_newton, eta: 0.5, damping: 0.1}  # damped Newton (fel/gauss_newton.py) on the closed-loop J_k below
   target_weight: 0.0          # no prior: the torso primitive learns from the LQR's feedback alone
 run:
   cycles: 60
@@ -76,4 +76,6 @@ walker:
   # start-up, fel/walker/orbit.py; the walker starts on it), linearized per control step through the plant's step and
   # impact (fel/walker/lqr.py). Weights on the deviation of (stance, swing, torso) [rad] and their rates [rad/s], and
   # on each hip torque [N m]. Its feedback is B_theta du: no torque at the stance foot by construction.
-  stabilizer: {kind: lqr, q: [1.0e+4, 1.0e+4, 1.0e+3, 10.0, 10.0, 10.0], r: 0.01}
+  # gradient: closed_loop: the learning's J_k is -de_k/dtheta through the LQR's linearized closed loop (the quasi-static
+  # -B_theta T df/dtheta learns slower and leaves negative normal forces until cycle 11; docs/biped.md).
+  stabilizer: {kind: lqr, q: [1.0e+4, 1.0e+4, 1.0e+3, 10.0, 10.0, 10.0], r: 0.01, gradient: closed_loop}

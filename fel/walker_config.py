@@ -74,6 +74,8 @@ class StabilizerConfig:
     kind: str = "pd"  # pd: the joints' PD gains; lqr: periodic LQR on the hips about the zero-dynamics orbit
     q: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)  # LQR state weights on (th, th_dot)
     r: float = 1e-2  # LQR input weight on each hip torque
+    gradient: str = "quasi_static"  # the learning's model of the feedback: quasi_static (-B_theta T df/dtheta) or
+    # closed_loop (through the LQR's linearized closed loop)
 
 
 @dataclass(frozen=True)
@@ -161,7 +163,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
 def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     skey = f"{key}.stabilizer"
-    body = reader.mapping(raw, skey, ("kind", "q", "r"))
+    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient"))
     kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
     default = StabilizerConfig()
     weights = body.get("q", list(default.q))
@@ -172,10 +174,11 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     if min(q) < 0:
         raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
     r = float(reader.number(body, "r", skey, default.r, positive=True))
-    if kind == "pd" and ("q" in body or "r" in body):
-        raise reader.error(skey, "q and r are the LQR's weights; the pd stabilizer uses the joints' kp and kd",
-                           "set 'kind: lqr' or remove q and r")
-    return StabilizerConfig(kind=kind, q=q, r=r)
+    gradient = reader.choice(body, "gradient", skey, ("quasi_static", "closed_loop"), "quasi_static")
+    if kind == "pd" and ("q" in body or "r" in body or "gradient" in body):
+        raise reader.error(skey, "q, r and gradient are the LQR's; the pd stabilizer uses the joints' kp and kd",
+                           "set 'kind: lqr' or remove them")
+    return StabilizerConfig(kind=kind, q=q, r=r, gradient=gradient)
 
 
 def _push(reader, raw: Any, key: str) -> PushConfig | None:

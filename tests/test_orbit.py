@@ -126,3 +126,35 @@ def test_lqr_puts_no_torque_on_the_stance_foot_and_brings_the_plant_back(walker,
         x = step(k % 200, x, lqr.cycle.nominal_input[k % 200] + lqr.hip_feedback(x[None, :3], x[None, 3:],
                                                                                 k % 200)[0])
     assert np.abs(x - lqr.reference[0]).max() < 0.002
+
+
+def test_closed_loop_jacobian_predicts_the_feedback_change(walker, orbit, lqr):
+    """``stabilizer.gradient: closed_loop``: the recursion's ``-de_k/dtheta`` against the LQR loop on the real plant,
+    with a feedforward change ``delivered_k dtheta`` (random) over 60 control steps across a switch."""
+    from types import SimpleNamespace
+
+    from fel.walker.lqr import _StepMap
+
+    experiment = walker  # configs/biped_hip_only.yaml: its own LQR, with the same weights as the fixture's
+    assert experiment.lqr is not None
+    step = _StepMap(walker.pinned, walker.plant, orbit, 1)
+    rng = np.random.default_rng(5)
+    n_basis, start, steps = 4, 70, 60
+    delivered = rng.standard_normal((steps, 3, n_basis)) * 20.0
+    delta = rng.standard_normal(n_basis) * 0.05
+    rollout = SimpleNamespace(state_sensitivity=np.zeros((1, 6, n_basis)))
+    x0 = x1 = lqr.reference[start]
+    largest = 0.0
+    for i in range(steps):
+        k = (start + i) % 200
+        jac = experiment._closed_loop_jacobian(rollout, delivered[i][None], k)[0]
+        e0 = lqr.feedback(x0[None, :3], x0[None, 3:], None, None, orbit.stance[k], k)[0]
+        e1 = lqr.feedback(x1[None, :3], x1[None, 3:], None, None, orbit.stance[k], k)[0]
+        predicted = -jac @ delta
+        if i > 5:
+            assert np.abs(e1 - e0 - predicted).max() < 0.05 * np.abs(predicted).max() + 1e-4
+            largest = max(largest, np.abs(predicted).max())
+        hips = experiment._hip_order.T @ experiment.mapping @ (delivered[i] @ delta)
+        x0 = step(k, x0, lqr.cycle.nominal_input[k] + lqr.hip_feedback(x0[None, :3], x0[None, 3:], k)[0])
+        x1 = step(k, x1, lqr.cycle.nominal_input[k] + hips + lqr.hip_feedback(x1[None, :3], x1[None, 3:], k)[0])
+    assert largest > 0.4  # [N m]: a change worth predicting

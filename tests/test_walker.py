@@ -333,17 +333,16 @@ def test_biped_acceptance_20_seeds(root):
 
 @pytest.mark.slow
 def test_hip_only_acceptance_20_seeds(root):
-    """configs/biped_hip_only.yaml (two hips, point foot, the LQR about the zero-dynamics orbit), 20 seeds x 60 s: none
-    falls, the last 10 cycles' summed feedback is at most 25 % of the first 2 cycles', the torso primitive ends within
-    0.03 rad of the orbit, and the normal force is positive from cycle 12 on. NOT met, and not asserted: positive
-    after cycle 3 (docs/biped.md, the hip-only walker; about 80 s on 2 idle cores)."""
+    """configs/biped_hip_only.yaml (two hips, point foot, the LQR about the zero-dynamics orbit, closed-loop learning
+    Jacobian), 20 seeds x 60 s: none falls, the normal force stays positive after the first 3 cycles, the last 10
+    cycles' summed feedback is at most 25 % of the first 2 cycles', the torso primitive ends within 0.03 rad of the
+    orbit (measured: docs/biped.md, the hip-only walker; about 50-80 s on 2 cores)."""
     from fel.runner import run_seeds
 
     config = load_config(root / HIP_ONLY)
     result = run_seeds(config, list(range(20)), 60, jobs=2)
     summary = result.extras.summary_per_seed
     assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
+    assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
     assert max(summary["last10_over_first2"]) <= 0.25
     assert np.all(result.target_error <= 0.03), result.target_error.max()
-    normal = result.extras.rollouts_per_seed["min_normal_force_per_cycle"]
-    assert normal[:, 12:].min() > 0

@@ -77,6 +77,7 @@ class WalkerRollout:
     fell_time: np.ndarray  # (S,) [s], NaN if standing
     u_ff: np.ndarray  # (S, 3) the last u_ff of each seed [N m]
     d_ff: np.ndarray  # (3, S, 3) df/dth_ddot, df/dth, df/dth_dot of the torso column
+    state_sensitivity: np.ndarray | None = None  # (S, 6, n_basis) dx/dtheta through the LQR loop (closed_loop)
     extra_saved: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
@@ -136,6 +137,7 @@ class WalkerExperiment(ExperimentBase):
         """The zero-dynamics orbit of the leg primitives' gait and the periodic LQR about it (the hips only)."""
         source, cfg = self.config.source, self.walker.stabilizer
         hips = np.array([[float(name == "stance_hip"), float(name == "swing_hip")] for name in self.actuator_names])
+        self._hip_order = hips  # (n_act, 2): actuator i is hip j
         if set(self.actuator_names) != {"stance_hip", "swing_hip"} or not np.allclose(self.mapping @ HIP_ANGLES, hips):
             raise ConfigError(source, "walker.actuators", "the lqr stabilizer drives the two hips: it needs the "
                                                           "actuators stance_hip and swing_hip with T B_theta = I",
@@ -256,7 +258,8 @@ class WalkerExperiment(ExperimentBase):
             jac_log=np.zeros((n_seeds, n_steps, 3, 1, self.params.n_basis)), error_log=np.zeros((n_seeds, n_steps, 3)),
             min_normal_cycle=np.full((n_seeds, cycles), np.nan), max_friction_cycle=np.full((n_seeds, cycles), np.nan),
             max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
-            u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)))
+            u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)),
+            state_sensitivity=np.zeros((n_seeds, 6, self.params.n_basis)) if self.orbit is not None else None)
 
     def _begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
         for log_array in rollout.logs.values():
@@ -283,6 +286,8 @@ class WalkerExperiment(ExperimentBase):
         jac = self._feedforward(rollout, feed, order, stance)
         if not self.exact_actuation:  # the feedforward as delivered, B_theta T f: what the feedback has to make up
             jac = np.einsum("ij,sjb->sib", self.delivered, jac)
+        if self.lqr is not None and self.walker.stabilizer.gradient == "closed_loop":
+            jac = self._closed_loop_jacobian(rollout, jac, k)
         # actuators and generalized force
         u_act = (rollout.u_ff + u_fb) @ self.mapping.T
         forces = self._actuator_forces[stance]
@@ -406,6 +411,18 @@ class WalkerExperiment(ExperimentBase):
             full[:, pinned.hips[swing]] = angles[:, 1] - angles[:, TORSO]
             out.append(full)
         return out[0], out[1]
+
+    def _closed_loop_jacobian(self, rollout: WalkerRollout, delivered: np.ndarray, k: int) -> np.ndarray:
+        """``-de_k/dtheta`` (S, 3, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
+        closed_loop``): ``S_k = dx_k/dtheta`` carried from step to step, ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k``
+        with ``dh_k`` the hips' share of this step's feedforward sensitivity, and ``de_k = -B_theta K_k S_k``."""
+        lqr, sens = self.lqr, rollout.state_sensitivity
+        assert lqr is not None and sens is not None
+        gain, a, b = lqr.gains[k], lqr.cycle.transition[k], lqr.cycle.input[k]
+        jac = np.einsum("ij,jk,skb->sib", HIP_ANGLES, gain, sens)  # -de_k/dtheta
+        hips = np.einsum("aj,sjb->sab", self._hip_order.T @ self.mapping, delivered)  # (S, 2, n_basis)
+        rollout.state_sensitivity = np.einsum("ij,sjb->sib", a - b @ gain, sens) + np.einsum("ij,sjb->sib", b, hips)
+        return jac
 
     def _push(self, tau: np.ndarray, cycle: int, k: int) -> np.ndarray:
         """``tau`` (S, nv) plus the configured push (a horizontal force on the hip, the base x joint) if the control
