@@ -1,8 +1,8 @@
 # configs/biped.yaml with only the two hip motors (the paper's actuation) and a point foot: no torque at the stance
 # foot. The paper's motion (torso held at pi/6 while the legs follow the +-pi/18 sinusoid) cannot be produced so: the
 # hips cannot change the angular momentum about the stance foot, and that motion needs a stance-foot torque of
-# +592 .. -812 N m within every step (benchmarks/biped_feasibility.py). With walker.stabilizer: pd this config falls
-# at 1.4 s for every seed (docs/biped.md).
+# +592 .. -812 N m within every step (benchmarks/biped_feasibility.py). With the paper's PD (walker.stabilizer: pd) and
+# the torso at pi/6 every seed falls at 1.4 s (docs/biped.md gives the command).
 #
 # What fel does instead (docs/biped.md, "The hip-only walker"): it computes the torso motion that makes the leg gait
 # need no stance-foot torque (the zero-dynamics orbit: periodic, upright on average, +-0.125 rad, open-loop unstable),

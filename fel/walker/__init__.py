@@ -2,6 +2,8 @@
 
 Modules, bottom up: :mod:`~fel.walker.contact` (point-foot contact dynamics), :mod:`~fel.walker.pinned` (the pinned
 stance in absolute angles: the feedforward and its Jacobian), :mod:`~fel.walker.plant` (integration and impacts),
-:mod:`~fel.walker.feedback` (the stabilizer), :mod:`~fel.walker.stats` and :mod:`~fel.walker.summary` (what a run
-records), :mod:`~fel.walker.experiment` (the cycle, on the shared core of :mod:`fel.experiment`).
+:mod:`~fel.walker.feedback` (the stabilizer interface and the PD), :mod:`~fel.walker.orbit` (the hip-only walker's
+zero-dynamics orbit), :mod:`~fel.walker.lqr` (the periodic LQR about it), :mod:`~fel.walker.stats` and
+:mod:`~fel.walker.summary` (what a run records), :mod:`~fel.walker.experiment` (the cycle, on the shared core of
+:mod:`fel.experiment`).
 """

@@ -32,7 +32,7 @@ from fel.walker.orbit import Orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
 
-__all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "hip_torques", "linearize", "periodic_riccati"]
+__all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "hip_torques", "linearize", "monodromy", "periodic_riccati"]
 
 HIP_ANGLES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])  # B_theta: (stance_hip, swing_hip) -> the angles
 
