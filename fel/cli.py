@@ -17,6 +17,7 @@ import numpy as np
 from fel import __version__
 from fel.config import ExperimentConfig, load_config
 from fel.errors import FelError
+from fel.signals import quiet_closed_pipe, terminate_as_interrupt
 
 log = logging.getLogger("fel")
 
@@ -58,12 +59,15 @@ def _positive(value: int | None, name: str) -> None:
         raise FelError(f"{name} must be at least 1, got {value}")
 
 
-def _load_and_validate(path: str, overrides: list[str]):
+def _load_and_validate(path: str, overrides: list[str], seeds: int | None = None, cycles: int | None = None):
     """The config and the experiment it builds (which loads the URDF and resolves every joint, frame, period and
-    gain check): everything fails here, before anything runs or is written."""
+    gain check): everything fails here, before anything runs or is written. The memory the run needs is estimated
+    first, before the experiment allocates anything."""
     from fel.build import build_experiment
+    from fel.memory import check_memory
 
     config = load_config(path, overrides)
+    check_memory(config, seeds, cycles)
     return config, build_experiment(config)
 
 
@@ -96,7 +100,7 @@ def command_run(args) -> int:
     _positive(args.seeds, "--seeds")
     _positive(args.cycles, "--cycles")
     _positive(args.jobs, "--jobs")
-    config, experiment = _load_and_validate(args.config, args.overrides)
+    config, experiment = _load_and_validate(args.config, args.overrides, args.seeds, args.cycles)
     n_seeds = args.seeds or config.run.seeds
     cycles = args.cycles or config.run.cycles
     if config.learning.skip_cycles >= cycles:
@@ -107,7 +111,8 @@ def command_run(args) -> int:
     jobs = 1 if args.view else (args.jobs or default_jobs(n_seeds))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"{config.name}-{stamp}"
-    folder = reserve_run_folder(out, overwrite=args.overwrite)
+    folder = reserve_run_folder(out, overwrite=args.overwrite, unique=not args.out)
+    out = folder.path
     try:
         print(f"fel run {args.config}: {n_seeds} seeds x {cycles} cycles, {jobs} job(s) -> {out}")
         live = _live_view(experiment) if args.view else None
@@ -127,6 +132,7 @@ def command_run(args) -> int:
                             viewer_html=not args.no_viewer_html,
                             metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides),
                                           method=config.learning.method))
+    args.written = path
     summary = summarize(result, timer.seconds)
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
@@ -134,6 +140,9 @@ def command_run(args) -> int:
     if any(summary["diverged"]):
         bad = [s for s, d in zip(summary["seeds"], summary["diverged"]) if d]
         print(f"error: seeds {bad} diverged (see divergence_reason in {path / 'summary.json'})", file=sys.stderr)
+        if all(summary["diverged"]) and summary["cycles_simulated"] < cycles:
+            print(f"every seed had diverged by cycle {summary['cycles_simulated'] - 1}: the run stopped there, "
+                  f"{summary['cycles_simulated']} of {cycles} cycles simulated", file=sys.stderr)
         return EXIT_DIVERGED
     return EXIT_OK
 
@@ -179,21 +188,33 @@ def main(argv: list[str] | None = None) -> int:
     from fel.viewer.command import run_view
 
     handlers = {"run": command_run, "check": command_check, "view": run_view}
-    try:
-        return handlers[args.command](args)
-    except FelError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted; nothing written", file=sys.stderr)
-        return 130
-    except Exception:  # a bug, not bad input: show where, and keep it apart from the exit codes above
-        import traceback
+    args.written = None  # the run folder, once committed: what the messages below may claim
+    with terminate_as_interrupt(), quiet_closed_pipe():
+        try:
+            return handlers[args.command](args)
+        except FelError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt:
+            print(f"interrupted; {_what_was_written(args)}", file=sys.stderr)
+            return 130
+        except OSError as exc:  # the environment refused (a full disk, a read-only folder): not a bug in fel
+            from fel.output import environment_refusal
 
-        traceback.print_exc()
-        print("internal error (a bug in fel; please report it with the traceback above); nothing written",
-              file=sys.stderr)
-        return EXIT_INTERNAL
+            print(f"error: the system refused: {environment_refusal(exc)}; {_what_was_written(args)}",
+                  file=sys.stderr)
+            return EXIT_DIVERGED if args.written is not None else EXIT_BAD_INPUT
+        except Exception:  # a bug, not bad input: show where, and keep it apart from the exit codes above
+            import traceback
+
+            traceback.print_exc()
+            print("internal error (a bug in fel; please report it with the traceback above); "
+                  f"{_what_was_written(args)}", file=sys.stderr)
+            return EXIT_INTERNAL
+
+
+def _what_was_written(args) -> str:
+    return "nothing written" if args.written is None else f"the results are in {args.written}"
 
 
 if __name__ == "__main__":

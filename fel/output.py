@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import errno
 import logging
 from pathlib import Path
 from typing import Any
@@ -18,12 +19,36 @@ from fel.results import RunFolder, rollout_arrays, summarize
 log = logging.getLogger(__name__)
 
 
-def reserve_run_folder(out: str | Path, overwrite: bool = False) -> RunFolder:
-    """A staging folder for ``out``; refuses (FelError) an existing ``out`` unless ``overwrite``."""
-    try:
-        return RunFolder(out, overwrite=overwrite)
-    except FileExistsError as exc:
-        raise FelError(str(exc)) from None
+def reserve_run_folder(out: str | Path, overwrite: bool = False, unique: bool = False) -> RunFolder:
+    """A staging folder for ``out``, reserved before anything is simulated. Refuses (FelError) a path that is not a
+    fel run folder (a file, a symlink, a folder of other files, the working directory), an existing run folder
+    unless ``overwrite``, and a folder another fel run is writing. ``unique`` (the default name of ``fel run``):
+    an ``out`` that exists or is being written becomes ``out-2``, ``out-3``, ... instead."""
+    out = Path(out)
+    for attempt in range(1, 1000 if unique else 2):
+        candidate = out if attempt == 1 else out.with_name(f"{out.name}-{attempt}")
+        try:
+            return RunFolder(candidate, overwrite=overwrite)
+        except FileExistsError as exc:
+            if not unique:
+                raise FelError(str(exc)) from None
+        except OSError as exc:
+            raise FelError(f"cannot write the run folder {candidate}: {environment_refusal(exc)}") from None
+        except ValueError as exc:  # e.g. an embedded NUL byte in the path
+            raise FelError(f"cannot write the run folder {candidate!r}: {exc}") from None
+    raise FelError(f"no free run folder name next to {out}: choose --out")
+
+
+def environment_refusal(exc: OSError) -> str:
+    """What the environment refused, in words (a read-only folder, a full disk, no permission)."""
+    reason = exc.strerror or str(exc)
+    where = f" ({exc.filename})" if exc.filename else ""
+    hints = {errno.ENOSPC: "free some space or write elsewhere", errno.EDQUOT: "free some space or write elsewhere",
+             errno.EROFS: "the file system is read-only: write elsewhere with --out",
+             errno.EACCES: "no permission: write elsewhere with --out, or fix the folder's permissions",
+             errno.EPERM: "no permission: write elsewhere with --out, or fix the folder's permissions"}
+    hint = hints.get(exc.errno or 0)
+    return f"{reason}{where}" + (f"; {hint}" if hint else "")
 
 
 def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Path | RunFolder, *,

@@ -24,6 +24,7 @@ def plot_forward_trajectories(t_first: np.ndarray, desired_first: np.ndarray, ac
     panels = ((t_first, desired_first, actual_first, f"(a) initial (cycle {cycles[0] + 1})"),
               (t_last, desired_last, actual_last, f"(b) final (cycle {cycles[1] + 1})"))
     for ax, (t, desired, actual, title) in zip(axes, panels):
+        desired, actual = _finite(desired), _finite(actual)
         ax.plot(t, desired, "-", color="C0", label=f"forward trajectory $q_{{d}}$ ({joint})")
         ax.plot(t, actual, "--", color="C3", label=f"system output $q$ ({joint})")
         ax.set_xlabel("time [s]")
@@ -44,8 +45,9 @@ def plot_feedback(time: np.ndarray, feedback: np.ndarray, label: str):
     figure, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     with warnings.catch_warnings():  # cycles after every seed diverged are all NaN: they stay NaN, unplotted
         warnings.simplefilter("ignore", RuntimeWarning)
-        mean = np.nanmean(feedback, axis=0)
-        std = np.nanstd(feedback, axis=0)
+        mean = np.nanmean(_finite(feedback), axis=0)
+        std = np.nanstd(_finite(feedback), axis=0)
+    positive = bool((mean > 0).any())  # every seed diverged in its first cycle: nothing to draw on a log scale
     for ax, log_scale in zip(axes, (False, True)):
         ax.plot(time, mean, color="C0", label=f"mean over {feedback.shape[0]} seeds")
         ax.fill_between(time, np.maximum(mean - std, 1e-12 if log_scale else -np.inf), mean + std, color="C0",
@@ -53,13 +55,19 @@ def plot_feedback(time: np.ndarray, feedback: np.ndarray, label: str):
         ax.set_xlabel("time [s]")
         ax.set_ylabel(f"{label} [N m]")
         ax.grid(alpha=0.3, which="both")
-        if log_scale:
+        if log_scale and positive:
             ax.set_yscale("log")
     axes[0].legend(loc="best", fontsize=8)
     axes[0].set_title("per-cycle mean of the absolute feedback")
     axes[1].set_title("(log scale)")
     figure.tight_layout()
     return figure
+
+
+def _finite(values: np.ndarray) -> np.ndarray:
+    """``values`` with NaN in place of inf (a diverged seed's numbers are drawn as gaps, never as axis limits)."""
+    values = np.asarray(values, dtype=float)
+    return np.where(np.isfinite(values), values, np.nan)
 
 
 def save(figure, path) -> None:

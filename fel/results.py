@@ -1,12 +1,14 @@
 """Writing a run folder: the resolved config, ``summary.json``, ``rollouts.npz`` and the figures.
 
 A run folder is written whole or not at all: everything goes to a temporary sibling folder that is renamed at the
-end, so an interrupted or failed run leaves nothing half-written behind.
+end, so an interrupted or failed run leaves nothing half-written behind. Every run folder holds the marker file
+``.fel-run``; ``overwrite`` replaces only a folder that holds it (see :func:`check_destination`).
 
 ``summary.json`` keys (per-seed lists are in the order of ``seeds``):
     seeds, cycles, period_s, dt_s, wall_s (the whole run's wall clock), control_steps (over all seeds),
     feedback_per_cycle [N m] (mean over each cycle of the summed absolute learning error; null after a divergence),
-    diverged, diverged_cycle (null if not), divergence_reason,
+    diverged, diverged_cycle (null if not), divergence_reason, cycles_simulated (fewer than cycles when every seed
+    had diverged: the run stops there; the cycles after it are null, their saved rollouts NaN),
     first_cycle_feedback, last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
     target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets),
     and from the command line fel_version, config_file, overrides and method (``learning.method``: fel or ilc).
@@ -60,6 +62,7 @@ def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
         "control_steps": result.control_steps,
         "feedback_per_cycle": [[_finite_or_none(x) for x in row] for row in feedback],
         "diverged": [bool(d) for d in result.diverged],
+        "cycles_simulated": _cycles_simulated(result),
         "diverged_cycle": [int(c) if c >= 0 else None for c in result.diverged_cycle],
         "divergence_reason": list(result.divergence_reason),
         "first_cycle_feedback": [_finite_or_none(x) for x in first],
@@ -69,6 +72,13 @@ def summarize(result: RunResult, wall_s: float) -> dict[str, Any]:
         **result.extras.summary_per_seed,
         **result.extras.summary_shared,
     }
+
+
+def _cycles_simulated(result: RunResult) -> int:
+    """The cycles a run simulated: all of them, unless every seed had stopped (diverged) before the last one."""
+    if len(result.diverged) and all(result.diverged):
+        return min(int(result.cycles), int(max(result.diverged_cycle)) + 1)
+    return int(result.cycles)
 
 
 def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.ndarray]:
@@ -96,19 +106,124 @@ def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.nd
     }
 
 
+MARKER = ".fel-run"  # written into every run folder: fel replaces (--overwrite) only folders that hold it
+RUN_FILES = frozenset({MARKER, "config.yaml", "summary.json", "rollouts.npz", "fig3_forward_trajectory.png",
+                       "fig4_feedback.png", "fig6_forward_trajectory.png", "viewer.html"})
+
+
+class RunFolderRefused(FileExistsError):
+    """``out`` cannot be (re)placed by a run folder; the message says why and what to do."""
+
+
+def is_run_folder(path: Path) -> bool:
+    """Whether ``path`` is a folder that fel wrote: it holds the marker, or (written before the marker existed) it
+    holds summary.json and config.yaml and nothing but run-folder files."""
+    if path.is_symlink() or not path.is_dir():
+        return False
+    if (path / MARKER).is_file():
+        return True
+    names = {p.name for p in path.iterdir()}
+    return {"summary.json", "config.yaml"} <= names and names <= RUN_FILES and all(
+        (path / n).is_file() and not (path / n).is_symlink() for n in names)
+
+
+def check_destination(path: Path, overwrite: bool) -> None:
+    """Refuse (:class:`RunFolderRefused`) a destination that a run folder must not replace."""
+    if "\0" in str(path):
+        raise RunFolderRefused(f"output path {str(path)!r} contains a NUL byte")
+    if path.is_symlink():
+        raise RunFolderRefused(f"output path {path} is a symbolic link (to {os.readlink(path)}); fel writes a run "
+                               "folder only to a real path: choose another --out")
+    if not path.exists():
+        return
+    if not path.is_dir():
+        raise RunFolderRefused(f"output path {path} exists and is a file, not a run folder; fel will not replace it: "
+                               "choose another --out")
+    here = Path.cwd().resolve()
+    if path.resolve() == here or path.resolve() in here.parents:
+        raise RunFolderRefused(f"output folder {path} is the working directory or holds it; fel will not replace "
+                               "it: choose another --out")
+    if not is_run_folder(path):
+        raise RunFolderRefused(f"output folder {path} exists and is not a fel run folder (no {MARKER} marker); fel "
+                               "replaces only folders it wrote, so it leaves this one alone: choose another --out")
+    if not overwrite:
+        raise RunFolderRefused(f"output folder {path} exists (a run folder); choose another --out or pass "
+                               "--overwrite to replace it")
+
+
+class _Lock:
+    """``.<name>.fel-lock`` beside a run folder being written, holding the writer's pid: a second run into the same
+    folder is refused while the first is alive; a lock left by a killed run is taken over."""
+
+    def __init__(self, path: Path):
+        self.path = path.parent / f".{path.name}.fel-lock"
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                if _alive(self._owner()):
+                    raise RunFolderRefused(f"another fel run (pid {self._owner()}) is writing {path}; choose "
+                                           "another --out") from None
+                self.path.unlink(missing_ok=True)  # stale: its run was killed
+                continue
+            with os.fdopen(fd, "w") as lock:
+                lock.write(str(os.getpid()))
+            return
+        raise RunFolderRefused(f"cannot lock {path}: {self.path} keeps reappearing; choose another --out")
+
+    def _owner(self) -> int | None:
+        try:
+            return int(self.path.read_text().strip() or "0")
+        except (OSError, ValueError):
+            return None
+
+    def release(self) -> None:
+        if self._owner() == os.getpid():
+            self.path.unlink(missing_ok=True)
+
+
+def _alive(pid: int | None) -> bool:
+    if not pid:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
 class RunFolder:
-    """A run folder being written: files go to a temporary folder, moved into place by :meth:`commit`."""
+    """A run folder being written: files go to a temporary folder, moved into place by :meth:`commit`.
+
+    The destination is checked and reserved when the folder is made (before anything is simulated): an existing
+    path that is not a fel run folder is refused, even with ``overwrite``; the parents it creates are removed again
+    by :meth:`abandon`."""
 
     def __init__(self, path: str | Path, overwrite: bool = False):
         self.path = Path(path)
-        if self.path.exists() and not overwrite:
-            raise FileExistsError(f"output folder {self.path} exists; choose another --out or pass --overwrite")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._staging = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
-        umask = os.umask(0)
-        os.umask(umask)
-        self._staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; a run folder is an ordinary folder
         self.overwrite = overwrite
+        check_destination(self.path, overwrite)
+        self._created = _make_parents(self.path.parent)
+        try:
+            self._lock = _Lock(self.path)
+        except BaseException:
+            _remove_empty(self._created)
+            raise
+        try:
+            check_destination(self.path, overwrite)  # again, now that no other fel run can race us
+            self._staging = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.", dir=self.path.parent))
+            umask = os.umask(0)
+            os.umask(umask)
+            self._staging.chmod(0o777 & ~umask)  # mkdtemp makes it private; a run folder is an ordinary folder
+            (self._staging / MARKER).write_text("a run folder written by fel; fel run --overwrite may replace it\n")
+        except BaseException:
+            self._lock.release()
+            if hasattr(self, "_staging"):
+                shutil.rmtree(self._staging, ignore_errors=True)
+            _remove_empty(self._created)
+            raise
 
     def file(self, name: str) -> Path:
         return self._staging / name
@@ -123,11 +238,53 @@ class RunFolder:
         np.savez_compressed(self.file(name), **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as bool
 
     def commit(self) -> Path:
-        if self.path.exists() and self.overwrite:
-            shutil.rmtree(self.path)
-        self._staging.rename(self.path)
+        """Move the staged folder into place (replacing a run folder with ``overwrite``, checked again here)."""
+        for partial in self._staging.glob("*.partial"):  # a file whose writing failed is not part of the run
+            partial.unlink()
+        check_destination(self.path, self.overwrite)
+        old = None
+        if self.path.exists():
+            old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.old.", dir=self.path.parent))
+            self.path.rename(old / "run")
+        try:
+            self._staging.rename(self.path)
+        except BaseException:
+            if old is not None:
+                (old / "run").rename(self.path)
+                shutil.rmtree(old, ignore_errors=True)
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+        self._lock.release()
         log.info("wrote %s", self.path)
         return self.path
 
     def abandon(self) -> None:
         shutil.rmtree(self._staging, ignore_errors=True)
+        self._lock.release()
+        _remove_empty(self._created)
+
+
+def _make_parents(parent: Path) -> list[Path]:
+    """``mkdir -p parent``; the folders it created, innermost first."""
+    missing = []
+    while not parent.exists() and not parent.is_symlink() and parent != parent.parent:
+        missing.append(parent)
+        parent = parent.parent
+    created: list[Path] = []
+    try:
+        for folder in reversed(missing):
+            folder.mkdir()
+            created.insert(0, folder)
+    except BaseException:
+        _remove_empty(created)
+        raise
+    return created
+
+
+def _remove_empty(folders: list[Path]) -> None:
+    for folder in folders:
+        try:
+            folder.rmdir()
+        except OSError:
+            break

@@ -11,6 +11,7 @@ import logging
 import multiprocessing
 import os
 import queue as queue_module
+import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -31,6 +32,7 @@ def default_jobs(n_seeds: int) -> int:
 
 
 def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress_queue) -> RunResult:
+    _exit_with_parent()
     experiment = build_experiment(config)
 
     def report(cycle: int) -> None:
@@ -38,6 +40,31 @@ def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress
             progress_queue.put(len(seeds))
 
     return experiment.run(seeds, cycles, report)
+
+
+def _exit_with_parent() -> None:
+    """In a worker: end this process when the parent is gone (killed with SIGKILL, which it cannot pass on), so that
+    no worker outlives its run."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="fel-parent-watch").start()
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Take the workers down now (the parent was interrupted or terminated): no worker outlives its run."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.terminate()
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(timeout=5)
 
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -77,23 +104,33 @@ def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int
     context = multiprocessing.get_context("spawn")
     with _one_blas_thread_per_worker(), context.Manager() as manager:
         progress_queue = manager.Queue()
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+        try:
             futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles, progress_queue)
                        for batch in batches]
-            while not all(f.done() for f in futures):
-                try:
-                    count = progress_queue.get(timeout=0.2)
-                    if progress:
-                        progress(count)
-                except queue_module.Empty:
-                    pass
-            while progress:
-                try:
-                    progress(progress_queue.get_nowait())
-                except queue_module.Empty:
-                    break
+            _follow(futures, progress_queue, progress)
             results = [f.result() for f in futures]
+        except BaseException:
+            _stop_workers(pool)
+            raise
+        pool.shutdown()
     return RunResult.concatenate(results)
+
+
+def _follow(futures, progress_queue, progress: Callable[[int], None] | None) -> None:
+    """Pass the workers' progress on until every batch is done."""
+    while not all(f.done() for f in futures):
+        try:
+            count = progress_queue.get(timeout=0.2)
+            if progress:
+                progress(count)
+        except queue_module.Empty:
+            pass
+    while progress:
+        try:
+            progress(progress_queue.get_nowait())
+        except queue_module.Empty:
+            break
 
 
 class Timer:

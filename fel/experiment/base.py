@@ -27,7 +27,7 @@ import numpy as np
 from fel.config import ExperimentConfig
 from fel.demonstration import resolve_period, sample_demonstration
 from fel.errors import ConfigError
-from fel.experiment.result import Extras, RunResult, SavedCycle
+from fel.experiment.result import SAVED_ARRAYS, Extras, RunResult, SavedCycle
 from fel.imitation import fit_fourier, imitate
 from fel.learner import CycleOutcome, Learner, StepSignal
 from fel.learning import build_learner
@@ -56,6 +56,26 @@ class SeedStatus:
         self.stopped_cycle[index] = cycle
         self.reasons[index] = reason
         log.warning("seed %d stopped in cycle %d: %s", self.seeds[index], cycle, reason)
+
+
+def _park_non_finite(theta: np.ndarray, g: np.ndarray, status: SeedStatus) -> None:
+    """A seed whose initial primitive is not finite (an extreme basis width, huge demonstration values) has diverged
+    before its first cycle: it is recorded as diverged in cycle 0 and parked at zero weights, which simulate safely."""
+    for i in range(len(status.seeds)):
+        if not (np.isfinite(theta[i]).all() and np.isfinite(g[i]).all()):
+            status.stop(i, 0, "the primitive's initial weights are not finite (NaN/inf): the demonstration's values "
+                              "or primitive.width are too extreme to fit")
+            theta[i] = 0.0
+            g[i] = 0.0
+
+
+def _fill_unsimulated(saved: dict[int, SavedCycle], save: set[int], template: SavedCycle, period: float) -> None:
+    """The cycles to save that were never simulated (every seed stopped first) as NaN records, so that batches
+    merge and the run folder says truthfully that nothing was simulated there."""
+    for cycle in sorted(save - set(saved)):
+        arrays = {name: np.full_like(getattr(template, name), np.nan, dtype=float) for name in SAVED_ARRAYS}
+        q_d = None if template.q_d is None else np.full_like(template.q_d, np.nan, dtype=float)
+        saved[cycle] = SavedCycle(index=cycle, t=template.t + (cycle - template.index) * period, q_d=q_d, **arrays)
 
 
 def check_save_cycles(config: ExperimentConfig, cycles: int) -> None:
@@ -144,6 +164,7 @@ class ExperimentBase(abc.ABC):
         learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles,
                                 self.target_stiffness(), self.period)
         status = SeedStatus(seeds)
+        _park_non_finite(theta, g, status)
         rollout = self._start(theta, g, status, learner, cycles)
         feedback = np.full((len(seeds), cycles), np.nan)
         save, saved = self.cycles_to_save(cycles), {}
@@ -170,6 +191,10 @@ class ExperimentBase(abc.ABC):
                 target_error = self._target_error(rollout)
             if progress is not None:
                 progress(cycle)
+            if not status.active.any() and cycle < cycles - 1:  # every seed has stopped: nothing left to simulate
+                _fill_unsimulated(saved, save, self._save_cycle(rollout, cycle), self.period)
+                log.warning("every seed stopped by cycle %d of %d: the run stops there", cycle, cycles)
+                break
         extras = self._extras(rollout, feedback, status, cycles)
         learned_torque = learner.feedforward_offset()
         if learned_torque is not None:  # a torque learner (ILC): what it learned, for the run folder

@@ -98,11 +98,16 @@ def _caption_html(run: RunRollouts, selection: Selection, playback: Playback, de
 
 
 def _write_atomically(path: Path, text: str) -> None:
-    """Write through a ``.partial`` file, so that a reader never sees half a page."""
+    """Write through a ``.partial`` file, so that a reader never sees half a page; a failed write leaves neither."""
+    if path.is_dir():
+        raise ViewerError(f"{path} is a folder: give the HTML file's name, e.g. {path / 'viewer.html'}")
     path.parent.mkdir(parents=True, exist_ok=True)
     partial = path.with_name(path.name + ".partial")
-    partial.write_text(text, encoding="utf-8")
-    partial.replace(path)
+    try:
+        partial.write_text(text, encoding="utf-8")
+        partial.replace(path)
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 def write_viewer_html(
