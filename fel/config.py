@@ -15,10 +15,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
-from fel.config_reader import Reader
-from fel.errors import ConfigError
+from fel.config_reader import Reader, apply_overrides, read_yaml
 
 ROLES = ("track", "stabilize")
 ERROR_SIGNALS = ("stabilizing", "all")
@@ -316,13 +313,17 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     """
     reader = Reader(source)
     top = reader.mapping(data, "", TOP_KEYS)
-    name = reader.string(top, "name", "", Path(source).stem)
+    name = _run_name(reader, reader.string(top, "name", "", Path(source).stem))
     robot = _parse_robot(reader, top.get("robot"), base_dir)
     primitive = _parse_primitive(reader, top.get("primitive"))
     joints_raw = top.get("joints")
     if not isinstance(joints_raw, dict) or not joints_raw:
         raise reader.error("joints", "expected a mapping from joint names to their role, gains and primitive",
                            "add e.g. 'joints: {shoulder: {role: track, kp: 100, kd: 10, init: {...}}}'")
+    for name_ in joints_raw:
+        if not isinstance(name_, str) or not name_.isprintable():
+            raise reader.error("joints", f"joint name {name_!r} is not a printable string",
+                               "write the URDF joint's name")
     joints = tuple(_parse_joint(reader, str(name_), body, base_dir) for name_, body in joints_raw.items())
     if not any(j.learn for j in joints):
         raise reader.error("joints", "no joint has 'learn: true', so nothing would be learned",
@@ -352,6 +353,14 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
                             control=control, learning=learning, run=run, walker=walker,
                             walker_source=copy.deepcopy(top.get("walker")))
+
+
+def _run_name(reader: Reader, name: str) -> str:
+    """``name`` names a folder under ``runs/``: one plain file name, no path."""
+    if "/" in name or "\\" in name or name in (".", "..") or name.startswith(".") or len(name) > 200:
+        raise reader.error("name", f"{name!r} is not a plain folder name: the run folder is runs/<name>-<date>-<time>",
+                           "use letters, digits, '-' and '_' (no '/', no leading '.'); to write elsewhere, pass --out")
+    return name
 
 
 def _parse_robot(reader: Reader, raw: Any, base_dir: Path) -> RobotConfig:
@@ -440,53 +449,10 @@ def _parse_run(reader: Reader, raw: Any) -> RunConfig:
             raise reader.error("run.save_cycles", f"entries must be 'first', 'last' or a cycle index >= 0; got "
                                                   f"{item!r}")
     return RunConfig(cycles=reader.integer(run_raw, "cycles", "run", 500, minimum=1),
-                     seeds=reader.integer(run_raw, "seeds", "run", 20, minimum=1),
-                     seed=reader.integer(run_raw, "seed", "run", 0, minimum=0),
+                     seeds=reader.integer(run_raw, "seeds", "run", 20, minimum=1, maximum=2 ** 31),
+                     seed=reader.integer(run_raw, "seed", "run", 0, minimum=0, maximum=2 ** 32 - 1),
                      save_cycles=tuple(str(s) for s in save),
                      max_angle_error=reader.number(run_raw, "max_angle_error", "run", 1.5, positive=True))
-
-
-def read_yaml(path: str | Path) -> Any:
-    """Read a YAML file; a missing file or a syntax error becomes a :class:`ConfigError` with the line."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(str(path), None, "config file not found", "check the path (e.g. configs/arm.yaml)")
-    try:
-        return yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc)
-        raise ConfigError(str(path), None, f"YAML syntax error{where}: {problem}",
-                          "fix the YAML syntax (indentation, colons, brackets)") from None
-
-
-def apply_overrides(data: Any, overrides: list[str], source: str) -> Any:
-    """Apply ``KEY=VALUE`` overrides (dotted key path, YAML value) to a config mapping, returning a copy."""
-    data = copy.deepcopy(data) if data is not None else {}
-    for item in overrides:
-        if "=" not in item:
-            raise ConfigError(source, None, f"override {item!r} is not KEY=VALUE", "write e.g. --set run.cycles=50")
-        key, text = item.split("=", 1)
-        parts = [p for p in key.strip().split(".") if p]
-        if not parts:
-            raise ConfigError(source, None, f"override {item!r} has an empty key", "write e.g. --set run.cycles=50")
-        try:
-            value = yaml.safe_load(text)
-        except yaml.YAMLError:
-            value = text
-        node = data
-        for depth, part in enumerate(parts[:-1]):
-            child = node.get(part) if isinstance(node, dict) else None
-            if child is None:
-                child = {}
-                node[part] = child
-            if not isinstance(child, dict):
-                raise ConfigError(source, ".".join(parts[: depth + 1]), f"cannot set {key}: this key holds "
-                                                                       f"{child!r}, not a mapping")
-            node = child
-        node[parts[-1]] = value
-    return data
 
 
 def load_config(path: str | Path, overrides: list[str] | None = None) -> ExperimentConfig:

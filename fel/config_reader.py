@@ -7,11 +7,17 @@ Numbers may be written as expressions of ``pi`` (``pi/2``, ``2*pi/3``): a small,
 from __future__ import annotations
 
 import ast
+import copy
 import math
 import operator
+from pathlib import Path
 from typing import Any
 
+import yaml
+
 from fel.errors import ConfigError, did_you_mean
+
+MAX_INTEGER = 2 ** 62  # beyond this no count makes sense, and the seeds stop fitting numpy's int64
 
 _BINOPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul, ast.Div: operator.truediv,
            ast.Pow: operator.pow}
@@ -34,7 +40,10 @@ def _eval_expression(text: str) -> float:
             return _BINOPS[type(node.op)](walk(node.left), walk(node.right))
         raise ValueError(text)
 
-    return walk(ast.parse(text.strip(), mode="eval"))
+    value = walk(ast.parse(text.strip(), mode="eval"))
+    if isinstance(value, complex):  # e.g. (-1)**0.5
+        raise ValueError(text)
+    return value
 
 
 class Reader:
@@ -53,6 +62,9 @@ class Reader:
             raise self.error(key or None, f"expected a mapping, got {type(value).__name__} {value!r}",
                              f"write it as 'key: value' lines; allowed keys: {', '.join(allowed)}")
         for name in value:
+            if isinstance(name, str) and not name.isprintable():
+                raise self.error(f"{key}.{name!r}" if key else repr(name), f"the key {name!r} holds a control "
+                                 "character (a NUL byte, a newline, ...)", "write it without control characters")
             if name not in allowed:
                 path = f"{key}.{name}" if key else str(name)
                 raise self.error(path, f"unknown key '{name}'{did_you_mean(str(name), allowed)}",
@@ -82,15 +94,20 @@ class Reader:
         if isinstance(raw, bool):
             raise self.error(path, f"expected a number, got {raw!r}")
         if isinstance(raw, (int, float)):
-            return float(raw)
+            try:
+                return float(raw)
+            except OverflowError:
+                raise self.error(path, f"{raw} is too large for a number") from None
         if isinstance(raw, str):
             try:
                 return _eval_expression(raw)
-            except (ValueError, SyntaxError, ZeroDivisionError, OverflowError):
+            except (ValueError, SyntaxError, ZeroDivisionError, OverflowError, TypeError, MemoryError,
+                    RecursionError):
                 pass
         raise self.error(path, f"expected a number (or an expression of pi such as 'pi/2'), got {raw!r}")
 
-    def integer(self, mapping: dict, name: str, key: str, default: Any = ..., *, minimum: int | None = None) -> int:
+    def integer(self, mapping: dict, name: str, key: str, default: Any = ..., *, minimum: int | None = None,
+                maximum: int = MAX_INTEGER) -> int:
         path = f"{key}.{name}" if key else name
         if name not in mapping:
             if default is ...:
@@ -101,6 +118,8 @@ class Reader:
             raise self.error(path, f"expected an integer, got {raw!r}")
         if minimum is not None and raw < minimum:
             raise self.error(path, f"must be >= {minimum}, got {raw}", f"give an integer of at least {minimum}")
+        if raw > maximum:
+            raise self.error(path, f"must be at most {maximum}, got {raw}", f"give an integer up to {maximum}")
         return raw
 
     def choice(self, mapping: dict, name: str, key: str, options: tuple[str, ...], default: Any = ...) -> str:
@@ -126,6 +145,9 @@ class Reader:
             return None
         if not isinstance(raw, str) or not raw:
             raise self.error(path, f"expected a non-empty string, got {raw!r}")
+        if not raw.isprintable():
+            raise self.error(path, f"{raw!r} holds a control character (a NUL byte, a newline, ...)",
+                             "write it without control characters")
         return raw
 
     def boolean(self, mapping: dict, name: str, key: str, default: bool) -> bool:
@@ -145,3 +167,73 @@ class Reader:
         return values
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """YAML's safe loader, refusing a key written twice in one mapping (the second would silently win)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict[Any, int] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                line = seen.get(key)
+            except TypeError:  # an unhashable key: the parser's own error follows
+                continue
+            if line is not None:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r} (first at line {line}): the second would silently win",
+                    key_node.start_mark)
+            seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep)
+
+
+def read_yaml(path: str | Path) -> Any:
+    """Read a YAML file; a missing file or a syntax error becomes a :class:`ConfigError` with the line."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(str(path), None, "config file not found", "check the path (e.g. configs/arm.yaml)")
+    try:
+        text = path.read_bytes().decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(str(path), None, f"the config is not UTF-8 text (byte {exc.start} is "
+                                           f"{exc.object[exc.start]:#x})", "save the YAML file as UTF-8") from None
+    except OSError as exc:
+        raise ConfigError(str(path), None, f"cannot read the config: {exc.strerror or exc}") from None
+    try:
+        return yaml.load(text, Loader=_UniqueKeyLoader)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc)
+        raise ConfigError(str(path), None, f"YAML syntax error{where}: {problem}",
+                          "fix the YAML syntax (indentation, colons, brackets)") from None
+
+
+def apply_overrides(data: Any, overrides: list[str], source: str) -> Any:
+    """Apply ``KEY=VALUE`` overrides (dotted key path, YAML value) to a config mapping, returning a copy."""
+    data = copy.deepcopy(data) if data is not None else {}
+    if overrides and not isinstance(data, dict):
+        raise ConfigError(source, None, f"the config's top level is a {type(data).__name__}, not a mapping, so "
+                                        "--set has nothing to set", "write the config as 'key: value' lines")
+    for item in overrides:
+        if "=" not in item:
+            raise ConfigError(source, None, f"override {item!r} is not KEY=VALUE", "write e.g. --set run.cycles=50")
+        key, text = item.split("=", 1)
+        parts = [p for p in key.strip().split(".") if p]
+        if not parts:
+            raise ConfigError(source, None, f"override {item!r} has an empty key", "write e.g. --set run.cycles=50")
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            value = text
+        node = data
+        for depth, part in enumerate(parts[:-1]):
+            child = node.get(part) if isinstance(node, dict) else None
+            if child is None:
+                child = {}
+                node[part] = child
+            if not isinstance(child, dict):
+                raise ConfigError(source, ".".join(parts[: depth + 1]), f"cannot set {key}: this key holds "
+                                                                       f"{child!r}, not a mapping")
+            node = child
+        node[parts[-1]] = value
+    return data

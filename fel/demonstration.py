@@ -7,7 +7,11 @@ the config's ``primitive.period`` or, when that is null, estimated by Fourier an
 
 from __future__ import annotations
 
+import csv
+import io
 import logging
+import math
+from pathlib import Path
 
 import numpy as np
 
@@ -65,16 +69,53 @@ def sample_demonstration(joint: JointConfig, period: float | None, dt: float, rn
         q = demo.offset + demo.amplitude * np.sin(2.0 * np.pi * t / demo_period + demo.phase)
         return t, q + demo.noise_std * rng.standard_normal(t.shape)
     assert isinstance(demo, CsvDemo)
-    table = np.genfromtxt(demo.path, delimiter=",", names=True)
-    names = table.dtype.names or ()
-    for column in ("t", demo.column):
-        if column not in names:
-            raise ConfigError(demo.path, f"joints.{joint.name}.init.imitate.csv.column",
-                              f"column '{column}' not in the CSV header {list(names)}",
-                              "the CSV needs a 't' column [s] and the named joint column [rad]")
-    t = np.atleast_1d(np.asarray(table["t"], dtype=float))
+    t, q = read_csv_columns(demo.path, demo.column, f"joints.{joint.name}.init.imitate.csv.column")
     steps = np.diff(t)
     if len(t) < 8 or np.any(steps <= 0) or np.ptp(steps) > 1e-6 * max(1.0, steps.mean()):
         raise ConfigError(demo.path, None, "the demonstration must be at least 8 uniformly spaced samples in time",
                           "resample it at a constant rate")
-    return t - t[0], np.atleast_1d(np.asarray(table[demo.column], dtype=float))
+    return t - t[0], q
+
+
+def read_csv_columns(path: str, column: str, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The ``t`` and ``column`` columns of a demonstration CSV, every cell checked: a file that is empty, binary or
+    not UTF-8, a row with a different number of cells, a cell that is not a finite number is an error naming the
+    file, the row (1 = the header) and the column."""
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise ConfigError(path, key, f"cannot read the demonstration: {exc.strerror or exc}") from None
+    if b"\0" in raw:
+        raise ConfigError(path, None, "the demonstration is a binary file, not a CSV (it holds NUL bytes)",
+                          "give a text CSV with a header line, e.g. 't,elbow'")
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, None, f"the demonstration is not UTF-8 text (byte {exc.start})",
+                          "save the CSV as UTF-8") from None
+    rows = [(number, row) for number, row in enumerate(csv.reader(io.StringIO(text)), start=1)
+            if any(cell.strip() for cell in row)]
+    if not rows:
+        raise ConfigError(path, None, "the demonstration CSV is empty", "give a header line 't,<column>' and rows")
+    header = [cell.strip() for cell in rows[0][1]]
+    for name in ("t", column):
+        if name not in header:
+            raise ConfigError(path, key, f"column '{name}' not in the CSV header {header}",
+                              "the CSV needs a 't' column [s] and the named joint column [rad]")
+    wanted = {name: header.index(name) for name in ("t", column)}
+    values: dict[str, list[float]] = {name: [] for name in wanted}
+    for number, row in rows[1:]:
+        if len(row) != len(header):
+            raise ConfigError(path, None, f"row {number} has {len(row)} cells, the header {len(header)}",
+                              "give every row one cell per header column")
+        for name, index in wanted.items():
+            cell = row[index].strip()
+            try:
+                value = float(cell)
+            except ValueError:
+                value = None
+            if value is None or not math.isfinite(value):
+                raise ConfigError(path, None, f"row {number}, column '{name}': {cell!r} is not a finite number",
+                                  "give every cell of 't' and the joint column as a finite number")
+            values[name].append(value)
+    return np.array(values["t"]), np.array(values[column])

@@ -70,18 +70,74 @@ def _check_urdf_text(path: Path, source: str | None) -> None:
         raise ConfigError(str(path), None, f"malformed URDF: the root element is <{root.tag}>, not <robot>",
                           "a URDF starts with <robot name=...>")
     for link in root.iter("link"):
-        mass = link.find("inertial/mass")
-        if mass is None:
-            continue
-        try:
-            value = float(mass.get("value", "0"))
-        except ValueError:
-            raise ConfigError(str(path), None, f"malformed URDF: link '{link.get('name')}' has the mass "
-                                               f"{mass.get('value')!r}, not a number",
-                              "write <mass value=\"...\"/> in kg") from None
-        if value < 0:
-            raise ConfigError(str(path), None, f"link '{link.get('name')}' has a negative mass "
-                                               f"{mass.get('value')}", "give every inertial a mass >= 0 [kg]")
+        _check_inertial(link, path)
+    for joint in root.iter("joint"):
+        _check_joint(joint, path)
+
+
+def _urdf_number(element, name: str, default: str, what: str, path: Path) -> float:
+    text = element.get(name, default)
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise ConfigError(str(path), None, f"malformed URDF: {what} {text!r}, not a number",
+                          "write <mass value=\"...\"/> in kg, and numbers in every attribute") from None
+    if not np.isfinite(value):
+        raise ConfigError(str(path), None, f"{what} {text!r}, not a finite number", "give it a finite value")
+    return value
+
+
+def _check_inertial(link, path: Path) -> None:
+    """A link's mass and inertia must be physical: a finite mass >= 0, a finite symmetric inertia matrix with no
+    negative principal moment; the triangle inequality of the principal moments is warned about (exporters often
+    break it slightly)."""
+    name = link.get("name")
+    mass_element = link.find("inertial/mass")
+    if mass_element is None:
+        return
+    mass = _urdf_number(mass_element, "value", "0", f"link '{name}' has the mass", path)
+    if mass < 0:
+        raise ConfigError(str(path), None, f"link '{name}' has a negative mass {mass_element.get('value')}",
+                          "give every inertial a mass >= 0 [kg]")
+    inertia_element = link.find("inertial/inertia")
+    if inertia_element is None:
+        return
+    i = {k: _urdf_number(inertia_element, k, "0", f"link '{name}' has the inertia {k}", path)
+         for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+    matrix = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]])
+    moments = np.linalg.eigvalsh(matrix)
+    scale = max(float(np.abs(moments).max()), 1e-300)
+    if moments.min() < -1e-9 * scale:
+        principal = np.round(moments, 6).tolist()
+        raise ConfigError(str(path), None, f"link '{name}' has a non-physical inertia: a negative principal moment "
+                                           f"{moments.min():.4g} kg m^2 (principal moments {principal})",
+                          "give the link a positive definite <inertia> (ixx, iyy, izz > 0 and the matrix positive "
+                          "definite)")
+    if mass == 0 and moments.max() > 0:
+        raise ConfigError(str(path), None, f"link '{name}' has inertia but no mass", "give it a mass > 0, or zero "
+                                                                                     "inertia")
+    low, mid, high = moments
+    if mass > 0 and low + mid < high * (1 - 1e-6):
+        log.warning("%s: link '%s' breaks the triangle inequality of its principal moments (%g + %g < %g kg m^2): "
+                    "no rigid body has this inertia", path, name, low, mid, high)
+
+
+def _check_joint(joint, path: Path) -> None:
+    """Refuse what Pinocchio would silently model otherwise: a ``<mimic>`` joint (it becomes independent) and
+    limits with lower > upper."""
+    name = joint.get("name")
+    mimic = joint.find("mimic")
+    if mimic is not None:
+        raise ConfigError(str(path), None, f"joint '{name}' mimics joint '{mimic.get('joint')}': fel models every "
+                                           "joint as independent, so the mimic would be ignored",
+                          "make the joint type=\"fixed\" in a copy of the URDF, or remove the <mimic>")
+    limit = joint.find("limit")
+    if limit is not None and limit.get("lower") is not None and limit.get("upper") is not None:
+        lower = _urdf_number(limit, "lower", "0", f"joint '{name}' has the limit lower", path)
+        upper = _urdf_number(limit, "upper", "0", f"joint '{name}' has the limit upper", path)
+        if lower > upper:
+            raise ConfigError(str(path), None, f"joint '{name}' has limits lower={lower:g} > upper={upper:g}",
+                              "swap them, or fix the limit")
 
 
 def _build_model(path: Path) -> pin.Model:

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import logging
 import os
+import zipfile
+import zlib
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -129,8 +131,8 @@ def _read_robot(run_dir: Path) -> tuple[Path, tuple[Path, ...], str | None]:
     """URDF, package dirs and root joint from the run's ``config.yaml``."""
     config_path = run_dir / "config.yaml"
     try:
-        config = yaml.safe_load(config_path.read_text())
-    except yaml.YAMLError as exc:
+        config = yaml.safe_load(config_path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, UnicodeDecodeError) as exc:
         raise ViewerError(f"{config_path} is not valid YAML: {exc}") from exc
     robot = config.get("robot") if isinstance(config, dict) else None
     if not isinstance(robot, dict) or not robot.get("urdf"):
@@ -145,8 +147,8 @@ def _read_arrays(run_dir: Path) -> dict[str, np.ndarray]:
     try:
         with np.load(npz_path, allow_pickle=False) as npz:
             arrays = {name: npz[name] for name in npz.files}
-    except (OSError, ValueError) as exc:
-        raise ViewerError(f"cannot read {npz_path}: {exc}") from exc
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:  # truncated, not a zip
+        raise ViewerError(f"cannot read {npz_path} (truncated or not written by fel run?): {exc}") from exc
     absent = [name for name in _REQUIRED_ARRAYS if name not in arrays]
     if absent:
         raise ViewerError(f"{npz_path} lacks {', '.join(absent)}; it holds {', '.join(sorted(arrays)) or 'nothing'}")
