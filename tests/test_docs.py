@@ -211,3 +211,16 @@ def test_quick_start_block_holds_the_two_commands():
     assert len(fences) >= 2, "the Quick start section has no code block"
     block = [line.rstrip() for line in lines[fences[0] + 1:fences[1]]]
     assert block == QUICK_START, f"the Quick start block must hold exactly {QUICK_START}, has {block}"
+
+
+def test_every_promise_in_errors_md_names_a_test_that_exists():
+    """docs/errors.md states each promise about errors and run folders with the test that checks it: every test it
+    names must exist (a renamed or deleted test would leave a promise unchecked)."""
+    text = (ROOT / "docs" / "errors.md").read_text(encoding="utf-8")
+    named = set(re.findall(r"`(test_\w+)`", text))
+    files = set(re.findall(r"`(tests/test_\w+\.py)`", text))
+    assert len(named) >= 10 and files
+    defined = {node.name for path in (ROOT / "tests").glob("test_*.py")
+               for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))) if isinstance(node, ast.FunctionDef)}
+    assert named <= defined, f"docs/errors.md names tests that do not exist: {sorted(named - defined)}"
+    assert all((ROOT / f).is_file() for f in files), files
