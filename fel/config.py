@@ -254,8 +254,9 @@ def _parse_init(reader: Reader, raw: Any, key: str, base_dir: Path) -> Primitive
             file = Path(reader.string(csv, "path", cpath))
             file = file if file.is_absolute() else (base_dir / file)
             if not file.is_file():
-                raise reader.error(f"{cpath}.path", f"demonstration file not found: {file}",
-                                   "give a path relative to the config file")
+                problem = "is a folder, not a file" if file.is_dir() else "not found"
+                raise reader.error(f"{cpath}.path", f"demonstration file {problem}: {file}",
+                                   "give a CSV file's path relative to the config file")
             demo = CsvDemo(path=str(file.resolve()), column=reader.string(csv, "column", cpath))
         return PrimitiveInit(kind="imitate", demo=demo, baseline=baseline)
     if kind == "random":

@@ -162,19 +162,25 @@ def test_a_broken_triangle_inequality_is_warned_about(arm_copy, tmp_path, caplog
 
 # ------------------------------------------------------------------ class 10: what the environment refuses
 
-def test_a_read_only_output_folder(arm, tmp_path, capsys):
+def test_a_read_only_output_folder(arm, tmp_path, capsys, monkeypatch):
     import os
+    import tempfile
 
     parent = tmp_path / "ro"
     parent.mkdir()
     parent.chmod(0o555)
+    if os.access(parent, os.W_OK):  # root writes anywhere: make the file system refuse as a read-only one would
+        def read_only(*args, **kwargs):
+            raise OSError(30, "Read-only file system", str(parent))
+
+        monkeypatch.setattr(tempfile, "mkdtemp", read_only)
     try:
-        if os.access(parent, os.W_OK):
-            pytest.skip("running as a user that can write anywhere (root)")
-        err = fails_cleanly(capsys, tmp_path, ["run", arm, "--out", str(parent / "run")], "Permission denied")
-        assert str(parent) in err
+        err = fails_cleanly(capsys, tmp_path, ["run", arm, "--out", str(parent / "run")], "cannot write the run folder")
+        assert str(parent) in err and ("Permission denied" in err or "Read-only" in err)
     finally:
+        monkeypatch.undo()
         parent.chmod(0o755)
+    assert list(parent.iterdir()) == []
 
 
 @pytest.mark.parametrize("errno_, words", [(28, "No space left"), (30, "Read-only file system"),
