@@ -11,6 +11,7 @@ import logging
 import multiprocessing
 import os
 import queue as queue_module
+import signal
 import threading
 import time
 from collections.abc import Callable
@@ -32,6 +33,7 @@ def default_jobs(n_seeds: int) -> int:
 
 
 def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress_queue) -> RunResult:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent stops us
     _exit_with_parent()
     experiment = build_experiment(config)
 
