@@ -116,15 +116,14 @@ class RunFolderRefused(FileExistsError):
 
 
 def is_run_folder(path: Path) -> bool:
-    """Whether ``path`` is a folder that fel wrote: it holds the marker, or (written before the marker existed) it
-    holds summary.json and config.yaml and nothing but run-folder files."""
-    if path.is_symlink() or not path.is_dir():
-        return False
-    if (path / MARKER).is_file():
-        return True
+    """Whether ``path`` is a folder that fel wrote: a real folder holding the marker file."""
+    return not path.is_symlink() and path.is_dir() and (path / MARKER).is_file()
+
+
+def _looks_like_an_unmarked_run_folder(path: Path) -> bool:
+    """A run folder written before run folders were marked: summary.json, config.yaml and only run-folder files."""
     names = {p.name for p in path.iterdir()}
-    return {"summary.json", "config.yaml"} <= names and names <= RUN_FILES and all(
-        (path / n).is_file() and not (path / n).is_symlink() for n in names)
+    return {"summary.json", "config.yaml"} <= names and names <= RUN_FILES
 
 
 def check_destination(path: Path, overwrite: bool) -> None:
@@ -143,6 +142,10 @@ def check_destination(path: Path, overwrite: bool) -> None:
     if path.resolve() == here or path.resolve() in here.parents:
         raise RunFolderRefused(f"output folder {path} is the working directory or holds it; fel will not replace "
                                "it: choose another --out")
+    if not is_run_folder(path) and _looks_like_an_unmarked_run_folder(path):
+        raise RunFolderRefused(f"output folder {path} looks like a run folder from before fel marked its run folders "
+                               f"(no {MARKER} file), so fel will not replace it: delete it yourself if it is no "
+                               "longer needed, or choose another --out")
     if not is_run_folder(path):
         raise RunFolderRefused(f"output folder {path} exists and is not a fel run folder (no {MARKER} marker); fel "
                                "replaces only folders it wrote, so it leaves this one alone: choose another --out")

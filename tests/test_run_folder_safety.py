@@ -156,3 +156,13 @@ def test_a_run_too_big_for_memory_is_refused_with_the_figure(arm, tmp_path, caps
     err = capsys.readouterr().err
     assert "GiB of memory, more than the limit" in err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_an_unmarked_folder_of_run_files_is_not_replaced(arm, tmp_path, capsys):
+    old = tmp_path / "old"
+    assert run(arm, "--out", str(old)) == 0
+    (old / MARKER).unlink()  # as written before run folders were marked, or the user's own look-alike
+    assert run(arm, "--out", str(old), "--overwrite") == 2
+    err = capsys.readouterr().err
+    assert "before fel marked" in err and "--overwrite" not in err
+    assert not (old / MARKER).exists()
