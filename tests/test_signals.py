@@ -73,3 +73,24 @@ def test_a_closed_pipe_is_quiet_and_the_run_folder_is_written(root, tmp_path):
     assert process.returncode == 0, err
     assert "Traceback" not in err and "BrokenPipe" not in err and "nothing written" not in err, err
     assert (tmp_path / "run" / "summary.json").is_file()
+
+
+def test_a_second_run_into_the_same_out_is_refused_while_the_first_runs(root, tmp_path, capsys):
+    from fel.cli import main
+
+    out = tmp_path / "run"
+    env = dict(os.environ, MPLBACKEND="Agg")
+    first = subprocess.Popen([sys.executable, "-m", "fel", "run", str(root / "configs" / "arm.yaml"), "--seeds", "1",
+                              "--jobs", "1", "--cycles", "500", "--no-progress", "--out", str(out)],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while not (tmp_path / ".run.fel-lock").exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert main(["run", str(root / "configs" / "arm.yaml"), "--seeds", "1", "--cycles", "2", "--no-progress",
+                     "--out", str(out)]) == 2
+        assert "another fel run" in capsys.readouterr().err
+    finally:
+        first.send_signal(signal.SIGTERM)
+        first.wait(timeout=60)
+    assert list(tmp_path.iterdir()) == []
