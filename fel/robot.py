@@ -376,6 +376,7 @@ class Robot:
         pin.computeJointJacobians(self.model, self.data, q0)
         pin.updateFramePlacements(self.model, self.data)
         jacobian = pin.getFrameJacobian(self.model, self.data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        jacobian = np.asarray(jacobian, dtype=float).reshape(6, self.nv)  # with nv = 1 Pinocchio returns a (6,) vector
         gradient = axis @ jacobian[3:, :]
         offset = self.frame_angle(frame, q0, axis, reference) - gradient @ q0
         rng = rng or np.random.default_rng(0)

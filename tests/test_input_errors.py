@@ -197,3 +197,15 @@ def test_an_environment_refusal_while_writing_is_reported_without_traceback(arm,
     monkeypatch.setattr(fel.results.RunFolder, "write_json", refuse)
     fails_cleanly(capsys, tmp_path, ["run", arm], words, "nothing written")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_world_angle_target_on_a_one_joint_robot(arm_copy, tmp_path, capsys):
+    """Found by tests/test_fuzz.py: with one movable joint, Pinocchio's frame Jacobian came back as a vector and the
+    world-angle target crashed (exit 3); now the fixed joint named in the config is the error."""
+    urdf = arm_copy / "arm.urdf"
+    urdf.write_text(urdf.read_text().replace('<joint name="shoulder" type="revolute">',
+                                             '<joint name="shoulder" type="fixed">'))
+    data = yaml.safe_load((arm_copy / "arm.yaml").read_text())
+    data["joints"] = {"elbow": data["joints"]["elbow"], "shoulder": data["joints"]["shoulder"]}  # elbow first
+    (arm_copy / "arm.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
+    fails_cleanly(capsys, tmp_path, ["run", str(arm_copy / "arm.yaml")], "joints.shoulder", "fixed joint")
