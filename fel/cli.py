@@ -1,7 +1,9 @@
 """The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel view RUN_DIR``.
 
 Exit codes: 0 success; 1 the run finished but some seeds diverged (recorded in summary.json); 2 bad input (config,
-URDF, arguments), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written.
+URDF, arguments, destination) or a refusal of the system (a full disk, a read-only folder), nothing written; 3 an
+internal error (a bug: the traceback is printed), nothing written; 130 interrupted (Ctrl-C or SIGTERM). The precise
+promises, each with its test: docs/errors.md.
 """
 
 from __future__ import annotations
