@@ -32,22 +32,32 @@ def default_jobs(n_seeds: int) -> int:
     return max(1, min(-(-n_seeds // 5), os.cpu_count() or 1))
 
 
-def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, progress_queue) -> RunResult:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C reaches the whole process group: the parent stops us
-    _exit_with_parent()
+_progress_queue = None  # in a worker: where it reports its seed-cycles (set by _start_worker)
+
+
+def _start_worker(progress_queue, parent: int) -> None:
+    """A worker process's start: its progress queue (a plain multiprocessing queue, inherited at spawn, so that no
+    manager process is needed that could outlive a killed run), no SIGINT (Ctrl-C reaches the whole process group:
+    the parent stops the workers), and an end with its parent."""
+    global _progress_queue
+    _progress_queue = progress_queue
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(parent)
+
+
+def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int) -> RunResult:
     experiment = build_experiment(config)
 
     def report(cycle: int) -> None:
-        if progress_queue is not None:
-            progress_queue.put(len(seeds))
+        if _progress_queue is not None:
+            _progress_queue.put(len(seeds))
 
     return experiment.run(seeds, cycles, report)
 
 
-def _exit_with_parent() -> None:
-    """In a worker: end this process when the parent is gone (killed with SIGKILL, which it cannot pass on), so that
-    no worker outlives its run."""
-    parent = os.getppid()
+def _exit_with_parent(parent: int) -> None:
+    """In a worker: end this process when its parent (pid ``parent``, given by the parent: the worker may start after
+    the parent has died) is gone, killed with SIGKILL, which it cannot pass on; no worker outlives its run."""
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -104,18 +114,19 @@ def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int
         return experiment.run(seeds, cycles, (lambda _: progress(len(seeds))) if progress else None, on_step)
     batches = [list(chunk) for chunk in np.array_split(np.array(seeds), jobs)]
     context = multiprocessing.get_context("spawn")
-    with _one_blas_thread_per_worker(), context.Manager() as manager:
-        progress_queue = manager.Queue()
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context)
+    progress_queue = context.Queue()
+    with _one_blas_thread_per_worker():
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker,
+                                   initargs=(progress_queue, os.getpid()))
         try:
-            futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles, progress_queue)
-                       for batch in batches]
+            futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles) for batch in batches]
             _follow(futures, progress_queue, progress)
             results = [f.result() for f in futures]
         except BaseException:
             _stop_workers(pool)
             raise
         pool.shutdown()
+    progress_queue.close()
     return RunResult.concatenate(results)
 
 

@@ -94,3 +94,23 @@ def test_a_second_run_into_the_same_out_is_refused_while_the_first_runs(root, tm
         first.send_signal(signal.SIGTERM)
         first.wait(timeout=60)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_workers_end_when_their_parent_is_killed_outright(root, tmp_path):
+    env = dict(os.environ, MPLBACKEND="Agg")
+    process = subprocess.Popen([sys.executable, "-m", "fel", "run", str(root / "configs" / "arm.yaml"), "--seeds", "4",
+                                "--jobs", "2", "--cycles", "500", "--no-progress", "--out", str(tmp_path / "run")],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env, cwd=tmp_path)
+    workers: set[int] = set()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(workers) < 3:
+        time.sleep(0.2)
+        workers = _descendants(process.pid)
+    assert len(workers) >= 3, "the workers never started"
+    time.sleep(1.0)
+    process.kill()  # SIGKILL: no handler runs in the parent
+    process.wait(timeout=30)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and [pid for pid in workers if _alive(pid)]:
+        time.sleep(0.2)
+    assert not [pid for pid in workers if _alive(pid)], "processes outlived their killed parent"
