@@ -28,6 +28,7 @@ import json
 import logging
 import math
 import os
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -168,6 +169,7 @@ class _Lock:
                     raise RunFolderRefused(f"another fel run (pid {self._owner()}) is writing {path}; choose "
                                            "another --out") from None
                 self.path.unlink(missing_ok=True)  # stale: its run was killed
+                _remove_stale_staging(path)
                 continue
             with os.fdopen(fd, "w") as lock:
                 lock.write(str(os.getpid()))
@@ -183,6 +185,18 @@ class _Lock:
     def release(self) -> None:
         if self._owner() == os.getpid():
             self.path.unlink(missing_ok=True)
+
+
+def _remove_stale_staging(path: Path) -> None:
+    """The staging (and replaced) folders that a killed run into ``path`` left behind: hidden siblings named as
+    :class:`RunFolder` names them, that hold the marker. Called only with the lock of ``path`` taken over."""
+    pattern = re.compile(rf"\.{re.escape(path.name)}\.(old\.)?[a-z0-9_]{{8}}")
+    for sibling in path.parent.iterdir():
+        if not pattern.fullmatch(sibling.name) or sibling.is_symlink() or not sibling.is_dir():
+            continue
+        if (sibling / MARKER).is_file() or (sibling / "run" / MARKER).is_file():
+            shutil.rmtree(sibling, ignore_errors=True)
+            log.info("removed %s, left by a run that was killed", sibling)
 
 
 def _alive(pid: int | None) -> bool:

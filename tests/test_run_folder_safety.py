@@ -83,9 +83,14 @@ def test_a_folder_another_run_is_writing_is_refused(arm, tmp_path, capsys):
     lock.write_text(str(os.getppid()))  # a live process holds it
     assert run(arm, "--out", str(tmp_path / "run")) == 2
     assert "another fel run" in capsys.readouterr().err
-    lock.write_text("999999999")  # a dead one: its lock is stale and taken over
+    lock.write_text("999999999")  # a dead one (killed with SIGKILL): its lock is stale and taken over,
+    staging = tmp_path / ".run.abcd_123"  # and the staging folder it left is removed
+    staging.mkdir()
+    (staging / MARKER).write_text("")
+    look_alike = tmp_path / ".run.not-ours"  # but nothing that fel did not name and mark
+    look_alike.mkdir()
     assert run(arm, "--out", str(tmp_path / "run")) == 0
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".run.not-ours", "run"]
 
 
 def test_default_names_started_in_the_same_second_get_their_own_folders(arm, tmp_path, monkeypatch):
