@@ -209,3 +209,12 @@ def test_a_world_angle_target_on_a_one_joint_robot(arm_copy, tmp_path, capsys):
     data["joints"] = {"elbow": data["joints"]["elbow"], "shoulder": data["joints"]["shoulder"]}  # elbow first
     (arm_copy / "arm.yaml").write_text(yaml.safe_dump(data, sort_keys=False))
     fails_cleanly(capsys, tmp_path, ["run", str(arm_copy / "arm.yaml")], "joints.shoulder", "fixed joint")
+
+
+def test_fel_view_of_a_truncated_summary_warns_and_plays(arm, tmp_path, capsys, caplog):
+    """summary.json supplies only the period to the viewer: a truncated one is ignored with a warning."""
+    assert main(["run", arm, *FAST, "--out", str(tmp_path / "run")]) == 0
+    summary = tmp_path / "run" / "summary.json"
+    summary.write_text(summary.read_text()[:40])
+    assert main(["view", str(tmp_path / "run"), "--html", str(tmp_path / "v.html")]) == 0
+    assert "ignoring unreadable" in caplog.text and (tmp_path / "v.html").is_file()
