@@ -190,7 +190,8 @@ def read_yaml(path: str | Path) -> Any:
     """Read a YAML file; a missing file or a syntax error becomes a :class:`ConfigError` with the line."""
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(str(path), None, "config file not found", "check the path (e.g. configs/arm.yaml)")
+        problem = "is not a regular file (a folder or a device)" if path.exists() else "config file not found"
+        raise ConfigError(str(path), None, problem, "check the path (e.g. configs/arm.yaml)")
     try:
         text = path.read_bytes().decode("utf-8-sig")
     except UnicodeDecodeError as exc:
