@@ -1,8 +1,10 @@
 """The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel sweep CONFIG``, ``fel view RUN_DIR``.
 
-Exit codes: 0 success; 1 the run finished but some seeds are not ``ok``: diverged, drifting or not learning (their
-``status`` and ``status_reason`` in summary.json); 2 bad input (config, URDF, arguments), nothing written; 3 an internal
-error (a bug: the traceback is printed), nothing written.
+Exit codes: 0 success; 1 the run finished but some seeds are not ``ok``: diverged, drifting or not learning
+(their ``status`` and ``status_reason`` in summary.json), or a refusal of the system after the run folder was
+written; 2 bad input (config, URDF, arguments, destination) or a refusal of the system (a full disk, a read-only
+folder), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written; 130 interrupted
+(Ctrl-C or SIGTERM). The precise promises, each with its test: docs/errors.md.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import numpy as np
 from fel import __version__
 from fel.config import ExperimentConfig, load_config
 from fel.errors import FelError
+from fel.signals import quiet_closed_pipe, terminate_as_interrupt
 
 log = logging.getLogger("fel")
 
@@ -82,12 +85,15 @@ def _positive(value: int | None, name: str) -> None:
         raise FelError(f"{name} must be at least 1, got {value}")
 
 
-def _load_and_validate(path: str, overrides: list[str]):
+def _load_and_validate(path: str, overrides: list[str], seeds: int | None = None, cycles: int | None = None):
     """The config and the experiment it builds (which loads the URDF and resolves every joint, frame, period and
-    gain check): everything fails here, before anything runs or is written."""
+    gain check): everything fails here, before anything runs or is written. The memory the run needs is estimated
+    first, before the experiment allocates anything."""
     from fel.build import build_experiment
+    from fel.memory import check_memory
 
     config = load_config(path, overrides)
+    check_memory(config, seeds, cycles)
     return config, build_experiment(config)
 
 
@@ -137,7 +143,7 @@ def command_run(args) -> int:
     _positive(args.seeds, "--seeds")
     _positive(args.cycles, "--cycles")
     _positive(args.jobs, "--jobs")
-    config, experiment = _load_and_validate(args.config, args.overrides)
+    config, experiment = _load_and_validate(args.config, args.overrides, args.seeds, args.cycles)
     n_seeds = args.seeds or config.run.seeds
     cycles = args.cycles or config.run.cycles
     if config.learning.skip_cycles >= cycles:
@@ -148,7 +154,8 @@ def command_run(args) -> int:
     jobs = 1 if args.view else (args.jobs or default_jobs(n_seeds))
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"{config.name}-{stamp}"
-    folder = reserve_run_folder(out, overwrite=args.overwrite)
+    folder = reserve_run_folder(out, overwrite=args.overwrite, unique=not args.out)
+    out = folder.path
     try:
         print(f"fel run {args.config}: {n_seeds} seeds x {cycles} cycles, {jobs} job(s) -> {out}")
         live = _live_view(experiment) if args.view else None
@@ -168,10 +175,14 @@ def command_run(args) -> int:
                             viewer_html=not args.no_viewer_html,
                             metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides),
                                           method=config.learning.method))
+    args.written = path
     summary = summarize(result, timer.seconds, learning_ranges(experiment))
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
           f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
+    if all(summary["diverged"]) and summary["cycles_simulated"] < cycles:
+        print(f"every seed had diverged by cycle {summary['cycles_simulated'] - 1}: the run stopped there, "
+              f"{summary['cycles_simulated']} of {cycles} cycles simulated", file=sys.stderr)
     return _report_status(summary, path)
 
 
@@ -263,21 +274,33 @@ def main(argv: list[str] | None = None) -> int:
     from fel.viewer.command import run_view
 
     handlers = {"run": command_run, "check": command_check, "sweep": command_sweep, "view": run_view}
-    try:
-        return handlers[args.command](args)
-    except FelError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("interrupted; nothing written", file=sys.stderr)
-        return 130
-    except Exception:  # a bug, not bad input: show where, and keep it apart from the exit codes above
-        import traceback
+    args.written = None  # the run folder, once committed: what the messages below may claim
+    with terminate_as_interrupt(), quiet_closed_pipe():
+        try:
+            return handlers[args.command](args)
+        except FelError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_BAD_INPUT
+        except KeyboardInterrupt:
+            print(f"interrupted; {_what_was_written(args)}", file=sys.stderr)
+            return 130
+        except OSError as exc:  # the environment refused (a full disk, a read-only folder): not a bug in fel
+            from fel.output import environment_refusal
 
-        traceback.print_exc()
-        print("internal error (a bug in fel; please report it with the traceback above); nothing written",
-              file=sys.stderr)
-        return EXIT_INTERNAL
+            print(f"error: the system refused: {environment_refusal(exc)}; {_what_was_written(args)}",
+                  file=sys.stderr)
+            return EXIT_SEEDS_NOT_OK if args.written is not None else EXIT_BAD_INPUT
+        except Exception:  # a bug, not bad input: show where, and keep it apart from the exit codes above
+            import traceback
+
+            traceback.print_exc()
+            print("internal error (a bug in fel; please report it with the traceback above); "
+                  f"{_what_was_written(args)}", file=sys.stderr)
+            return EXIT_INTERNAL
+
+
+def _what_was_written(args) -> str:
+    return "nothing written" if args.written is None else f"the results are in {args.written}"
 
 
 if __name__ == "__main__":
