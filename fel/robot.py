@@ -123,14 +123,15 @@ def _check_inertial(link, path: Path) -> None:
 
 
 def _check_joint(joint, path: Path) -> None:
-    """Refuse what Pinocchio would silently model otherwise: a ``<mimic>`` joint (it becomes independent) and
-    limits with lower > upper."""
+    """Say what Pinocchio would silently model otherwise: a ``<mimic>`` joint becomes independent (warned: real robots
+    such as the Panda's fingers have them, and a config holds them with a role of their own), and limits with
+    lower > upper (refused)."""
     name = joint.get("name")
     mimic = joint.find("mimic")
     if mimic is not None:
-        raise ConfigError(str(path), None, f"joint '{name}' mimics joint '{mimic.get('joint')}': fel models every "
-                                           "joint as independent, so the mimic would be ignored",
-                          "make the joint type=\"fixed\" in a copy of the URDF, or remove the <mimic>")
+        log.warning("%s: joint '%s' mimics joint '%s': fel models every joint as independent, so the mimic is "
+                    "ignored; give it a role of its own (e.g. init: {constant: ...}) or make it fixed in a copy of "
+                    "the URDF", path, name, mimic.get("joint"))
     limit = joint.find("limit")
     if limit is not None and limit.get("lower") is not None and limit.get("upper") is not None:
         lower = _urdf_number(limit, "lower", "0", f"joint '{name}' has the limit lower", path)

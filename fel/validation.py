@@ -144,11 +144,14 @@ def operating_configurations(law: FeedbackLaw, primitive: RhythmicPrimitive, the
     [rad], settled onto their limit cycle. Tracking coordinates sit on ``q_d``, stabilized ones at their target.
 
     Returns labels for messages (``"the nominal configuration"``, ``"the configuration at t = 0.25 s of the initial
-    cycle"``) and ``q`` (1 + samples, nv).
+    cycle"``) and ``q`` (1 + samples, nv). A non-finite motion (a primitive that overflows: that seed's divergence,
+    recorded by the run) adds no configuration.
     """
     state = primitive.settle(theta[None], g[None])
-    trajectory = primitive.cycle(theta[None], g[None], state)
+    with np.errstate(all="ignore"):
+        trajectory = primitive.cycle(theta[None], g[None], state)
     steps = np.unique(np.linspace(0, primitive.steps, samples, endpoint=False).astype(int))
+    steps = steps[np.isfinite(trajectory.q[0, steps]).all(axis=1)]
     q_d = trajectory.q[0, steps]
     along, _ = initial_plant_state(law, q_d, np.zeros_like(q_d), nv)
     q = np.vstack([nominal_configuration(law, g, nv), along])

@@ -140,13 +140,16 @@ def test_non_physical_inertia_names_the_link(arm_copy, tmp_path, capsys, old, ne
     assert "moves no mass" not in err
 
 
-def test_a_mimic_joint_and_inverted_limits_are_refused(arm_copy, tmp_path, capsys):
+def test_a_mimic_joint_is_warned_about_and_inverted_limits_are_refused(arm_copy, tmp_path, capsys, caplog):
+    """A <mimic> joint is modelled as independent: warned (the Panda's fingers have one; its config holds them with
+    their own role). Limits with lower > upper are refused."""
     urdf = arm_copy / "arm.urdf"
     text = urdf.read_text()
     assert '<joint name="elbow" type="revolute">' in text
     urdf.write_text(text.replace('<joint name="elbow" type="revolute">',
                                  '<joint name="elbow" type="revolute"><mimic joint="shoulder"/>'))
-    fails_cleanly(capsys, tmp_path, ["run", str(arm_copy / "arm.yaml")], "elbow", "mimic")
+    assert main(["check", str(arm_copy / "arm.yaml")]) == 0
+    assert "joint 'elbow' mimics joint 'shoulder'" in caplog.text and "independent" in caplog.text
     import re
 
     urdf.write_text(re.sub(r'lower="([^"]+)" upper="([^"]+)"', r'lower="3" upper="-3"', text, count=1))
