@@ -46,7 +46,7 @@ def main() -> None:
     print(f"full run: {args.seeds} seeds x {args.cycles} cycles, {jobs} processes: wall {wall:.1f} s, "
           f"{result.control_steps:,} control steps, {result.control_steps / wall:,.0f} control steps/s")
     reduction = result.feedback_per_cycle[:, -10:].mean(axis=1) / result.feedback_per_cycle[:, 0]
-    print(f"worst last10/first over seeds: {reduction.max():.4f}; diverged: {int(result.diverged.sum())}")
+    print(f"worst last10/first over seeds: {reduction.max():.3g}; diverged: {int(result.diverged.sum())}")
 
 
 if __name__ == "__main__":
