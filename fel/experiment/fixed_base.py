@@ -162,11 +162,9 @@ class FixedBaseExperiment(ExperimentBase):
         feed, traj = desired.feed, rollout.trajectory
         if feed is None:  # online: no whole-cycle trajectory to linearize along
             return CycleOutcome(feedback=feedback, error=error, jacobian=lambda: None)
-        q_log, v_log = rollout.q_log.copy(), rollout.v_log.copy()
-        x_end = np.hstack([rollout.q, rollout.v])  # where the cycle ended (a stopped seed: parked, error 0)
         return CycleOutcome(feedback=feedback, error=error,
                             jacobian=lambda: self._torque_sensitivity(feed, learn_joints),
-                            closed_loop=lambda: self._closed_loop(q_log, v_log, torque, feed, traj, error, x_end),
+                            closed_loop=lambda: self._closed_loop(rollout, torque, feed, traj, error),
                             target_residual=lambda: self._target_residual(desired.q_des, traj),
                             dq_dtheta=traj.dq_dtheta,
                             cycle_model=lambda: self._cycle_model(rollout, torque))
@@ -179,20 +177,29 @@ class FixedBaseExperiment(ExperimentBase):
         state.q = state.q + change @ state.dq_dtheta
         state.qd = state.qd + change @ state.dqd_dtheta
 
-    def _cycle_model(self, rollout: FixedBaseRollout, torque: np.ndarray) -> CycleModel:
-        """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.ilc`): the
-        plant's hold intervals (:func:`fel.closed_loop.zero_order_hold`) closed by ``u_fb = base - K (q, v)``, whose
-        change ``-K dx`` through the actuators and the error mask is the change of the learning error. Stopped seeds are
-        linearized at their parking state."""
-        law, active = self.law, rollout.status.active[:, None, None]
+    def _linearize_cycle(self, rollout: FixedBaseRollout, torque: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The plant's hold intervals along the cycle just closed (:func:`fel.closed_loop.zero_order_hold` of the ABA
+        derivatives at each step's start state and torque): ``(q, v, Phi, Gam)``, with ``q, v`` (S, N, nv) where it
+        was linearized. Stopped seeds are linearized at their parking state (their models are discarded). Call it
+        before the next cycle overwrites the logs: the learners do, in ``finish_cycle``."""
+        active = rollout.status.active[:, None, None]
         q = np.where(active, rollout.q_log, rollout.q0[:, None])
         v = np.where(active, rollout.v_log, rollout.v0[:, None])
-        plant_a, plant_b = zero_order_hold(*self.robot.forward_dynamics_derivatives(
-            q, v, np.where(active, torque, 0.0)), self.dt)
+        derivatives = self.robot.forward_dynamics_derivatives(q, v, np.where(active, torque, 0.0))
+        phi, gam = zero_order_hold(*derivatives, self.dt)
+        return q, v, phi, gam
+
+    def _cycle_model(self, rollout: FixedBaseRollout, torque: np.ndarray) -> CycleModel:
+        """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.ilc`): the
+        plant's hold intervals (:meth:`_linearize_cycle`) closed by ``u_fb = base - K (q, v)``, whose change ``-K dx``
+        through the actuators and the error mask is the change of the learning error."""
+        law, active = self.law, rollout.status.active[:, None]
+        q, v, plant_a, plant_b = self._linearize_cycle(rollout, torque)
         gain = np.hstack(law.gains())  # K (n_roles, 2nv)
         transition = plant_a - plant_b @ (law.actuation @ gain)
         output = -law.actuation @ (law.error_mask[:, None] * gain)
-        drift = np.concatenate([rollout.q - q[:, 0], rollout.v - v[:, 0]], axis=1) * active[:, 0]
+        drift = np.concatenate([rollout.q - q[:, 0], rollout.v - v[:, 0]], axis=1) * active
         return CycleModel(transition=transition, input=plant_b, output=output, drift=drift)
 
     def _save_cycle(self, rollout: FixedBaseRollout, cycle) -> SavedCycle:
@@ -243,21 +250,15 @@ class FixedBaseExperiment(ExperimentBase):
             array[:, :, joints] = part
         return full[0], full[1], full[2]
 
-    def _closed_loop(self, q_log: np.ndarray, v_log: np.ndarray, torque: np.ndarray, feed: tuple,
-                     traj: Trajectory, error: np.ndarray, x_end: np.ndarray) -> ClosedLoopModel:
+    def _closed_loop(self, rollout: FixedBaseRollout, torque: np.ndarray, feed: tuple, traj: Trajectory,
+                     error: np.ndarray) -> ClosedLoopModel:
         """The periodic closed loop along the measured cycle (:mod:`fel.closed_loop`): ``G = de/dtheta``
         (S, N, nv, n_learn, n_basis) and the cycle's steady-state error."""
         law, nb = self.law, self.params.n_basis
         jac = self._torque_sensitivity(feed, law.joints[self.learn_dofs])  # (S, N, nv, n_learn, nb)
         n_seeds, n_steps, nv = jac.shape[:3]
         w = jac.reshape(n_seeds, n_steps, nv, -1)
-        finite = np.isfinite(q_log).all(axis=(1, 2)) & np.isfinite(v_log).all(axis=(1, 2)) & np.isfinite(torque).all(
-            axis=(1, 2))
-        if not finite.all():  # a diverged seed: linearize it anywhere harmless, its step is discarded
-            q_log, v_log, torque = (np.where(finite[:, None, None], x, 0.0) for x in (q_log, v_log, torque))
-            x_end = np.where(finite[:, None], x_end, 0.0)
-        da_dq, da_dv, minv = self.robot.forward_dynamics_derivatives(q_log, v_log, torque)
-        phi, gam = zero_order_hold(da_dq, da_dv, minv, self.dt)
+        q, v, phi, gam = self._linearize_cycle(rollout, torque)
         gain_q, gain_v = law.gains()
         d = None
         tracking_learners = [i for i, dof in enumerate(self.learn_dofs) if law.tracking[dof]]
@@ -267,7 +268,7 @@ class FixedBaseExperiment(ExperimentBase):
                 dof = self.learn_dofs[i]
                 d[:, dof, i] = law.kp[dof] * traj.dq_dtheta + law.kd[dof] * traj.dqd_dtheta
             d = np.broadcast_to(d.reshape(n_steps, len(law.names), -1), (n_seeds,) + d.shape[:2] + (w.shape[-1],))
-        x_start = np.hstack([q_log[:, 0], v_log[:, 0]])
+        x_start, x_end = np.hstack([q[:, 0], v[:, 0]]), np.hstack([rollout.q, rollout.v])  # parked if stopped
         model = closed_loop_model(phi, gam, np.hstack([gain_q, gain_v]), law.actuation, law.error_mask, w, d, error,
                                   x_start, x_end)
         model.sensitivity = model.sensitivity.reshape(jac.shape)
