@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import json
 import logging
 import sys
 from pathlib import Path
@@ -136,8 +137,7 @@ def command_run(args) -> int:
     from tqdm import tqdm
 
     from fel.experiment import check_save_cycles
-    from fel.output import learning_ranges, reserve_run_folder, write_run_folder
-    from fel.results import summarize
+    from fel.output import reserve_run_folder, write_run_folder
     from fel.runner import Timer, default_jobs, run_seeds
 
     _positive(args.seeds, "--seeds")
@@ -176,7 +176,7 @@ def command_run(args) -> int:
                             metadata=dict(config_file=str(Path(args.config).resolve()), overrides=list(args.overrides),
                                           method=config.learning.method))
     args.written = path
-    summary = summarize(result, timer.seconds, learning_ranges(experiment))
+    summary = json.loads((path / "summary.json").read_text())  # the table shows exactly what was written
     _print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
           f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
