@@ -130,3 +130,19 @@ def test_steady_error_of_a_settled_cycle_is_its_error(settled_arm):
     error, outcome = _settled_run(experiment, theta0, g0, captured)
     steady = outcome.closed_loop().steady_error[0]
     assert np.abs(steady - error).max() < 0.02 * np.abs(error).max()
+
+
+def test_steady_error_takes_the_start_up_transient_out(settled_arm):
+    """Cycle 0 starts the plant at rest on its targets, off the periodic orbit: its measured error holds a start-up
+    transient. e^ss of that cycle (the transient taken out with the linear model) is much closer to the error of the
+    settled cycle 7 than the measured one is (measured: 2.5 % against 70 % of |e|; bound: under half of the raw
+    distance and under 10 %). A wrong sign of the transient term fails it (checked), which the settled-cycle test
+    above cannot see."""
+    experiment, captured = settled_arm
+    theta0, g0 = experiment.initial_weights(0)
+    settled, _ = _settled_run(experiment, theta0, g0, captured, cycles=8)
+    first, outcome = _settled_run(experiment, theta0, g0, captured, cycles=1)
+    steady = outcome.closed_loop().steady_error[0]
+    scale = np.abs(settled).max()
+    raw, corrected = np.abs(first - settled).max() / scale, np.abs(steady - settled).max() / scale
+    assert corrected < 0.5 * raw and corrected < 0.1, (raw, corrected)
