@@ -27,7 +27,10 @@ ROBOTS = {  # config, cycles for the first-order rules, cycles for the second-or
     "arm_heavy": ("configs/arm_heavy.yaml", 500, 40),
     "ur5": ("configs/ur5.yaml", 500, 40),
     "biped": ("configs/biped.yaml", 60, 60),
+    "three_link_arm": ("configs/three_link_arm.yaml", 500, 30),
+    "panda": ("configs/panda.yaml", 200, 15),
 }
+DEFAULT_ROBOTS = ["arm", "arm_heavy", "ur5", "biped"]  # the table in docs/learning-speed.md
 FIRST_ORDER = ["learning.step.rule=normalized", "learning.step.eta=0.5", "learning.target_weight=0"]
 RULES = {
     "paper": FIRST_ORDER + ["learning.gradient=mass_matrix", "control.feedforward=sample"],
@@ -118,7 +121,7 @@ def figure(robot: str, rows: list[dict], out: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
+    parser.add_argument("--robots", nargs="+", default=DEFAULT_ROBOTS, choices=list(ROBOTS))
     parser.add_argument("--rules", nargs="+", default=list(RULES), choices=list(RULES))
     parser.add_argument("--seeds", type=int, default=20)
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
