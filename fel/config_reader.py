@@ -71,14 +71,21 @@ class Reader:
                                  f"allowed keys here: {', '.join(allowed)}")
         return value
 
+    def _lookup(self, mapping: dict, name: str, key: str, default: Any, fix: str) -> tuple[str, Any, bool]:
+        """``(path, value, given)``: the dotted key path, and the mapping's value (given) or the default; a missing
+        key without a default (``...``) is an error with ``fix``."""
+        path = f"{key}.{name}" if key else name
+        if name in mapping:
+            return path, mapping[name], True
+        if default is ...:
+            raise self.error(path, "missing required key", fix)
+        return path, default, False
+
     def number(self, mapping: dict, name: str, key: str, default: Any = ..., *, positive: bool = False,
                nonnegative: bool = False, allow_none: bool = False) -> float | None:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: <number>'")
-            return default
-        raw = mapping[name]
+        path, raw, given = self._lookup(mapping, name, key, default, f"add '{name}: <number>'")
+        if not given:
+            return raw
         if raw is None and allow_none:
             return None
         value = self._to_float(raw, path)
@@ -108,12 +115,9 @@ class Reader:
 
     def integer(self, mapping: dict, name: str, key: str, default: Any = ..., *, minimum: int | None = None,
                 maximum: int = MAX_INTEGER) -> int:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: <integer>'")
-            return default
-        raw = mapping[name]
+        path, raw, given = self._lookup(mapping, name, key, default, f"add '{name}: <integer>'")
+        if not given:
+            return raw
         if isinstance(raw, bool) or not isinstance(raw, int):
             raise self.error(path, f"expected an integer, got {raw!r}")
         if minimum is not None and raw < minimum:
@@ -123,24 +127,18 @@ class Reader:
         return raw
 
     def choice(self, mapping: dict, name: str, key: str, options: tuple[str, ...], default: Any = ...) -> str:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: ' one of {', '.join(options)}")
-            return default
-        raw = mapping[name]
+        path, raw, given = self._lookup(mapping, name, key, default, f"add '{name}: ' one of {', '.join(options)}")
+        if not given:
+            return raw
         if raw not in options:
             raise self.error(path, f"unknown value {raw!r}{did_you_mean(str(raw), options)}",
                              f"choose one of: {', '.join(options)}")
         return raw
 
     def string(self, mapping: dict, name: str, key: str, default: Any = ..., allow_none: bool = False) -> str | None:
-        path = f"{key}.{name}" if key else name
-        if name not in mapping:
-            if default is ...:
-                raise self.error(path, "missing required key", f"add '{name}: <text>'")
-            return default
-        raw = mapping[name]
+        path, raw, given = self._lookup(mapping, name, key, default, f"add '{name}: <text>'")
+        if not given:
+            return raw
         if raw is None and allow_none:
             return None
         if not isinstance(raw, str) or not raw:
