@@ -5,7 +5,8 @@
 
 The cases pin the first-order settings every shipped config had before the second-order rule (so a fingerprint taken
 on any commit since the restructuring compares): arm (per cycle, online, paper-style gradient and feedforward), heavy
-arm, UR5 and the biped (online and per cycle, torso started about its target).
+arm, UR5 and the biped (online and per cycle, torso started about its target); then the shipped configs as they are
+(cases ``*_shipped``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,14 @@ CASES = {  # name: (config, overrides, seeds, cycles)
     "ur5": ("configs/ur5.yaml", FIRST_ORDER, 3, 40),
     "biped": ("configs/biped.yaml", BIPED, 2, 20),
     "biped_percycle": ("configs/biped.yaml", BIPED + ["learning.update=per_cycle"], 2, 10),
+    # the shipped configs as they are (second-order rule, ILC, the hip-only walker's LQR)
+    "arm_shipped": ("configs/arm.yaml", [], 4, 30),
+    "arm_heavy_shipped": ("configs/arm_heavy.yaml", [], 2, 20),
+    "arm_ilc_shipped": ("configs/arm_ilc.yaml", [], 2, 20),
+    "ur5_shipped": ("configs/ur5.yaml", [], 2, 10),
+    "three_link_shipped": ("configs/three_link_arm.yaml", [], 2, 15),
+    "biped_shipped": ("configs/biped.yaml", [], 2, 6),
+    "hip_only_shipped": ("configs/biped_hip_only.yaml", [], 2, 4),
 }
 
 

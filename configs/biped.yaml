@@ -67,6 +67,10 @@ walker:
   contact:
     solver: kkt               # 2-row point contact through pin.forwardDynamics (fel/walker/contact.py)
     impact: plastic           # plastic impulse at the landing foot (or: relabel, the paper's coordinate swap)
+    friction: 2.0             # Coulomb coefficient of the point foot: a step that needs more, or a pulling normal force,
+                              # ends the walk as slipped or lifted off (fel/walker/ground.py). 2.0 is no floor's: this
+                              # walker's random start needs up to 1.94 (0.75 in the last 10 cycles); with 0.8 all 20
+                              # seeds slip in their first two cycles, 13 at t = 0 (docs/biped.md)
   # Actuators and T: u_act = T (u_ff + u_fb), u the torques on the absolute angles (stance, swing, torso) [N m].
   # Each actuator puts (stance, swing, torso) torques: stance_ankle (1, 0, 0), stance_hip (1, 0, -1),
   # swing_hip (0, 1, -1); so B_theta T = I: every feedback and the whole feedforward reach the robot.

@@ -64,6 +64,8 @@ walker:
   contact:
     solver: kkt
     impact: plastic
+    friction: 0.8             # Coulomb coefficient of the point foot: a step that needs more (or a pulling normal force) ends the walk as
+                              # slipped (or lifted off), fel/walker/ground.py
   # Hips only: the torso and the swing leg get their torques exactly, the stance leg gets what is left, -(u_swing +
   # u_torso), instead of u_stance (B_theta T = [[0, -1, -1], [0, 1, 0], [0, 0, 1]]). The LQR's feedback has
   # u_stance = -(u_swing + u_torso) and reaches the hips exactly; of the feedforward, the stance-foot part 1^T u_ff
@@ -78,4 +80,9 @@ walker:
   # on each hip torque [N m]. Its feedback is B_theta du: no torque at the stance foot by construction.
   # gradient: closed_loop: the learning's J_k is -de_k/dtheta through the LQR's linearized closed loop (the quasi-static
   # -B_theta T df/dtheta learns slower and leaves negative normal forces until cycle 11; docs/biped.md).
+  # The feedforward's torso acceleration from the zero dynamics (1^T f = 0 at the primitive's torso angle and rate), not
+  # from the torso primitive: the hips can produce no other, and a smooth primitive cannot follow the orbit's 47 rad/s^2
+  # jump at each switch. With the primitive's own acceleration the walker slips or lifts off in its first cycle on a
+  # floor with mu = 0.8 (all 20 seeds) and needs mu 1.48 even with the primitive on the orbit (docs/biped.md).
+  torso_acceleration: zero_dynamics
   stabilizer: {kind: lqr, q: [1.0e+4, 1.0e+4, 1.0e+3, 10.0, 10.0, 10.0], r: 0.01, gradient: closed_loop}

@@ -2,7 +2,7 @@
 
 Data flow: config -> robot -> primitive -> feedforward / feedback -> learner -> experiment -> results -> plots.
 The public face (see :mod:`fel.api`): ``load_config``, ``run``, ``write_run_folder``, ``sweep`` (:mod:`fel.sweeps`),
-and the result and error types.
+``Controller`` (a step API for a real robot, :mod:`fel.controller_api`), and the result and error types.
 Names load on first use, so ``import fel`` (and ``fel --help``) stays light: Pinocchio loads with the first run.
 """
 
@@ -14,10 +14,10 @@ from typing import Any
 __version__ = "0.1.0"
 
 _PUBLIC = {
-    "ConfigError": "fel.errors", "ExperimentConfig": "fel.config", "FelError": "fel.errors",
-    "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result", "SavedCycle": "fel.experiment.result",
-    "build_experiment": "fel.build", "load_config": "fel.config", "run": "fel.api", "summarize": "fel.results",
-    "sweep": "fel.sweeps", "write_run_folder": "fel.output",
+    "ConfigError": "fel.errors", "Controller": "fel.controller_api", "ExperimentConfig": "fel.config",
+    "FelError": "fel.errors", "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result",
+    "SavedCycle": "fel.experiment.result", "build_experiment": "fel.build", "load_config": "fel.config",
+    "run": "fel.api", "summarize": "fel.results", "sweep": "fel.sweeps", "write_run_folder": "fel.output",
 }
 
 __all__ = sorted([*_PUBLIC, "__version__"])

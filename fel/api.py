@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 
 from fel.config import ExperimentConfig, load_config
+from fel.errors import FelError, count_argument, seed_list
 from fel.experiment import RunResult
 from fel.output import write_run_folder
 from fel.runner import run_seeds
@@ -32,16 +33,36 @@ def run(config: ExperimentConfig | str | Path, seeds: Iterable[int] | int | None
         jobs: int = 1, progress: Callable[[int], None] | None = None) -> RunResult:
     """Run ``config`` (a loaded config or a YAML path) for ``seeds`` and return the :class:`RunResult`.
 
+    The arguments are checked as ``fel run`` checks its options (a :class:`~fel.errors.FelError` for a bad one),
+    and so is the memory the run needs (docs/errors.md, Sizes).
+
     Args:
-        seeds: the seed integers, or how many seeds from ``run.seed`` on; default ``run.seeds`` of the config.
-        cycles: cycles per seed; default ``run.cycles``.
+        seeds: the seed integers (each in [0, 2^32)), or how many seeds from ``run.seed`` on (at least 1); default
+            ``run.seeds`` of the config.
+        cycles: cycles per seed (at least 1); default ``run.cycles``.
         jobs: worker processes (seeds are split into batches; results do not depend on it).
         progress: called with the number of seed-cycles completed since its last call.
     """
-    if not isinstance(config, ExperimentConfig):
-        config = load_config(config)
-    if seeds is None:
-        seeds = config.run.seeds
-    if isinstance(seeds, int):
-        seeds = [config.run.seed + i for i in range(seeds)]
-    return run_seeds(config, list(seeds), cycles or config.run.cycles, jobs, progress)
+    from fel.experiment import check_save_cycles
+    from fel.memory import check_memory
+
+    config = _config(config)
+    cycles = count_argument(cycles, "cycles") or config.run.cycles
+    seed_values = seed_list(seeds, config.run.seed, config.run.seeds, lambda n: check_memory(config, n, cycles))
+    jobs = count_argument(jobs, "jobs") or 1
+    if progress is not None and not callable(progress):
+        raise FelError(f"progress must be a function of the seed-cycles done, or None; got {progress!r}")
+    if config.learning.skip_cycles >= cycles:
+        raise FelError(f"cycles = {cycles} leaves no cycle to learn in (learning.skip_cycles = "
+                       f"{config.learning.skip_cycles}); run more cycles")
+    check_save_cycles(config, cycles)  # and plant.changes inside the run, before any worker starts
+    return run_seeds(config, seed_values, cycles, jobs, progress)
+
+
+def _config(config: object) -> ExperimentConfig:
+    if isinstance(config, ExperimentConfig):
+        return config
+    if isinstance(config, (str, Path)):
+        return load_config(config)
+    raise FelError(f"config must be an ExperimentConfig (from fel.load_config) or the path of a YAML file, got "
+                   f"{type(config).__name__}; load it with fel.load_config(path, overrides)")

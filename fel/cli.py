@@ -1,7 +1,8 @@
-"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel sweep CONFIG``, ``fel view RUN_DIR``.
+"""The ``fel`` command line: ``fel run CONFIG``, ``fel check CONFIG``, ``fel sweep CONFIG``, ``fel view RUN_DIR``,
+``fel robots [TEXT]``.
 
-Exit codes: 0 success; 1 the run finished but some seeds are not ``ok``: diverged, drifting or not learning
-(their ``status`` and ``status_reason`` in summary.json), or a refusal of the system after the run folder was
+Exit codes: 0 success; 1 the run finished but some seeds are not ``ok``: diverged, drifting, not learning or off
+target (their ``status`` and ``status_reason`` in summary.json), or a refusal of the system after the run folder was
 written; 2 bad input (config, URDF, arguments, destination) or a refusal of the system (a full disk, a read-only
 folder), nothing written; 3 an internal error (a bug: the traceback is printed), nothing written; 130 interrupted
 (Ctrl-C or SIGTERM). The precise promises, each with its test: docs/errors.md.
@@ -42,7 +43,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--overwrite", action="store_true", help="replace the run folder if it exists")
     run.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a config value, e.g. --set joints.elbow.kp=60 (repeatable)")
-    run.add_argument("--jobs", type=int, help="worker processes (default: one per core)")
+    run.add_argument("--jobs", type=int, help="worker processes (default: one per core, at most one per 5 seeds)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-viewer-html", action="store_true", help="do not write viewer.html into the run folder")
     run.add_argument("--view", action="store_true",
@@ -51,8 +52,12 @@ def _parser() -> argparse.ArgumentParser:
     check = commands.add_parser("check", help="validate a config against its URDF without simulating")
     check.add_argument("config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
+    check.add_argument("--suggest-gains", action="store_true",
+                       help="print a YAML patch of kp, kd per role sized from the sampled loop (gain margin >= 2)")
 
     _add_sweep_parser(commands)
+    robots = commands.add_parser("robots", help="list the robots of example-robot-data by name, with their joints")
+    robots.add_argument("contains", nargs="?", default="", help="only names containing this text, e.g. talos")
 
     from fel.viewer.command import add_view_parser
 
@@ -99,12 +104,45 @@ def _load_and_validate(path: str, overrides: list[str], seeds: int | None = None
 
 
 def command_check(args) -> int:
-    config, experiment = _load_and_validate(args.config, args.overrides)
-    print(f"{args.config}: ok ({len(config.joints)} joints: "
-          + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}" for j in config.joints) + ")")
-    if experiment.gain_report is not None:
-        _print_gain_report(experiment.gain_report, config)
-    return EXIT_OK
+    """Every problem at once (fel.check_report), the sampled-loop table even when refused, and with
+    ``--suggest-gains`` a patch of gains. Exit 2 if the config as it stands is refused."""
+    from fel.build import build_experiment
+    from fel.check_report import inspect
+    from fel.experiment import FixedBaseExperiment
+    from fel.memory import check_memory
+    from fel.plant.world import check_changes
+
+    config = load_config(args.config, args.overrides)
+    check_memory(config, None, None)
+    experiment = build_experiment(config, check=False)
+    check_changes(config, config.run.cycles)
+    meshes = experiment.robot.mesh_problem()
+    if meshes is not None:
+        print(f"warning: {args.config}: {meshes}", file=sys.stderr)
+    if config.walker is not None:
+        if args.suggest_gains:
+            raise FelError("--suggest-gains sizes a fixed-base robot's PD roles; a walker's gains come from its LQR")
+        print(f"{args.config}: ok ({_joint_list(config)})")
+        return EXIT_OK
+    assert isinstance(experiment, FixedBaseExperiment)
+    report = inspect(config, experiment.law, experiment.robot, experiment.primitive,
+                     *experiment.initial_weights(config.run.seed))
+    verdict = f"REFUSED ({len(report.refusals)} problems, below)" if report.refused else "ok"
+    print(f"{args.config}: {verdict} ({_joint_list(config)})")
+    _print_gain_report(report, config)
+    for error in report.refusals:
+        print(f"error: {error}", file=sys.stderr)
+    if args.suggest_gains:
+        from fel.gain_suggestion import patch_text, suggest_gains
+
+        suggestion = suggest_gains(report.coupled, report.loops)
+        print(patch_text(suggestion, config.control.rate_hz, len(report.coupled.labels)))
+    return EXIT_BAD_INPUT if report.refused else EXIT_OK
+
+
+def _joint_list(config: ExperimentConfig) -> str:
+    return f"{len(config.joints)} joints: " + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}"
+                                                        for j in config.joints)
 
 
 def _print_gain_report(report, config: ExperimentConfig) -> None:
@@ -116,21 +154,60 @@ def _print_gain_report(report, config: ExperimentConfig) -> None:
     print(f"sampled PD loops at {config.control.rate_hz:g} Hz: each role alone (nominal configuration) and all "
           f"roles together ({len(coupled.labels)} configurations: nominal and along the initial motion of seed "
           f"{config.run.seed})")
-    print(f"  {'joint':<22} {'inertia [kg m^2]':>17} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}"
+    print(f"  {'joint':<22} {'inertia':>10} {'unit':>6} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}"
           f" {'coupled kd range':>21} {'kd margin':>9}")
     for j, (joint, loop) in enumerate(zip(config.joints, report.loops)):
         low, high = stable_kd_range(joint.kp, loop.inertia, dt)
         interval = coupled.gain_interval(j, "kd")
         together = "-" if interval is None else f"({interval[0]:.3g}, {interval[1]:.4g})"
         margin = "-" if interval is None or joint.kd == 0 else f"{interval[1] / joint.kd:.3g}"
-        print(f"  {joint.name:<22} {loop.inertia:>17.4g} {joint.kp:>9g} {joint.kd:>9g} "
+        unit = "kg" if report.units[j] == "m" else "kg m^2"
+        print(f"  {joint.name:<22} {loop.inertia:>10.4g} {unit:>6} {joint.kp:>9g} {joint.kd:>9g} "
               f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f} {together:>21} {margin:>9}")
-    low_margin = " (LOW: see the warning)" if report.gain_margin < MARGIN_WARNING else ""
-    print("  (coupled kd range: each kd with the other gains fixed, at every configuration; kd margin: its upper "
-          "end / kd)")
-    print(f"all roles together: spectral radius {report.radius:.4f} (the largest, at {report.where}); "
-          f"gain margin {report.gain_margin:.3g}{low_margin}: every kp and kd may grow {report.gain_margin:.3g} "
+    print("  (inertia: kg m^2 for a revolute role, gains in N m/rad and N m s/rad; kg for a prismatic one, gains in "
+          "N/m and N s/m; coupled kd range: each kd with the other gains fixed, at every configuration; kd margin: "
+          "its upper end / kd)")
+    worst = int(np.argmax(report.radii))
+    gain = report.gain_report
+    latency = config.plant.latency_steps
+    if latency:
+        print(f"  (assumed a latency of {latency} control step(s) (plant.latency_steps): the torque computed from step "
+              f"k's measurement acts over step k + {latency}; the coupled columns and the frozen line below are of "
+              "that delayed loop, the per-role columns and the periodic line without it)")
+    if report.periodic is not None:
+        p = report.periodic
+        print(f"over the whole initial cycle (linearized, velocity terms included; this decides): monodromy spectral "
+              f"radius {p.radius:.4g} over {p.steps} steps ({p.per_step:.4f} per step), a deviation grows at most "
+              f"{p.amplification:.3g} times (refused above 1e3): " + ("stable" if p.stable else "UNSTABLE"))
+    if gain is None:
+        verdict = "UNSTABLE" if report.radii[worst] >= 1 else "not checked further (fix the roles first)"
+        print(f"all roles together: spectral radius {report.radii[worst]:.4f} (the largest, at "
+              f"{coupled.labels[worst]}); {verdict}")
+        return
+    if not np.isfinite(gain.gain_margin):
+        print(f"all roles together, frozen: spectral radius {gain.radius:.4f} (the largest, at {gain.where}): "
+              "unstable there, but the periodic loop is stable (see the warning)")
+        return
+    low_margin = " (LOW: see the warning)" if gain.gain_margin < MARGIN_WARNING else ""
+    print(f"all roles together: spectral radius {gain.radius:.4f} (the largest, at {gain.where}); "
+          f"gain margin {gain.gain_margin:.3g}{low_margin}: every kp and kd may grow {gain.gain_margin:.3g} "
           f"times before the loop is unstable (warned below {MARGIN_WARNING:g})")
+
+
+def command_robots(args) -> int:
+    """Every URDF of example-robot-data, by the name ``robot.urdf: example-robot-data:NAME`` takes."""
+    from fel.robot_library import EXAMPLE_ROBOT_DATA, library_robots
+
+    robots = [r for r in library_robots() if args.contains.lower() in r.name.lower()]
+    for robot in robots:
+        kinds = {t: robot.types.count(t) for t in dict.fromkeys(robot.types)}
+        count = ", ".join(f"{n} {t}" for t, n in kinds.items()) or "no movable joint"
+        print(f"{EXAMPLE_ROBOT_DATA}{robot.name}  ({count})")
+        if robot.joints:
+            print(f"    joints: {', '.join(robot.joints)}")
+    print(f"{len(robots)} robots; use one as robot.urdf: {EXAMPLE_ROBOT_DATA}NAME (a continuous joint has nq = 2: "
+          "fel needs revolute or prismatic joints)")
+    return EXIT_OK
 
 
 def command_run(args) -> int:
@@ -205,26 +282,42 @@ def command_sweep(args) -> int:
     from fel.sweep_grid import parse_grid
     from fel.sweeps import DEFAULT_BATCH, run_sweep
 
-    _positive(args.jobs, "--jobs")
+    for value, name in ((args.seeds, "--seeds"), (args.cycles, "--cycles"), (args.jobs, "--jobs"),
+                        (args.batch, "--batch")):
+        _positive(value, name)
     batch = DEFAULT_BATCH if args.batch is None else args.batch
+
+    def written(out: Path) -> None:
+        args.written = out
+
     try:
         outcome = run_sweep(args.config, parse_grid(args.grid), overrides=args.overrides, seeds=args.seeds,
                             cycles=args.cycles, scheduler=args.scheduler, out=args.out, jobs=args.jobs, batch=batch,
                             overwrite=args.overwrite, progress=not args.no_progress,
-                            viewer_html=not args.no_viewer_html, echo=print)
+                            viewer_html=not args.no_viewer_html, echo=print, on_written=written)
     except KeyboardInterrupt:
-        out = args.out or "the sweep folder"
-        print(f"interrupted: the finished points are in {out}; the same command again runs the rest",
-              file=sys.stderr)
+        print(f"interrupted; {_what_was_written(args)}", file=sys.stderr)
         return 130
+    args.written = outcome.out
     print(outcome.table)
     print(f"{len(outcome.points)} points ({len(outcome.ran)} run now); results in {outcome.out} "
           f"(sweep.csv, sweep.png, points/)")
-    diverged = sorted({row["point"] for row in outcome.rows if row["diverged"]})
-    if diverged:
-        print(f"error: seeds diverged at points {diverged} (see sweep.csv)", file=sys.stderr)
-        return EXIT_SEEDS_NOT_OK
-    return EXIT_OK
+    return _report_sweep_status(outcome.rows, outcome.out)
+
+
+def _report_sweep_status(rows: list[dict], out: Path) -> int:
+    """Exit 1, with one stderr line per kind of failure, if any seed of any point is not ``ok``."""
+    from fel.results import STATUSES
+
+    failed = False
+    for status in STATUSES[1:]:
+        points = sorted({row["point"] for row in rows if row["status"] == status})
+        if points:
+            failed = True
+            verb = "diverged" if status == "diverged" else f"are {status}"
+            print(f"error: seeds {verb} at points {points} (see the status column of {out / 'sweep.csv'})",
+                  file=sys.stderr)
+    return EXIT_SEEDS_NOT_OK if failed else EXIT_OK
 
 
 def _first_seed(live):
@@ -250,15 +343,17 @@ def _fmt(value, spec: str) -> str:
 
 
 def _print_table(summary: dict, config: ExperimentConfig) -> None:
+    mass = summary.get("largest_mass_change_kg")  # learning.model: the largest change of a body's mass
     print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}"
-          "  status")
+          + ("" if mass is None else f" {'mass change [kg]':>17}") + "  status")
     for i, seed in enumerate(summary["seeds"]):
         status = summary["status"][i]
         if status == "diverged":
             status = f"diverged in cycle {summary['diverged_cycle'][i]}"
         print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
               f"{_fmt(summary['last10_feedback'][i], '13.4g')} {_fmt(summary['reduction'][i], '13.3g')} "
-              f"{_fmt(summary['target_error_rad'][i], '18.3g')}  {status}")
+              f"{_fmt(summary['target_error_rad'][i], '18.3g')}"
+              + ("" if mass is None else f" {_fmt(mass[i], '+17.3f')}") + f"  {status}")
     ratios = [r for r in summary["reduction"] if r is not None]
     if ratios:
         print(f"last10/first over seeds: median {np.median(ratios):.3g}, worst {max(ratios):.3g}")
@@ -273,14 +368,16 @@ def main(argv: list[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     from fel.viewer.command import run_view
 
-    handlers = {"run": command_run, "check": command_check, "sweep": command_sweep, "view": run_view}
+    handlers = {"run": command_run, "check": command_check, "robots": command_robots, "sweep": command_sweep,
+                "view": run_view}
     args.written = None  # the run folder, once committed: what the messages below may claim
     with terminate_as_interrupt(), quiet_closed_pipe():
         try:
             return handlers[args.command](args)
         except FelError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return EXIT_BAD_INPUT
+            print(f"error: {exc}" + ("" if args.written is None else f"\n{_what_was_written(args)}"),
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT if args.written is None else EXIT_SEEDS_NOT_OK
         except KeyboardInterrupt:
             print(f"interrupted; {_what_was_written(args)}", file=sys.stderr)
             return 130
@@ -300,7 +397,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _what_was_written(args) -> str:
-    return "nothing written" if args.written is None else f"the results are in {args.written}"
+    if args.written is None:
+        return "nothing written"
+    if args.command == "sweep":
+        return f"the finished points are in {args.written}; the same command again runs the rest"
+    return f"the results are in {args.written}"
 
 
 if __name__ == "__main__":

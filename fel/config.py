@@ -15,7 +15,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fel.config_reader import Reader, apply_overrides, read_yaml
+from fel.config_reader import Reader, apply_overrides, override_list, read_yaml
+from fel.errors import ConfigError
+from fel.model_config import ModelLearningConfig, parse_model
+from fel.plant_config import PlantConfig, parse_plant
 
 ROLES = ("track", "stabilize")
 ERROR_SIGNALS = ("stabilizing", "all")
@@ -112,7 +115,7 @@ class ControlConfig:
 
 @dataclass(frozen=True)
 class StepConfig:
-    """The update rule. ``gauss_newton``: Levenberg-Marquardt on the closed-loop model (:mod:`fel.gauss_newton`);
+    """The update rule. ``gauss_newton``: Levenberg-Marquardt on the closed-loop model (fel.learning.gauss_newton);
     ``normalized``: Eq. 10 with ``alpha_h = eta_h / lambda_max(sum_k J_k^T J_k)``; ``constant``: Eq. 10 with
     ``alpha_h``."""
 
@@ -128,7 +131,7 @@ class StepConfig:
 @dataclass(frozen=True)
 class IlcConfig:
     """Iterative learning control of a feedforward torque per phase sample (``learning.method: ilc``, see
-    :mod:`fel.ilc`): ``w_{j+1} = Q[w_j + gain * L e_j]``."""
+    :mod:`fel.learning.ilc`): ``w_{j+1} = Q[w_j + gain * L e_j]``."""
 
     model: str = "lifted"  # L: "lifted" (Tikhonov-regularized inverse of the linearized cycle) or "identity"
     gain: float = 1.0  # [1] the fraction of the model's correction applied per cycle
@@ -145,8 +148,11 @@ class LearningConfig:
     skip_cycles: int = 1
     step: StepConfig = field(default_factory=StepConfig)
     target_weight: float = 0.01  # w_j / Kp_j of the prior on the forward trajectory's stabilized coordinates [1]
-    method: str = "fel"  # "fel": feedback error learning of theta; "ilc": a learned feedforward torque (fel.ilc)
+    target_weight_start: float = 1.0  # w_j / Kp_j in the first learning cycle, fading to target_weight [1]
+    target_weight_halflife: float = 2.0  # learning cycles in which the excess over target_weight halves [cycles]
+    method: str = "fel"  # "fel": feedback error learning of theta; "ilc": a learned torque (fel.learning.ilc)
     ilc: IlcConfig = field(default_factory=IlcConfig)
+    model: ModelLearningConfig = field(default_factory=ModelLearningConfig)
 
 
 @dataclass(frozen=True)
@@ -170,6 +176,7 @@ class ExperimentConfig:
     run: RunConfig
     walker: Any = None  # the ``walker`` section (legged robots, see fel.walker), parsed by that module
     walker_source: Any = None  # that section as written (for the resolved config)
+    plant: PlantConfig = field(default_factory=PlantConfig)  # the world, if not the model (fel.plant_config)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved config in the input schema (defaults filled in, paths absolute): ``parse_config`` reads it
@@ -188,6 +195,8 @@ class ExperimentConfig:
         }
         if self.walker_source is not None:
             data["walker"] = copy.deepcopy(self.walker_source)
+        if self.plant != PlantConfig():
+            data["plant"] = self.plant.to_dict()
         return _plain(data)
 
 
@@ -301,7 +310,7 @@ def _parse_joint(reader: Reader, name: str, raw: Any, base_dir: Path) -> JointCo
     )
 
 
-TOP_KEYS = ("name", "robot", "primitive", "joints", "control", "learning", "run", "walker")
+TOP_KEYS = ("name", "robot", "primitive", "joints", "control", "learning", "run", "walker", "plant")
 
 
 def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
@@ -346,6 +355,8 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
     if learning.method == "ilc" and learning.update != "per_cycle":
         raise reader.error("learning.update", "ILC updates its torque once per cycle, from the whole cycle",
                            "remove 'update' or set 'update: per_cycle' with 'method: ilc'")
+    if learning.method == "ilc":
+        _check_ilc(reader, learning.ilc, control.rate_hz, primitive.period)
     walker = None
     if top.get("walker") is not None:
         from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
@@ -353,7 +364,23 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         walker = parse_walker(reader, top["walker"], base_dir)
     return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,
                             control=control, learning=learning, run=run, walker=walker,
-                            walker_source=copy.deepcopy(top.get("walker")))
+                            walker_source=copy.deepcopy(top.get("walker")),
+                            plant=parse_plant(reader, top.get("plant"), base_dir))
+
+
+def _check_ilc(reader: Reader, ilc: IlcConfig, rate_hz: float, period: float | None) -> None:
+    """ILC settings that would do nothing: a cutoff above the Nyquist frequency (it removes no harmonic), a
+    lead of a whole cycle or more (the shift wraps around the cycle)."""
+    if ilc.cutoff_hz is not None and ilc.cutoff_hz > rate_hz / 2:
+        raise reader.error("learning.ilc.cutoff_hz", f"{ilc.cutoff_hz:g} Hz is above the Nyquist frequency "
+                                                     f"{rate_hz / 2:g} Hz of control.rate_hz = {rate_hz:g}, so the "
+                                                     "filter would remove nothing",
+                           f"set it to {rate_hz / 2:g} Hz or below, or 'cutoff_hz: null' to keep every harmonic")
+    steps = None if period is None else round(period * rate_hz)
+    if steps is not None and ilc.lead >= steps:
+        raise reader.error("learning.ilc.lead", f"a lead of {ilc.lead} steps is a cycle or more ({steps} steps of "
+                                                f"{period:g} s at {rate_hz:g} Hz): the shift wraps around the cycle",
+                           f"use a lead below {steps} steps (1 for the one-step delay of a torque)")
 
 
 def _run_name(reader: Reader, name: str) -> str:
@@ -402,7 +429,8 @@ def _parse_control(reader: Reader, raw: Any) -> ControlConfig:
 
 def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
     learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step",
-                                                 "target_weight", "method", "ilc"))
+                                                 "target_weight", "target_weight_start",
+                                                 "target_weight_halflife", "method", "ilc", "model"))
     step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles",
                                                                        "damping", "max_change", "undo"))
     step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "gauss_newton"),
@@ -425,9 +453,13 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
         skip_cycles=reader.integer(learn_raw, "skip_cycles", "learning", 1, minimum=0),
         step=step,
         target_weight=reader.number(learn_raw, "target_weight", "learning", 0.01, nonnegative=True),
+        target_weight_start=reader.number(learn_raw, "target_weight_start", "learning", 1.0, nonnegative=True),
+        target_weight_halflife=reader.number(learn_raw, "target_weight_halflife", "learning", 2.0, positive=True),
         method=method,
         ilc=_parse_ilc(reader, learn_raw.get("ilc")),
+        model=parse_model(reader, learn_raw.get("model")),
     )
+
 
 
 def _parse_ilc(reader: Reader, raw: Any) -> IlcConfig:
@@ -458,6 +490,10 @@ def _parse_run(reader: Reader, raw: Any) -> RunConfig:
 
 def load_config(path: str | Path, overrides: list[str] | None = None) -> ExperimentConfig:
     """Read, override and validate an experiment config file."""
+    if not isinstance(path, (str, Path)):
+        raise ConfigError(None, None, f"the config path must be a file path (str or Path), got {path!r}",
+                          "pass e.g. 'configs/arm.yaml'")
     path = Path(path)
-    data = apply_overrides(read_yaml(path), overrides or [], str(path))
+    overrides = override_list(overrides, str(path))
+    data = apply_overrides(read_yaml(path), overrides, str(path))
     return parse_config(data, str(path), path.resolve().parent)

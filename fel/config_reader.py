@@ -154,13 +154,15 @@ class Reader:
             raise self.error(f"{key}.{name}", f"expected true or false, got {raw!r}")
         return raw
 
-    def vector3(self, mapping: dict, name: str, key: str, default: tuple[float, float, float]) -> tuple:
+    def vector3(self, mapping: dict, name: str, key: str, default: tuple[float, float, float],
+                nonzero: bool = True) -> tuple:
+        """Three finite numbers; ``nonzero``: a direction, refused when (near) zero (a point may be the origin)."""
         path = f"{key}.{name}"
         raw = mapping.get(name, default)
         if not isinstance(raw, (list, tuple)) or len(raw) != 3:
             raise self.error(path, f"expected a list of 3 numbers, got {raw!r}", f"write e.g. '{name}: [0, 1, 0]'")
         values = tuple(self._to_float(v, path) for v in raw)
-        if math.hypot(*values) < 1e-9:
+        if nonzero and math.hypot(*values) < 1e-9:
             raise self.error(path, f"must be a non-zero vector, got {raw!r}")
         return values
 
@@ -207,8 +209,24 @@ def read_yaml(path: str | Path) -> Any:
                           "fix the YAML syntax (indentation, colons, brackets)") from None
 
 
+def override_list(overrides: Any, source: str | None = None) -> list[str]:
+    """``overrides`` as a list of ``KEY=VALUE`` strings; a single string or anything but a list of strings is a
+    :class:`ConfigError` (a string would otherwise be read character by character)."""
+    if overrides is None:
+        return []
+    if isinstance(overrides, (str, bytes)) or not isinstance(overrides, (list, tuple)):
+        raise ConfigError(source, None, f"overrides must be a list of KEY=VALUE strings, got {overrides!r}",
+                          f"write [{overrides!r}]" if isinstance(overrides, str) else "write e.g. ['run.cycles=50']")
+    for item in overrides:
+        if not isinstance(item, str):
+            raise ConfigError(source, None, f"override {item!r} is not a KEY=VALUE string",
+                              "write e.g. ['run.cycles=50']")
+    return list(overrides)
+
+
 def apply_overrides(data: Any, overrides: list[str], source: str) -> Any:
     """Apply ``KEY=VALUE`` overrides (dotted key path, YAML value) to a config mapping, returning a copy."""
+    overrides = override_list(overrides, source)
     data = copy.deepcopy(data) if data is not None else {}
     if overrides and not isinstance(data, dict):
         raise ConfigError(source, None, f"the config's top level is a {type(data).__name__}, not a mapping, so "

@@ -7,7 +7,8 @@ with code 2. Library code raises; it never prints.
 from __future__ import annotations
 
 import difflib
-from collections.abc import Iterable
+import operator
+from collections.abc import Callable, Iterable
 
 
 class FelError(Exception):
@@ -37,6 +38,11 @@ class ConfigError(FelError):
             message += f"\n  fix: {fix}"
         super().__init__(message)
 
+    def __reduce__(self):
+        """Rebuilt from its four fields, so that an error raised in a worker process reaches the parent whole (the
+        default pickling would call ``ConfigError(message)`` and fail)."""
+        return (type(self), (self.source, self.key, self.problem, self.fix))
+
 
 class RobotModelError(FelError):
     """A URDF cannot be loaded or does not fit what the experiment needs."""
@@ -50,3 +56,44 @@ def did_you_mean(name: str, options: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest option, or an empty string."""
     close = difflib.get_close_matches(name, list(options), n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+MAX_SEED = 2 ** 32 - 1  # numpy's seeds: as run.seed
+
+
+def count_argument(value: object, name: str) -> int | None:
+    """``value`` of a count argument (``seeds``, ``cycles``, ``jobs``, ``batch``): None, or an integer >= 1 (not a
+    bool); anything else is a :class:`FelError` worded as the command line's."""
+    if value is None:
+        return None
+    if isinstance(value, bool) or not hasattr(value, "__index__"):
+        raise FelError(f"{name} must be a whole number of at least 1, got {value!r}")
+    number = operator.index(value)  # an int or a numpy integer
+    if number < 1:
+        raise FelError(f"{name} must be at least 1, got {number}")
+    return number
+
+
+def seed_list(seeds: object, first: int, default: int, check: Callable[[int], None] | None = None) -> list[int]:
+    """The seeds of a run: ``seeds`` as a count (from ``first`` on; None: ``default`` of them) or a list of seed
+    integers in [0, 2^32); anything else is a :class:`FelError`. ``check(n)`` (e.g. the memory estimate) is called
+    with the number of seeds before a list of them is made."""
+    if seeds is None or isinstance(seeds, (bool, int)) or hasattr(seeds, "__index__"):
+        n = count_argument(default if seeds is None else seeds, "seeds") or 1
+        if first + n - 1 > MAX_SEED:
+            raise FelError(f"seeds: {n} seeds from run.seed = {first} go past the largest seed {MAX_SEED}; "
+                           "ask for fewer seeds or lower run.seed")
+        if check is not None:
+            check(n)
+        return list(range(first, first + n))
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Iterable):
+        raise FelError(f"seeds must be a number of seeds or a list of seed integers, got {seeds!r}")
+    values = list(seeds)
+    if not values:
+        raise FelError("seeds is an empty list; give at least one seed, e.g. seeds=[0]")
+    if check is not None:
+        check(len(values))
+    for seed in values:
+        if isinstance(seed, bool) or not hasattr(seed, "__index__") or not 0 <= operator.index(seed) <= MAX_SEED:
+            raise FelError(f"seeds: {seed!r} is not a seed: seeds are integers from 0 to {MAX_SEED}")
+    return [int(s) for s in values]

@@ -58,6 +58,13 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
     :func:`reserve_run_folder`) and return its path. ``metadata`` goes into summary.json (e.g. the config file)."""
     from fel.build import build_experiment
 
+    if not isinstance(result, RunResult):
+        raise FelError(f"write_run_folder needs the RunResult of fel.run, got {type(result).__name__}")
+    if not isinstance(config, ExperimentConfig):
+        raise FelError(f"write_run_folder needs the ExperimentConfig the result was run with (fel.load_config), got "
+                       f"{type(config).__name__}")
+    if not isinstance(out, (str, Path, RunFolder)):
+        raise FelError(f"write_run_folder needs a folder path to write, got {out!r}")
     folder = out if isinstance(out, RunFolder) else reserve_run_folder(out, overwrite)
     try:
         experiment = experiment or build_experiment(config)
@@ -92,19 +99,24 @@ def learning_ranges(experiment: ExperimentBase) -> tuple[JointRange, ...]:
 
 
 def write_figures(folder: RunFolder, result: RunResult, config: ExperimentConfig, experiment: ExperimentBase) -> None:
-    """fig3_forward_trajectory.png (first and last saved cycle of the first seed) and fig4_feedback.png."""
+    """fig3_forward_trajectory.png (first and last saved cycle of the first seed, a row per learning joint),
+    fig4_feedback.png, and with model learning model_masses.png."""
     from fel import plots
 
     first, last = min(result.saved), max(result.saved)
-    desired_first, actual_first, name = experiment.forward_trajectory(result.saved[first], 0)
-    desired_last, actual_last, _ = experiment.forward_trajectory(result.saved[last], 0)
-    figure = plots.plot_forward_trajectories(result.saved[first].t, desired_first, actual_first,
-                                             result.saved[last].t, desired_last, actual_last,
-                                             name, result.seeds[0], (first, last))
+    figure = plots.plot_forward_trajectories(result.saved[first].t,
+                                             experiment.forward_trajectories(result.saved[first], 0),
+                                             result.saved[last].t,
+                                             experiment.forward_trajectories(result.saved[last], 0),
+                                             result.seeds[0], (first, last))
     plots.save(figure, folder.file("fig3_forward_trajectory.png"))
     time = (np.arange(result.cycles) + 1) * result.period
     label = "stabilizing feedback" if config.learning.error == "stabilizing" else "summed feedback"
     plots.save(plots.plot_feedback(time, result.feedback_per_cycle, label), folder.file("fig4_feedback.png"))
+    masses = result.extras.rollouts_per_seed.get("model_mass")
+    if masses is not None:  # learning.model: the identified masses over the cycles
+        names = [str(n) for n in result.extras.rollouts_shared["model_bodies"]]
+        plots.save(plots.plot_model_masses(masses, names), folder.file("model_masses.png"))
 
 
 def _write_viewer(folder: RunFolder) -> None:

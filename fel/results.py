@@ -49,7 +49,9 @@ def _finite_or_none(value: float) -> float | None:
 
 
 NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
-STATUSES = ("ok", "diverged", "drifting", "not learning")  # "ok" first, the others in the order they are decided
+OFF_TARGET_RAD = 0.1  # a last cycle's forward trajectory farther than this from its target is "off target" [rad]
+OFF_TARGET_CYCLES = 10  # judged in runs of at least this many cycles (before, the plan is still on its way)
+STATUSES = ("ok", "diverged", "drifting", "not learning", "off target")  # "ok" first, then in the order decided
 
 
 @dataclass(frozen=True)
@@ -70,6 +72,10 @@ def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple
     range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
     ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
     ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
+    ``off target``: the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` = 0.1 rad from its target
+    (``target_error_rad``): the feedback may have vanished, but on a plan that is not the physical motion (a turn
+    away, or a second zero-feedback solution); judged in runs of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for
+    seeds whose primitives learned (the ILC baseline learns a torque, not a plan);
     ``ok``: none of these. The reason is ``""`` for ``ok``.
     """
     feedback = result.feedback_per_cycle
@@ -91,6 +97,13 @@ def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple
             reasons.append(f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} cycles "
                            f"against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times counts as "
                            "not learning)")
+            continue
+        off = float(result.target_error[s])
+        learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan
+        if result.cycles >= OFF_TARGET_CYCLES and learned and math.isfinite(off) and off > OFF_TARGET_RAD:
+            statuses.append("off target")
+            reasons.append(f"the forward trajectory of the last cycle ends {off:.3g} rad from its target (more than "
+                           f"{OFF_TARGET_RAD:g} rad counts as off target): the learned plan is not the physical motion")
             continue
         statuses.append("ok")
         reasons.append("")
@@ -182,7 +195,8 @@ def rollout_arrays(result: RunResult, joint_names: list[str]) -> dict[str, np.nd
 
 MARKER = ".fel-run"  # written into every run folder: fel replaces (--overwrite) only folders that hold it
 RUN_FILES = frozenset({MARKER, "config.yaml", "summary.json", "rollouts.npz", "fig3_forward_trajectory.png",
-                       "fig4_feedback.png", "fig6_forward_trajectory.png", "viewer.html"})
+                       "fig4_feedback.png", "fig6_forward_trajectory.png", "viewer.html",
+                       "model_masses.png"})
 
 
 class RunFolderRefused(FileExistsError):

@@ -23,40 +23,18 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from fel.errors import ConfigError, RobotModelError, did_you_mean
+from fel.errors import ConfigError, did_you_mean
+from fel.robot_library import EXAMPLE_ROBOT_DATA, example_robot_data_root, lookup
 
 log = logging.getLogger(__name__)
 
-EXAMPLE_ROBOT_DATA = "example-robot-data:"
 
 
-def example_robot_data_root() -> Path:
-    """The ``share`` folder of the installed ``example-robot-data`` package (it ships data only, no module)."""
-    import cmeel  # installed with pin; knows where cmeel packages put their data
-
-    prefix = Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share"
-    if not (prefix / "example-robot-data" / "robots").is_dir():
-        raise RobotModelError(f"example-robot-data is not installed (looked in {prefix}); "
-                              "fix: pip install example-robot-data")
-    return prefix
-
-
-def example_robot_data_urdfs() -> dict[str, Path]:
-    """All URDFs shipped by example-robot-data, by file stem (e.g. ``double_pendulum``)."""
-    robots = example_robot_data_root() / "example-robot-data" / "robots"
-    return {p.stem: p for p in sorted(robots.glob("*/urdf/*.urdf"))}
-
-
-def resolve_urdf(spec: str, source: str | None = None) -> tuple[Path, tuple[str, ...]]:
-    """Resolve a config's ``robot.urdf`` into a file path and the mesh package directories it needs."""
+def resolve_urdf(spec: str, source: str | None = None, key: str = "robot.urdf") -> tuple[Path, tuple[str, ...]]:
+    """Resolve a config's ``robot.urdf`` (or the ``key`` naming another URDF) into a file path and the mesh package
+    directories it needs (``example-robot-data:NAME`` through :func:`fel.robot_library.lookup`)."""
     if spec.startswith(EXAMPLE_ROBOT_DATA):
-        name = spec[len(EXAMPLE_ROBOT_DATA):]
-        urdfs = example_robot_data_urdfs()
-        if name not in urdfs:
-            raise ConfigError(source, "robot.urdf", f"example-robot-data has no robot '{name}'"
-                                                    f"{did_you_mean(name, urdfs)}",
-                              f"choose one of: {', '.join(sorted(urdfs))}")
-        return urdfs[name], (str(example_robot_data_root()),)
+        return lookup(spec[len(EXAMPLE_ROBOT_DATA):], source, key), (str(example_robot_data_root()),)
     return Path(spec), ()
 
 
@@ -202,6 +180,7 @@ class Robot:
         _check_urdf_text(self.urdf, source)
         self.model = _build_model(self.urdf)
         self.data = self.model.createData()
+        self._pool: pin.ModelPool | None = None  # for batched RNEA, made on first use
         if self.model.nq != self.model.nv:
             bad = [self.model.names[i] for i in range(1, self.model.njoints)
                    if self.model.joints[i].nq != self.model.joints[i].nv]
@@ -273,6 +252,27 @@ class Robot:
         """The URDF's ``<limit effort>`` per velocity coordinate [N m or N]; 0 marks an unactuated joint."""
         return np.array(self.model.effortLimit, dtype=float)
 
+    def mesh_problem(self) -> str | None:
+        """Why the URDF's visual meshes will not load with ``package_dirs`` (the viewer would fail after the run),
+        or ``None`` when they load."""
+        try:
+            pin.buildGeomFromUrdf(self.model, str(self.urdf), pin.GeometryType.VISUAL,
+                                  package_dirs=list(self.package_dirs))
+        except (ValueError, RuntimeError) as exc:
+            return (f"the visual meshes of {self.urdf.name} do not load with robot.package_dirs "
+                    f"{list(self.package_dirs)}: {str(exc).strip().splitlines()[0] if str(exc).strip() else exc}; "
+                    "the run will have no viewer.html (fix: add the folder that package:// and relative mesh paths "
+                    "refer to to robot.package_dirs)")
+        return None
+
+    def is_prismatic(self, index: int) -> bool:
+        """Whether velocity coordinate ``index`` belongs to a prismatic joint (a length [m], a force [N])."""
+        for joint in self.model.joints[1:]:
+            if joint.idx_v <= index < joint.idx_v + joint.nv:
+                name = joint.shortname()
+                return name.startswith("JointModelP") and "Planar" not in name
+        return False
+
     @property
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """The URDF's ``<limit lower upper>`` per configuration coordinate [rad or m] (``lower == upper``: none
@@ -288,6 +288,62 @@ class Robot:
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``f(q, v, a) = M(q) a + c(q, v) + g(q)`` by RNEA (paper Eq. 4 / 7) [N m]."""
         return pin.rnea(self.model, self.data, q, v, a).copy()
+
+    def inverse_dynamics_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """Batched RNEA over any number of samples: q, v, a of shape (..., nv) -> torques of the same shape [N m]
+        (Pinocchio's ``rneaInParallel`` on one thread)."""
+        shape = q.shape
+        nv = self.nv
+        if self._pool is None:
+            self._pool = pin.ModelPool(self.model, 1)
+        q2 = np.ascontiguousarray(q.reshape(-1, nv))
+        v2 = np.ascontiguousarray(v.reshape(-1, nv))
+        a2 = np.ascontiguousarray(a.reshape(-1, nv))
+        out = np.zeros((nv, q2.shape[0]), order="F")
+        pin.rneaInParallel(1, self._pool, q2.T, v2.T, a2.T, out)
+        return out.T.reshape(shape)
+
+    def torque_regressors(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
+        """The joint-torque regressor ``Y`` with ``f(q, v, a) = Y pi`` for a batch of samples (..., nv) ->
+        (..., nv, 10 n_bodies), ``pi`` the bodies' dynamic parameters in joint order (:meth:`body_parameters`).
+        ``Y`` depends on the kinematics only, not on the parameters."""
+        nv = self.nv
+        flat = [np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, a)]
+        n_params = 10 * (self.model.njoints - 1)
+        out = np.empty((flat[0].shape[0], nv, n_params))
+        model, data = self.model, self.data
+        for i in range(flat[0].shape[0]):
+            out[i] = pin.computeJointTorqueRegressor(model, data, flat[0][i], flat[1][i], flat[2][i])
+        return out.reshape(np.shape(q) + (n_params,))
+
+    def body_parameters(self) -> np.ndarray:
+        """(n_bodies, 10) the dynamic parameters of the body each movable joint carries (links fixed to it merged), in
+        joint order (:mod:`fel.inertial`)."""
+        return np.array([self.model.inertias[i].toDynamicParameters() for i in range(1, self.model.njoints)])
+
+    def set_body_parameters(self, parameters: np.ndarray) -> None:
+        """Make the model's bodies those of ``parameters`` (n_bodies, 10) (every later dynamics call uses them)."""
+        for i, p in enumerate(np.asarray(parameters, dtype=float), start=1):
+            self.model.inertias[i] = pin.Inertia.FromDynamicParameters(p)
+        self._pool = None
+
+    @property
+    def body_links(self) -> list[str]:
+        """For each movable joint, the link it carries (the first body frame attached to it), in joint order."""
+        names = []
+        for j in range(1, self.model.njoints):
+            bodies = [f.name for f in self.model.frames if f.type == pin.FrameType.BODY and f.parentJoint == j]
+            names.append(bodies[0] if bodies else self.model.names[j])
+        return names
+
+    def copy(self) -> Robot:
+        """A copy with a model of its own (its parameters can change without touching this one)."""
+        twin = Robot.__new__(Robot)
+        twin.__dict__.update(self.__dict__)
+        twin.model = self.model.copy()
+        twin.data = twin.model.createData()
+        twin._pool = None
+        return twin
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q) = df/da`` by CRBA, full symmetric (nv, nv) [kg m^2]."""

@@ -10,7 +10,9 @@ from typing import Any
 
 from fel.errors import FelError
 
-__all__ = ["grid_texts", "parse_grid", "point_names", "split_values"]
+__all__ = ["check_grid", "grid_texts", "parse_grid", "point_names", "split_values"]
+
+MAX_GRID_POINTS = 10_000  # each point is validated (its URDF loaded, its gains checked) before anything runs
 
 
 def split_values(text: str) -> list[str]:
@@ -63,6 +65,40 @@ def grid_texts(grid: Mapping[str, Any]) -> dict[str, list[str]]:
             raise FelError(f"grid key {key}: give a non-empty list of values, got {values!r}")
         texts[str(key)] = [v if isinstance(v, str) else json.dumps(v) for v in values]
     return texts
+
+
+def _parts(key: str) -> tuple[str, ...]:
+    """A dotted key as --set reads it (empty parts dropped)."""
+    return tuple(p for p in key.strip().split(".") if p)
+
+
+def check_grid(grid: Mapping[str, Sequence[str]], overrides: Sequence[str] = ()) -> None:
+    """Refuse (FelError) a grid whose points would not run the values sweep.csv reports: two grid keys of which one
+    holds the other (``joints.elbow`` and ``joints.elbow.kd``: the later one overrides the earlier), a ``--set`` key
+    inside a grid key (the grid value replaces it); and a grid of more than MAX_GRID_POINTS points, counted before
+    any point is made."""
+    keys = {key: _parts(key) for key in grid}
+    for key, parts in keys.items():
+        if not parts:
+            raise FelError(f"--grid {key!r} has an empty key; write e.g. --grid joints.elbow.kd=5,10")
+        for other, other_parts in keys.items():
+            if other != key and other_parts[:len(parts)] == parts:
+                raise FelError(f"--grid {key} and --grid {other} overlap: {key} holds {other}, so one would override "
+                               f"the other and the points would not run the values sweep.csv reports; grid one of "
+                               f"them, or grid {key} alone with the values of both")
+    for item in overrides:
+        set_parts = _parts(item.partition("=")[0])
+        for key, parts in keys.items():
+            if set_parts[:len(parts)] == parts:
+                raise FelError(f"--set {item.partition('=')[0]} is inside --grid {key}, whose values replace it at "
+                               f"every point, so it would do nothing; drop the --set or put it into the grid's values")
+    size = 1
+    for values in grid.values():
+        size *= len(values)
+    if size > MAX_GRID_POINTS:
+        raise FelError(f"the grid has {size:,} points ({' x '.join(str(len(v)) for v in grid.values())}), more than "
+                       f"the {MAX_GRID_POINTS:,} a sweep runs (each point is validated before anything runs); split it "
+                       f"into smaller sweeps")
 
 
 def _short_keys(keys: list[str]) -> dict[str, str]:

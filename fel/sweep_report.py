@@ -8,15 +8,19 @@ Row keys (units): ``point`` (the folder name under ``points/``), one key per gri
 with ``--set``), ``seed``, ``first_feedback`` and ``last10_feedback`` [N m] (first cycle, mean of the last 10),
 ``last10_over_first``, ``cycles_to_5pct`` and ``cycles_to_1pct`` (the first cycle, 1-based, whose feedback is below
 5 % / 1 % of the first cycle's; None if never), ``target_error_rad`` (forward-trajectory error of the last cycle),
-``diverged``, ``wall_s`` (the wall time of the task, a batch of seeds, this seed ran in).
+``diverged``, ``status`` (ok, diverged, drifting or not learning, as in summary.json), ``wall_s`` (the wall time of
+the task, a batch of seeds, this seed ran in).
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
+import sys
+import threading
 import warnings
 from pathlib import Path
 from typing import Any
@@ -24,7 +28,7 @@ from typing import Any
 import numpy as np
 
 FIXED_COLUMNS = ("seed", "first_feedback", "last10_feedback", "last10_over_first", "cycles_to_5pct",
-                 "cycles_to_1pct", "target_error_rad", "diverged", "wall_s")
+                 "cycles_to_1pct", "target_error_rad", "diverged", "status", "wall_s")
 
 
 def cycles_below(feedback: list[float | None], fraction: float) -> int | None:
@@ -50,7 +54,7 @@ def point_rows(name: str, values: dict[str, Any], summary: dict[str, Any]) -> li
                      "last10_over_first": summary["reduction"][i],
                      "cycles_to_5pct": cycles_below(feedback, 0.05), "cycles_to_1pct": cycles_below(feedback, 0.01),
                      "target_error_rad": summary["target_error_rad"][i], "diverged": bool(summary["diverged"][i]),
-                     "wall_s": wall.get(seed)})
+                     "status": str(summary["status"][i]), "wall_s": wall.get(seed)})
     return rows
 
 
@@ -130,3 +134,56 @@ def plot_points(path: Path, curves: list[tuple[str, list[list[float | None]]]], 
     ax.legend(loc="best", fontsize=7)
     figure.tight_layout()
     plots.save(figure, path)
+
+
+class Progress:
+    """The sweep's progress bar (tqdm on stderr): seed-cycles done, points done, rate and time left. Finished tasks
+    count exactly; running ones by the cycles their workers report (capped at their size)."""
+
+    def __init__(self, points: list[Any], enabled: bool):
+        from tqdm import tqdm
+
+        self.points_total = len(points)
+        self.points_done = 0
+        self.sizes: dict[str, int] = {}
+        self.partial: dict[str, int] = {}
+        self.lock = threading.RLock()  # events come in on the client's thread, task results on the caller's
+        total = sum(len(p.seeds) * p.cycles for p in points)
+        self.bar = tqdm(total=total, unit="seed-cycle", disable=not enabled or None, file=sys.stderr,
+                        dynamic_ncols=True)
+        self._postfix()
+
+    def _postfix(self) -> None:
+        self.bar.set_postfix_str(f"points {self.points_done}/{self.points_total}")
+
+    def on_event(self, event: Any) -> None:
+        """Handler of the workers' progress events (runs in the client's thread)."""
+        message = event[1] if isinstance(event, tuple) else event
+        with self.lock, contextlib.suppress(KeyError, TypeError):
+            key = message["key"]
+            if key in self.sizes:
+                self.partial[key] = min(self.partial.get(key, 0) + message["count"], self.sizes[key])
+                self.refresh()
+
+    def task_done(self, key: str) -> None:
+        with self.lock:
+            self.partial[key] = self.sizes.pop(key, self.partial.get(key, 0))
+
+    def point_done(self) -> None:
+        with self.lock:
+            self.points_done += 1
+            self._postfix()
+
+    @property
+    def done(self) -> int:
+        """Seed-cycles done so far."""
+        with self.lock:
+            return sum(self.partial.values())
+
+    def refresh(self) -> None:
+        with self.lock:
+            self.bar.update(self.done - self.bar.n)
+
+    def close(self) -> None:
+        self.refresh()
+        self.bar.close()

@@ -17,16 +17,16 @@ interrupted sweep loses only the points in flight, and the same command again ru
 
 from __future__ import annotations
 
+import asyncio
+import concurrent.futures
 import contextlib
 import datetime
-import hashlib
+import functools
 import itertools
-import json
 import logging
+import multiprocessing
 import os
-import shutil
 import signal
-import sys
 import threading
 import uuid
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -37,18 +37,21 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fel import __version__
-from fel.config import ExperimentConfig, apply_overrides, parse_config, read_yaml
-from fel.errors import FelError
+from fel.config import ExperimentConfig, apply_overrides, override_list, parse_config, read_yaml
+from fel.errors import FelError, count_argument, seed_list
 from fel.experiment import RunResult
-from fel.sweep_grid import grid_texts, point_names
+from fel.sweep_folder import SweepFolder, check_destination, check_out, config_hash, read_json
+from fel.sweep_grid import check_grid, grid_texts, point_names
+from fel.sweep_report import Progress
 
 log = logging.getLogger(__name__)
 
 DEFAULT_BATCH = 10  # seeds per task: a batch runs vectorized (10 seeds cost far less than 10 x 1 seed), as the
 # 2 batches of `fel run --jobs 2` over 20 seeds do; smaller batches spread one point over more workers
 PROGRESS_TOPIC = "fel-sweep-progress"
-CONNECT_TIMEOUT = "10s"  # to reach a --scheduler address
+CONNECT_TIMEOUT = "10s"  # to reach a --scheduler address and hear it answer
+WORKER_TIMEOUT = "30s"  # for a --scheduler to have a worker
+MANY_POINTS = 20  # a grid of more points says so before it validates them
 
 
 @dataclass
@@ -88,18 +91,23 @@ def _base_data(config: ExperimentConfig | str | Path) -> tuple[Any, str, Path]:
 
 
 def plan_points(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[str]],
-                overrides: Sequence[str] = (), seeds: int | None = None, cycles: int | None = None,
-                batch: int = DEFAULT_BATCH) -> list[Point]:
-    """Every grid point, validated like ``fel run`` validates (config, URDF, gains, cycles) before anything runs:
-    a bad key or value in any point raises FelError naming the point."""
+                overrides: Sequence[str] = (), seeds: int | Sequence[int] | None = None, cycles: int | None = None,
+                batch: int = DEFAULT_BATCH, echo=None) -> list[Point]:
+    """Every grid point, validated like ``fel run`` validates (config, URDF, gains, cycles, memory) before anything
+    runs: a bad key or value in any point raises FelError naming the point. The grid's size is checked first;
+    ``echo(text)`` is told when there are many points to validate."""
     from fel.build import build_experiment
     from fel.experiment import check_save_cycles
+    from fel.memory import check_memory
 
-    for name, value in (("seeds", seeds), ("cycles", cycles), ("batch", batch)):
-        if value is not None and value < 1:
-            raise FelError(f"--{name} must be at least 1, got {value}")
+    cycles = count_argument(cycles, "cycles")
+    batch = count_argument(batch, "batch") or DEFAULT_BATCH
+    overrides = override_list(overrides)
+    check_grid(grid, overrides)
     data, source, base_dir = _base_data(config)
     combos = [dict(zip(grid, combo)) for combo in itertools.product(*grid.values())]
+    if echo is not None and len(combos) > MANY_POINTS:
+        echo(f"fel sweep: validating {len(combos)} points before anything runs (each loads its robot)")
     points = []
     for name, texts in zip(point_names(combos), combos):
         try:
@@ -110,12 +118,12 @@ def plan_points(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequen
                 raise FelError(f"--cycles {point_cycles} leaves no cycle to learn in (learning.skip_cycles = "
                                f"{point_config.learning.skip_cycles}); run more cycles")
             check_save_cycles(point_config, point_cycles)
+            point_seeds = seed_list(seeds, point_config.run.seed, point_config.run.seeds,
+                                    functools.partial(check_memory, point_config, cycles=point_cycles))
             build_experiment(point_config)
         except FelError as exc:
             raise FelError(f"grid point {name}: {exc}") from None
-        n_seeds = seeds or point_config.run.seeds
-        point_seeds = [point_config.run.seed + i for i in range(n_seeds)]
-        chunks = np.array_split(np.array(point_seeds), -(-n_seeds // batch))
+        chunks = np.array_split(np.array(point_seeds), -(-len(point_seeds) // batch))
         points.append(Point(name, dict(texts), point_config, point_seeds, point_cycles,
                             [[int(s) for s in chunk] for chunk in chunks]))
     return points
@@ -132,57 +140,7 @@ def sweep_spec(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequenc
     return {"config_file": str(Path(source).resolve()), "overrides": list(overrides),
             "grid": {k: list(v) for k, v in grid.items()}, "batch": batch,
             "points": {p.name: {"values": p.texts, "seeds": p.seeds, "cycles": p.cycles,
-                                "config_sha256": _config_hash(p.config)} for p in points}}
-
-
-def _config_hash(config: ExperimentConfig) -> str:
-    """A point's resolved config, hashed: an edit of the config file (or another config object) is another sweep."""
-    return hashlib.sha256(json.dumps(config.to_dict(), sort_keys=True).encode()).hexdigest()
-
-
-def _point_folder_ok(path: Path, point: Point) -> bool:
-    summary = path / "summary.json"
-    if not summary.is_file():
-        return False
-    data = json.loads(summary.read_text())
-    return data.get("seeds") == point.seeds and data.get("cycles") == point.cycles
-
-
-def check_out(out: Path, spec: dict[str, Any], points: list[Point], overwrite: bool) -> list[Point]:
-    """The points still to run in ``out``, writing nothing: all of them for a new sweep (or ``overwrite``), the ones
-    without a complete run folder for a rerun of the same sweep. Refuses another sweep's folder (FelError)."""
-    if overwrite:
-        return list(points)
-    spec_file = out / "sweep.json"
-    if spec_file.is_file():
-        old = json.loads(spec_file.read_text())
-        old.pop("fel_version", None)
-        if old != spec:
-            raise FelError(f"{out} holds a different sweep (its sweep.json differs: the config or its file, --set, "
-                           f"--grid, seeds, cycles or batch); choose another --out or pass --overwrite")
-    elif out.exists() and any(out.iterdir()):
-        raise FelError(f"output folder {out} exists and is not a sweep; choose another --out or pass --overwrite")
-    for point in points:
-        folder = out / "points" / point.name
-        if folder.exists() and not _point_folder_ok(folder, point):
-            raise FelError(f"{folder} is not a complete run folder of this sweep; remove it or pass --overwrite")
-    return [p for p in points if not (out / "points" / p.name).exists()]
-
-
-def make_out(out: Path, spec: dict[str, Any], overwrite: bool) -> None:
-    """``out`` ready to write points into: an earlier sweep's files gone if ``overwrite``, the staging folders of
-    points in flight when a sweep was killed removed, sweep.json written."""
-    if overwrite:
-        for name in ("points", "sweep.csv", "sweep.png", "sweep.json"):
-            target = out / name
-            if target.is_dir():
-                shutil.rmtree(target)
-            elif target.exists():
-                target.unlink()
-    (out / "points").mkdir(parents=True, exist_ok=True)
-    for stale in (out / "points").glob(".*"):
-        shutil.rmtree(stale, ignore_errors=True)
-    (out / "sweep.json").write_text(json.dumps({**spec, "fel_version": __version__}, indent=1))
+                                "config_sha256": config_hash(p.config)} for p in points}}
 
 
 # --------------------------------------------------------------------------------------------------------------------
@@ -223,20 +181,77 @@ def connect(scheduler: str, jobs: int | None, n_tasks: int) -> Iterator[Any]:
         env = {name: os.environ.get(name, "1") for name in BLAS_THREADS}  # the workers are the parallelism
         with _quiet_dask():
             with _ignoring_sigint():  # the workers inherit it: Ctrl-C stops the sweep, which then closes them
-                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                       dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR, env=env)
+                try:
+                    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                           host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                           silence_logs=logging.ERROR, env=env)
+                except Exception as exc:  # noqa: BLE001  # e.g. a script without a __main__ guard
+                    raise FelError(f"cannot start the local worker processes ({type(exc).__name__}: {exc}); from a "
+                                   f"script, call fel.sweep under `if __name__ == \"__main__\":` (each worker "
+                                   f"process imports the script)") from None
             with cluster, Client(cluster) as client:
                 yield client
         return
+    probe_scheduler(scheduler)
+    with _quiet_dask(remote=True):
+        try:
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
+        except Exception as exc:  # noqa: BLE001  # whatever the peer did: it is not a scheduler fel can use
+            raise FelError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc}); start "
+                           f"one with `dask scheduler` or use --scheduler local") from None
+        try:
+            _wait_for_workers(client, scheduler)
+            yield client
+        finally:
+            client.close()
+
+
+def _seconds(text: str) -> float:
+    from dask.utils import parse_timedelta
+
+    return float(parse_timedelta(text))
+
+
+def probe_scheduler(scheduler: str) -> None:
+    """Ask ``scheduler`` who it is, within CONNECT_TIMEOUT: a silent peer, one that is not a Dask scheduler (a
+    banner read as a message) or an unreachable address is a FelError naming the address and what was expected."""
+    import asyncio
+
+    from distributed.comm import connect as dask_connect
+
+    limit = _seconds(CONNECT_TIMEOUT)
+
+    async def identity() -> Any:
+        comm = await dask_connect(scheduler, timeout=limit)  # an unreachable address: OSError after ``limit``
+        try:
+            await comm.write({"op": "identity", "reply": True})
+            return await asyncio.wait_for(comm.read(), limit)
+        finally:
+            comm.abort()
+
+    fix = "start one with `dask scheduler` (it prints its address) or use --scheduler local"
+    try:  # the bound over all: a silent peer can hold Dask's handshake past its own timeout
+        answer = asyncio.run(asyncio.wait_for(identity(), 2 * limit + 1))
+    except (TimeoutError, asyncio.TimeoutError):
+        raise FelError(f"no answer from {scheduler} within {CONNECT_TIMEOUT}: expected a Dask scheduler there; "
+                       f"{fix}") from None
+    except OSError as exc:  # a refused connection, an unknown host
+        raise FelError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {str(exc)[:200]}); "
+                       f"{fix}") from None
+    except Exception as exc:  # noqa: BLE001  # a bad address, or a peer that is not Dask (a banner read as a frame)
+        raise FelError(f"{scheduler} did not answer as a Dask scheduler ({type(exc).__name__}: {str(exc)[:120]}); "
+                       f"{fix}") from None
+    if not isinstance(answer, dict) or answer.get("type") != "Scheduler":
+        raise FelError(f"{scheduler} answered, but not as a Dask scheduler ({str(answer)[:80]!r}); {fix}")
+
+
+def _wait_for_workers(client: Any, scheduler: str) -> None:
+    """At least one worker within WORKER_TIMEOUT, or a FelError: a scheduler without workers runs nothing."""
     try:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise FelError(f"cannot reach the Dask scheduler at {scheduler} ({exc}); start one with `dask scheduler` "
-                       f"or use --scheduler local") from None
-    try:
-        yield client
-    finally:
-        client.close()
+        client.wait_for_workers(1, timeout=WORKER_TIMEOUT)
+    except (TimeoutError, OSError) as exc:
+        raise FelError(f"the Dask scheduler at {scheduler} has no worker (waited {WORKER_TIMEOUT}: {exc}); start "
+                       f"workers with `dask worker {scheduler}`") from None
 
 
 @contextlib.contextmanager
@@ -252,69 +267,23 @@ def _ignoring_sigint() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def _quiet_dask() -> Iterator[None]:
-    """The in-process scheduler's INFO chatter off (warnings stay), unless fel logs verbosely."""
-    logger = logging.getLogger("distributed")
-    level = logger.level
+def _quiet_dask(remote: bool = False) -> Iterator[None]:
+    """The in-process scheduler's INFO chatter off (warnings stay), unless fel logs verbosely. With ``remote``, the
+    client's own complaints when the scheduler goes away (heartbeats, reconnects) are off too: fel reports that."""
+    loggers = [logging.getLogger("distributed")]
+    if remote:
+        loggers += [logging.getLogger(name) for name in ("distributed.client", "distributed.core",
+                                                          "distributed.comm", "distributed.batched")]
+    levels = [logger.level for logger in loggers]
     if not logging.getLogger("fel").isEnabledFor(logging.INFO):
-        logger.setLevel(logging.WARNING)
+        loggers[0].setLevel(logging.WARNING)
+        for logger in loggers[1:]:
+            logger.setLevel(logging.CRITICAL + 1)
     try:
         yield
     finally:
-        logger.setLevel(level)
-
-
-class Progress:
-    """The sweep's progress bar (tqdm on stderr): seed-cycles done, points done, rate and time left. Finished tasks
-    count exactly; running ones by the cycles their workers report (capped at their size)."""
-
-    def __init__(self, points: list[Point], enabled: bool):
-        from tqdm import tqdm
-
-        self.points_total = len(points)
-        self.points_done = 0
-        self.sizes: dict[str, int] = {}
-        self.partial: dict[str, int] = {}
-        self.lock = threading.RLock()  # events come in on the client's thread, task results on the caller's
-        total = sum(len(p.seeds) * p.cycles for p in points)
-        self.bar = tqdm(total=total, unit="seed-cycle", disable=not enabled or None, file=sys.stderr,
-                        dynamic_ncols=True)
-        self._postfix()
-
-    def _postfix(self) -> None:
-        self.bar.set_postfix_str(f"points {self.points_done}/{self.points_total}")
-
-    def on_event(self, event: Any) -> None:
-        """Handler of the workers' progress events (runs in the client's thread)."""
-        message = event[1] if isinstance(event, tuple) else event
-        with self.lock, contextlib.suppress(KeyError, TypeError):
-            key = message["key"]
-            if key in self.sizes:
-                self.partial[key] = min(self.partial.get(key, 0) + message["count"], self.sizes[key])
-                self.refresh()
-
-    def task_done(self, key: str) -> None:
-        with self.lock:
-            self.partial[key] = self.sizes.pop(key, self.partial.get(key, 0))
-
-    def point_done(self) -> None:
-        with self.lock:
-            self.points_done += 1
-            self._postfix()
-
-    @property
-    def done(self) -> int:
-        """Seed-cycles done so far."""
-        with self.lock:
-            return sum(self.partial.values())
-
-    def refresh(self) -> None:
-        with self.lock:
-            self.bar.update(self.done - self.bar.n)
-
-    def close(self) -> None:
-        self.refresh()
-        self.bar.close()
+        for logger, level in zip(loggers, levels):
+            logger.setLevel(level)
 
 
 def execute(client: Any, points: list[Point], write_point, progress: Progress) -> None:
@@ -322,6 +291,7 @@ def execute(client: Any, points: list[Point], write_point, progress: Progress) -
     soon as its last batch is in. A task lost with a dead worker is rerun by the scheduler; its result is taken
     once. On any error or interrupt the tasks not yet done are cancelled."""
     from distributed import KilledWorker, as_completed
+    from distributed.comm.core import CommClosedError
 
     token = uuid.uuid4().hex[:12]
     tasks: dict[Any, tuple[int, int, str]] = {}
@@ -343,6 +313,10 @@ def execute(client: Any, points: list[Point], write_point, progress: Progress) -
                 raise FelError(f"a task of point {points[i].name} (seeds {points[i].batches[j]}) was on workers that "
                                f"died each time ({exc}); the finished points are kept: run the same command again "
                                f"to resume") from None
+            except (concurrent.futures.CancelledError, asyncio.CancelledError, CommClosedError) as exc:
+                address = getattr(getattr(client, "scheduler", None), "address", "the scheduler")
+                raise FelError(f"lost the Dask scheduler at {address} during the sweep ({type(exc).__name__}); "
+                               f"the finished points are kept: run the same command again to resume") from None
             future.release()
             progress.task_done(key)
             progress.refresh()
@@ -364,7 +338,7 @@ def _writer(out: Path, metadata: dict[str, Any], viewer_html: bool):
         result = RunResult.concatenate([r for r, _ in parts])
         walls = [wall for (_, wall), seeds in zip(parts, point.batches) for _ in seeds]
         sweep = {"point": point.name, "values": point.texts, "seeds": point.seeds, "wall_s": walls,
-                 "batches": point.batches}
+                 "batches": point.batches, "config_sha256": config_hash(point.config)}
         write_run_folder(result, point.config, out / "points" / point.name, wall_s=sum(w for _, w in parts),
                          viewer_html=viewer_html,
                          metadata={**metadata, "method": point.config.learning.method, "sweep": sweep})
@@ -381,11 +355,16 @@ def report(out: Path, points: list[Point], figure: bool = True) -> tuple[list[di
         summary_file = out / "points" / point.name / "summary.json"
         if not summary_file.is_file():
             continue
-        summary = json.loads(summary_file.read_text())
-        point_rows = sweep_report.point_rows(point.name, point.values, summary)
+        fix = f"remove {summary_file.parent} (the same command then runs that point again)"
+        summary = read_json(summary_file, "summary.json", fix)
+        try:
+            point_rows = sweep_report.point_rows(point.name, point.values, summary)
+            per_point.append((point.name, point_rows, float(summary["wall_s"])))
+            curves.append((point.name, list(summary["feedback_per_cycle"])))
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+            raise FelError(f"{summary_file} is not a summary.json fel wrote ({type(exc).__name__}: {exc}); "
+                           f"{fix}") from None
         rows += point_rows
-        per_point.append((point.name, point_rows, float(summary["wall_s"])))
-        curves.append((point.name, summary["feedback_per_cycle"]))
     keys = list(points[0].texts) if points else []
     sweep_report.write_csv(out / "sweep.csv", rows, keys)
     if figure and curves:
@@ -404,46 +383,80 @@ class SweepOutcome:
 
 
 def run_sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Any], *, overrides: Sequence[str] = (),
-              seeds: int | None = None, cycles: int | None = None, scheduler: str = "local",
+              seeds: int | Sequence[int] | None = None, cycles: int | None = None, scheduler: str = "local",
               out: str | Path | None = None, jobs: int | None = None, batch: int = DEFAULT_BATCH,
               overwrite: bool = False, progress: bool = False, viewer_html: bool = True,
-              echo=None) -> SweepOutcome:
-    """The whole sweep (see :func:`sweep`); ``echo(text)`` gets the one-line plan before anything runs."""
+              echo=None, on_written=None) -> SweepOutcome:
+    """The whole sweep (see :func:`sweep`); ``echo(text)`` gets the one-line plan before anything runs;
+    ``on_written(out)`` is called when the sweep stops on an error or interrupt after it wrote into its folder (with
+    points in it, or with an earlier sweep's replaced)."""
+    if scheduler == "local" and getattr(multiprocessing.current_process(), "_inheriting", False):
+        raise SystemExit("fel.sweep was called while a worker process imported the script that calls it; put the "
+                         "call under `if __name__ == \"__main__\":`")  # a worker's start, not a sweep: end it
+    if not isinstance(config, (ExperimentConfig, str, Path)):
+        raise FelError(f"config must be an ExperimentConfig (from fel.load_config) or the path of a YAML file, got "
+                       f"{type(config).__name__}")
+    if not isinstance(scheduler, str) or not scheduler:
+        raise FelError(f"scheduler must be 'local' or an address tcp://HOST:PORT, got {scheduler!r}")
+    if out is not None and not isinstance(out, (str, Path)):
+        raise FelError(f"out must be a folder path, got {out!r}")
+    jobs = count_argument(jobs, "jobs")
+    overrides = override_list(overrides)
     texts = grid_texts(grid)
-    points = plan_points(config, texts, overrides, seeds, cycles, batch)
+    points = plan_points(config, texts, overrides, seeds, cycles, batch, echo)
     name = config.name if isinstance(config, ExperimentConfig) else points[0].config.name
     stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
     out = Path(out) if out is not None else Path("runs") / f"{name}-sweep-{stamp}"
-    spec = sweep_spec(config, texts, overrides, points, batch)
-    todo = check_out(out, spec, points, overwrite)
-    n_tasks = sum(len(p.batches) for p in todo)
-    if echo is not None:
-        echo(f"fel sweep: {len(points)} points ({len(points) - len(todo)} done before, {len(todo)} to run) x "
-             f"{len(points[0].seeds)} seeds x {points[0].cycles} cycles, {n_tasks} tasks on {scheduler} -> {out}")
-    metadata = {"config_file": spec["config_file"], "overrides": list(overrides)}
-    write = _writer(out, metadata, viewer_html)
+    check_destination(out)  # before the lock, so that a refusal makes nothing
+    folder = SweepFolder(out)
+    try:
+        check_destination(out)  # again, now that no other fel process can race us
+        spec = sweep_spec(config, texts, overrides, points, batch)
+        todo = check_out(out, spec, points, overwrite)
+        n_tasks = sum(len(p.batches) for p in todo)
+        if echo is not None:
+            echo(f"fel sweep: {len(points)} points ({len(points) - len(todo)} done before, {len(todo)} to run) x "
+                 f"{len(points[0].seeds)} seeds x {points[0].cycles} cycles, {n_tasks} tasks on {scheduler} -> {out}")
+        if todo:
+            _run_points(folder, spec, points, todo, scheduler, jobs, overwrite, progress, viewer_html)
+        rows, table = report(out, points)
+        return SweepOutcome(out, points, todo, rows, table)
+    except BaseException:
+        if folder.prepared and (folder.has_points() or folder.was_sweep):  # written, or an old sweep replaced
+            if on_written is not None:
+                on_written(out)
+        else:
+            folder.undo()  # nothing written: a new sweep folder goes again
+        raise
+    finally:
+        folder.release()
+
+
+def _run_points(folder: SweepFolder, spec: dict[str, Any], points: list[Point], todo: list[Point], scheduler: str,
+                jobs: int | None, overwrite: bool, progress: bool, viewer_html: bool) -> None:
+    out = folder.out
+    write = _writer(out, {"config_file": spec["config_file"], "overrides": spec["overrides"]}, viewer_html)
 
     def write_point(point: Point, parts: list[tuple[RunResult, float]]) -> None:
         write(point, parts)
         report(out, points, figure=False)  # sweep.csv stays current: an interrupted sweep keeps its rows
 
-    if todo:
-        bar = Progress(todo, progress)
-        try:
-            with connect(scheduler, jobs, n_tasks) as client:  # an unreachable scheduler: nothing written
-                make_out(out, spec, overwrite)
-                execute(client, todo, write_point, bar)
-        except KeyboardInterrupt:
-            if (out / "points").is_dir():
+    bar = Progress(todo, progress)
+    try:
+        with connect(scheduler, jobs, sum(len(p.batches) for p in todo)) as client:  # unreachable: nothing written
+            folder.prepare(spec, overwrite)
+            execute(client, todo, write_point, bar)
+    except BaseException:
+        if folder.has_points():
+            with contextlib.suppress(FelError, OSError):
                 report(out, points, figure=False)  # the rows of every point written, up to the last one
-            raise
-        finally:
-            bar.close()
-    rows, table = report(out, points)
-    return SweepOutcome(out, points, todo, rows, table)
+        raise
+    finally:
+        bar.close()
 
 
-def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any]], seeds: int | None = None,
+def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any]],
+          seeds: int | Sequence[int] | None = None,
           cycles: int | None = None, scheduler: str = "local", out: str | Path | None = None,
           overrides: Sequence[str] = (), jobs: int | None = None, batch: int = DEFAULT_BATCH,
           overwrite: bool = False, progress: bool = False, viewer_html: bool = True) -> list[dict[str, Any]]:
@@ -451,7 +464,8 @@ def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any
 
     Args:
         grid: {dotted key: [values]}; values as text (read as YAML, like ``--set``) or Python values.
-        seeds, cycles: per point; default run.seeds / run.cycles of the config.
+        seeds: per point, how many (from run.seed on) or the list of seeds, as for :func:`fel.run`; default
+            run.seeds of the config. cycles: per point; default run.cycles.
         scheduler: ``"local"`` (worker processes on this machine, ``jobs`` of them, default one per core) or the
             address of a running Dask scheduler, ``"tcp://HOST:PORT"``.
         out: the sweep folder (default ``runs/<name>-sweep-<date>-<time>``); the same call again resumes it.
@@ -461,7 +475,7 @@ def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any
     Returns:
         one dict per point and seed: ``point``, the grid values, ``seed``, ``first_feedback``, ``last10_feedback``,
         ``last10_over_first``, ``cycles_to_5pct``, ``cycles_to_1pct``, ``target_error_rad``, ``diverged``,
-        ``wall_s`` (see :mod:`fel.sweep_report`).
+        ``status``, ``wall_s`` (see :mod:`fel.sweep_report`).
     """
     return run_sweep(config, grid, overrides=overrides, seeds=seeds, cycles=cycles, scheduler=scheduler, out=out,
                      jobs=jobs, batch=batch, overwrite=overwrite, progress=progress, viewer_html=viewer_html).rows

@@ -1,8 +1,6 @@
 """Checks of a fixed-base config against its robot's model, made before anything is simulated.
 
-1. Coverage: every movable joint of a fixed-base robot has a role, and every joint is actuated (URDF effort limit
-   > 0): fel feeds the inverse dynamics ``u_ff = f(q_d, qd_d, qdd_d)`` to all joints, so a passive joint cannot be
-   represented.
+1. Coverage (:mod:`fel.role_check`): every movable joint of a fixed-base robot has a role and is actuated.
 2. Sampled-loop stability of all PD roles together at the control rate (the coupled check, which decides), with a
    per-role estimate beside it (which explains).
 
@@ -20,7 +18,7 @@ mode whose damping is the sum of their ``Kd``, so each can pass alone while toge
 velocity terms are left out, they are slow and vary along the motion). With ``x = (dq, dv)`` (2 nv,), the
 continuous plant is ``xdot = A x + B_c u``, ``A = [[0, I], [-M^-1 G, 0]]``, ``B_c = [[0], [M^-1 B]]``. Under the zero-
 order hold the plant is discretized exactly, ``expm([[A, B_c], [0, 0]] dt) = [[Phi, Gamma], [0, I]]``
-(:func:`fel.closed_loop.zero_order_hold`, shared with the learners' linearization), and the
+(:func:`fel.learning.closed_loop.zero_order_hold`, shared with the learners' linearization), and the
 feedback of every role is applied from the sampled state, ``u_k = -[Kp C, Kd C] x_k``, so the sampled closed loop is
 ``x_{k+1} = (Phi - Gamma [Kp C, Kd C]) x_k`` (2 nv, 2 nv). Its spectral radius is computed at the nominal
 configuration (:func:`nominal_configuration`) and at ``MOTION_SAMPLES`` configurations evenly spaced over one cycle
@@ -28,6 +26,13 @@ of the primitives' initial trajectories for seed ``run.seed`` (tracking joints o
 coordinates at their target). A radius >= 1 at any of them is refused: the error names the roles whose coordinates
 move most in the unstable mode (the eigenvector's ``C dq``), the stable range of the most involved role's gain with
 the others fixed (bisection), and the control rate at which the loop would be stable.
+
+**Latency.** With ``plant.latency_steps: L`` the torque computed from the sample at step k is held over step
+k + L (:mod:`fel.plant.world`), so the loop is ``x_{k+1} = Phi x_k + Gamma u_{k-L}``, ``u_k = -[Kp C, Kd C] x_k``: its
+state is augmented with the L torques already sent and not yet applied, ``z_k = (x_k, u_{k-L}, ..., u_{k-1})``
+(2 nv + L n_roles,), and the check, the stable gain ranges, the gain margin and the rate it suggests are all of that
+delayed loop (the per-role estimate and its closed-form kd range are without latency). The latency is counted in
+control steps, so a higher rate also shortens it in seconds.
 
 **Gain margin.** The margin reported and warned about is the factor ``gamma`` by which every ``Kp`` and ``Kd``
 together may be multiplied before the sampled closed loop has an eigenvalue on the unit circle at one of the checked
@@ -44,10 +49,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.closed_loop import zero_order_hold
 from fel.config import ExperimentConfig
 from fel.errors import ConfigError
 from fel.feedback import FeedbackLaw, initial_plant_state
+from fel.learning.closed_loop import zero_order_hold
 from fel.primitive import RhythmicPrimitive
 from fel.robot import Robot
 
@@ -55,35 +60,6 @@ log = logging.getLogger(__name__)
 
 MOTION_SAMPLES = 16  # configurations along one cycle of the initial motion, besides the nominal one
 MARGIN_WARNING = 1.5  # a gain margin below this is warned about [1]
-
-
-def check_roles(config: ExperimentConfig, robot: Robot) -> None:
-    """Every joint of the fixed-base robot is actuated and has exactly one role, or a :class:`ConfigError`."""
-    source = config.source
-    effort = robot.effort_limit
-    configured = {j.name for j in config.joints}
-    for joint in config.joints:
-        index = robot.joint_index(joint.name, f"joints.{joint.name}", source)
-        if effort[index] <= 0:
-            raise ConfigError(source, f"joints.{joint.name}",
-                              f"joint '{joint.name}' is unactuated: its effort limit in {robot.urdf.name} is "
-                              f"{effort[index]:g}, so no motor can deliver its feedback",
-                              "give it an actuator (a positive <limit effort=...> in a copy of the URDF), or make it "
-                              "type=\"fixed\" there")
-    unactuated = [name for name in robot.joint_names
-                  if name not in configured and effort[robot.joint_index(name)] <= 0]
-    if unactuated:
-        raise ConfigError(source, "robot.urdf",
-                          f"joints {', '.join(unactuated)} of {robot.urdf.name} are unactuated (effort limit 0); "
-                          "fel drives every joint of a fixed-base robot with the inverse dynamics",
-                          "give them a positive <limit effort=...> in a copy of the URDF, or make them "
-                          "type=\"fixed\" there")
-    missing = [name for name in robot.joint_names if name not in configured]
-    if missing:
-        which = f"joint {missing[0]} has" if len(missing) == 1 else f"joints {', '.join(missing)} have"
-        raise ConfigError(source, "joints", f"the actuated {which} no role (in {robot.urdf.name})",
-                          "give each a role under 'joints:'; to hold one still, e.g. "
-                          f"'{missing[0]}: {{role: track, kp: 10, kd: 1, init: {{constant: {{baseline: 0.0}}}}}}'")
 
 
 @dataclass(frozen=True)
@@ -163,7 +139,7 @@ def operating_configurations(law: FeedbackLaw, primitive: RhythmicPrimitive, the
 def sampled_plant(mass: np.ndarray, stiffness: np.ndarray, actuation: np.ndarray, dt: float
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The exact sampled plant ``x_{k+1} = Phi x_k + Gamma u_k`` of ``M dqdd + G dq = B u``, ``x = (dq, dv)``, with
-    ``u`` (n_roles,) held over ``dt`` [s]: :func:`fel.closed_loop.zero_order_hold` of ``da/dq = -M^-1 G``,
+    ``u`` (n_roles,) held over ``dt`` [s]: :func:`fel.learning.closed_loop.zero_order_hold` of ``da/dq = -M^-1 G``,
     ``da/dv = 0``, then ``Gamma = Gam B``. ``mass``, ``stiffness`` (P, nv, nv) at P configurations, ``actuation``
     B (nv, n_roles). Returns ``Phi`` (P, 2 nv, 2 nv) and ``Gamma`` (P, 2 nv, n_roles)."""
     minv = np.linalg.inv(mass)
@@ -189,22 +165,39 @@ class SampledLoop:
         law: The feedback law (selection C, actuation B, the gains kp, kd).
         dt: The control period [s].
         labels: (P,) where each configuration comes from, for messages.
+        latency: L, control steps between a measurement and the period its torque is held over
+            (``plant.latency_steps``; see the module docstring).
     """
 
     def __init__(self, mass: np.ndarray, stiffness: np.ndarray, law: FeedbackLaw, dt: float,
-                 labels: tuple[str, ...]):
+                 labels: tuple[str, ...], latency: int = 0):
         self.mass, self.stiffness, self.law, self.dt, self.labels = mass, stiffness, law, float(dt), labels
+        self.latency = int(latency)
         self.phi, self.gamma = sampled_plant(mass, stiffness, law.actuation, dt)
 
     def at_rate(self, rate_hz: float) -> SampledLoop:
-        """The same loop sampled at another control rate."""
-        return SampledLoop(self.mass, self.stiffness, self.law, 1.0 / rate_hz, self.labels)
+        """The same loop sampled at another control rate (the same latency in control steps)."""
+        return SampledLoop(self.mass, self.stiffness, self.law, 1.0 / rate_hz, self.labels, self.latency)
 
     def closed_loop(self, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
-        """``Phi - Gamma [Kp C, Kd C]`` (P, 2 nv, 2 nv) for gains ``kp``, ``kd`` (n_roles,)."""
+        """The sampled closed loop for gains ``kp``, ``kd`` (n_roles,): ``Phi - Gamma [Kp C, Kd C]`` (P, 2 nv, 2 nv)
+        without latency; with a latency of L steps the transition (P, n, n), ``n = 2 nv + L n_roles``, of the state
+        ``z_k = (x_k, u_{k-L}, ..., u_{k-1})``: ``x_{k+1} = Phi x_k + Gamma u_{k-L}``, the held torques shift by
+        one, and ``u_k = -[Kp C, Kd C] x_k`` enters last."""
         selection = self.law.selection
         gain = np.hstack([kp[:, None] * selection, kd[:, None] * selection])
-        return self.phi - self.gamma @ gain
+        if not self.latency:
+            return self.phi - self.gamma @ gain
+        n_points, n_x, n_u = self.gamma.shape
+        size = n_x + self.latency * n_u
+        out = np.zeros((n_points, size, size))
+        out[:, :n_x, :n_x] = self.phi
+        out[:, :n_x, n_x:n_x + n_u] = self.gamma
+        for i in range(self.latency - 1):  # u_{k-L+i+1} moves up one slot
+            row, column = n_x + i * n_u, n_x + (i + 1) * n_u
+            out[:, row:row + n_u, column:column + n_u] = np.eye(n_u)
+        out[:, size - n_u:, :n_x] = -gain
+        return out
 
     def radii(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None) -> np.ndarray:
         """The spectral radius at each configuration (P,); the law's own gains by default."""
@@ -286,17 +279,19 @@ class SampledLoop:
             factor *= 1.1
         return np.inf
 
-    def rate_needed(self, rate_hz: float, limit: float = 100.0) -> float | None:
-        """The lowest control rate above ``rate_hz`` [Hz] (up to ``limit`` times it) at which the loop is stable
-        with the current gains, or ``None``."""
+    def rate_needed(self, rate_hz: float, limit: float = 100.0, margin: float | None = None) -> float | None:
+        """The lowest control rate above ``rate_hz`` [Hz] (searched in steps of 1.25, then bisected; up to ``limit``
+        times it) at which the loop is stable with the current gains (with ``margin``: and has at least that gain
+        margin), or ``None``."""
 
-        def is_stable(rate: float) -> bool:
-            return self.at_rate(rate).stable()
+        def is_good(rate: float) -> bool:
+            loop = self.at_rate(rate)
+            return loop.stable() and (margin is None or loop.gain_margin(limit=2.0 * margin) >= margin)
 
         rate = rate_hz
         while rate < limit * rate_hz:
-            if is_stable(1.25 * rate):
-                return _edge(is_stable, rate, 1.25 * rate, iterations=16)
+            if is_good(1.25 * rate):
+                return _edge(is_good, rate, 1.25 * rate, iterations=16)
             rate *= 1.25
         return None
 
@@ -319,12 +314,12 @@ def _edge(is_stable, unstable: float, stable: float, iterations: int = 30) -> fl
 
 
 def sampled_loop(law: FeedbackLaw, robot: Robot, configurations: np.ndarray, dt: float,
-                 labels: tuple[str, ...]) -> SampledLoop:
+                 labels: tuple[str, ...], latency: int = 0) -> SampledLoop:
     """The coupled sampled loop linearized at ``configurations`` (P, nv): ``M`` and ``G = dg/dq`` from the
-    robot's RNEA derivatives at rest."""
+    robot's RNEA derivatives at rest; ``latency`` L [control steps]."""
     zero = np.zeros_like(configurations)
     stiffness, _, mass = robot.inverse_dynamics_derivatives(configurations, zero, zero)
-    return SampledLoop(mass, stiffness, law, dt, labels)
+    return SampledLoop(mass, stiffness, law, dt, labels, latency)
 
 
 # ---------------------------------------------------------------------------------------------------------- the check
@@ -338,6 +333,7 @@ class GainReport:
     coupled: the sampled loop of all roles at the checked configurations.
     radius: its spectral radius, the largest over the configurations [1]; ``where``: that configuration's label.
     gain_margin: the factor all gains may grow by before it is unstable (module docstring) [1].
+    latency: the latency L [control steps] the loop was analysed with (``plant.latency_steps``).
     """
 
     loops: list[LoopEstimate]
@@ -345,6 +341,7 @@ class GainReport:
     radius: float
     where: str
     gain_margin: float
+    latency: int = 0
 
 
 def _involved(mode: UnstableMode, share: float = 0.3) -> list[int]:
@@ -381,47 +378,69 @@ def check_gains(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primit
     labels, configurations = operating_configurations(law, primitive, theta, g, robot.nv)
     loops = estimate_loops(law, robot.mass_matrix(configurations[0]), dt)
     _check_directions(config, loops)
-    coupled = sampled_loop(law, robot, configurations, dt, labels)
+    latency = config.plant.latency_steps
+    coupled = sampled_loop(law, robot, configurations, dt, labels, latency)
     radii = coupled.radii()
     worst = _worst(radii)
     if radii[worst] >= 1.0:
         raise _unstable(config, coupled, loops)
     margin = coupled.gain_margin()
     report = GainReport(loops=loops, coupled=coupled, radius=float(radii[worst]), where=labels[worst],
-                        gain_margin=margin)
+                        gain_margin=margin, latency=latency)
     if margin < MARGIN_WARNING:
         edge = coupled.mode(margin * law.kp, margin * law.kd)
         drivers = _drivers(edge) or _involved(edge)
-        log.warning("%s: the sampled loop of the PD gains at control.rate_hz = %g has a gain margin of only %.3g "
+        log.warning("%s: the sampled loop of the PD gains at control.rate_hz = %g%s has a gain margin of only %.3g "
                     "(warned below %g): every kp and kd %.3g times larger makes it unstable at %s, in %s. The motion "
                     "may differ from the one checked; consider lowering joints.%s.kd (the kd that drives that mode "
-                    "most) or raising control.rate_hz", config.source, rate, margin, MARGIN_WARNING, margin,
+                    "most) or raising control.rate_hz", config.source, rate, _latency_text(latency), margin,
+                    MARGIN_WARNING, margin,
                     labels[edge.point], _describe(law, edge), law.names[drivers[0]])
     return report
 
 
+def _latency_text(latency: int) -> str:
+    """How a message says which latency the loop was analysed with."""
+    if not latency:
+        return ""
+    return f" with a latency of {latency} control step{'s' if latency > 1 else ''} (plant.latency_steps)"
+
+
 def _check_directions(config: ExperimentConfig, loops: list[LoopEstimate]) -> None:
     """A role whose feedback cannot move its coordinate, or moves it away from the target, is a config error
-    whatever the gains."""
+    whatever the gains (the first of :func:`direction_problems`)."""
+    problems = direction_problems(config, loops)
+    if problems:
+        raise problems[0]
+
+
+def direction_problems(config: ExperimentConfig, loops: list[LoopEstimate]) -> list[ConfigError]:
+    """Every role whose feedback cannot move its coordinate (NaN inertia) or pushes it away from its target
+    (negative inertia)."""
+    problems = []
     for loop in loops:
         key = f"joints.{loop.name}"
         if not np.isfinite(loop.inertia):
-            raise ConfigError(config.source, f"{key}.target",
-                              f"the feedback of '{loop.name}' cannot move its coordinate: the controlled angle does "
-                              "not depend on this joint", "stabilize a frame (link) that this joint moves")
-        if loop.inertia < 0:
-            raise ConfigError(config.source, f"{key}.target",
-                              f"the feedback of '{loop.name}' pushes its coordinate away from the target: turning "
-                              "the joint positive makes the controlled angle smaller (about the given axis)",
-                              "reverse target.axis and negate target.angle (the world angle measured about the "
-                              "opposite axis)")
+            problems.append(ConfigError(config.source, f"{key}.target",
+                                        f"the feedback of '{loop.name}' cannot move its coordinate: the controlled "
+                                        "angle does not depend on this joint",
+                                        "stabilize a frame (link) that this joint moves"))
+        elif loop.inertia < 0:
+            problems.append(ConfigError(config.source, f"{key}.target",
+                                        f"the feedback of '{loop.name}' pushes its coordinate away from the target: "
+                                        "turning the joint positive makes the controlled angle smaller (about the "
+                                        "given axis)",
+                                        "reverse target.axis and negate target.angle (the world angle measured "
+                                        "about the opposite axis)"))
+    return problems
 
 
 def _unstable(config: ExperimentConfig, coupled: SampledLoop, loops: list[LoopEstimate]) -> ConfigError:
     """The refusal of an unstable sampled loop: where, which roles, and the nearest stable gain or rate."""
     law, rate = coupled.law, config.control.rate_hz
     mode = coupled.mode()
-    where = (f"the sampled closed loop of the PD roles is unstable at control.rate_hz = {rate:g}: spectral radius "
+    where = (f"the sampled closed loop of the PD roles is unstable at control.rate_hz = {rate:g}"
+             f"{_latency_text(coupled.latency)}: spectral radius "
              f"{mode.radius:.4g} >= 1 at {coupled.labels[mode.point]}, in {_describe(law, mode)}")
     fixes, key, problem = [], None, None
     candidates = list(dict.fromkeys(_drivers(mode) + _involved(mode)))
@@ -443,14 +462,16 @@ def _unstable(config: ExperimentConfig, coupled: SampledLoop, loops: list[LoopEs
             problem += f"; with the other gains fixed it is stable for {low:.3g} < {gain} < {high:.4g}"
             if gain == "kd":
                 low_1, high_1 = stable_kd_range(float(law.kp[j]), loops[j].inertia, coupled.dt)
-                problem += (f" (the single-joint estimate at the nominal configuration: {low_1:.3g} < kd < "
-                            f"{high_1:.4g})")
+                problem += (f" (the single-joint estimate at the nominal configuration"
+                            f"{', without latency' if coupled.latency else ''}: {low_1:.3g} < kd < {high_1:.4g})")
             break
         if key is not None:
             break
     needed = coupled.rate_needed(rate)
     if needed is not None:
-        fixes.append(f"raise control.rate_hz above {needed:.4g}")
+        comfortable = coupled.rate_needed(needed, margin=MARGIN_WARNING)
+        fixes.append(f"raise control.rate_hz above {needed:.4g}" + (
+            f" ({comfortable:.4g} or more for a gain margin of {MARGIN_WARNING:g})" if comfortable is not None else ""))
     if key is None:
         key = f"joints.{law.names[candidates[0]]}"
         problem = f"{where}; no single gain of these joints makes it stable"

@@ -22,6 +22,7 @@ Keys (all required unless a default is given)::
       contact:
         solver: kkt            # kkt | proximal (fel.walker.contact.SOLVERS)
         impact: plastic        # plastic (rigid impulse at the landing foot) | relabel (the paper's coordinate swap)
+        friction: 0.8          # optional: Coulomb mu; a step needing f_n <= 0 or |f_t| > mu f_n ends the walk
       actuators:               # name: its row of T, u_act = T u with u = u_ff + u_fb the torques on the absolute
         stance_ankle: [1, 1, 1]   # angles (stance, swing, torso); names from ACTUATORS
         stance_hip: [0, -1, -1]
@@ -32,16 +33,23 @@ Keys (all required unless a default is given)::
         q: [1e4, 1e4, 1e3, 10, 10, 10]   # LQR state weights on (th, th_dot) (stance, swing, torso)
         r: 0.01                # LQR input weight (R = r I on the two hip torques)
       push: {time: 30.0, force: 100.0, duration: 0.1}   # optional: a horizontal push on the hip [s], [N], [s]
+      ground: {slope: 0.0}     # optional: the ground's slope [rad], positive uphill (the plant's gravity turns)
+      changes: [{time: 30.0, slope: 0.05}]   # optional: the slope changes under the walker at these times [s]
+      torso_acceleration: zero_dynamics   # lqr only: the feedforward's torso acceleration from 1^T f = 0 (default:
+                                          # primitive, the torso primitive's own)
 
 The learning rule's update (``online`` or ``per_cycle``) is the core's ``learning.update``.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+log = logging.getLogger(__name__)
 
 ANGLES = ("stance", "swing", "torso")  # the absolute angles (and joints entries) of a walker, in this order
 LEGS = ("left", "right")
@@ -67,6 +75,7 @@ class FallConfig:
 
 
 STABILIZERS = ("pd", "lqr")
+TORSO_ACCELERATIONS = ("primitive", "zero_dynamics")  # the hip-only feedforward's torso acceleration
 
 
 @dataclass(frozen=True)
@@ -76,6 +85,12 @@ class StabilizerConfig:
     r: float = 1e-2  # LQR input weight on each hip torque
     gradient: str = "quasi_static"  # the learning's model of the feedback: quasi_static (-B_theta T df/dtheta) or
     # closed_loop (through the LQR's linearized closed loop)
+
+
+@dataclass(frozen=True)
+class GroundChange:
+    time: float  # [s] from the start of the run
+    slope: float  # [rad] the ground's new slope from then on (positive uphill, toward +x)
 
 
 @dataclass(frozen=True)
@@ -101,6 +116,10 @@ class WalkerConfig:
     fall: FallConfig
     stabilizer: StabilizerConfig = StabilizerConfig()
     push: PushConfig | None = None
+    friction: float | None = None  # Coulomb coefficient mu of the stance foot; None: not enforced (fel.walker.ground)
+    torso_acceleration: str = "primitive"  # the feedforward's torso acceleration: the primitive's or zero_dynamics
+    slope: float = 0.0  # [rad] the ground's slope at the start, positive uphill (walker.ground.slope)
+    changes: tuple[GroundChange, ...] = ()  # the ground's slope changes during the run (walker.changes)
 
 
 def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
@@ -113,7 +132,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     """
     key = "walker"
     body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "fall",
-                                                  "stabilizer", "push"))
+                                                  "stabilizer", "push", "torso_acceleration", "ground", "changes"))
     for required in ("base", "legs", "first_stance", "contact", "actuators"):
         if required not in body:
             raise reader.error(f"{key}.{required}", "missing required key", _FIXES[required])
@@ -132,9 +151,10 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
     first_stance = reader.choice(body, "first_stance", key, LEGS)
 
-    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact"))
+    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact", "friction"))
     solver = reader.choice(contact, "solver", f"{key}.contact", SOLVERS)
     impact = reader.choice(contact, "impact", f"{key}.contact", IMPACTS)
+    friction = reader.number(contact, "friction", f"{key}.contact", None, positive=True, allow_none=True)
 
     akey = f"{key}.actuators"
     actuators_raw = reader.mapping(body["actuators"], akey, tuple(ACTUATORS))
@@ -156,9 +176,15 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
     )
     return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
-                        first_stance=first_stance, solver=solver, impact=impact, actuators=tuple(actuators_raw),
+                        first_stance=first_stance, solver=solver, impact=impact, friction=friction,
+                        actuators=tuple(actuators_raw),
                         mapping=tuple(rows), fall=fall, stabilizer=_stabilizer(reader, body.get("stabilizer"), key),
-                        push=_push(reader, body.get("push"), key))
+                        push=_push(reader, body.get("push"), key),
+                        torso_acceleration=reader.choice(body, "torso_acceleration", key, TORSO_ACCELERATIONS,
+                                                         "primitive"),
+                        slope=_slope(reader, reader.mapping(body.get("ground"), f"{key}.ground", ("slope",)),
+                                     "slope", f"{key}.ground", 0.0),
+                        changes=_changes(reader, body.get("changes"), key))
 
 
 def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
@@ -181,6 +207,32 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     return StabilizerConfig(kind=kind, q=q, r=r, gradient=gradient)
 
 
+def _slope(reader, body: dict, name: str, key: str, default: Any = ...) -> float:
+    slope = float(reader.number(body, name, key, default))
+    if abs(slope) >= 0.5:
+        raise reader.error(f"{key}.{name}", f"a slope of {slope} rad is beyond what a point-footed walker stands on",
+                           "give |slope| < 0.5 rad, e.g. 0.05")
+    return slope
+
+
+def _changes(reader, raw: Any, key: str) -> tuple[GroundChange, ...]:
+    ckey = f"{key}.changes"
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise reader.error(ckey, f"expected a list of {{time, slope}}, got {raw!r}",
+                           "write e.g. 'changes: [{time: 30, slope: 0.05}]'")
+    changes: list[GroundChange] = []
+    for i, item in enumerate(raw):
+        body = reader.mapping(item, ckey, ("time", "slope"))
+        time = float(reader.number(body, "time", f"{ckey}[{i}]", positive=True))
+        if changes and time <= changes[-1].time:
+            raise reader.error(f"{ckey}[{i}].time", f"times must increase, got {time} after {changes[-1].time}",
+                               "list the changes in time order")
+        changes.append(GroundChange(time=time, slope=_slope(reader, body, "slope", f"{ckey}[{i}]")))
+    return tuple(changes)
+
+
 def _push(reader, raw: Any, key: str) -> PushConfig | None:
     pkey = f"{key}.push"
     body = reader.mapping(raw, pkey, ("time", "force", "duration"))
@@ -199,3 +251,14 @@ _FIXES = {
     "actuators": "declare the actuators and their rows of T, e.g. 'actuators: {stance_hip: [0, -1, -1], "
                  "swing_hip: [0, 1, 0]}'; kinds: " + ", ".join(ACTUATORS),
 }
+
+
+def warn_late_push(config: Any, cycles: int) -> None:
+    """Warn (log) when ``walker.push`` starts at or after the end of a run of ``cycles`` cycles: it never happens."""
+    walker = getattr(config, "walker", None)
+    push = getattr(walker, "push", None)
+    period = config.primitive.period
+    if push is None or period is None or push.time < cycles * period:
+        return
+    log.warning("%s: walker.push at %g s never happens: the run ends at %g s (%d cycles of %g s); push earlier or "
+                "run more cycles", config.source, push.time, cycles * period, cycles, period)

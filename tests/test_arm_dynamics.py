@@ -18,7 +18,7 @@ gives M(q) q'' + c(q, q') + g(q) = tau with
 import numpy as np
 import pytest
 
-from fel.experiment.plant import BatchPlant
+from fel.plant.pinocchio_plant import PinocchioEngine
 from fel.robot import Robot
 from tests.support.closed_forms import GRAVITY, two_link_closed_form
 
@@ -59,10 +59,10 @@ def test_rnea_derivatives_match_finite_differences(root):
 
 def test_batched_dynamics_equal_single_calls(root):
     robot = Robot(root / "robots" / "two_link_arm.urdf")
-    plant = BatchPlant(robot, 5)
+    plant = PinocchioEngine(robot.model, 5)
     rng = np.random.default_rng(3)
     q, v, a = rng.uniform(-2, 2, (3, 5, 7, 2))
-    tau = plant.inverse_dynamics(q, v, a)
+    tau = robot.inverse_dynamics_batch(q, v, a)
     for s, k in [(0, 0), (4, 6), (2, 3)]:
         assert np.allclose(tau[s, k], robot.inverse_dynamics(q[s, k], v[s, k], a[s, k]), atol=1e-12)
     acc = plant.accelerations(q[:, 0].copy(), v[:, 0].copy(), tau[:, 0].copy())
@@ -72,7 +72,7 @@ def test_batched_dynamics_equal_single_calls(root):
 def test_passive_arm_conserves_energy_under_rk4(root):
     """No torque, no damping: total energy drifts by less than 1e-7 of its swing over 5 s at dt = 1 ms."""
     robot = Robot(root / "robots" / "two_link_arm.urdf")
-    plant = BatchPlant(robot, 2)
+    plant = PinocchioEngine(robot.model, 2)
     q = np.array([[0.3, 0.5], [1.2, -0.4]])
     v = np.array([[0.0, 1.0], [2.0, 0.0]])
     energy0 = np.array([robot.energy(q[i], v[i]) for i in range(2)])

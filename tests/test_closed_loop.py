@@ -8,9 +8,9 @@ import pytest
 
 import fel.experiment.base as base
 from fel.build import build_experiment
-from fel.closed_loop import periodic_sensitivity, zero_order_hold
 from fel.config import load_config
-from fel.learner import PerCycleLearner
+from fel.learning.closed_loop import periodic_sensitivity, zero_order_hold
+from fel.learning.learner import PerCycleLearner
 from fel.robot import Robot
 
 
@@ -36,7 +36,7 @@ def test_batched_expm_matches_scipy():
     """Against scipy.linalg.expm on random matrices of small and large norm (rel. 1e-12)."""
     from scipy.linalg import expm
 
-    from fel.closed_loop import batched_expm
+    from fel.learning.closed_loop import batched_expm
 
     rng = np.random.default_rng(5)
     for scale in (0.01, 1.0, 30.0):

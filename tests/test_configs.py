@@ -21,8 +21,8 @@ def test_config_checks(path, capsys):
     assert "ok" in capsys.readouterr().out
 
 
-# Configs that exist to show a failure (none at present: configs/biped_hip_only.yaml walks with its LQR; its PD form,
-# which falls, is run by tests/test_walker.py with walker.stabilizer: pd).
+# Configs that exist to show a failure (none at present: configs/biped_hip_only.yaml walks with its LQR on its floor,
+# mu = 0.8; its PD form, which falls, is run by tests/test_walker.py with walker.stabilizer: pd).
 EXPECTED_TO_FALL: set[str] = set()
 
 
@@ -32,8 +32,8 @@ def test_config_runs_a_few_cycles(path, tmp_path, capsys):
     code = main(["run", str(path), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
                  "--no-progress"])
     summary = json.loads((out / "summary.json").read_text())
-    if path.stem in EXPECTED_TO_FALL:  # runs to the end, records the falls, exits with 1
-        assert code == 1 and summary["fell"] == [True, True]
+    if path.stem in EXPECTED_TO_FALL:  # runs to the end, records the falls (or slips), exits with 1
+        assert code == 1 and summary["diverged"] == [True, True]
         return
     assert code == 0, capsys.readouterr().err
     assert summary["diverged"] == [False, False]

@@ -52,7 +52,8 @@ def loop_of(law, mass, stiffness=None, dt=0.01) -> SampledLoop:
 
 @pytest.fixture
 def no_check(monkeypatch):
-    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains", lambda *args: SimpleNamespace(loops=[]))
+    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains_periodic",
+                        lambda *args: (SimpleNamespace(loops=[]), None))
 
 
 # ---------------------------------------------------------------------------------------------------- closed forms
@@ -193,14 +194,18 @@ def test_gravity_too_strong_for_kp_falls(no_check):
 
 def test_three_link_arm_refuses_the_light_end_links_kd(capsys):
     """configs/three_link_arm.yaml with the elbow's kd at the arm's 10: the end link alone allows kd < 3.17 at the
-    nominal configuration, but where the elbow straightens the coupled loop is unstable for kd > 1.81. kd = 2 is
-    refused, naming the wrist, the bound and the rate; kd = 1 passes."""
+    nominal configuration, but where the elbow straightens the frozen coupled loop is unstable for kd > 1.81. The
+    periodic test decides (tests/test_periodic_check.py): kd = 2 crosses that window and runs (passed, with the frozen
+    numbers kept); kd = 2.5 grows a deviation 2.7e6 times there and is refused, naming the wrist, the frozen bound,
+    the rate and the periodic test; kd = 1 passes."""
     sets = ["--set", "joints.elbow.kd=10"]
-    assert main(["check", str(THREE_LINK), *sets, "--set", "joints.wrist.kd=2"]) == 2
+    assert main(["check", str(THREE_LINK), *sets, "--set", "joints.wrist.kd=2"]) == 0
+    assert main(["check", str(THREE_LINK), *sets, "--set", "joints.wrist.kd=2.5"]) == 2
     err = capsys.readouterr().err
-    assert "joints.wrist.kd: kd = 2 is too high" in err and "'wrist' (1.00)" in err
-    assert "lower joints.wrist.kd below 1.81" in err and "raise control.rate_hz above 10" in err
+    assert "joints.wrist.kd: kd = 2.5 is too high" in err and "'wrist' (1.00)" in err
+    assert "lower joints.wrist.kd below 1.81" in err and "raise control.rate_hz above 1" in err
     assert "0.1 < kd < 3.167" in err  # the single-joint estimate it overrules
+    assert "a deviation grows at most 2.72e+06 times" in err
     assert main(["check", str(THREE_LINK), *sets, "--set", "joints.wrist.kd=1"]) == 0
 
 

@@ -11,6 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
@@ -118,7 +119,7 @@ def _mapping_calls(module) -> list[tuple[Path, int, int]]:
 
 
 def _extra_configs(tmp_path: Path) -> list[Path]:
-    """Configs for the parsers no shipped config reaches: a demonstration read from a CSV file."""
+    """Configs for the parsers no shipped config reaches: a demonstration read from a CSV file, a plant section."""
     csv = tmp_path / "demo.csv"
     csv.write_text("t,shoulder\n" + "".join(f"{k / 10},{1.5 + 0.1 * (k % 5)}\n" for k in range(20)))
     urdf = (ROOT / "robots" / "two_link_arm.urdf").as_posix()
@@ -135,14 +136,32 @@ joints:
     init: {{random: {{std: 0.3}}}}
     learn: true
 """)
-    return [config]
+    plant = tmp_path / "plant.yaml"  # every key of the plant: section (no shipped config has one)
+    plant.write_text(config.read_text() + """\
+plant:
+  engine: pinocchio
+  mass_scale: {"*": 1.0}
+  payload: {frame: upper_link, mass: 0.1, com: [1, 0, 0]}
+  friction: {"*": {viscous: 0.01, coulomb: 0.0}}
+  friction_smoothing: 0.01
+  latency_steps: 0
+  noise: {q_std: 0.0, v_std: 0.0}
+  changes: [{cycle: 1, payload: null, friction: {elbow: {viscous: 0.02}}, mass_scale: {upper_link: 1.1}}]
+""")
+    walker = tmp_path / "walker_changes.yaml"  # the walker's changes list (no shipped config has one)
+    data = yaml.safe_load((ROOT / "configs" / "biped_hip_only.yaml").read_text())
+    data["robot"]["urdf"] = (ROOT / "robots" / "planar_biped.urdf").as_posix()
+    data["walker"]["changes"] = [{"time": 30.0, "slope": 0.05}]
+    walker.write_text(yaml.safe_dump(data))
+    return [config, plant, walker]
 
 
 def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     """Every dotted key the parsers accept, read off ``Reader.mapping(value, key, allowed)`` while every shipped
-    config (and the extra ones) loads. Joint names become ``<name>``."""
+    config (and the extra ones) loads. Joint names become ``<name>``, ``plant.changes[i]`` ``plant.changes``."""
     import fel.config as config
     import fel.config_reader
+    import fel.plant_config as plant_config
     import fel.walker_config as walker_config
 
     original = fel.config_reader.Reader.mapping
@@ -159,7 +178,7 @@ def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     for path in [*sorted((ROOT / "configs").glob("*.yaml")), *_extra_configs(tmp_path)]:
         config.load_config(path)
 
-    calls = _mapping_calls(config) + _mapping_calls(walker_config)
+    calls = _mapping_calls(config) + _mapping_calls(walker_config) + _mapping_calls(plant_config)
     assert calls, "found no Reader.mapping(...) calls in fel/config.py and fel/walker_config.py"
     unreached = [f"{path.relative_to(ROOT)}:{first}" for path, first, last in calls
                  if not any(p == path and first <= line <= last for p, line in reached)]
@@ -170,6 +189,8 @@ def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     for key, allowed in recorded:
         for name in allowed:
             dotted = f"{key}.{name}" if key else name
+            dotted = re.sub(r"^plant\.changes\[\d+\]", "plant.changes", dotted)
+            dotted = re.sub(r"\.friction\.[^.]+", ".friction.<name>", dotted)
             keys.add(re.sub(r"^joints\.[^.]+", "joints.<name>", dotted))
     return keys
 

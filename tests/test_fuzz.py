@@ -1,8 +1,11 @@
-"""Fuzzing the command line (Hypothesis): generated configs, --set overrides, demonstration CSVs and URDF
-perturbations, run in-process through ``fel.cli.main`` at tiny sizes (1 seed, 2-3 cycles, low control rates).
+"""Fuzzing the command line and the Python API (Hypothesis): generated configs, --set overrides, demonstration CSVs
+and URDF perturbations, walker configs, sweep grids, tampered sweep folders and API arguments, run in-process through
+``fel.cli.main`` (or the ``fel`` functions) at tiny sizes (1 seed, 2-3 cycles, low control rates). Sweeps run on an
+in-process Dask cluster (tests/support/sweeps.py).
 
 The property (docs/errors.md): the exit code is 0, 1 or 2; no traceback is printed; exit 2 writes nothing; exit 0 or
-1 writes one whole run folder; no file of the user's is touched.
+1 writes one whole run folder (or sweep folder); no file of the user's is touched. The API returns or raises a
+``FelError``, nothing else.
 
 Profiles: ``default`` (derandomized, a fixed number of examples, in every pytest run) and ``ci`` (more examples,
 still reproducible); pick one with ``FEL_FUZZ_PROFILE=ci`` (.ci/run does).
@@ -14,14 +17,17 @@ import contextlib
 import io
 import os
 import re
+import shutil
 import tempfile
 from pathlib import Path
 
+import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fel.cli import main
+from tests.support import fuzz_sweeps
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM = yaml.safe_load((ROOT / "configs" / "arm.yaml").read_text())
@@ -262,3 +268,169 @@ def test_urdf_perturbations(urdf):
         work = Path(folder)
         (work / "robot.urdf").write_text(urdf)
         run_cli(work, write_config(work, tiny_arm("robot.urdf")), [])
+
+
+# ---------------------------------------------------------------------------------------------------------- sweeps
+
+@pytest.fixture(scope="module")
+def dask_client():
+    """An in-process Dask cluster for every sweep of this module (``--scheduler local`` would start processes)."""
+    from tests.support.sweeps import in_process_client, use_client
+
+    patch = pytest.MonkeyPatch()
+    with in_process_client() as client:
+        use_client(patch, client)
+        yield client
+    patch.undo()
+
+
+GRID_KEYS = ["joints.elbow.kd", "joints.elbow.kp", "joints.shoulder.kd", "learning.step.rule", "learning.step.eta",
+             "primitive.n_basis", "joints.elbow", "learning.step", "joints..elbow.kd", " joints.elbow.kd", "run.seed",
+             "name", "bogus.key", "", "=", "joints.elbow.kd=3"] + PATHS
+grid_values = st.one_of(st.sampled_from(["4", "5.5", "normalized", "gauss_newton", "6", "{kp: 40, kd: 4}", "null",
+                                         "[1, 2]", "'a,b'", "[", "8,", "pi/4", "1e400", "-3", "2**70"]),
+                        wild.map(lambda v: yaml.safe_dump(v, default_flow_style=True).strip()))
+
+
+@st.composite
+def sweep_grids(draw) -> list[str]:
+    """1-2 --grid options of 1-2 values each (at most 4 points) and 0-1 --set."""
+    argv = []
+    for _ in range(draw(st.integers(1, 2))):
+        values = draw(st.lists(grid_values, min_size=1, max_size=2))
+        argv += ["--grid", draw(st.sampled_from(GRID_KEYS)) + "=" + ",".join(values)]
+    if draw(st.booleans()):
+        argv += ["--set", draw(st.sampled_from(PATHS + GRID_KEYS[:6])) + "=" + draw(grid_values)]
+    return argv
+
+
+@examples(20)
+@given(grid=sweep_grids(), out_kind=st.sampled_from(["fresh", "nested", "user-folder", "user-file", "empty-folder"]),
+       overwrite=st.booleans(), batch=st.sampled_from([None, "1", "0"]))
+def test_generated_sweep_grids(dask_client, grid, out_kind, overwrite, batch):
+    with tempfile.TemporaryDirectory() as folder:
+        work = Path(folder)
+        config = write_config(work, tiny_arm())
+        mine = {"user/notes.txt": b"the user's own file"}
+        (work / "user").mkdir()
+        (work / "user" / "notes.txt").write_bytes(mine["user/notes.txt"])
+        (work / "empty").mkdir()
+        out = {"fresh": work / "out", "nested": work / "a" / "b" / "out", "user-folder": work / "user",
+               "user-file": work / "user" / "notes.txt", "empty-folder": work / "empty"}[out_kind]
+        extra = (["--overwrite"] if overwrite else []) + (["--batch", batch] if batch else [])
+        with fuzz_sweeps.placeholder_figures():
+            code = fuzz_sweeps.check_sweep(work, [str(config), *grid, *extra], out, mine)
+        if out_kind in ("user-folder", "user-file"):
+            assert code == 2
+
+
+@pytest.fixture(scope="module")
+def finished_sweep(dask_client, tmp_path_factory):
+    """A finished sweep of the tiny arm, points kd=3 and kd=4 (copied by each example that tampers with it)."""
+    work = tmp_path_factory.mktemp("finished")
+    config = write_config(work, tiny_arm())
+    out = work / "sweep"
+    with fuzz_sweeps.placeholder_figures():
+        code, err = fuzz_sweeps.run_quiet(["sweep", str(config), "--grid", "joints.elbow.kd=3,4", *fuzz_sweeps.FAST,
+                                           "--out", str(out)])
+    assert code == 0, err
+    return config, out
+
+
+@examples(15)
+@given(kinds=st.lists(st.sampled_from(fuzz_sweeps.TAMPERS), min_size=1, max_size=2, unique=True),
+       fraction=st.floats(0.0, 0.99), command=st.sampled_from(["same", "overwrite", "other-grid", "other-seeds"]))
+def test_tampered_sweep_folders(finished_sweep, kinds, fraction, command):
+    config, finished = finished_sweep
+    with tempfile.TemporaryDirectory() as folder:
+        work = Path(folder)
+        out = work / "sweep"
+        shutil.copytree(finished, out, symlinks=True)
+        mine: dict[str, bytes] = {}
+        for kind in kinds:
+            with contextlib.suppress(FileNotFoundError, FileExistsError, NotADirectoryError):  # two changes collide
+                fuzz_sweeps.tamper(out, work, kind, fraction, mine)
+        grid = {"same": ["--grid", "joints.elbow.kd=3,4"], "overwrite": ["--grid", "joints.elbow.kd=3,4",
+                                                                            "--overwrite"],
+                "other-grid": ["--grid", "joints.elbow.kd=3,2"], "other-seeds": ["--grid", "joints.elbow.kd=3,4",
+                                                                                  "--batch", "3"]}[command]
+        with fuzz_sweeps.placeholder_figures():
+            code = fuzz_sweeps.check_sweep(work, [str(config), *grid], out, fuzz_sweeps.users_files(work, mine))
+        if "live-lock" in kinds or "sweep-is-a-symlink" in kinds:
+            assert code == 2
+
+
+# ---------------------------------------------------------------------------------------------------------- walkers
+
+BIPED = yaml.safe_load((ROOT / "configs" / "biped.yaml").read_text())
+WALKER_PATHS = ["walker.base.x", "walker.legs.left.foot", "walker.legs.right.hip", "walker.first_stance",
+                "walker.contact.solver", "walker.contact.impact", "walker.actuators.stance_ankle",
+                "walker.actuators.swing_hip", "walker.fall.min_hip_height", "walker.fall.max_torso_angle",
+                "walker.push", "walker.push.time", "walker.push.force", "walker.push.duration", "walker.stabilizer",
+                "walker.stabilizer.kind", "walker", "walker.bogus", "joints.torso.role", "joints.stance.kp",
+                "learning.method", "learning.update", "robot.root_joint"]
+walker_plausible = st.sampled_from([("walker.contact.solver", "proximal"), ("walker.contact.impact", "relabel"),
+                                    ("walker.first_stance", "right"), ("walker.push", {"time": 0.5, "force": 50.0,
+                                                                                       "duration": 0.1}),
+                                    ("walker.push", {"time": 9.0, "force": 50.0, "duration": 0.1}),
+                                    ("walker.actuators.stance_ankle", [0, 1, 1]),
+                                    ("walker.fall.min_hip_height", 0.95), ("learning.update", "per_cycle")])
+
+
+@examples(5)
+@given(edits=st.lists(st.one_of(walker_plausible, st.tuples(st.sampled_from(WALKER_PATHS), wild)), max_size=2))
+def test_generated_walker_configs(edits):
+    with tempfile.TemporaryDirectory() as folder:
+        work = Path(folder)
+        data = yaml.safe_load(yaml.safe_dump(BIPED))
+        data["robot"]["urdf"] = str(ROOT / "robots" / "planar_biped.urdf")
+        data["run"] = {"cycles": 2, "seeds": 1}
+        for path, value in edits:
+            apply(data, path, value)
+        run_cli(work, write_config(work, data), [])
+
+
+# ------------------------------------------------------------------------------------------------------------- API
+
+counts = st.one_of(st.sampled_from([None, 0, -1, 1, 2, 2.5, "2", True, [1.5], [], [0, 2 ** 32], 2 ** 40, 10 ** 12,
+                                    -(2 ** 70), float("nan"), b"1", {1: 2}]),
+                   st.lists(st.integers(-2, 3), max_size=2), st.integers(-3, 2))
+
+
+@examples(40)
+@given(function=st.sampled_from(["run", "load_config", "sweep", "write_run_folder"]), seeds=counts,
+       cycles=counts.filter(lambda c: not isinstance(c, list)), config_kind=st.sampled_from(["path", "loaded", "none",
+                                                                                            "dict", "int", "missing"]),
+       overrides=st.one_of(st.sampled_from([None, "run.cycles=4", ["run.cycles=4"], [4], 5, ["x"], ("run.seed=1",)]),
+                           st.lists(override_values.map(lambda v: "run.seed=" + v), max_size=1)))
+def test_the_api_returns_or_raises_a_fel_error(dask_client, function, seeds, cycles, config_kind, overrides):
+    from fel.errors import FelError
+
+    with tempfile.TemporaryDirectory() as folder:
+        work = Path(folder)
+        path = write_config(work, tiny_arm())
+        before = fuzz_sweeps.tree(work)
+        config = {"path": path, "none": None, "dict": tiny_arm(), "int": 3, "missing": work / "nope.yaml"}.get(
+            config_kind)
+        with fuzz_sweeps.placeholder_figures():
+            try:
+                _call_api(function, config_kind, config, path, seeds, cycles, overrides, work)
+            except FelError:
+                assert fuzz_sweeps.tree(work) == before  # refused: nothing written
+
+
+def _call_api(function, config_kind, config, path, seeds, cycles, overrides, work):
+    import fel
+
+    if config_kind == "loaded":
+        config = fel.load_config(path)
+    if function == "load_config":
+        fel.load_config(config, overrides)
+    elif function == "run":
+        fel.run(config, seeds=seeds, cycles=cycles)
+    elif function == "sweep":
+        fel.sweep(config, {"joints.elbow.kd": [3]}, seeds=seeds, cycles=cycles, overrides=overrides, out=work / "s",
+                  viewer_html=False)
+    else:  # a result, or what the arguments hold in its place
+        result = fel.run(fel.load_config(path), seeds=1, cycles=2) if isinstance(seeds, int) else seeds
+        fel.write_run_folder(result, config, work / "run")

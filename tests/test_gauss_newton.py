@@ -8,8 +8,8 @@ import pytest
 
 from fel.config import StepConfig, load_config
 from fel.experiment import FixedBaseExperiment
-from fel.gauss_newton import GaussNewtonLearner
-from fel.learner import CycleOutcome, FeedbackErrorLearner
+from fel.learning.gauss_newton import GaussNewtonLearner
+from fel.learning.learner import CycleOutcome, FeedbackErrorLearner
 
 
 @dataclass
@@ -141,7 +141,7 @@ def test_target_residual_jacobian_matches_finite_differences(root):
 
 def _online_costs(rule, jac, e0, cycles):
     """The cost 1/2 sum_k |e_k|^2 of each cycle of online updates on e_k = e0_k - J_k theta (the quasi-static model)."""
-    from fel.learner import StepSignal
+    from fel.learning.learner import StepSignal
 
     theta = np.zeros((1, 1, jac.shape[-1]))
     costs = []
@@ -162,8 +162,8 @@ def test_the_online_form_moves_the_weak_directions_too():
     """On the model it assumes (e_k = e0_k - J_k theta, one stiff and one weak direction), 10 cycles of the online
     damped Newton form leave under 2 % of the initial excess cost over the least-squares floor (measured 1.2 %: online
     steps within a cycle bias the fixed point slightly), where the online normalized Eq. 10 leaves over 30 %."""
-    from fel.gauss_newton import OnlineGaussNewtonLearner
-    from fel.learner import OnlineLearner
+    from fel.learning.gauss_newton import OnlineGaussNewtonLearner
+    from fel.learning.learner import OnlineLearner
 
     rng = np.random.default_rng(3)
     jac = rng.standard_normal((30, 1, 2, 1, 4)) * np.array([10.0, 0.1, 1.0, 0.01])

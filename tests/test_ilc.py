@@ -1,4 +1,4 @@
-"""The ILC baseline (fel/ilc.py, ``learning.method: ilc``): the lifted map and the update law against hand-computed
+"""The ILC baseline (fel/learning/ilc.py, ``method: ilc``): the lifted map and the update law against hand-computed
 cases, the plant's linearization against finite differences, convergence on the arm with theta left alone, the config
 keys, and the run folder."""
 
@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from fel.cli import main
-from fel.closed_loop import zero_order_hold
 from fel.config import IlcConfig, load_config
 from fel.errors import ConfigError
 from fel.experiment import FixedBaseExperiment
-from fel.experiment.plant import BatchPlant
-from fel.ilc import IlcLearner, error_directions, lifted_map, lowpass
-from fel.learner import CycleModel, CycleOutcome
-from fel.learning import build_learner
+from fel.learning.closed_loop import zero_order_hold
+from fel.learning.ilc import IlcLearner, error_directions, lifted_map, lowpass
+from fel.learning.learner import CycleModel, CycleOutcome
+from fel.learning.registry import build_learner
+from fel.plant.pinocchio_plant import PinocchioEngine
 
 
 def scalar_model(a: float, b: float, c: float, n_steps: int, drift: float | None = None) -> CycleModel:
@@ -104,11 +104,12 @@ def test_error_directions_are_the_stabilizing_actuators():
 
 
 def test_plant_linearization_matches_finite_differences_of_a_hold_interval(root):
-    """(A, B) of one zero-order-hold step of the arm (fel.closed_loop.zero_order_hold of the ABA derivatives) against
-    central differences of BatchPlant.step: the Jacobians are frozen at the interval's start, so they agree to
+    """(A, B) of one zero-order-hold step of the arm (fel.learning.closed_loop.zero_order_hold of the ABA derivatives)
+    against
+    central differences of PinocchioEngine.step: the Jacobians are frozen at the interval's start, so they agree to
     O(dt^2) relative (measured below 1 %)."""
     experiment = FixedBaseExperiment(load_config(root / "configs" / "arm.yaml"))
-    plant, dt = BatchPlant(experiment.robot, 1), experiment.dt
+    plant, dt = PinocchioEngine(experiment.robot.model, 1), experiment.dt
     q, v, tau = np.array([[1.3, 0.4]]), np.array([[0.8, -1.1]]), np.array([[20.0, 3.0]])
     plant_a, plant_b = zero_order_hold(*experiment.robot.forward_dynamics_derivatives(q, v, tau), dt)
 

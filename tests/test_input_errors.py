@@ -221,3 +221,16 @@ def test_fel_view_of_a_truncated_summary_warns_and_plays(arm, tmp_path, capsys, 
     summary.write_text(summary.read_text()[:40])
     assert main(["view", str(tmp_path / "run"), "--html", str(tmp_path / "v.html")]) == 0
     assert "ignoring unreadable" in caplog.text and (tmp_path / "v.html").is_file()
+
+
+def test_a_config_error_survives_pickling_as_from_a_worker_process():
+    """A ConfigError raised in a worker process reaches the parent whole (it once broke the process pool)."""
+    import pickle
+
+    from fel.errors import ConfigError
+
+    error = ConfigError("arm.yaml", "plant.latency_steps", "too late", "lower it")
+    back = pickle.loads(pickle.dumps(error))
+    assert isinstance(back, ConfigError) and str(back) == str(error)
+    assert (back.source, back.key, back.problem, back.fix) == ("arm.yaml", "plant.latency_steps", "too late",
+                                                               "lower it")

@@ -48,8 +48,9 @@ BREAKS = [
     ("acyclic", "fel/primitive.py", "import fel.demonstration", "No cycles are allowed in fel."),
     ("acyclic", "fel/walker/contact.py", "import fel.walker.experiment", "No cycles are allowed in fel.walker."),
     ("acyclic", "fel/viewer/errors.py", "import fel.viewer.command", "No cycles are allowed in fel.viewer."),
-    ("acyclic", "fel/experiment/plant.py", "import fel.experiment.fixed_base",
+    ("acyclic", "fel/experiment/divergence.py", "import fel.experiment.fixed_base",
      "No cycles are allowed in fel.experiment."),
+    ("acyclic", "fel/plant/engine.py", "import fel.plant.world", "No cycles are allowed in fel.plant."),
 ]
 
 

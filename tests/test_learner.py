@@ -6,7 +6,7 @@ import pytest
 
 from fel.config import StepConfig, load_config
 from fel.experiment import FixedBaseExperiment
-from fel.learner import FeedbackErrorLearner
+from fel.learning.learner import FeedbackErrorLearner
 from tests.support.closed_forms import two_link_closed_form
 
 
@@ -58,7 +58,8 @@ def test_torque_sensitivity_matches_finite_differences_of_rnea(root, gradient):
     numeric = (torques(theta + eps * direction) - torques(theta - eps * direction)) / (2 * eps)
     cycle = primitive.cycle(theta, g, primitive.settle(theta, g))
     q, v, a = experiment._full_configuration(cycle)
-    jac = experiment._torque_sensitivity((q, v, a, cycle), experiment.law.joints[experiment.learn_dofs])
+    joints = experiment.law.joints[experiment.learn_dofs]
+    jac = experiment._torque_sensitivity(experiment.robot, (q, v, a, cycle), joints)
     predicted = np.einsum("nrlb,lb->nr", jac[0], direction[0, experiment.learn_dofs])
     relative = np.abs(predicted - numeric).max() / np.abs(numeric).max()
     if gradient == "full":

@@ -61,7 +61,7 @@ def test_learning_reduces_the_stabilizing_feedback(root):
 def test_wrong_sign_of_the_update_makes_it_worse(root, monkeypatch):
     """The same run with the update's sign flipped must not reduce the feedback: the test above checks learning,
     not merely time passing."""
-    from fel.learner import FeedbackErrorLearner
+    from fel.learning.learner import FeedbackErrorLearner
 
     original = FeedbackErrorLearner.step_size
     monkeypatch.setattr(FeedbackErrorLearner, "step_size", lambda self, *args: -original(self, *args))

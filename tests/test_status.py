@@ -18,7 +18,7 @@ N = 8  # control steps per cycle of the constructed results
 ELBOW = JointRange(dof=1, name="elbow", lower=-1.0, upper=1.0)
 
 
-def result(feedback, diverged=None, q_d=None) -> RunResult:
+def result(feedback, diverged=None, q_d=None, target_error=None, learned=True) -> RunResult:
     """A constructed result: ``feedback`` (S, cycles) [N m]; ``q_d`` (S, N, 2) the forward trajectories of the saved
     last cycle (zeros by default)."""
     feedback = np.asarray(feedback, float)
@@ -32,8 +32,10 @@ def result(feedback, diverged=None, q_d=None) -> RunResult:
                      feedback_per_cycle=np.where(diverged[:, None], np.nan, feedback), diverged=diverged,
                      diverged_cycle=np.where(diverged, 0, -1),
                      divergence_reason=["NaN in the state at step 3" if d else "" for d in diverged],
-                     target_error=np.zeros(seeds), theta_initial=np.zeros((seeds, 2, 4)),
-                     theta_final=np.zeros((seeds, 2, 4)), step_sizes=np.zeros((seeds, cycles)), saved=saved,
+                     target_error=np.zeros(seeds) if target_error is None else np.asarray(target_error, float),
+                     theta_initial=np.zeros((seeds, 2, 4)),
+                     theta_final=np.full((seeds, 2, 4), 0.1 if learned else 0.0),
+                     step_sizes=np.zeros((seeds, cycles)), saved=saved,
                      primitive_names=("shoulder", "elbow"))
 
 
@@ -88,6 +90,27 @@ def test_statuses_take_the_first_that_applies():
     feedback = np.tile(np.concatenate([[1.0], np.full(11, 9.0)]), (3, 1))
     status, _ = seed_status(result(feedback, diverged=[True, False, False], q_d=q_d), (ELBOW,))
     assert status == ["diverged", "drifting", "not learning"]
+
+
+def test_a_plan_off_its_target_is_not_ok():
+    """Learned (feedback 1 -> 0.01), but the last forward trajectory ends 2.71 rad from its target (a turn away):
+    "off target", with the distance; 0.1 rad exactly is still ok, NaN (nothing stabilized) too."""
+    feedback = np.tile(np.geomspace(1.0, 0.01, 30), (3, 1))
+    status, reason = seed_status(result(feedback, target_error=[2.71, 0.1, np.nan]))
+    assert status == ["off target", "ok", "ok"]
+    assert "ends 2.71 rad from its target" in reason[0] and "more than 0.1 rad" in reason[0]
+    summary = summarize(result(feedback, target_error=[2.71, 0.1, np.nan]), 1.0)
+    assert summary["status"] == status and summary["target_error_rad"][0] == pytest.approx(2.71)
+    short = np.tile(np.geomspace(1.0, 0.5, 9), (1, 1))  # 9 cycles: the plan is still on its way, not judged
+    assert seed_status(result(short, target_error=[2.71]))[0] == ["ok"]
+    assert seed_status(result(feedback[:1], target_error=[2.71], learned=False))[0] == ["ok"]  # ILC: no plan learned
+
+
+def test_run_result_reduction_is_the_summarys():
+    feedback = np.array([[2.0] + [1.0] * 14 + [0.5] * 10, [1.0] * 25])
+    run = result(feedback, diverged=[False, True])
+    assert run.reduction[0] == pytest.approx(0.25) and np.isnan(run.reduction[1])
+    assert summarize(run, 1.0)["reduction"] == [pytest.approx(0.25), None]
 
 
 def test_summary_json_has_the_status_of_every_seed():

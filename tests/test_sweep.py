@@ -74,9 +74,11 @@ def test_local_sweep_writes_points_csv_figure_and_resumes(root, tmp_path, capsys
     out = tmp_path / "sweep"
     argv = ["sweep", str(root / "configs" / "arm.yaml"), *GRID, "--seeds", "3", "--cycles", "12", "--out", str(out),
             "--jobs", "2", "--batch", "2", "--no-progress", "--no-viewer-html"]
-    assert main(argv) == 0
-    printed = capsys.readouterr().out
+    assert main(argv) == 1  # the first-order points' plans end off target in 12 cycles: exit 1, said per seed
+    captured = capsys.readouterr()
+    printed = captured.out
     assert "4 points (0 done before, 4 to run)" in printed and "kd=10,rule=gauss_newton" in printed
+    assert "off target at points ['kd=10,rule=normalized', 'kd=8,rule=normalized']" in captured.err
     points = sorted(p.name for p in (out / "points").iterdir())
     assert points == ["kd=10,rule=gauss_newton", "kd=10,rule=normalized", "kd=8,rule=gauss_newton",
                       "kd=8,rule=normalized"]
@@ -94,12 +96,14 @@ def test_local_sweep_writes_points_csv_figure_and_resumes(root, tmp_path, capsys
         assert float(row["first_feedback"]) == plain.feedback_per_cycle[i, 0]
         assert float(row["last10_feedback"]) == plain.feedback_per_cycle[i, -10:].mean()
     assert all(r["cycles_to_5pct"] for r in mine)  # the second-order rule gets there in 12 cycles
+    assert {r["status"] for r in mine} == {"ok"}
+    assert {r["status"] for r in rows if "normalized" in r["point"]} == {"off target"}
 
     assert main(["view", str(out / "points" / "kd=8,rule=normalized"), "--html", str(tmp_path / "v.html")]) == 0
     assert (tmp_path / "v.html").stat().st_size > 100_000  # fel view plays a point's run folder
 
     csv_before = (out / "sweep.csv").read_text()
-    assert main(argv) == 0
+    assert main(argv) == 1  # resumed: nothing runs, and the statuses are still those of the points
     assert "4 points (4 done before, 0 to run)" in capsys.readouterr().out
     assert (out / "sweep.csv").read_text() == csv_before
     assert main([*argv[:-4], "--seeds", "2", "--no-progress"]) == 2  # another sweep in the same folder: refused

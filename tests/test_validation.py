@@ -53,7 +53,8 @@ def arm_urdf(old: str, new: str) -> str:
 
 
 def refused(config: Path, tmp_path: Path, capsys, *overrides: str) -> str:
-    """Run `fel run` and `fel check` on a bad config: both exit 2 with one clean message and write nothing."""
+    """Run `fel run` and `fel check` on a bad config: both exit 2 and write nothing; the run with one clean message,
+    which the check's messages (every problem it finds) include."""
     runs = tmp_path / "runs"
     sets = [arg for item in overrides for arg in ("--set", item)]
     code = main(["run", str(config), "--out", str(runs / "out"), "--seeds", "1", "--cycles", "3", "--jobs", "1",
@@ -64,7 +65,8 @@ def refused(config: Path, tmp_path: Path, capsys, *overrides: str) -> str:
     assert captured.err.startswith("error: ") and "Traceback" not in captured.err
     assert captured.out == ""
     assert main(["check", str(config), *sets]) == 2
-    assert capsys.readouterr().err == captured.err
+    check = capsys.readouterr().err
+    assert captured.err in check and "Traceback" not in check
     return captured.err
 
 
@@ -227,7 +229,8 @@ def test_effective_inertias_of_the_arm_match_the_closed_form():
 def test_the_gain_check_agrees_with_the_simulation(monkeypatch):
     """Simulated without the check, the arm's elbow loop is calm at kd = 15 (accepted) and shakes at kd = 25 (refused,
     bound 21.2): its stabilizing feedback is some 20 times larger from the first cycle on."""
-    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains", lambda *args: SimpleNamespace(loops=[]))
+    monkeypatch.setattr(fel.experiment.fixed_base, "check_gains_periodic",
+                        lambda *args: (SimpleNamespace(loops=[]), None))
     feedback = {}
     for kd in (15, 25):
         result = FixedBaseExperiment(load_config(ARM, [f"joints.elbow.kd={kd}"])).run([0, 1], 2)

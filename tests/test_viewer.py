@@ -277,10 +277,14 @@ def test_example_robot_data_collada_meshes_keep_their_materials(scene_commands):
     draw_robot(vis, robot, "actual", ghost=False)
     draw_robot(vis, robot, "desired", ghost=True)
     objects = [c for c in scene_commands(vis.static_html()) if c["type"] == "set_object"]
-    actual = [c["object"]["object"] for c in objects if "/actual/" in c["path"]]
+    actual = [c["object"] for c in objects if "/actual/" in c["path"]]
     ghost = [c["object"] for c in objects if "/desired/" in c["path"]]
     assert len(actual) == len(ghost) == robot.visual_model.ngeoms > 5
-    assert all(o["type"] == "_meshfile_object" and o["format"] == "dae" for o in actual)  # the file's colours
+    # the file's colours: the COLLADA file itself, or, above LARGE_MESH_BYTES, a compact mesh with per-vertex colours
+    # taken from the file's materials
+    assert all((o["object"]["type"] == "_meshfile_object" and o["object"]["format"] == "dae") or
+               ("color" in o["geometries"][0]["data"]["attributes"] and o["materials"][0]["vertexColors"])
+               for o in actual)
     assert all(g["materials"][0]["transparent"] for g in ghost)
 
 

@@ -205,7 +205,9 @@ def test_hip_only_runs_to_the_end_and_records_falls(root, tmp_path):
     out = tmp_path / "hips"
     code = main(["run", str(root / HIP_ONLY), "--seeds", "2", "--cycles", "3", "--out", str(out), "--jobs", "1",
                  "--no-progress", "--set", "walker.stabilizer={kind: pd}", "--set", "joints.torso.target.angle=pi/6",
-                 "--set", "joints.torso.init={random: {std: 0.1, baseline: pi/6}}"])
+                 "--set", "joints.torso.init={random: {std: 0.1, baseline: pi/6}}",
+                 "--set", "walker.torso_acceleration=primitive",
+                 "--set", "walker.contact.friction=null"])  # on the bilateral pin (with mu = 0.8 it slips at 0.5 s)
     assert code == 1  # finished, with seeds that fell (recorded)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["fell"] == [True, True]
@@ -262,7 +264,8 @@ def test_same_seed_same_walk_whatever_the_batch(root):
 
 
 def test_per_cycle_update_changes_theta_once_per_cycle(root):
-    config = load_config(root / BIPED, ["learning.update=per_cycle", "learning.step.rule=normalized"])
+    config = load_config(root / BIPED, ["learning.update=per_cycle", "learning.step.rule=normalized",
+                                          "walker.contact.friction=null"])
     experiment = WalkerExperiment(config)
     result = experiment.run([0], 3)
     assert result.step_sizes[0, 0] == 0 and result.step_sizes[0, 1] > 0
@@ -345,16 +348,32 @@ def test_each_control_step_reports_the_stance_foot_to_a_live_viewer(root):
 
 @pytest.mark.slow
 def test_hip_only_acceptance_20_seeds(root):
-    """configs/biped_hip_only.yaml (two hips, point foot, the LQR about the zero-dynamics orbit, closed-loop learning
-    Jacobian), 20 seeds x 60 s: none falls, the normal force stays positive after the first 3 cycles, the last 10
-    cycles' summed feedback is at most 25 % of the first 2 cycles', the torso primitive ends within 0.03 rad of the
-    orbit (measured: docs/biped.md, the hip-only walker; about 50-80 s on 2 cores)."""
+    """configs/biped_hip_only.yaml as shipped (two hips, point foot on a floor with mu = 0.8, the LQR about the
+    zero-dynamics orbit, the feedforward's torso acceleration from the zero dynamics), 20 seeds x 60 s: none falls,
+    slips or lifts off; the normal force stays above 600 N and the friction ratio below 0.2 in every control step of
+    every cycle, the first three included; last 10 / first 2 cycles' feedback <= 5 % for every seed; the torso
+    primitive ends within 0.01 rad of the orbit (measured: 635.1 N, 0.124, worst 2.2 %, 0.0059 rad; docs/biped.md)."""
     from fel.runner import run_seeds
 
     config = load_config(root / HIP_ONLY)
+    assert config.walker.friction == 0.8
     result = run_seeds(config, list(range(20)), 60, jobs=2)
     summary = result.extras.summary_per_seed
     assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
-    assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
-    assert max(summary["last10_over_first2"]) <= 0.25
-    assert np.all(result.target_error <= 0.03), result.target_error.max()
+    assert summary["contact_failure"] == [None] * 20
+    assert min(summary["min_normal_force_N"]) > 600.0 and max(summary["max_friction_ratio"]) < 0.2
+    assert max(summary["last10_over_first2"]) <= 0.05
+    assert np.all(result.target_error <= 0.01), result.target_error.max()
+
+
+@pytest.mark.slow
+def test_hip_only_with_the_primitives_torso_acceleration_slips_at_mu_08(root):
+    """The truth of the hip-only walker before its feedforward took the zero dynamics' torso acceleration
+    (walker.torso_acceleration: primitive): on mu = 0.8 every one of 20 seeds slips or lifts off in its first cycle
+    (measured: 13 slipped, 7 lifted off; 13 at t = 0, the others at the first switch)."""
+    from fel.runner import run_seeds
+
+    config = load_config(root / HIP_ONLY, ["walker.torso_acceleration=primitive"])
+    summary = run_seeds(config, list(range(20)), 60, jobs=2).extras.summary_per_seed
+    assert all(kind in ("slipped", "lifted off") for kind in summary["contact_failure"])
+    assert not any(summary["fell"]) and all(c == 0 for c in summary["contact_failure_cycle"])

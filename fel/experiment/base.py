@@ -6,7 +6,8 @@ One run simulates a batch of seeds for ``cycles`` periods of the primitive; each
               -> divergence -> saving
 
 :meth:`ExperimentBase.run` owns that order, the weights ``theta`` (S, n_dof, n_basis), the learner
-(:mod:`fel.learner`), the per-cycle feedback, the saved cycles and the result. A kind supplies only what differs,
+(:mod:`fel.learning.learner`), the per-cycle feedback, the saved cycles and the result. A kind supplies only what
+differs,
 through the hooks ``_start`` (its plant and logs), ``_begin_cycle`` (the cycle's desired trajectory and ``u_ff``),
 ``_control_step`` (feedback, actuation, plant, stops), ``_end_cycle`` (the cycle's learning error and statistics),
 ``_save_cycle``, ``_target_error`` and ``_extras``.
@@ -29,8 +30,9 @@ from fel.demonstration import resolve_period, sample_demonstration
 from fel.errors import ConfigError
 from fel.experiment.result import SAVED_ARRAYS, Extras, RunResult, SavedCycle
 from fel.imitation import fit_fourier, imitate
-from fel.learner import CycleOutcome, Learner, StepSignal
-from fel.learning import build_learner
+from fel.learning.learner import CycleOutcome, Learner, StepSignal
+from fel.learning.registry import build_learner
+from fel.plant.world import check_changes
 from fel.primitive import PrimitiveParameters, RhythmicPrimitive
 from fel.robot import Robot
 from fel.validation import GainReport, LoopEstimate
@@ -79,7 +81,12 @@ def _fill_unsimulated(saved: dict[int, SavedCycle], save: set[int], template: Sa
 
 
 def check_save_cycles(config: ExperimentConfig, cycles: int) -> None:
-    """``run.save_cycles`` must name cycles that a run of ``cycles`` cycles has."""
+    """``run.save_cycles`` and ``plant.changes`` must name cycles that a run of ``cycles`` cycles has; a walker's push
+    after the run's end is warned about (it would never happen)."""
+    from fel.walker_config import warn_late_push
+
+    check_changes(config, cycles)
+    warn_late_push(config, cycles)
     beyond = [int(c) for c in config.run.save_cycles if c not in ("first", "last") and int(c) >= cycles]
     if beyond:
         raise ConfigError(config.source, "run.save_cycles", f"cycle indices {beyond} are past the last cycle "
@@ -187,6 +194,7 @@ class ExperimentBase(abc.ABC):
             learner.finish_cycle(theta, outcome, status.active)
             if before is not None:
                 self._shift_primitive(rollout, theta - before)
+            self._learn_model(rollout, cycle)
             if cycle in save:
                 saved[cycle] = self._save_cycle(rollout, cycle)
             if cycle == cycles - 1:
@@ -224,6 +232,10 @@ class ExperimentBase(abc.ABC):
         """For Figs. 3 and 6: a learning DoF's forward trajectory and system output over a saved cycle [rad] (N,),
         and its name."""
 
+    def forward_trajectories(self, saved: SavedCycle, seed_index: int) -> list[tuple[np.ndarray, np.ndarray, str]]:
+        """:meth:`forward_trajectory` of every learning DoF (Fig. 3 has a row for each); one unless overridden."""
+        return [self.forward_trajectory(saved, seed_index)]
+
     @abc.abstractmethod
     def _start(self, theta: np.ndarray, g: np.ndarray, status: SeedStatus, learner: Learner, cycles: int) -> Any:
         """The kind's rollout state for a batch (plant, primitive state, logs); ``learner.online`` says whether
@@ -254,6 +266,11 @@ class ExperimentBase(abc.ABC):
         """Move the primitive's state at the cycle boundary onto the limit cycle of the changed weights
         (``change`` (S, n_dof, n_basis)), for learners with ``shifts_primitive``."""
         raise NotImplementedError(f"{type(self).__name__} cannot shift its primitive's state")
+
+    def _learn_model(self, rollout: Any, cycle: int) -> None:
+        """Update the controller's model from the cycle just closed (``learning.model.learn``); by default the model
+        does not learn."""
+        return None
 
     def _extras(self, rollout: Any, feedback: np.ndarray, status: SeedStatus, cycles: int) -> Extras:
         """The kind's own results, after the last cycle."""

@@ -6,28 +6,39 @@ Data flow of one cycle (period T, N control steps of dt), for all seeds at once:
    (per-cycle learning: the whole cycle at once; online: one step at a time with the weights of that moment);
 2. ``u_ff = f(q_d, qd_d, qdd_d)`` by RNEA (:mod:`fel.feedforward`);
 3. N control steps: ``u_fb`` from the measured state (:mod:`fel.feedback`), torque ``u_ff + B u_fb`` held over
-   ``dt``, plant by RK4/ABA (:mod:`fel.experiment.plant`);
-4. the learning error ``e = B (mask * u_fb)`` of the cycle goes to the learner (:mod:`fel.learner`); seeds whose
+   ``dt``, by the world (:mod:`fel.plant`: the model's own engine, or a plant that is not the model); the
+   controller sees only the world's measured ``q, v``;
+4. the learning error ``e = B (mask * u_fb)`` of the cycle goes to the learner (:mod:`fel.learning.learner`); seeds
+   whose
    cycle left the meaningful region are stopped (:mod:`fel.experiment.divergence`) and parked at their start state.
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
 
-from fel.closed_loop import ClosedLoopModel, closed_loop_model, zero_order_hold
 from fel.config import ExperimentConfig
+from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.divergence import DivergenceCheck
-from fel.experiment.plant import BatchPlant
-from fel.experiment.result import SavedCycle
+from fel.experiment.result import Extras, SavedCycle
 from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
 from fel.feedforward import midpoint, primitive_step, torque_sensitivity
-from fel.learner import CycleModel, CycleOutcome, Learner, StepSignal
+from fel.learning.closed_loop import ClosedLoopModel, closed_loop_model, zero_order_hold
+from fel.learning.learner import CycleModel, CycleOutcome, Learner, StepSignal
+from fel.learning.model import ModelLearner, learned_bodies
+from fel.periodic_check import check_gains_periodic
+from fel.plant.world import World, build_world, check_changes, check_plant
 from fel.primitive import PrimitiveState, Trajectory
-from fel.validation import check_gains, check_roles
+from fel.robot import Robot
+from fel.role_check import check_roles
+from fel.seed_models import SeedModels
+from fel.validation import check_gains
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -49,9 +60,10 @@ class FixedBaseRollout:
 
     status: SeedStatus
     learner: Learner
-    plant: BatchPlant
+    world: World
+    dynamics: Robot | SeedModels  # the controller's model: the shared robot, or one per seed when the model learns
     state: PrimitiveState  # the primitive at the next step (per cycle: at the cycle's start)
-    q: np.ndarray | None = None  # (S, nv) plant state
+    q: np.ndarray | None = None  # (S, nv) the measured state after the last step
     v: np.ndarray | None = None
     q0: np.ndarray | None = None  # where a diverged seed is parked
     v0: np.ndarray | None = None
@@ -61,6 +73,8 @@ class FixedBaseRollout:
     desired: DesiredCycle | None = None
     trajectory: Trajectory | None = None
     error: np.ndarray | None = None  # (S, N, nv) the closed cycle's learning error
+    model_learner: ModelLearner | None = None  # learning.model.learn
+    planned: tuple[Trajectory, DesiredCycle] | None = None  # the next cycle's, computed ahead (fel.Controller)
 
 
 class FixedBaseExperiment(ExperimentBase):
@@ -68,9 +82,12 @@ class FixedBaseExperiment(ExperimentBase):
 
     Args:
         config: The validated experiment (no ``walker`` section).
+        check: Refuse unstable gains (the periodic loop over the initial cycle, :mod:`fel.periodic_check`, beside
+            the frozen check) and uncovered joints here (``fel run``); ``False`` leaves that to
+            :func:`fel.check_report.inspect` (``fel check``, which reports every problem at once).
     """
 
-    def __init__(self, config: ExperimentConfig):
+    def __init__(self, config: ExperimentConfig, check: bool = True):
         super().__init__(config)
         self.law: FeedbackLaw = build_feedback_law(config, self.robot)
         self.primitive_names = self.law.names
@@ -79,13 +96,24 @@ class FixedBaseExperiment(ExperimentBase):
         gain_q, gain_v = self.law.gains()
         self._gain_q_t, self._gain_v_t = np.ascontiguousarray(gain_q.T), np.ascontiguousarray(gain_v.T)
         self._actuation_t = np.ascontiguousarray(self.law.actuation.T)
-        check_roles(config, self.robot)
-        self.gain_report = check_gains(config, self.law, self.robot, self.primitive,
-                                       *self.initial_weights(config.run.seed))
-        self.loops = self.gain_report.loops
+        check_plant(config, self.robot)  # every robot the plant will be, built once: bad names and values fail here
+        if check:
+            check_roles(config, self.robot)
+            self.gain_report, _ = check_gains_periodic(config, self.law, self.robot, self.primitive,
+                                                       *self.initial_weights(config.run.seed))
+            self.loops = self.gain_report.loops
 
     def error_projection(self) -> np.ndarray:
         return self.law.error_projection()
+
+    def forward_trajectories(self, saved: SavedCycle, seed_index: int) -> list[tuple[np.ndarray, np.ndarray, str]]:
+        """Every learning joint's forward trajectory and system output over a saved cycle [rad], and its name."""
+        rows = []
+        for dof in self.learn_dofs:
+            joint = self.law.joints[int(dof)]
+            rows.append((saved.q_desired[seed_index, :, joint], saved.q[seed_index, :, joint],
+                         self.law.names[int(dof)]))
+        return rows
 
     def target_stiffness(self) -> np.ndarray:
         return self.law.kp[self.law.stabilizing]
@@ -101,12 +129,25 @@ class FixedBaseExperiment(ExperimentBase):
 
     def _start(self, theta, g, status: SeedStatus, learner: Learner, cycles) -> FixedBaseRollout:
         n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.steps_per_cycle
-        rollout = FixedBaseRollout(status=status, learner=learner, plant=BatchPlant(self.robot, n_seeds),
+        check_changes(self.config, cycles)
+        model = self.config.learning.model
+        seed_models = SeedModels(self.robot, n_seeds) if model.learn else None
+        rollout = FixedBaseRollout(status=status, learner=learner, dynamics=seed_models or self.robot,
+                                   world=self._world(status.seeds, cycles),
                                    state=self.primitive.settle(theta, g))
+        if seed_models is not None:
+            bodies = learned_bodies(model, self.robot, self.config.source)
+            rollout.model_learner = ModelLearner(model, seed_models, bodies, self.dt, cycles)
         rollout.q_log = np.zeros((n_seeds, n_steps, nv))
         rollout.v_log = np.zeros((n_seeds, n_steps, nv))
         rollout.fb_log = np.zeros((n_seeds, n_steps, len(self.law.names)))
         return rollout
+
+    def _world(self, seeds: list[int], cycles: int) -> World:
+        """The world the batch acts on, as ``plant:`` describes it (checked first); :class:`fel.Controller` gives
+        the world of a real robot instead (:mod:`fel.controller_api`). The plant was checked when the experiment was
+        built (:func:`fel.plant.world.check_plant`)."""
+        return build_world(self.config, self.robot, seeds)
 
     def _begin_cycle(self, rollout: FixedBaseRollout, theta, g, cycle) -> None:
         n_seeds, n_steps = len(rollout.status.seeds), self.steps_per_cycle
@@ -117,32 +158,35 @@ class FixedBaseExperiment(ExperimentBase):
                                            u_ff=np.zeros((n_seeds, n_steps, nv)),
                                            base=np.zeros((n_seeds, n_steps, n_roles)))
         else:
-            rollout.trajectory = self.primitive.cycle(theta, g, rollout.state)
-            rollout.desired = self._desired_cycle(rollout.trajectory, rollout.plant)
+            planned, rollout.planned = rollout.planned, None
+            rollout.trajectory, rollout.desired = planned or self._plan_cycle(rollout.state, theta, g, rollout.dynamics)
         offset = rollout.learner.feedforward_offset()
         if offset is not None:
             rollout.desired.u_ff += offset
-        if rollout.q is None:
-            rollout.q, rollout.v = initial_plant_state(self.law, rollout.state.q, rollout.state.qd, self.robot.nv)
-            rollout.q0, rollout.v0 = rollout.q.copy(), rollout.v.copy()
+        if rollout.q0 is None:
+            rollout.q0, rollout.v0 = initial_plant_state(self.law, rollout.state.q, rollout.state.qd, self.robot.nv)
+            rollout.world.reset(rollout.q0, rollout.v0)
+        rollout.world.begin_cycle(cycle, n_steps)
 
     def _control_step(self, rollout: FixedBaseRollout, theta, g, cycle, k) -> StepSignal:
-        desired, q, v = rollout.desired, rollout.q, rollout.v
+        desired, world = rollout.desired, rollout.world
         feed_step = self._online_step(rollout, k, theta, g) if rollout.learner.online else None
+        q, v = world.measure()
         rollout.q_log[:, k] = q
         rollout.v_log[:, k] = v
         u_fb = desired.base[:, k] - q @ self._gain_q_t - v @ self._gain_v_t
         rollout.fb_log[:, k] = u_fb
-        rollout.plant.step(q, v, desired.u_ff[:, k] + u_fb @ self._actuation_t, self.dt, self.config.control.substeps)
+        world.apply(desired.u_ff[:, k] + u_fb @ self._actuation_t)
         if feed_step is None:
             return StepSignal(q=q, q_desired=desired.q_des[:, k])
         learn_joints = self.law.joints[self.learn_dofs]
         return StepSignal(q=q, q_desired=desired.q_des[:, k],
                           error=((u_fb * self.law.error_mask) @ self._actuation_t)[:, None],
-                          jacobian=lambda: self._torque_sensitivity(feed_step, learn_joints))
+                          jacobian=lambda: self._torque_sensitivity(rollout.dynamics, feed_step, learn_joints))
 
     def _end_cycle(self, rollout: FixedBaseRollout, cycle) -> CycleOutcome:
         law, status, desired = self.law, rollout.status, rollout.desired
+        rollout.q, rollout.v = (np.array(x) for x in rollout.world.measure())  # the state the cycle ends in
         masked = rollout.fb_log * law.error_mask
         error = masked @ self._actuation_t
         feedback = np.abs(masked).sum(axis=2).mean(axis=1)
@@ -154,6 +198,7 @@ class FixedBaseExperiment(ExperimentBase):
         feedback[was_stopped] = np.nan
         stopped = ~status.active
         rollout.q[stopped], rollout.v[stopped] = rollout.q0[stopped], rollout.v0[stopped]  # harmless dynamics there
+        rollout.world.park(stopped, rollout.q0, rollout.v0)
         error[stopped] = 0.0
         rollout.error = error
         if not rollout.learner.online:
@@ -163,7 +208,7 @@ class FixedBaseExperiment(ExperimentBase):
         if feed is None:  # online: no whole-cycle trajectory to linearize along
             return CycleOutcome(feedback=feedback, error=error, jacobian=lambda: None)
         return CycleOutcome(feedback=feedback, error=error,
-                            jacobian=lambda: self._torque_sensitivity(feed, learn_joints),
+                            jacobian=lambda: self._torque_sensitivity(rollout.dynamics, feed, learn_joints),
                             closed_loop=lambda: self._closed_loop(rollout, torque, feed, traj, error),
                             target_residual=lambda: self._target_residual(desired.q_des, traj),
                             dq_dtheta=traj.dq_dtheta,
@@ -179,19 +224,20 @@ class FixedBaseExperiment(ExperimentBase):
 
     def _linearize_cycle(self, rollout: FixedBaseRollout, torque: np.ndarray
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """The plant's hold intervals along the cycle just closed (:func:`fel.closed_loop.zero_order_hold` of the ABA
-        derivatives at each step's start state and torque): ``(q, v, Phi, Gam)``, with ``q, v`` (S, N, nv) where it
-        was linearized. Stopped seeds are linearized at their parking state (their models are discarded). Call it
-        before the next cycle overwrites the logs: the learners do, in ``finish_cycle``."""
+        """The model's hold intervals along the cycle just measured (``zero_order_hold``, fel.learning.closed_loop,
+        on the model's ABA derivatives at each step's measured start state and torque): ``(q, v, Phi, Gam)``, with
+        ``q, v`` (S, N, nv) where it was linearized. Stopped seeds are linearized at their parking state (their models
+        are discarded). Call it before the next cycle overwrites the logs: the learners do, in ``finish_cycle``."""
         active = rollout.status.active[:, None, None]
         q = np.where(active, rollout.q_log, rollout.q0[:, None])
         v = np.where(active, rollout.v_log, rollout.v0[:, None])
-        derivatives = self.robot.forward_dynamics_derivatives(q, v, np.where(active, torque, 0.0))
+        derivatives = rollout.dynamics.forward_dynamics_derivatives(q, v, np.where(active, torque, 0.0))
         phi, gam = zero_order_hold(*derivatives, self.dt)
         return q, v, phi, gam
 
     def _cycle_model(self, rollout: FixedBaseRollout, torque: np.ndarray) -> CycleModel:
-        """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.ilc`): the
+        """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.learning.ilc`):
+        the
         plant's hold intervals (:meth:`_linearize_cycle`) closed by ``u_fb = base - K (q, v)``, whose change ``-K dx``
         through the actuators and the error mask is the change of the learning error."""
         law, active = self.law, rollout.status.active[:, None]
@@ -201,6 +247,44 @@ class FixedBaseExperiment(ExperimentBase):
         output = -law.actuation @ (law.error_mask[:, None] * gain)
         drift = np.concatenate([rollout.q - q[:, 0], rollout.v - v[:, 0]], axis=1) * active
         return CycleModel(transition=transition, input=plant_b, output=output, drift=drift)
+
+    def _learn_model(self, rollout: FixedBaseRollout, cycle: int) -> None:
+        """The model learns from the cycle just closed: its measured states and the torques commanded
+        (:mod:`fel.learning.model`)."""
+        if rollout.model_learner is None:
+            return
+        torque = rollout.desired.u_ff + rollout.fb_log @ self._actuation_t
+        rollout.model_learner.observe_cycle(cycle, rollout.q_log, rollout.v_log, rollout.q, rollout.v, torque,
+                                            rollout.status.active)
+
+    def _extras(self, rollout: FixedBaseRollout, feedback: np.ndarray, status: SeedStatus, cycles: int) -> Extras:
+        """With model learning: the identified bodies per seed (summary.json ``model``, ``largest_mass_change_kg``)
+        and every body's mass per cycle (rollouts.npz ``model_mass`` (S, cycles, n_bodies) [kg])."""
+        learner = rollout.model_learner
+        if learner is None:
+            return Extras()
+        bodies = [learner.summary(s) for s in range(len(status.seeds))]
+        largest: list[float | None] = [max((abs(float(b["mass_change"])) for b in seed.values()), default=0.0)
+                                       for seed in bodies]
+        for s in np.flatnonzero(~status.active).tolist():
+            largest[s] = None
+        margins = [self._learned_gain_margin(learner.models.copies[s], status.seeds[s]) if status.active[s]
+                   else None for s in range(len(status.seeds))]
+        return Extras(summary_per_seed={"model": bodies, "largest_mass_change_kg": largest,
+                                        "model_gain_margin": margins},
+                      rollouts_per_seed={"model_mass": learner.history},
+                      rollouts_shared={"model_bodies": np.array(self.robot.body_links)})
+
+    def _learned_gain_margin(self, model: Robot, seed: int) -> float | None:
+        """The coupled sampled-loop check (:func:`fel.validation.check_gains`) redone on a seed's learned model, about
+        the motion the run started from: its gain margin, or None (and a warning) if the learned model says the loop
+        is unstable."""
+        try:
+            return float(check_gains(self.config, self.law, model, self.primitive, *self.initial_weights(seed))
+                         .gain_margin)
+        except ConfigError as exc:
+            log.warning("seed %d: with the learned model the PD loop is unstable: %s", seed, exc)
+            return None
 
     def _save_cycle(self, rollout: FixedBaseRollout, cycle) -> SavedCycle:
         n_steps, desired = self.steps_per_cycle, rollout.desired
@@ -218,12 +302,19 @@ class FixedBaseExperiment(ExperimentBase):
 
     # ---------------------------------------------------------------- the desired trajectory
 
-    def _desired_cycle(self, traj: Trajectory, plant: BatchPlant) -> DesiredCycle:
+    def _plan_cycle(self, state: PrimitiveState, theta, g, dynamics: Robot | SeedModels | None = None
+                    ) -> tuple[Trajectory, DesiredCycle]:
+        """Per-cycle updates: the primitive's cycle from ``state`` with weights ``theta`` and its desired motion,
+        ``u_ff`` from ``dynamics`` (the controller's model; default the experiment's robot)."""
+        trajectory = self.primitive.cycle(theta, g, state)
+        return trajectory, self._desired_cycle(dynamics if dynamics is not None else self.robot, trajectory)
+
+    def _desired_cycle(self, dynamics: Robot | SeedModels, traj: Trajectory) -> DesiredCycle:
         """Per-cycle updates: the whole cycle's desired trajectory, ``u_ff`` and feedback references at once."""
         feed = traj if self.config.control.feedforward == "sample" else midpoint(traj, self.dt)
         q_des, v_des, a_des = self._full_configuration(traj)
         q_ff, v_ff, a_ff = (q_des, v_des, a_des) if feed is traj else self._full_configuration(feed)
-        return DesiredCycle(q_des=q_des, v_des=v_des, u_ff=plant.inverse_dynamics(q_ff, v_ff, a_ff),
+        return DesiredCycle(q_des=q_des, v_des=v_des, u_ff=dynamics.inverse_dynamics_batch(q_ff, v_ff, a_ff),
                             base=self.law.feedback_base(traj.q, traj.qd), feed=(q_ff, v_ff, a_ff, feed))
 
     def _online_step(self, rollout: FixedBaseRollout, k: int, theta, g) -> tuple:
@@ -236,7 +327,7 @@ class FixedBaseExperiment(ExperimentBase):
         feed_point = self._full_configuration(feed) if at_midpoint else sample_point
         desired.q_des[:, k] = sample_point[0][:, 0]
         desired.v_des[:, k] = sample_point[1][:, 0]
-        desired.u_ff[:, k] = rollout.plant.inverse_dynamics(*feed_point)[:, 0]
+        desired.u_ff[:, k] = rollout.dynamics.inverse_dynamics_batch(*feed_point)[:, 0]
         desired.base[:, k] = self.law.feedback_base(state.q[:, None], state.qd[:, None])[:, 0]
         rollout.state = here.end
         return (*feed_point, feed)
@@ -252,10 +343,10 @@ class FixedBaseExperiment(ExperimentBase):
 
     def _closed_loop(self, rollout: FixedBaseRollout, torque: np.ndarray, feed: tuple, traj: Trajectory,
                      error: np.ndarray) -> ClosedLoopModel:
-        """The periodic closed loop along the measured cycle (:mod:`fel.closed_loop`): ``G = de/dtheta``
+        """The periodic closed loop along the measured cycle (:mod:`fel.learning.closed_loop`): ``G = de/dtheta``
         (S, N, nv, n_learn, n_basis) and the cycle's steady-state error."""
         law, nb = self.law, self.params.n_basis
-        jac = self._torque_sensitivity(feed, law.joints[self.learn_dofs])  # (S, N, nv, n_learn, nb)
+        jac = self._torque_sensitivity(rollout.dynamics, feed, law.joints[self.learn_dofs])  # (S, N, nv, n_learn, nb)
         n_seeds, n_steps, nv = jac.shape[:3]
         w = jac.reshape(n_seeds, n_steps, nv, -1)
         q, v, phi, gam = self._linearize_cycle(rollout, torque)
@@ -288,11 +379,11 @@ class FixedBaseExperiment(ExperimentBase):
                 np.broadcast_to(jac.reshape((1, -1) + jac.shape[2:]), (n_seeds,) + (jac.shape[0] * jac.shape[1],)
                                 + jac.shape[2:]))
 
-    def _torque_sensitivity(self, feed: tuple, learn_joints: np.ndarray) -> np.ndarray:
+    def _torque_sensitivity(self, dynamics: Robot | SeedModels, feed: tuple, learn_joints: np.ndarray) -> np.ndarray:
         """``J = df/dtheta`` (S, N, nv, n_learn, n_basis) where ``f`` was evaluated: ``feed = (q, v, a, traj)``."""
         q_des, v_des, a_des, traj = feed
         if self.config.learning.gradient == "mass_matrix":
-            return torque_sensitivity(self.robot.mass_matrices(q_des), traj.dqdd_dtheta, learn_joints)
-        dfdq, dfdv, mass = self.robot.inverse_dynamics_derivatives(q_des, v_des, a_des)
+            return torque_sensitivity(dynamics.mass_matrices(q_des), traj.dqdd_dtheta, learn_joints)
+        dfdq, dfdv, mass = dynamics.inverse_dynamics_derivatives(q_des, v_des, a_des)
         return torque_sensitivity(mass, traj.dqdd_dtheta, learn_joints, dfdq, traj.dq_dtheta, dfdv,
                                   traj.dqd_dtheta)

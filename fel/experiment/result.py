@@ -100,6 +100,15 @@ class RunResult:
     extras: Extras = field(default_factory=Extras)
 
     @property
+    def reduction(self) -> np.ndarray:
+        """Per seed (S,), summary.json's ``reduction``: the mean feedback of the last 10 cycles (all, if fewer) over
+        the first cycle's [1]; NaN for a diverged seed. (``status``: :func:`fel.results.seed_status`.)"""
+        tail = min(10, self.cycles)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            last10 = np.where(self.diverged, np.nan, self.feedback_per_cycle[:, -tail:].mean(axis=1))
+            return last10 / self.feedback_per_cycle[:, 0]
+
+    @property
     def control_steps(self) -> int:
         """Control steps simulated over all seeds (a diverged seed stops counting)."""
         steps_per_cycle = int(round(self.period / self.dt))

@@ -123,6 +123,13 @@ def _check_folder(run_dir: Path) -> None:
     if not run_dir.is_dir():
         raise ViewerError(f"{run_dir} is not a folder: expected {_EXPECTED}")
     missing = [name for name in ("config.yaml", "rollouts.npz") if not (run_dir / name).is_file()]
+    if missing and ((run_dir / ".fel-sweep").is_file() or (run_dir / "sweep.json").is_file()):
+        points = sorted(p.name for p in (run_dir / "points").glob("*") if not p.name.startswith(".")) \
+            if (run_dir / "points").is_dir() else []
+        example = run_dir / "points" / (points[0] if points else "<point>")
+        count = f" ({len(points)} points in {run_dir / 'points'})" if points else ""
+        raise ViewerError(f"{run_dir} is a sweep folder (fel sweep), not a run folder; view one of its points, e.g. "
+                          f"fel view {example}{count}")
     if missing:
         raise ViewerError(f"{run_dir} is not a run folder: {' and '.join(missing)} missing; expected {_EXPECTED}")
 

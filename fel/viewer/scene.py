@@ -7,11 +7,13 @@ translucent green ghost; walkers get a floor at z = 0 with a 0.5 m grid and a re
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pinocchio as pin
@@ -177,6 +179,78 @@ def _with_intrinsic(geometry, matrix: np.ndarray):
 _Z_TO_Y = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0], [0, 0, 0, 1]])  # three.js shapes are along y
 
 
+LARGE_MESH_BYTES = 500_000  # a mesh file above this is sent as a compact indexed buffer, not as its text [bytes]
+MAX_FACES = 20_000  # a larger mesh is decimated by vertex clustering for the viewer
+CLUSTER_CELLS = 256  # the clustering grid: cells along the mesh's longest side
+
+
+class _CompactMesh(mg.TriangularMeshGeometry):
+    """A triangle mesh as float32 positions, normals (and colours) and uint32 indices (binary in the HTML, ~24-36
+    bytes a vertex and 12 a face), instead of a mesh file's text (a COLLADA file takes ~80 bytes a face)."""
+
+    def __init__(self, vertices, faces, normals, colors=None):
+        super().__init__(vertices, faces, colors)
+        self.normals = np.asarray(normals, dtype=np.float32)
+
+    def lower(self, object_data):
+        lowered = super().lower(object_data)
+        lowered["data"]["attributes"]["normal"] = mg.pack_numpy_array(self.normals.T)
+        return lowered
+
+
+@functools.lru_cache(maxsize=64)
+def _compact_mesh(path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The mesh file at ``path`` as one indexed triangle mesh (vertices, faces, vertex normals, vertex colours
+    in [0, 1] from the file's materials), computed once per process (the ghost reuses the solid's); None if
+    trimesh cannot read it."""
+    try:
+        import trimesh
+
+        loaded: Any = trimesh.load(path, force="mesh")
+        colors: np.ndarray = np.asarray(loaded.visual.to_color().vertex_colors, dtype=np.float64)
+        if colors.ndim == 1:  # one colour for the whole mesh
+            colors = np.tile(colors, (len(loaded.vertices), 1))
+        colors = colors[:, :3] / 255.0
+        if colors.shape != np.shape(loaded.vertices):
+            colors = np.full(np.shape(loaded.vertices), 0.7)
+        mesh: Any = trimesh.Trimesh(loaded.vertices, loaded.faces, vertex_colors=colors, process=False)
+        mesh.merge_vertices()
+    except Exception as exc:  # noqa: BLE001 - any reader failure: fall back to sending the file
+        _log.info("could not read %s with trimesh (%s): sending the file as it is", path, exc)
+        return None
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    colors = np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, :3] / 255.0
+    if len(faces) > MAX_FACES:
+        vertices, faces, colors = _cluster(vertices, faces, colors)
+        mesh = trimesh.Trimesh(vertices, faces, process=False)
+    return (np.asarray(vertices, dtype=np.float32), np.asarray(faces, dtype=np.uint32),
+            np.asarray(mesh.vertex_normals, dtype=np.float32), np.asarray(colors, dtype=np.float32))
+
+
+def _cluster(vertices: np.ndarray, faces: np.ndarray, colors: np.ndarray | None = None,
+             cells: int = CLUSTER_CELLS) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Vertex clustering (Rossignac and Borrel): the vertices in each cell of a grid with ``cells`` cells along the
+    longest side become their mean; faces that collapse are dropped. Moves no surface point by more than a cell's
+    diagonal (the longest side / 148 for 256 cells). ``colors`` (V, 3), if given, are averaged the same way."""
+    low = vertices.min(axis=0)
+    size = max(float((vertices.max(axis=0) - low).max()) / cells, 1e-12)
+    keys = np.floor((vertices - low) / size).astype(np.int64)
+    _, inverse = np.unique(keys, axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    merged = np.zeros((int(inverse.max()) + 1, 3))
+    np.add.at(merged, inverse, vertices)
+    counts = np.bincount(inverse)[:, None]
+    merged /= counts
+    mixed = None
+    if colors is not None:
+        mixed = np.zeros_like(merged)
+        np.add.at(mixed, inverse, colors)
+        mixed /= counts
+    mapped = inverse[faces]
+    keep = (mapped[:, 0] != mapped[:, 1]) & (mapped[:, 1] != mapped[:, 2]) & (mapped[:, 0] != mapped[:, 2])
+    return merged, mapped[keep], mixed
+
+
 def _meshcat_object(geometry_object, rgba, keep_file_materials: bool):
     """The meshcat object for one Pinocchio visual, or None (logged) when its shape cannot be drawn."""
     shape = geometry_object.geometry
@@ -200,6 +274,13 @@ def _meshcat_object(geometry_object, rgba, keep_file_materials: bool):
     elif kind == "Capsule":  # drawn as a cylinder as long as the capsule, caps included
         length = 2.0 * float(shape.halfLength) + 2.0 * float(shape.radius)
         geometry = _with_intrinsic(mg.Cylinder(length, float(shape.radius)), _Z_TO_Y)
+    elif suffix in (".stl", ".obj", ".dae") and os.path.getsize(mesh_path) > LARGE_MESH_BYTES and (
+            compact := _compact_mesh(mesh_path)) is not None:
+        vertices, faces, normals, colors = compact
+        if keep_file_materials:  # the file's colours, per vertex
+            geometry = _with_intrinsic(_CompactMesh(vertices, faces, normals, colors), scale)
+            return mg.Mesh(geometry, mg.MeshPhongMaterial(vertexColors=True))
+        geometry = _with_intrinsic(_CompactMesh(vertices, faces, normals), scale)
     elif suffix in (".stl", ".obj", ".dae"):
         if suffix == ".dae" and keep_file_materials:
             try:

@@ -11,6 +11,7 @@ import atexit
 import logging
 import os
 import queue
+import socket
 import subprocess
 import sys
 import threading
@@ -148,6 +149,7 @@ def start_server(port: int | None = None, host: str = "127.0.0.1", timeout_s: fl
     """
     if port is not None and not 0 < int(port) < 65536:
         raise ViewerError(f"port {port} is out of range: use 1-65535 (meshcat's default is 7000)")
+    _check_host(host)
     process = subprocess.Popen(
         [sys.executable, "-u", "-c", _SERVER_CODE, str(int(port or 0)), host],
         stdin=subprocess.DEVNULL,
@@ -161,6 +163,22 @@ def start_server(port: int | None = None, host: str = "127.0.0.1", timeout_s: fl
     server = MeshcatServer(process, urls["zmq_url"], urls["web_url"], lines)
     _log.info("meshcat server %d: %s (zmq %s)", process.pid, server.web_url, server.zmq_url)
     return server
+
+
+def _check_host(host: str) -> None:
+    """``host`` must name an address of this machine that a server can listen on (ViewerError otherwise)."""
+    fix = "use --host 127.0.0.1 (this machine only) or --host 0.0.0.0 (every interface)"
+    try:
+        infos = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+    except (OSError, UnicodeError, ValueError) as exc:
+        raise ViewerError(f"--host {host!r} is not a host name or address ({exc}); {fix}") from None
+    family, _, _, _, address = infos[0]
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.bind((address[0], 0))
+    except OSError as exc:
+        raise ViewerError(f"--host {host!r} ({address[0]}) is not an address of this machine to listen on "
+                          f"({exc.strerror or exc}); {fix}") from None
 
 
 def _wait_for_urls(process: subprocess.Popen, lines: queue.Queue, port: int | None, host: str,

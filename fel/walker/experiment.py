@@ -14,19 +14,18 @@ Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still
    receives the generalized force ``B_q u_act``, which puts ``B_theta T u`` on the angles. With a stance-ankle
    actuator ``B_theta T = I`` (every torque is delivered); with the hips alone it cannot be (docs/biped.md, section 1);
 6. the plant moves by RK4 with the stance foot pinned; the ground force is recorded;
-7. learning (Eq. 10 with the cost of Eq. 5 summed over all three feedbacks): with ``J_k = df/dtheta_torso`` (3, nb)
-   and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` at every control step (``learning.update: online``,
-   ``alpha = eta / lambda_max(sum_k J_k^T J_k)`` of the previous cycle) or summed over the cycle once at its end
-   (``per_cycle``, the core's rule, which makes ``qdd_d`` jump at each cycle boundary), see :mod:`fel.learner`.
+7. learning (Eq. 10, the cost of Eq. 5 over all three feedbacks, :mod:`fel.learning.learner`): with
+   ``J_k = df/dtheta_torso`` and ``e_k = mask * u_fb``, ``theta_torso += alpha J_k^T e_k`` at every control step
+   (``learning.update: online``) or summed over the cycle at its end (``per_cycle``).
 
-A fall (hip below ``walker.fall.min_hip_height``, torso farther than ``max_torso_angle`` from the vertical, or the
-dynamics failing) ends that seed's run; it is recorded (``fell``, ``fell_time_s``, ``fall_reason``), never raised.
+A fall (hip too low, torso too far from the vertical, the dynamics failing) or a contact failure
+(``walker.contact.friction``, :mod:`fel.walker.ground`: ``slipped``, ``lifted off``) ends that seed's run; it is
+recorded (``fell``, ``fall_reason``, ``contact_failure``, their times and forces), never raised.
 """
 
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,13 +35,14 @@ from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.result import Extras, SavedCycle
 from fel.feedforward import primitive_step
-from fel.learner import CycleOutcome, Learner, StepSignal
+from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
 from fel.walker.feedback import PDFeedback, WalkerFeedback
+from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason
 from fel.walker.lqr import HIP_ANGLES, PeriodicLQR
-from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
+from fel.walker.orbit import LegMotion, Orbit, torso_acceleration, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
-from fel.walker.plant import WalkerPlant
+from fel.walker.plant import WalkerPlant, world_model
 from fel.walker.stats import StepStats
 from fel.walker.summary import quiet, walker_summary
 from fel.walker_config import ACTUATORS, ANGLES, WalkerConfig
@@ -71,22 +71,20 @@ class WalkerRollout:
     stance_log: np.ndarray  # (S, N) index of the stance foot into contact_frames
     jac_log: np.ndarray  # (S, N, 3, 1, n_basis) J_k on the angles
     error_log: np.ndarray  # (S, N, 3) e_k on the angles
-    min_normal_cycle: np.ndarray  # (S, cycles) [N]
-    max_friction_cycle: np.ndarray  # (S, cycles)
-    max_actuator: np.ndarray  # (S, n_act) [N m]
-    fell_time: np.ndarray  # (S,) [s], NaN if standing
+    min_normal_cycle: np.ndarray  # (S, cycles) [N]; max_friction_cycle likewise, the ratio |f_t| / f_n
+    max_friction_cycle: np.ndarray
+    max_actuator: np.ndarray  # (S, n_act) [N m]; fell_time (S,) [s], NaN if standing
+    fell_time: np.ndarray
     u_ff: np.ndarray  # (S, 3) the last u_ff of each seed [N m]
     d_ff: np.ndarray  # (3, S, 3) df/dth_ddot, df/dth, df/dth_dot of the torso column
+    failures: ContactFailures  # the seeds whose stance foot slipped or lifted off
     state_sensitivity: np.ndarray | None = None  # (S, 6, n_basis) dx/dtheta through the LQR loop (closed_loop)
     extra_saved: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
 
 
 class WalkerExperiment(ExperimentBase):
-    """A walker config, built: robot, pinned-stance model, plant, primitives, feedback, actuation and learner.
-
-    Args:
-        config: a validated config with a ``walker`` section.
-    """
+    """A walker config (with a ``walker`` section), built: robot, pinned-stance model, plant, primitives, feedback,
+    actuation and learner."""
 
     def __init__(self, config: ExperimentConfig):
         super().__init__(config)
@@ -108,7 +106,12 @@ class WalkerExperiment(ExperimentBase):
         first = walker.first_stance
         self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
         self.pinned = PinnedStance(robot.model, (base[0], base[1], base[2]), hips, self.feet)
-        self.plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
+        # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
+        self.model_plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
+        world = world_model(config, robot)
+        self.plant = self.model_plant if world is robot.model else WalkerPlant(
+            world, PinnedStance(world, (base[0], base[1], base[2]), hips, self.feet), self.feet, walker.solver,
+            walker.impact)
         self.base_z, self.base_pitch = base[1], base[2]
 
         self._check_joints()
@@ -132,6 +135,13 @@ class WalkerExperiment(ExperimentBase):
         self.lqr: PeriodicLQR | None = None
         if walker.stabilizer.kind == "lqr":
             self._build_lqr()
+        elif walker.torso_acceleration != "primitive":
+            raise ConfigError(source, "walker.torso_acceleration", "the zero-dynamics feedforward is the hip-only "
+                                                                   "walker's (its 1^T f = 0 is the hips' constraint)",
+                              "remove the key, or use 'stabilizer: {kind: lqr}'")
+        if walker.torso_acceleration == "zero_dynamics" and config.learning.gradient != "full":
+            raise ConfigError(source, "learning.gradient", "the zero-dynamics feedforward's Jacobian is through the "
+                                                           "torso's angle and rate only", "use 'gradient: full'")
 
     def _build_lqr(self) -> None:
         """The zero-dynamics orbit of the leg primitives' gait and the periodic LQR about it (the hips only)."""
@@ -146,9 +156,9 @@ class WalkerExperiment(ExperimentBase):
         self._orbit_legs = theta[:2].copy()
         start = self.primitive.settle(theta[None], g[None])
         legs = self.primitive.cycle(theta[None], g[None], start).q[0, :, :2]
-        self.orbit = zero_dynamics_orbit(self.pinned, self.plant, LegMotion(legs, self.period),
+        self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, LegMotion(legs, self.period),
                                          self.walker.first_stance, self.primitive.steps)
-        self.lqr = PeriodicLQR(self.pinned, self.plant, self.orbit, np.array(cfg.q), cfg.r,
+        self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
                                self.config.control.substeps)
         self.stabilizer = self.lqr
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
@@ -258,7 +268,7 @@ class WalkerExperiment(ExperimentBase):
             jac_log=np.zeros((n_seeds, n_steps, 3, 1, self.params.n_basis)), error_log=np.zeros((n_seeds, n_steps, 3)),
             min_normal_cycle=np.full((n_seeds, cycles), np.nan), max_friction_cycle=np.full((n_seeds, cycles), np.nan),
             max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
-            u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)),
+            u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)), failures=ContactFailures(n_seeds),
             state_sensitivity=np.zeros((n_seeds, 6, self.params.n_basis)) if self.orbit is not None else None)
 
     def _begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
@@ -269,6 +279,7 @@ class WalkerExperiment(ExperimentBase):
 
     def _control_step(self, rollout: WalkerRollout, theta, g, cycle, k) -> StepSignal:
         pinned, status, logs = self.pinned, rollout.status, rollout.logs
+        self._ground(cycle, k)
         active, q, v = status.active, rollout.q, rollout.v
         stance = self.stance_leg(k)
         if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0):
@@ -312,13 +323,20 @@ class WalkerExperiment(ExperimentBase):
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
         """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""
         full = self.config.learning.gradient == "full"
-        ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order])
+        ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order].copy())
         d_acc, d_pos, d_vel = rollout.d_ff
+        zero_dynamics = self.walker.torso_acceleration == "zero_dynamics"
         for s in np.flatnonzero(rollout.status.active).tolist():
+            if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0
+                ff[2][s, TORSO] = torso_acceleration(self.pinned, ff[0][s], ff[1][s], ff[2][s, :2], stance)
             inv = self.pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, rollout.foot[s], TORSO, full)
             rollout.u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
             if full:
                 d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
+        if zero_dynamics:  # d/dth_t of f(th, th_dot, a(th, th_dot)), 1^T f = 0: P df/dth_t, P = I - d_acc 1^T/1^T d_acc
+            scale = d_acc / d_acc.sum(axis=1, keepdims=True)
+            return ((d_pos - scale * d_pos.sum(axis=1, keepdims=True))[:, :, None] * feed.dq_dtheta[0]
+                    + (d_vel - scale * d_vel.sum(axis=1, keepdims=True))[:, :, None] * feed.dqd_dtheta[0])
         jac = d_acc[:, :, None] * feed.dqdd_dtheta[0]  # (S, 3, n_basis)
         if full:
             jac = jac + d_pos[:, :, None] * feed.dq_dtheta[0] + d_vel[:, :, None] * feed.dqd_dtheta[0]
@@ -350,6 +368,10 @@ class WalkerExperiment(ExperimentBase):
             logs["contact_force"][s, k] = record.force
             logs["normal"][s, k], logs["friction"][s, k] = record.min_normal, record.max_friction
             stats.record_contact(s, record)
+            failure = coulomb_check(record.forces, self.walker.friction)
+            if failure is not None:
+                self._contact_failed(rollout, s, cycle, k, failure)
+                continue
             reason = self._fall_reason(rollout.q[s], rollout.v[s], rollout.foot[s])
             if reason:
                 self._fall(rollout, s, cycle, k, reason)
@@ -382,8 +404,13 @@ class WalkerExperiment(ExperimentBase):
         for s in np.flatnonzero(status.active).tolist():  # close the last step's statistics
             stance = self.stance_leg(self.primitive.steps - 1)
             rollout.stats.close_step(s, self.pinned.foot_position(rollout.q[s], stance))
-        per_seed, shared = walker_summary(self, feedback, ~status.active, rollout, cycles)
-        ordered = sorted(rollout.extra_saved)
+        fell = ~status.active & np.array([kind is None for kind in rollout.failures.kind])
+        per_seed, shared = walker_summary(self, feedback, fell, rollout, cycles)
+        template, save = rollout.extra_saved[max(rollout.extra_saved)], self.cycles_to_save(cycles)
+        for cycle in save - set(rollout.extra_saved):  # never simulated: every seed had stopped
+            rollout.extra_saved[cycle] = {name: np.full_like(x, -1 if x.dtype.kind == "i" else np.nan)
+                                          for name, x in template.items()}
+        ordered = sorted(save)
         arrays = {name: np.stack([rollout.extra_saved[c][name] for c in ordered], axis=1)
                   for name in rollout.extra_saved[ordered[0]]}
         arrays.update(min_normal_force_per_cycle=rollout.min_normal_cycle,
@@ -449,18 +476,24 @@ class WalkerExperiment(ExperimentBase):
 
     def _fall_reason(self, q: np.ndarray, v: np.ndarray, foot: np.ndarray) -> str:
         """Why the walker has fallen ('' if it has not); the hip height is measured above the stance foot."""
-        fall = self.walker.fall
-        if not (np.isfinite(q).all() and np.isfinite(v).all()):
-            return "the state became NaN/inf"
-        height = q[self.base_z] - foot[1]
-        if height < fall.min_hip_height:
-            return (f"hip {height:.3f} m above the stance foot, below walker.fall.min_hip_height = "
-                    f"{fall.min_hip_height} m")
-        if abs(q[self.base_pitch]) > fall.max_torso_angle:
-            return (f"torso at {math.degrees(q[self.base_pitch]):.1f} deg from the vertical, past "
-                    f"walker.fall.max_torso_angle = {math.degrees(fall.max_torso_angle):.1f} deg")
-        return ""
+        return fall_reason(self.walker.fall, q, v, foot, self.base_z, self.base_pitch)
 
     def _fall(self, rollout: WalkerRollout, s: int, cycle: int, k: int, reason: str) -> None:
         rollout.fell_time[s] = (cycle * self.primitive.steps + k + 1) * self.dt
         rollout.status.stop(s, cycle, f"fell at t = {rollout.fell_time[s]:.3f} s: {reason}")
+
+    def _contact_failed(self, rollout: WalkerRollout, s: int, cycle: int, k: int, failure: ContactFailure) -> None:
+        substeps = self.config.control.substeps
+        time = (cycle * self.primitive.steps + k + failure.substep / substeps) * self.dt
+        rollout.failures.record(s, failure, time, cycle)
+        rollout.status.stop(s, cycle, f"{failure.kind} at t = {time:.3f} s: {failure.describe(self.walker.friction)}")
+
+    def _ground(self, cycle: int, k: int) -> None:
+        """The ground's slope for the control step starting at ``(cycle N + k) dt`` (walker.ground, walker.changes):
+        the plant's, never the controller's (it is not told)."""
+        t, slope = (cycle * self.primitive.steps + k) * self.dt, self.walker.slope
+        for change in self.walker.changes:
+            if t >= change.time - 1e-9:
+                slope = change.slope
+        if slope != self.plant.slope:
+            self.plant.set_slope(slope)

@@ -4,7 +4,8 @@ Stance phase. The stance foot is a bilateral point contact (no slip, no lift-off
 dynamics (:class:`fel.walker.contact.PointContact`): ``M a + h = tau + J^T f`` with the foot's acceleration held at
 zero. The
 ground force ``f = (f_t, f_n)`` [N] is computed at every RK4 stage; a real contact needs ``f_n > 0`` and a friction
-coefficient of at least ``|f_t| / f_n``, which are recorded (never enforced, so a violation shows in the results).
+coefficient of at least ``|f_t| / f_n``: every substep's force is returned, and the walker checks it against
+``walker.contact.friction`` (:mod:`fel.walker.ground`: a violation ends the walk; without the key it is recorded only).
 The swing foot meets no ground (with straight legs it grazes it for the whole step; see docs/biped.md, section 4).
 
 Switch. Every half walk cycle the gait clock swaps the legs. The landing foot becomes the pinned foot where it is
@@ -28,20 +29,31 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from fel.config import ExperimentConfig
+from fel.errors import ConfigError
+from fel.plant.world import plant_robot
+from fel.robot import Robot
 from fel.walker.contact import PointContact
 from fel.walker.pinned import PinnedStance
 
-__all__ = ["StepRecord", "SwitchRecord", "WalkerPlant"]
+__all__ = ["StepRecord", "SwitchRecord", "WalkerPlant", "world_model"]
+
+# the plant: keys a walker's world does not support yet, and why
+WALKER_UNSUPPORTED = (("latency_steps", "a latency of the torque"), ("noise", "measurement noise"),
+                      ("friction", "joint friction"), ("changes", "changes during a run"),
+                      ("engine", "an engine other than fel's RK4 with the pinned stance foot"))
 
 
 @dataclass(frozen=True)
 class StepRecord:
     """Contact force over one control step (at the start of each RK4 substep): f (2,) at its start [N], the minimum
-    normal force [N] and the maximum friction ratio ``|f_t| / f_n`` (inf if f_n <= 0)."""
+    normal force [N], the maximum friction ratio ``|f_t| / f_n`` (inf if f_n <= 0) and every substep's f
+    (substeps, 2) [N]."""
 
     force: np.ndarray
     min_normal: float
     max_friction: float
+    forces: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -68,11 +80,21 @@ class WalkerPlant:
     """
 
     def __init__(self, model: pin.Model, pinned: PinnedStance, feet: dict[str, str], solver: str, impact: str):
-        self.model = model
+        self.model = model.copy()  # its own: the ground's slope turns this model's gravity, not the controller's
         self.pinned = pinned
-        self.contacts = {leg: PointContact(model, foot, solver) for leg, foot in feet.items()}
+        self.contacts = {leg: PointContact(self.model, foot, solver) for leg, foot in feet.items()}
         self.impact = impact
         self.base_xz = np.array([pinned.base_x, pinned.base_z])
+        self._gravity = float(np.linalg.norm(model.gravity.linear))
+        self.slope = 0.0
+
+    def set_slope(self, slope: float) -> None:
+        """Stand the walker on ground rising by ``slope`` [rad] toward +x. The plant works in the ground's frame (x
+        along the ground, z along its normal: the contact's (f_t, f_n) and the landing heights stay the ground's),
+        where gravity is ``g (-sin slope, -cos slope)``; the walker's angles are measured from the ground's normal."""
+        self.slope = float(slope)
+        linear = self._gravity * np.array([-math.sin(self.slope), 0.0, -math.cos(self.slope)])
+        self.model.gravity = pin.Motion(linear, np.zeros(3))
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stance: str, dt: float, substeps: int
              ) -> StepRecord:
@@ -80,11 +102,10 @@ class WalkerPlant:
         ``substeps`` RK4 steps with the ``stance`` foot pinned."""
         contact = self.contacts[stance]
         h = dt / substeps
-        min_normal, max_friction, first = math.inf, 0.0, None
+        min_normal, max_friction, forces = math.inf, 0.0, []
         for _ in range(substeps):
             s1 = contact.dynamics(q, v, tau)
-            if first is None:
-                first = s1.force
+            forces.append(s1.force)
             min_normal = min(min_normal, s1.normal)
             max_friction = max(max_friction, s1.friction_ratio)
             a1 = s1.a
@@ -96,7 +117,7 @@ class WalkerPlant:
             a4 = contact.dynamics(q4, v4, tau).a
             q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
             v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        return StepRecord(force=first, min_normal=min_normal, max_friction=max_friction)
+        return StepRecord(force=forces[0], min_normal=min_normal, max_friction=max_friction, forces=np.array(forces))
 
     def switch(self, q: np.ndarray, v: np.ndarray, landing: str) -> SwitchRecord:
         """Make ``landing`` the stance leg: change ``v`` in place by the configured impact."""
@@ -118,3 +139,24 @@ class WalkerPlant:
                             angle_rate_jump=float(np.abs(angle_map @ (v_plus - v)).max()))
         v[:] = v_plus
         return jump
+
+
+def world_model(config: ExperimentConfig, model: Robot) -> pin.Model:
+    """The Pinocchio model the walker's world integrates: ``model``'s own, or the plant's URDF (``plant.urdf``)
+    with ``plant.mass_scale`` and ``plant.payload`` written in (:func:`fel.plant.world.plant_robot`). The stabilizer,
+    orbit, pinned-stance feedforward and learner keep ``model``. What a walker's world does not support yet
+    (latency, noise, friction, changes, another engine) is refused, naming the key."""
+    plant = config.plant
+    given = {"latency_steps": plant.latency_steps > 0, "noise": plant.q_std > 0 or plant.v_std > 0,
+             "friction": bool(plant.initial.friction), "changes": bool(plant.changes),
+             "engine": plant.engine != "pinocchio"}
+    for key, what in WALKER_UNSUPPORTED:
+        if given[key]:
+            raise ConfigError(config.source, f"plant.{key}", f"{what} is not supported for walkers yet (only "
+                                                             "plant.urdf, plant.mass_scale and plant.payload are)",
+                              f"remove plant.{key} from this walker config")
+    initial = plant.initial
+    if plant.urdf is None and not initial.mass_scale and initial.payload is None:
+        return model.model
+    robot, _ = plant_robot(config, initial, model, "plant")
+    return robot.model

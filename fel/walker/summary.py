@@ -86,6 +86,7 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "max_stance_foot_slip_m": [float(x) for x in rollout.stats.max_slip],
         "max_actuator_torque_Nm": [[float(x) for x in row] for row in rollout.max_actuator],
         **{f"step_{name}": [[float(x) for x in row] for row in values] for name, values in steps.items()},
+        **rollout.failures.summary(),
     }
     shared = {"walker": {
         "actuators": list(experiment.actuator_names),
@@ -97,6 +98,10 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "solver": experiment.walker.solver,
         "angles": list(ANGLES),
         "stabilizer": experiment.walker.stabilizer.kind,
+        "friction": experiment.walker.friction,
+        "torso_acceleration": experiment.walker.torso_acceleration,
+        "ground": {"slope": experiment.walker.slope,
+                   "changes": [{"time": c.time, "slope": c.slope} for c in experiment.walker.changes]},
     }}
     if experiment.orbit is not None:
         orbit, lqr = experiment.orbit, experiment.lqr

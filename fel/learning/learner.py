@@ -99,7 +99,7 @@ class CycleOutcome:
         target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
             of the forward trajectory against their targets [rad] over the cycle's M samples.
         dq_dtheta: (N, n_basis) the primitive's ``dq_d/dtheta`` over the cycle (shared by every DoF).
-        cycle_model: gives the cycle's :class:`CycleModel` (a model-inverse ILC, :mod:`fel.ilc`).
+        cycle_model: gives the cycle's :class:`CycleModel` (a model-inverse ILC, :mod:`fel.learning.ilc`).
     """
 
     feedback: np.ndarray

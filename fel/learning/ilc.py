@@ -17,7 +17,8 @@ The update, once per learning cycle (the first ``learning.skip_cycles`` cycles a
     w_{j+1} = Q[ w_j + gain * L eps_j ]
 
 **The model inverse L (``ilc.model: lifted``, the default).** Linearized about the measured motion of cycle j, the
-closed loop is, per step k, with state ``x = (q, v)`` (:class:`fel.learner.CycleModel`, built by the experiment from
+closed loop is, per step k, with state ``x = (q, v)`` (:class:`fel.learning.learner.CycleModel`, built by the experiment
+from
 Pinocchio's ABA derivatives and the PD law ``u_fb = base - K x``)::
 
     dx(k+1) = A_k dx(k) + B_k U dw(k)        A_k = A_plant,k - B_k B K       [A_k: state to state;
@@ -71,7 +72,7 @@ from __future__ import annotations
 import numpy as np
 
 from fel.config import IlcConfig
-from fel.learner import CycleModel, CycleOutcome, Learner, StepSignal
+from fel.learning.learner import CycleModel, CycleOutcome, Learner, StepSignal
 
 
 def error_directions(projection: np.ndarray) -> np.ndarray:
@@ -149,7 +150,7 @@ class IlcLearner(Learner):
         config: the ``learning.ilc`` section.
         projection: P (nv, nv), onto the torque directions of the learning error (the torque is learned there).
         period: T [s], for the filter's cutoff in Hz.
-        skip_cycles, n_seeds, cycles: as for every :class:`~fel.learner.Learner`.
+        skip_cycles, n_seeds, cycles: as for every :class:`~fel.learning.learner.Learner`.
 
     Attributes:
         torque: w (S, N, n_e) [N m] the learned torque in the error directions, None before the first update.

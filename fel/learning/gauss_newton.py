@@ -10,8 +10,15 @@ Among the forward trajectories whose feedback vanishes, the prior prefers the on
 its target, which is where the robot's own output is (a second zero-feedback solution a turn away has the same
 feedback and is not physical).
 
+The prior starts strong and relaxes: in learning cycle ``h`` (counted from ``learning.skip_cycles``) its weight is
+``w_j(h) = Kp_j (target_weight + (target_weight_start - target_weight) 2^(-h / target_weight_halflife))``. Early on,
+as strong as the feedback (``target_weight_start = 1``), it pulls every start into the physical solution's basin;
+then it fades to ``target_weight``, which decides where the learning ends. With soft stabilizing gains (the wrist of
+the three-link arm at kp = 4.84) a constant prior of 0.01 left 15 of 20 seeds 0.73-2.23 rad from their target; the
+fading one, none (docs/learning-speed.md).
+
 Model. ``e(theta + d) ~ e^ss + G d``, with ``G = de/dtheta`` the sensitivity of the periodic closed loop
-(:mod:`fel.closed_loop`: the PD loop's answer to a feedforward change, linearized along the measured cycle) and
+(:mod:`fel.learning.closed_loop`: the PD loop's answer to a feedforward change, linearized along the measured cycle) and
 ``e^ss`` the measured error with the cycle's start-up transient (left by the previous update) taken out,
 and ``r(theta + d) = r + R d`` exactly (the primitive is linear in theta). The step minimizes the model's cost with a
 Levenberg-Marquardt damping ``lambda = mu trace(H) / P``::
@@ -31,8 +38,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from fel.closed_loop import safe_solve
-from fel.learner import CycleOutcome, FeedbackErrorLearner, Learner, StepSignal
+from fel.learning.closed_loop import safe_solve
+from fel.learning.learner import CycleOutcome, FeedbackErrorLearner, Learner, StepSignal
 
 MU_MIN, MU_MAX = 1e-8, 1e4  # bounds of the relative damping [1]
 
@@ -42,16 +49,20 @@ class GaussNewtonLearner(Learner):
 
     Args:
         rule: Eq. 10's rule (its step config holds ``damping``, ``max_change``, ``undo``); learn_dofs from it.
-        skip_cycles, n_seeds, cycles: as :class:`~fel.learner.Learner`.
+        skip_cycles, n_seeds, cycles: as :class:`~fel.learning.learner.Learner`.
         target_weights: (n_stab,) ``w_j`` [N m/rad] of the prior, or None for the paper's cost.
+        start_weights: (n_stab,) the prior's weights in the first learning cycle [N m/rad], or None (constant).
+        halflife: learning cycles over which the excess of the start weights halves [cycles].
     """
 
     online = False
     shifts_primitive = True
 
     def __init__(self, rule: FeedbackErrorLearner, skip_cycles: int, n_seeds: int, cycles: int,
-                 target_weights: np.ndarray | None = None):
+                 target_weights: np.ndarray | None = None, start_weights: np.ndarray | None = None,
+                 halflife: float = 2.0):
         super().__init__(rule, skip_cycles, n_seeds, cycles)
+        self.start_weights, self.halflife = start_weights, float(halflife)
         step = rule.step
         self.max_change = step.max_change
         self.undo = step.undo
@@ -97,13 +108,22 @@ class GaussNewtonLearner(Learner):
         theta[:, self.rule.learn_dofs, :] += step.reshape((n_seeds,) + g_full.shape[3:])
         self.step_sizes[:, self.cycle] = np.where(active, fraction, 0.0)
 
+    def prior_weights(self) -> np.ndarray:
+        """``w_j(h)`` (n_stab,) [N m/rad] of this cycle: from ``start_weights`` toward ``target_weights``, the
+        difference halved every ``halflife`` learning cycles (module docstring)."""
+        assert self.target_weights is not None
+        if self.start_weights is None:
+            return self.target_weights
+        fade = 0.5 ** (max(self.cycle - self.skip_cycles, 0) / self.halflife)
+        return self.target_weights + (self.start_weights - self.target_weights) * fade
+
     def _prior(self, outcome: CycleOutcome, active: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The weighted target residual ``w (y_d - y*)`` (S, M) and its Jacobian, or (None, None)."""
         if self.target_weights is None or outcome.target_residual is None or not self.target_weights.any():
             return None, None
         residual, jac = outcome.target_residual()
         n_stab = len(self.target_weights)
-        weights = np.tile(self.target_weights, residual.shape[1] // n_stab)  # the samples are (step, role) ordered
+        weights = np.tile(self.prior_weights(), residual.shape[1] // n_stab)  # the samples are (step, role) ordered
         residual = np.where(active[:, None], residual * weights, 0.0)
         return residual, jac * weights[None, :, None, None]
 

@@ -1,0 +1,265 @@
+"""The world a batch of seeds acts on: an engine, the latency of the torque, noise on the measurement, and changes of
+the robot from given cycles on (``plant:``, :mod:`fel.plant_config`).
+
+The controller's side of one control step k is::
+
+    q_m, v_m = world.measure()        # the measured state [rad, rad/s] (S, nv): true state + noise
+    world.apply(tau)                  # the torque [N m] (S, nv) computed from that measurement
+
+- **Latency** (``latency_steps = L``): the torque computed at step k acts over step k + L. Before the first command
+  has arrived, the plant holds that first command (the robot is assumed held there before the run starts).
+- **Noise** (``noise: {q_std, v_std}``): white Gaussian noise on every measurement, drawn per cycle from the seed's own
+  generator ``numpy.random.default_rng(SeedSequence([seed, NOISE_STREAM]))``: reproducible, and a seed's noise does
+  not depend on the other seeds of its batch.
+- **Changes** (``changes: [{cycle: K, ...}]``): from cycle K on the engine integrates the changed robot; the
+  controller is not told.
+"""
+
+from __future__ import annotations
+
+import logging
+import tempfile
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from fel.config import ExperimentConfig
+from fel.errors import ConfigError, did_you_mean
+from fel.plant.description import perturbed_urdf
+from fel.plant.engine import Engine
+from fel.plant_config import JointFriction, Perturbation, PlantConfig
+from fel.robot import Robot, resolve_urdf
+
+log = logging.getLogger(__name__)
+
+NOISE_STREAM = 0x6E6F6973  # "nois": the noise's stream of a seed, apart from the stream of its initial weights
+RK4_LIMIT = 2.78  # |h lambda| at which RK4 stops being stable on a real decay
+
+
+class World:
+    """S copies of the world's robot as the controller meets it (see the module docstring).
+
+    Args:
+        plant: the ``plant:`` section.
+        make_engine: builds the engine for a perturbation of the robot (S copies).
+        seeds: the batch's seeds (for the noise).
+        nv: velocity coordinates.
+        dt: control period [s]; substeps: integration steps per period.
+    """
+
+    def __init__(self, plant: PlantConfig, make_engine: Callable[[Perturbation], Engine], seeds: list[int], nv: int,
+                 dt: float, substeps: int):
+        self.plant = plant
+        self._make_engine = make_engine
+        self._perturbation = plant.perturbation_at(0)
+        self.engine = make_engine(self._perturbation)
+        self.seeds = list(seeds)
+        self.nv, self.dt, self.substeps = nv, dt, substeps
+        self.q = np.zeros((len(seeds), nv))  # the true state
+        self.v = np.zeros((len(seeds), nv))
+        self._noisy = plant.q_std > 0 or plant.v_std > 0
+        self._rngs = [np.random.default_rng(np.random.SeedSequence([int(s), NOISE_STREAM])) for s in seeds]
+        self._noise: np.ndarray | None = None
+        self._step = 0
+        self._pending: deque[np.ndarray] = deque()
+
+    def reset(self, q: np.ndarray, v: np.ndarray) -> None:
+        """Put every copy at ``q, v`` (S, nv)."""
+        self.q, self.v = np.array(q, dtype=float), np.array(v, dtype=float)
+
+    def park(self, stopped: np.ndarray, q: np.ndarray, v: np.ndarray) -> None:
+        """Put the copies of the stopped seeds (mask (S,)) at ``q, v`` (S, nv), where their dynamics are harmless."""
+        self.q[stopped], self.v[stopped] = q[stopped], v[stopped]
+
+    def begin_cycle(self, cycle: int, steps: int) -> None:
+        """Cycle ``cycle`` of ``steps`` control steps starts: changes of the robot take effect, noise is drawn."""
+        perturbation = self.plant.perturbation_at(cycle)
+        if perturbation != self._perturbation:
+            log.info("cycle %d: the plant changes to %s", cycle, perturbation)
+            self._perturbation = perturbation
+            self.engine = self._make_engine(perturbation)
+        self._step = 0
+        if self._noisy:
+            scale = np.concatenate([np.full(self.nv, self.plant.q_std), np.full(self.nv, self.plant.v_std)])
+            # one row per step, and one for the state the cycle ends in
+            self._noise = np.stack([rng.standard_normal((steps + 1, 2 * self.nv)) * scale for rng in self._rngs])
+
+    def measure(self) -> tuple[np.ndarray, np.ndarray]:
+        """The measured state of this step, ``(q, v)`` (S, nv). Without noise these are the true state's own arrays
+        (they change when the world steps: copy what you keep)."""
+        if self._noise is None:
+            return self.q, self.v
+        noise = self._noise[:, self._step]
+        return self.q + noise[:, :self.nv], self.v + noise[:, self.nv:]
+
+    def apply(self, tau: np.ndarray) -> None:
+        """Hold the torque commanded at this step (S, nv) [N m]; with latency, the one commanded L steps ago."""
+        latency = self.plant.latency_steps
+        if latency:
+            if not self._pending:
+                self._pending.extend(np.array(tau, dtype=float) for _ in range(latency))
+            self._pending.append(np.array(tau, dtype=float))
+            tau = self._pending.popleft()
+        self.engine.step(self.q, self.v, tau, self.dt, self.substeps)
+        self._step += 1
+
+
+def _friction_arrays(plant: PlantConfig, perturbation: Perturbation, robot: Robot, source: str | None,
+                     key: str = "plant") -> tuple[np.ndarray | None, np.ndarray | None]:
+    entries = dict(perturbation.friction)
+    if not entries:
+        return None, None
+    for name in entries:
+        if name != "*" and name not in robot.joint_names:
+            raise ConfigError(source, f"{key}.friction.{name}", f"joint '{name}' is not a movable joint of "
+                                                                f"{robot.urdf.name}"
+                                                                f"{did_you_mean(name, robot.joint_names)}",
+                              f"valid joints: {', '.join(robot.joint_names)}, or \"*\" for every joint")
+    default = entries.get("*", JointFriction())
+    per_joint = [entries.get(name, default) for name in robot.joint_names]
+    viscous = np.array([f.viscous for f in per_joint])
+    coulomb = np.array([f.coulomb for f in per_joint])
+    return viscous, coulomb
+
+
+FRICTION_CHECK_CONFIGURATIONS = 16  # random configurations (besides the neutral one) the friction check looks at
+
+
+def _friction_rates(robot: Robot, slope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The fastest decay rate [1/s] the friction's slope ``D = diag(slope)`` [N m s/rad] gives the joints,
+    ``lambda_max(M(q)^-1 D)``, at the neutral configuration and ``FRICTION_CHECK_CONFIGURATIONS`` configurations
+    drawn uniformly within +-pi (a fixed generator): ``(rates (P,), configurations (P, nv))``."""
+    rng = np.random.default_rng(0)
+    points = np.vstack([robot.neutral()[None], rng.uniform(-np.pi, np.pi, (FRICTION_CHECK_CONFIGURATIONS, robot.nv))])
+    root = np.sqrt(slope)
+    rates = np.empty(len(points))
+    for i, q in enumerate(points):  # M^-1 D is similar to the symmetric D^1/2 M^-1 D^1/2
+        minv = np.linalg.inv(robot.mass_matrix(q))
+        rates[i] = float(np.linalg.eigvalsh(root[:, None] * minv * root[None, :]).max())
+    return rates, points
+
+
+def _check_friction_step(plant: PlantConfig, robot: Robot, viscous: np.ndarray, coulomb: np.ndarray, h: float,
+                         substeps: int, source: str | None, key: str) -> None:
+    """RK4 must integrate the friction's decay: near rest the friction torque is ``D v`` with
+    ``D = diag(viscous + coulomb / v_s)``, so ``v`` decays at the rates of ``M^-1 D``, and RK4 at the substep ``h``
+    is stable on a real decay ``lambda`` only while ``h lambda < RK4_LIMIT``. Checked at several configurations (the
+    mass matrix varies); the refusal gives the smoothing ``v_s`` and the substeps that pass."""
+    rates, points = _friction_rates(robot, viscous + coulomb / plant.friction_smoothing)
+    worst = int(np.argmax(rates))
+    if h * rates[worst] < RK4_LIMIT:
+        return
+    fixes = []
+    if np.any(coulomb > 0) and h * _friction_rates(robot, viscous)[0].max() < RK4_LIMIT:
+        low, high = plant.friction_smoothing, plant.friction_smoothing
+        while h * _friction_rates(robot, viscous + coulomb / high)[0].max() >= RK4_LIMIT:
+            low, high = high, 2.0 * high
+        for _ in range(40):  # bisection for the smallest smoothing that passes (the rate falls as v_s grows)
+            middle = 0.5 * (low + high)
+            if h * _friction_rates(robot, viscous + coulomb / middle)[0].max() < RK4_LIMIT:
+                high = middle
+            else:
+                low = middle
+        fixes.append(f"raise plant.friction_smoothing to {1.05 * high:.3g} rad/s or more")
+    needed = int(np.floor(h * substeps * rates[worst] / RK4_LIMIT)) + 1
+    fixes.append(f"raise control.substeps to {needed} or more")
+    slope = float(np.max(viscous + coulomb / plant.friction_smoothing))
+    raise ConfigError(source, f"{key}.friction",
+                      f"the friction's slope near rest (viscous + coulomb / friction_smoothing, up to {slope:.4g} "
+                      f"N m s/rad) makes the joints' velocity decay at {rates[worst]:.4g} 1/s (lambda_max(M^-1 D) at "
+                      f"q = {np.round(points[worst], 3).tolist()}): too fast for RK4 at a substep of {h:.4g} s "
+                      f"(h lambda = {h * rates[worst]:.3g} >= {RK4_LIMIT})", ", or ".join(fixes))
+
+
+def plant_robot(config: ExperimentConfig, perturbation: Perturbation, model: Robot, key: str) -> tuple[Robot, str]:
+    """The world's robot as a checked :class:`Robot` and its URDF text. The plant's own URDF is loaded (and so
+    checked, its errors naming that file) before the perturbation is written into it."""
+    plant = config.plant
+    if plant.urdf is None:
+        path = model.urdf
+    else:
+        path, _ = resolve_urdf(plant.urdf, config.source, "plant.urdf")
+        if not path.is_file():
+            raise ConfigError(config.source, "plant.urdf", f"the plant's URDF file not found: {path}",
+                              "give an existing file, or remove plant.urdf to integrate robot.urdf")
+        Robot(path, source=config.source)
+    text = perturbed_urdf(path, perturbation, config.source, key)
+    with tempfile.TemporaryDirectory() as folder:
+        written = Path(folder) / path.name
+        written.write_text(text)
+        robot = Robot(written, source=config.source)
+    if robot.joint_names != model.joint_names:
+        raise ConfigError(config.source, "plant.urdf", f"the plant's URDF {path.name} has the movable joints "
+                                                       f"{robot.joint_names}, the model's {model.urdf.name} has "
+                                                       f"{model.joint_names}",
+                          "give the plant a URDF of the same robot: the same movable joints, by name, in the same "
+                          "order")
+    return robot, text
+
+
+def _perturbation_key(plant: PlantConfig, perturbation: Perturbation) -> str:
+    """The config key a perturbation comes from, for messages: ``plant`` or ``plant.changes[i]``."""
+    if perturbation is plant.initial:
+        return "plant"
+    for i in reversed(range(len(plant.changes))):
+        if plant.perturbation_at(plant.changes[i].cycle) == perturbation:
+            return f"plant.changes[{i}]"
+    return "plant"
+
+
+def engine_factory(config: ExperimentConfig, model: Robot, n_copies: int) -> Callable[[Perturbation], Engine]:
+    """A function that builds the world's engine for a perturbation of the robot, checking it first."""
+    plant = config.plant
+    substeps = config.control.substeps
+    h = 1.0 / config.control.rate_hz / substeps
+
+    def make(perturbation: Perturbation) -> Engine:
+        key = _perturbation_key(plant, perturbation)
+        plain = plant.urdf is None and not perturbation.mass_scale and perturbation.payload is None
+        robot, text = (model, None) if plain else plant_robot(config, perturbation, model, key)
+        viscous, coulomb = _friction_arrays(plant, perturbation, robot, config.source, key)
+        if viscous is not None and coulomb is not None:
+            _check_friction_step(plant, robot, viscous, coulomb, h, substeps, config.source, key)
+        if plant.engine == "mujoco":
+            from fel.plant.mujoco_plant import MujocoEngine, require_mujoco  # optional: pip install '.[mujoco]'
+
+            require_mujoco(config.source)
+            if text is None:
+                text = robot.urdf.read_text()
+            return MujocoEngine(text, robot, n_copies, viscous, coulomb, plant.friction_smoothing)
+        from fel.plant.pinocchio_plant import PinocchioEngine
+
+        return PinocchioEngine(robot.model, n_copies, viscous, coulomb, plant.friction_smoothing)
+
+    return make
+
+
+def check_changes(config: ExperimentConfig, cycles: int) -> None:
+    """A change of the plant at or past the last cycle of a ``cycles``-cycle run would never happen: refused."""
+    late = [c.cycle for c in config.plant.changes if c.cycle >= cycles]
+    if late:
+        raise ConfigError(config.source, "plant.changes", f"changes at cycles {late} come after the last cycle "
+                                                          f"({cycles - 1}) of a {cycles}-cycle run: they would never "
+                                                          "happen", "move them before the end, or run more cycles "
+                                                                    "(run.cycles, --cycles)")
+
+
+def check_plant(config: ExperimentConfig, model: Robot, cycles: int | None = None) -> None:
+    """Build every robot the plant will be (initial and after each change) once, so that a bad name or value fails
+    before anything is simulated; with ``cycles``, a change past that run's last cycle is refused too
+    (:func:`check_changes`)."""
+    plant = config.plant
+    if cycles is not None:
+        check_changes(config, cycles)
+    make = engine_factory(config, model, 1)
+    make(plant.initial)
+    for change in plant.changes:
+        make(plant.perturbation_at(change.cycle))
+
+
+def build_world(config: ExperimentConfig, model: Robot, seeds: list[int]) -> World:
+    """The world a batch of seeds acts on, as the config's ``plant:`` section describes it."""
+    make = engine_factory(config, model, len(seeds))
+    return World(config.plant, make, seeds, model.nv, 1.0 / config.control.rate_hz, config.control.substeps)

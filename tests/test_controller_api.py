@@ -1,0 +1,168 @@
+"""fel.Controller, the step API for a real robot: the same numbers as fel run when synchronous, learning at cycle
+boundaries off the control path by default, driven by a loop that is not fel's (examples/real_robot_loop.py)."""
+
+from __future__ import annotations
+
+import importlib.util
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import fel
+from fel.plant.pinocchio_plant import PinocchioEngine
+
+ROOT = Path(__file__).resolve().parents[1]
+ARM = ROOT / "configs" / "arm.yaml"
+ONLINE = ["learning.update=online", "learning.step.rule=normalized", "learning.step.eta=0.5"]
+
+
+def _drive(controller: fel.Controller, cycles: int, on_call=None) -> None:
+    """An external loop around fel's own engine (one copy): measure, command, hold the torque for dt."""
+    config = controller.config
+    engine = PinocchioEngine(controller.experiment.robot.model, 1, None, None, config.plant.friction_smoothing)
+    q, v = (x[None].copy() for x in controller.initial_state())
+    for n in range(cycles * controller.steps_per_cycle + 1):  # the last call closes the last cycle
+        tau = controller.command(q[0].copy(), v[0].copy())
+        if on_call is not None:
+            on_call(n)
+        engine.step(q, v, tau[None], controller.dt, config.control.substeps)
+
+
+@pytest.mark.parametrize("name, overrides", [("arm.yaml", []), ("arm_ilc.yaml", []),
+                                             ("arm.yaml", ONLINE)])
+def test_synchronous_controller_matches_fel_run(name, overrides):
+    """Synchronous updates: the controller under an external loop is fel run's experiment, to 1e-12 relative (the
+    second-order rule, the ILC baseline's learned torque, and an online rule learning inside command)."""
+    config = fel.load_config(ROOT / "configs" / name, overrides)
+    cycles = 8
+    with fel.Controller(config, seed=3, cycles=cycles, synchronous=True) as controller:
+        _drive(controller, cycles)
+        feedback = controller.feedback_per_cycle
+        theta = controller.theta
+    result = fel.run(config, seeds=[3], cycles=cycles)
+    assert feedback.shape == (cycles,)
+    assert feedback[-1] < 0.5 * feedback[0]  # it learned (so the comparison compares something)
+    np.testing.assert_allclose(feedback, result.feedback_per_cycle[0], rtol=1e-12, atol=0)
+    np.testing.assert_allclose(theta, result.theta_final[0], rtol=1e-12, atol=1e-14)
+
+
+def test_asynchronous_updates_apply_only_at_cycle_boundaries():
+    """The default: the weights change only in a call that starts a cycle, never within one. (How many updates land
+    in 10 cycles depends on the machine: this loop runs a cycle in milliseconds, a robot in a period.)"""
+    config = fel.load_config(ARM)
+    cycles = 10
+    with fel.Controller(config, seed=0, cycles=cycles) as controller:
+        n_steps = controller.steps_per_cycle
+        seen = []
+
+        def record(n):
+            seen.append((n, controller.theta))
+
+        _drive(controller, cycles, record)
+        changes = [n for (n, a), (_, b) in zip(seen, seen[1:]) if not np.array_equal(a, b)]
+        assert changes, "the weights never changed"
+        assert all((n + 1) % n_steps == 0 for n in changes), changes  # call n + 1 starts a cycle
+        assert controller.updates >= 1
+
+
+def test_arm_learns_under_the_example_loop():
+    """The issue's acceptance: a loop that is not fel's (the example's own RK4 on pin.aba) makes the arm learn to
+    1 % of the first cycle's feedback within 20 cycles, with asynchronous learning, paced at the control rate as a
+    robot is (20 s): the update of a cycle then lands at the next boundary but one, whatever the machine's load."""
+    spec = importlib.util.spec_from_file_location("real_robot_loop", ROOT / "examples" / "real_robot_loop.py")
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    feedback, times = example.run(ARM, cycles=20, substeps=4, realtime=True)
+    assert feedback.shape == (20,) and times.shape == (20 * 100 + 1,)
+    below = np.flatnonzero(feedback <= 0.01 * feedback[0])
+    assert below.size and below[0] < 20, feedback
+
+
+def test_initial_state_is_on_the_control_law():
+    """The start: the tracking joint at the primitive's q_d(0), the stabilized world angle of the upper link at its
+    target pi/2 at rest (for the two-link arm the upper link's world angle is q_shoulder + q_elbow)."""
+    with fel.Controller(ARM, seed=0) as controller:
+        q, v = controller.initial_state()
+        desired = controller.experiment.primitive.cycle(controller._theta, controller._g,
+                                                        controller.experiment.primitive.settle(controller._theta,
+                                                                                               controller._g))
+    assert q.shape == v.shape == (2,)
+    assert q[0] + q[1] == pytest.approx(np.pi / 2, abs=1e-12)
+    assert v[0] + v[1] == pytest.approx(0.0, abs=1e-12)
+    assert q[0] == pytest.approx(desired.q[0, 0, 0], abs=1e-9)
+
+
+def test_walker_is_refused():
+    with pytest.raises(fel.ConfigError, match="fixed-base robots only"):
+        fel.Controller(ROOT / "configs" / "biped.yaml")
+
+
+def test_command_checks_the_state_shape():
+    with fel.Controller(ARM) as controller, pytest.raises(ValueError, match=r"shape \(2,\)"):
+        controller.command(np.zeros(3), np.zeros(2))
+
+
+def test_command_does_not_wait_for_a_slow_update():
+    """An update that takes 2 s (the learner slowed down on purpose) never holds up a command call: the controller
+    runs the current weights meanwhile."""
+    with fel.Controller(ARM, seed=0, cycles=6) as controller:
+        learner = controller._learner
+        finish = learner.finish_cycle
+
+        def slow(*args):
+            time.sleep(2.0)
+            finish(*args)
+
+        learner.finish_cycle = slow
+        times = []
+
+        def record(n):
+            times.append(time.perf_counter())
+
+        start = time.perf_counter()
+        _drive(controller, 6, record)
+        calls = np.diff([start, *times])
+        assert calls.max() < 0.25, calls.max()  # every call (and its engine step) far below the 2 s update
+        assert times[-1] - start < 2.0  # so no update can have landed, and none did
+        assert controller.updates == 0
+        assert np.isfinite(controller.feedback_per_cycle).all()
+
+
+def test_an_error_on_the_worker_surfaces_in_command():
+    with fel.Controller(ARM, seed=0, cycles=6) as controller:
+        def broken(*args):
+            raise RuntimeError("the update failed")
+
+        controller._learner.finish_cycle = broken
+        with pytest.raises(RuntimeError, match="the update failed"):
+            _drive(controller, 6, lambda n: _pause_before_boundary(controller, n))
+
+
+def _pause_before_boundary(controller: fel.Controller, n: int) -> None:
+    """Give the worker time to finish before each boundary (so the failed job is done when the next one starts)."""
+    if (n + 1) % controller.steps_per_cycle == 0:
+        time.sleep(0.05)
+
+
+def test_fels_mujoco_plant_driven_through_the_controller_is_fel_run_on_mujoco():
+    """fel's MuJoCo engine as the robot behind fel.Controller (synchronous), on a plant that is not the model (a
+    payload at the arm's tip): the same feedback per cycle as ``fel run`` with ``plant.engine: mujoco`` and that
+    payload, to 1e-9 relative."""
+    from fel.plant.world import engine_factory
+
+    plant = ["plant.engine=mujoco", "plant.payload={frame: tip, mass: 0.3}"]
+    config = fel.load_config(ARM, plant)
+    cycles = 5
+    with fel.Controller(fel.load_config(ARM), seed=1, cycles=cycles, synchronous=True) as controller:
+        engine = engine_factory(config, controller.experiment.robot, 1)(config.plant.initial)
+        q, v = (x[None].copy() for x in controller.initial_state())
+        for _ in range(cycles * controller.steps_per_cycle + 1):
+            tau = controller.command(q[0].copy(), v[0].copy())
+            engine.step(q, v, tau[None], controller.dt, config.control.substeps)
+        feedback = controller.feedback_per_cycle
+    result = fel.run(config, seeds=[1], cycles=cycles)
+    np.testing.assert_allclose(feedback, result.feedback_per_cycle[0], rtol=1e-9, atol=0)
+    model_plant = fel.run(fel.load_config(ARM), seeds=[1], cycles=cycles)  # the comparison compares something:
+    assert np.abs(model_plant.feedback_per_cycle[0] / feedback - 1).max() > 0.01  # the payload shows
