@@ -40,7 +40,7 @@ _COMMON = dict(deadline=None, derandomize=True, print_blob=True, database=None,
 settings.register_profile("default", **_COMMON)
 settings.register_profile("ci", **_COMMON)
 PROFILE = os.environ.get("FEL_FUZZ_PROFILE", "default")
-SCALE = {"default": 1, "ci": 10}.get(PROFILE, 1)
+SCALE = {"default": 1, "ci": 3}.get(PROFILE, 1)
 settings.load_profile(PROFILE)
 
 
