@@ -265,7 +265,7 @@ def command_run(args) -> int:
 
 def _report_status(summary: dict, path: Path) -> int:
     """Exit 1, with one stderr line per kind of failure, if any seed's status is not ``ok``."""
-    from fel.results import STATUSES
+    from fel.experiment.result import STATUSES
 
     failed = False
     for status in STATUSES[1:]:  # all but "ok"
@@ -307,7 +307,7 @@ def command_sweep(args) -> int:
 
 def _report_sweep_status(rows: list[dict], out: Path) -> int:
     """Exit 1, with one stderr line per kind of failure, if any seed of any point is not ``ok``."""
-    from fel.results import STATUSES
+    from fel.experiment.result import STATUSES
 
     failed = False
     for status in STATUSES[1:]:

@@ -14,7 +14,7 @@ from fel import __version__
 from fel.config import ExperimentConfig
 from fel.errors import FelError
 from fel.experiment import ExperimentBase, RunResult
-from fel.results import JointRange, RunFolder, rollout_arrays, summarize
+from fel.results import RunFolder, rollout_arrays, summarize
 
 log = logging.getLogger(__name__)
 
@@ -68,7 +68,7 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
     folder = out if isinstance(out, RunFolder) else reserve_run_folder(out, overwrite)
     try:
         experiment = experiment or build_experiment(config)
-        summary = summarize(result, wall_s, learning_ranges(experiment))
+        summary = summarize(result, wall_s)
         summary.update(fel_version=__version__, **(metadata or {}))
         resolved = config.to_dict()
         resolved["run"].update(seeds=len(result.seeds), cycles=result.cycles, seed=int(result.seeds[0]))
@@ -82,20 +82,6 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
     except BaseException:
         folder.abandon()
         raise
-
-
-def learning_ranges(experiment: ExperimentBase) -> tuple[JointRange, ...]:
-    """The URDF ranges of the joints the learning primitive DoFs drive, for the ``drifting`` status of
-    :func:`fel.results.seed_status` (a walker's DoFs are absolute angles, not joints: none)."""
-    robot = experiment.robot
-    lower, upper = robot.position_limits
-    ranges = []
-    for dof in experiment.learn_dofs:
-        name = experiment.primitive_names[dof]
-        if name in robot.joint_names:
-            index = robot.joint_index(name)
-            ranges.append(JointRange(dof=int(dof), name=name, lower=float(lower[index]), upper=float(upper[index])))
-    return tuple(ranges)
 
 
 def write_figures(folder: RunFolder, result: RunResult, config: ExperimentConfig, experiment: ExperimentBase) -> None:

@@ -11,7 +11,7 @@ end, so an interrupted or failed run leaves nothing half-written behind. Every r
     had diverged: the run stops there; the cycles after it are null, their saved rollouts NaN),
     first_cycle_feedback, last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
     target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets),
-    status, status_reason (per seed; see :func:`seed_status`),
+    status, status_reason (per seed; see :func:`fel.experiment.result.seed_status`),
     and from the command line fel_version, config_file, overrides and method (``learning.method``: fel or ilc).
 
 ``rollouts.npz`` arrays (S saved seeds, C saved cycles, N steps per cycle):
@@ -32,14 +32,13 @@ import os
 import re
 import shutil
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
-from fel.experiment.result import RunResult
+from fel.experiment.result import JointRange, RunResult, seed_status
 
 log = logging.getLogger(__name__)
 
@@ -48,96 +47,16 @@ def _finite_or_none(value: float) -> float | None:
     return None if value is None or not math.isfinite(value) else float(value)
 
 
-NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
-OFF_TARGET_RAD = 0.1  # a last cycle's forward trajectory farther than this from its target is "off target" [rad]
-OFF_TARGET_CYCLES = 10  # judged in runs of at least this many cycles (before, the plan is still on its way)
-STATUSES = ("ok", "diverged", "drifting", "not learning", "off target")  # "ok" first, then in the order decided
-
-
-@dataclass(frozen=True)
-class JointRange:
-    """The URDF range [rad or m] of the joint that a learning primitive DoF drives (its forward trajectory)."""
-
-    dof: int  # index of the primitive DoF (into ``q_d``'s last axis)
-    name: str
-    lower: float
-    upper: float
-
-
-def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple[list[str], list[str]]:
-    """Each seed's status and the reason, the first that applies of:
-
-    ``diverged``: stopped by the divergence check (its ``divergence_reason``);
-    ``drifting``: in a saved cycle (``run.save_cycles``) the forward trajectory ``q_d`` of a learning DoF left the URDF
-    range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
-    ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
-    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
-    ``off target``: the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` = 0.1 rad from its target
-    (``target_error_rad``): the feedback may have vanished, but on a plan that is not the physical motion (a turn
-    away, or a second zero-feedback solution); judged in runs of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for
-    seeds whose primitives learned (the ILC baseline learns a torque, not a plan);
-    ``ok``: none of these. The reason is ``""`` for ``ok``.
-    """
-    feedback = result.feedback_per_cycle
-    tail = min(10, result.cycles)
-    statuses, reasons = [], []
-    for s in range(len(result.seeds)):
-        if result.diverged[s]:
-            statuses.append("diverged")
-            reasons.append(result.divergence_reason[s])
-            continue
-        drift = _drift(result, s, ranges)
-        if drift:
-            statuses.append("drifting")
-            reasons.append(drift)
-            continue
-        first, last = float(feedback[s, 0]), float(feedback[s, -tail:].mean())
-        if last > NOT_LEARNING_GROWTH * first:
-            statuses.append("not learning")
-            reasons.append(f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} cycles "
-                           f"against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times counts as "
-                           "not learning)")
-            continue
-        off = float(result.target_error[s])
-        learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan
-        if result.cycles >= OFF_TARGET_CYCLES and learned and math.isfinite(off) and off > OFF_TARGET_RAD:
-            statuses.append("off target")
-            reasons.append(f"the forward trajectory of the last cycle ends {off:.3g} rad from its target (more than "
-                           f"{OFF_TARGET_RAD:g} rad counts as off target): the learned plan is not the physical motion")
-            continue
-        statuses.append("ok")
-        reasons.append("")
-    return statuses, reasons
-
-
-def _drift(result: RunResult, seed: int, ranges: tuple[JointRange, ...]) -> str:
-    """Why seed number ``seed``'s forward trajectory left a joint's range in a saved cycle, or ``""``."""
-    for cycle in sorted(result.saved):
-        q_d = result.saved[cycle].q_d
-        if q_d is None:
-            continue
-        for joint in ranges:
-            if joint.lower >= joint.upper:
-                continue
-            path = q_d[seed, :, joint.dof]
-            outside = (path < joint.lower) | (path > joint.upper)
-            if outside.any():
-                k = int(np.argmax(outside))
-                return (f"the forward trajectory of '{joint.name}' reached {path[k]:.4g} at step {k} of cycle {cycle}, "
-                        f"outside its URDF range [{joint.lower:.4g}, {joint.upper:.4g}]")
-    return ""
-
-
-def summarize(result: RunResult, wall_s: float, ranges: tuple[JointRange, ...] = ()) -> dict[str, Any]:
+def summarize(result: RunResult, wall_s: float, ranges: tuple[JointRange, ...] | None = None) -> dict[str, Any]:
     """The JSON summary of a run (see the module docstring); ``ranges``: the joints the learning DoFs drive, for the
-    ``drifting`` status."""
+    ``drifting`` status (default: the result's own, ``RunResult.joint_ranges``)."""
     feedback = result.feedback_per_cycle
     first = feedback[:, 0]
     tail = min(10, result.cycles)
     with np.errstate(invalid="ignore"):
         last10 = np.where(result.diverged, np.nan, feedback[:, -tail:].mean(axis=1))
         reduction = last10 / first
-    status, status_reason = seed_status(result, ranges)
+    status, status_reason = seed_status(result, result.joint_ranges if ranges is None else ranges)
     return {
         "seeds": [int(s) for s in result.seeds],
         "cycles": int(result.cycles),

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from fel.config import load_config
-from fel.results import seed_status
+from fel.experiment.result import seed_status
 from fel.runner import default_jobs, run_seeds
 
 

@@ -1,6 +1,7 @@
-"""A seed that does not learn is reported as such: each seed's ``status`` in summary.json and the run table is ``ok``,
-``diverged``, ``drifting`` or ``not learning`` (fel.results.seed_status), and `fel run` exits with 1 for any seed not
-``ok``. The statuses are checked on constructed results, and one end to end."""
+"""A seed that does not learn is reported as such: each seed's ``status`` in summary.json, ``RunResult.status`` and the
+run table is ``ok``, ``diverged``, ``drifting``, ``not learning`` or ``off target``
+(fel.experiment.result.seed_status), and `fel run` exits with 1 for any seed not ``ok``. The statuses are checked on
+constructed results, and end to end."""
 
 import json
 from pathlib import Path
@@ -10,8 +11,8 @@ import pytest
 import yaml
 
 from fel.cli import main
-from fel.experiment.result import RunResult, SavedCycle
-from fel.results import JointRange, seed_status, summarize
+from fel.experiment.result import JointRange, RunResult, SavedCycle, seed_status
+from fel.results import summarize
 
 ROOT = Path(__file__).resolve().parent.parent
 N = 8  # control steps per cycle of the constructed results
@@ -113,6 +114,19 @@ def test_run_result_reduction_is_the_summarys():
     assert summarize(run, 1.0)["reduction"] == [pytest.approx(0.25), None]
 
 
+def test_run_result_status_is_the_summarys_and_uses_its_own_joint_ranges():
+    q_d = np.zeros((2, N, 2))
+    q_d[1, 0, 1] = -3.0
+    run = result(np.ones((2, 12)), q_d=q_d)
+    assert run.status == ["ok", "ok"]  # no ranges known: nothing can drift
+    run.joint_ranges = (ELBOW,)
+    assert run.status == ["ok", "drifting"] and "outside its URDF range" in run.status_reason[1]
+    summary = summarize(run, 1.0)
+    assert summary["status"] == run.status and summary["status_reason"] == run.status_reason
+    joined = RunResult.concatenate([run, run])
+    assert joined.status == ["ok", "drifting"] * 2
+
+
 def test_summary_json_has_the_status_of_every_seed():
     q_d = np.zeros((2, N, 2))
     q_d[1, 0, 1] = -3.0
@@ -147,3 +161,6 @@ def test_a_drifting_run_exits_with_1_and_says_so(tmp_path, capsys):
     rows = [line for line in captured.out.splitlines() if line.strip().startswith(("0 ", "1 "))]
     assert len(rows) == 2 and all(row.endswith("drifting") for row in rows)
     assert "seed 0 drifting: the forward trajectory of 'elbow'" in captured.out
+    import fel
+
+    assert fel.run(str(config), seeds=2, cycles=3).status == summary["status"]  # the API says what the run folder says

@@ -28,7 +28,7 @@ import numpy as np
 from fel.config import ExperimentConfig
 from fel.demonstration import resolve_period, sample_demonstration
 from fel.errors import ConfigError
-from fel.experiment.result import SAVED_ARRAYS, Extras, RunResult, SavedCycle
+from fel.experiment.result import SAVED_ARRAYS, Extras, JointRange, RunResult, SavedCycle
 from fel.imitation import fit_fourier, imitate
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.learning.registry import build_learner
@@ -214,7 +214,20 @@ class ExperimentBase(abc.ABC):
                          feedback_per_cycle=feedback, diverged=~status.active, diverged_cycle=status.stopped_cycle,
                          divergence_reason=status.reasons, target_error=target_error, theta_initial=theta_initial,
                          theta_final=theta.copy(), step_sizes=learner.step_sizes, saved=saved,
-                         primitive_names=self.primitive_names, extras=extras)
+                         primitive_names=self.primitive_names, extras=extras, joint_ranges=self.learning_ranges())
+
+    def learning_ranges(self) -> tuple[JointRange, ...]:
+        """The URDF ranges of the joints the learning primitive DoFs drive, for the ``drifting`` status (a walker's
+        DoFs are absolute angles, not joints: none)."""
+        lower, upper = self.robot.position_limits
+        ranges = []
+        for dof in self.learn_dofs:
+            name = self.primitive_names[dof]
+            if name in self.robot.joint_names:
+                index = self.robot.joint_index(name)
+                ranges.append(JointRange(dof=int(dof), name=name, lower=float(lower[index]),
+                                         upper=float(upper[index])))
+        return tuple(ranges)
 
     # ---------------------------------------------------------------- what a kind supplies
 

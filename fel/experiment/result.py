@@ -1,4 +1,5 @@
-"""What an experiment returns: per-seed results of a batch (:class:`RunResult`) and the cycles it recorded.
+"""What an experiment returns: per-seed results of a batch (:class:`RunResult`), the cycles it recorded, and each seed's
+status (:func:`seed_status`).
 
 Shapes: S seeds of the batch, ``cycles`` cycles, N control steps per cycle, nq = nv joints of the robot (every
 robot fel simulates has ``nq == nv``), n_dof primitive DoFs, n_basis basis functions.
@@ -6,6 +7,7 @@ robot fel simulates has ``nq == nv``), n_dof primitive DoFs, n_basis basis funct
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -81,6 +83,8 @@ class RunResult:
     the forward trajectory from its target (the arm: ``|q1_d + q2_d - pi/2|``); NaN for a diverged seed.
     theta_initial, theta_final (S, n_dof, n_basis): the weights before and after learning.
     step_sizes (S, cycles): the step ``alpha_h`` of each cycle's update, 0 where none was made.
+    joint_ranges: the URDF ranges of the joints the learning DoFs drive (for the ``drifting`` status; none for a
+    walker, whose DoFs are absolute angles).
     """
 
     seeds: list[int]
@@ -98,15 +102,27 @@ class RunResult:
     saved: dict[int, SavedCycle] = field(default_factory=dict)
     primitive_names: tuple[str, ...] = ()  # what each primitive DoF drives (the arm: joint names)
     extras: Extras = field(default_factory=Extras)
+    joint_ranges: tuple[JointRange, ...] = ()
 
     @property
     def reduction(self) -> np.ndarray:
         """Per seed (S,), summary.json's ``reduction``: the mean feedback of the last 10 cycles (all, if fewer) over
-        the first cycle's [1]; NaN for a diverged seed. (``status``: :func:`fel.results.seed_status`.)"""
+        the first cycle's [1]; NaN for a diverged seed."""
         tail = min(10, self.cycles)
         with np.errstate(invalid="ignore", divide="ignore"):
             last10 = np.where(self.diverged, np.nan, self.feedback_per_cycle[:, -tail:].mean(axis=1))
             return last10 / self.feedback_per_cycle[:, 0]
+
+    @property
+    def status(self) -> list[str]:
+        """Per seed, summary.json's ``status``: ``ok``, ``diverged``, ``drifting``, ``not learning`` or ``off target``
+        (:func:`fel.experiment.result.seed_status`)."""
+        return seed_status(self, self.joint_ranges)[0]
+
+    @property
+    def status_reason(self) -> list[str]:
+        """Per seed, summary.json's ``status_reason``: why the seed is not ``ok`` (``""`` if it is)."""
+        return seed_status(self, self.joint_ranges)[1]
 
     @property
     def control_steps(self) -> int:
@@ -133,4 +149,86 @@ class RunResult:
                          target_error=cat("target_error"), theta_initial=cat("theta_initial"),
                          theta_final=cat("theta_final"), step_sizes=cat("step_sizes"), saved=saved,
                          primitive_names=first.primitive_names,
-                         extras=Extras.concatenate([r.extras for r in results]))
+                         extras=Extras.concatenate([r.extras for r in results]), joint_ranges=first.joint_ranges)
+
+
+# ------------------------------------------------------------------------------------------------------ status
+
+NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
+OFF_TARGET_RAD = 0.1  # a last cycle's forward trajectory farther than this from its target is "off target" [rad]
+OFF_TARGET_CYCLES = 10  # judged in runs of at least this many cycles (before, the plan is still on its way)
+STATUSES = ("ok", "diverged", "drifting", "not learning", "off target")  # "ok" first, then in the order decided
+
+
+@dataclass(frozen=True)
+class JointRange:
+    """The URDF range [rad or m] of the joint that a learning primitive DoF drives (its forward trajectory)."""
+
+    dof: int  # index of the primitive DoF (into ``q_d``'s last axis)
+    name: str
+    lower: float
+    upper: float
+
+
+def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple[list[str], list[str]]:
+    """Each seed's status and the reason, the first that applies of:
+
+    ``diverged``: stopped by the divergence check (its ``divergence_reason``);
+    ``drifting``: in a saved cycle (``run.save_cycles``) the forward trajectory ``q_d`` of a learning DoF left the URDF
+    range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
+    ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
+    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
+    ``off target``: the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` = 0.1 rad from its target
+    (``target_error_rad``): the feedback may have vanished, but on a plan that is not the physical motion (a turn
+    away, or a second zero-feedback solution); judged in runs of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for
+    seeds whose primitives learned (the ILC baseline learns a torque, not a plan);
+    ``ok``: none of these. The reason is ``""`` for ``ok``.
+    """
+    feedback = result.feedback_per_cycle
+    tail = min(10, result.cycles)
+    statuses, reasons = [], []
+    for s in range(len(result.seeds)):
+        if result.diverged[s]:
+            statuses.append("diverged")
+            reasons.append(result.divergence_reason[s])
+            continue
+        drift = _drift(result, s, ranges)
+        if drift:
+            statuses.append("drifting")
+            reasons.append(drift)
+            continue
+        first, last = float(feedback[s, 0]), float(feedback[s, -tail:].mean())
+        if last > NOT_LEARNING_GROWTH * first:
+            statuses.append("not learning")
+            reasons.append(f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} cycles "
+                           f"against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times counts as "
+                           "not learning)")
+            continue
+        off = float(result.target_error[s])
+        learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan
+        if result.cycles >= OFF_TARGET_CYCLES and learned and math.isfinite(off) and off > OFF_TARGET_RAD:
+            statuses.append("off target")
+            reasons.append(f"the forward trajectory of the last cycle ends {off:.3g} rad from its target (more than "
+                           f"{OFF_TARGET_RAD:g} rad counts as off target): the learned plan is not the physical motion")
+            continue
+        statuses.append("ok")
+        reasons.append("")
+    return statuses, reasons
+
+
+def _drift(result: RunResult, seed: int, ranges: tuple[JointRange, ...]) -> str:
+    """Why seed number ``seed``'s forward trajectory left a joint's range in a saved cycle, or ``""``."""
+    for cycle in sorted(result.saved):
+        q_d = result.saved[cycle].q_d
+        if q_d is None:
+            continue
+        for joint in ranges:
+            if joint.lower >= joint.upper:
+                continue
+            path = q_d[seed, :, joint.dof]
+            outside = (path < joint.lower) | (path > joint.upper)
+            if outside.any():
+                k = int(np.argmax(outside))
+                return (f"the forward trajectory of '{joint.name}' reached {path[k]:.4g} at step {k} of cycle {cycle}, "
+                        f"outside its URDF range [{joint.lower:.4g}, {joint.upper:.4g}]")
+    return ""
