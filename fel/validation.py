@@ -467,6 +467,7 @@ def _unstable(config: ExperimentConfig, coupled: SampledLoop, loops: list[LoopEs
             break
         if key is not None:
             break
+    fixes.append("lower the kp and kd of these roles together (fel check --suggest-gains prints a patch)")
     needed = coupled.rate_needed(rate)
     if needed is not None:
         comfortable = coupled.rate_needed(needed, margin=MARGIN_WARNING)
@@ -475,5 +476,4 @@ def _unstable(config: ExperimentConfig, coupled: SampledLoop, loops: list[LoopEs
     if key is None:
         key = f"joints.{law.names[candidates[0]]}"
         problem = f"{where}; no single gain of these joints makes it stable"
-    return ConfigError(config.source, key, problem, ", or ".join(fixes) if fixes else
-                       "lower the kd of the joints named, or raise control.rate_hz")
+    return ConfigError(config.source, key, problem, ", or ".join(fixes))

@@ -204,6 +204,7 @@ def test_three_link_arm_refuses_the_light_end_links_kd(capsys):
     err = capsys.readouterr().err
     assert "joints.wrist.kd: kd = 2.5 is too high" in err and "'wrist' (1.00)" in err
     assert "lower joints.wrist.kd below 1.81" in err and "raise control.rate_hz above 1" in err
+    assert "or lower the kp and kd of these roles together (fel check --suggest-gains prints a patch)" in err
     assert "0.1 < kd < 3.167" in err  # the single-joint estimate it overrules
     assert "a deviation grows at most 2.72e+06 times" in err
     assert main(["check", str(THREE_LINK), *sets, "--set", "joints.wrist.kd=1"]) == 0
