@@ -53,9 +53,12 @@ def environment_refusal(exc: OSError) -> str:
 
 def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Path | RunFolder, *,
                      experiment: ExperimentBase | None = None, wall_s: float = 0.0, overwrite: bool = False,
-                     viewer_html: bool = True, metadata: dict[str, Any] | None = None) -> Path:
+                     viewer_html: bool = True, metadata: dict[str, Any] | None = None,
+                     viewer_assets: str | Path | None = None) -> Path:
     """Write ``result`` of ``config`` into the run folder ``out`` (a path, or a folder from
-    :func:`reserve_run_folder`) and return its path. ``metadata`` goes into summary.json (e.g. the config file)."""
+    :func:`reserve_run_folder`) and return its path. ``metadata`` goes into summary.json (e.g. the config file).
+    ``viewer_assets``: a folder where viewer.html keeps meshcat's library and the robot's meshes, shared with other
+    run folders' viewers (a sweep's points); default none, one self-contained viewer.html."""
     from fel.build import build_experiment
 
     if not isinstance(result, RunResult):
@@ -65,6 +68,8 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
                        f"{type(config).__name__}")
     if not isinstance(out, (str, Path, RunFolder)):
         raise FelError(f"write_run_folder needs a folder path to write, got {out!r}")
+    if viewer_assets is not None and not isinstance(viewer_assets, (str, Path)):
+        raise FelError(f"viewer_assets must be a folder path or None, got {viewer_assets!r}")
     folder = out if isinstance(out, RunFolder) else reserve_run_folder(out, overwrite)
     try:
         experiment = experiment or build_experiment(config)
@@ -77,7 +82,7 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
         folder.write_npz("rollouts.npz", rollout_arrays(result, experiment.robot.joint_names))
         write_figures(folder, result, config, experiment)
         if viewer_html:
-            _write_viewer(folder)
+            _write_viewer(folder, None if viewer_assets is None else Path(viewer_assets))
         return folder.commit()
     except BaseException:
         folder.abandon()
@@ -105,11 +110,12 @@ def write_figures(folder: RunFolder, result: RunResult, config: ExperimentConfig
         plots.save(plots.plot_model_masses(masses, names), folder.file("model_masses.png"))
 
 
-def _write_viewer(folder: RunFolder) -> None:
-    """viewer.html from the staged run folder; a failure costs only the viewer, never the results."""
+def _write_viewer(folder: RunFolder, assets: Path | None) -> None:
+    """viewer.html from the staged run folder (its meshes in ``assets`` when given, shared with other pages); a
+    failure costs only the viewer, never the results."""
     from fel.viewer import ViewerError, write_viewer_html
 
     try:
-        write_viewer_html(folder.file(""), folder.file("viewer.html"), title=folder.path.name)
+        write_viewer_html(folder.file(""), folder.file("viewer.html"), title=folder.path.name, shared_assets=assets)
     except (ViewerError, OSError, ValueError) as exc:
         log.warning("no viewer.html (%s)", exc)

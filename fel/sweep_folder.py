@@ -2,7 +2,8 @@
 
 - **Marked.** Every sweep folder holds the marker file ``.fel-sweep``. ``--overwrite`` replaces only a marked folder,
   and in it only what fel wrote (sweep.json, sweep.csv, sweep.png, the run folders under ``points/`` and the staging
-  folders fel named and marked there); anything else at ``--out`` is refused, with or without ``--overwrite``.
+  folders fel named and marked there, the points' shared viewer files in ``viewer-assets/``); anything else at
+  ``--out`` is refused, with or without ``--overwrite``.
 - **Locked.** ``.DIR.fel-lock`` beside the folder holds the pid of the sweep writing it: a second sweep (or run) into
   ``DIR`` is refused while the first is alive; a lock left by a killed sweep is taken over.
 - **Resumed point by point.** A point counts as done only if its folder is a marked run folder with its config,
@@ -14,6 +15,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import logging
@@ -35,6 +37,8 @@ SWEEP_MARKER = ".fel-sweep"
 SWEEP_FILES = ("sweep.json", "sweep.csv", "sweep.png", ".sweep.csv.partial")
 _STAGING = re.compile(r"\.(.+)\.(old\.)?[a-z0-9_]{8}")  # fel.results.RunFolder's staging names
 _LOCK = re.compile(r"\.(.+)\.fel-lock")
+VIEWER_ASSETS = "viewer-assets"  # the points' viewer.html share meshcat's library and the meshes here
+_ASSET = re.compile(r"[0-9a-f]{24}\.js|\.[0-9a-f]{24}\.js\.[0-9]+\.partial")  # fel.viewer.shared_assets' files
 
 
 def config_hash(config: ExperimentConfig) -> str:
@@ -178,6 +182,7 @@ class SweepFolder:
             points.rmdir()
         for name in (*SWEEP_FILES, SWEEP_MARKER):
             (self.out / name).unlink(missing_ok=True)
+        remove_viewer_assets(self.out)
         if not self.existed:
             try:
                 self.out.rmdir()
@@ -194,6 +199,7 @@ class SweepFolder:
         if overwrite and is_sweep_folder(out):
             for name in SWEEP_FILES:
                 (out / name).unlink(missing_ok=True)
+            remove_viewer_assets(out)
             for entry in points.iterdir() if points.is_dir() else ():
                 if not entry.name.startswith(".") and is_run_folder(entry):
                     shutil.rmtree(entry)
@@ -201,6 +207,18 @@ class SweepFolder:
         (out / SWEEP_MARKER).write_text("a sweep folder written by fel; fel sweep --overwrite may replace it\n")
         remove_stale_staging(points)
         (out / "sweep.json").write_text(json.dumps({**spec, "fel_version": __version__}, indent=1))
+
+
+def remove_viewer_assets(out: Path) -> None:
+    """The shared viewer files of the sweep folder ``out`` (only the files fel names so; the folder if then empty)."""
+    assets = out / VIEWER_ASSETS
+    if assets.is_symlink() or not assets.is_dir():
+        return
+    for entry in assets.iterdir():
+        if _ASSET.fullmatch(entry.name) and entry.is_file() and not entry.is_symlink():
+            entry.unlink(missing_ok=True)
+    with contextlib.suppress(OSError):
+        assets.rmdir()
 
 
 def remove_stale_staging(points: Path) -> None:

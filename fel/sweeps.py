@@ -40,7 +40,7 @@ import yaml
 from fel.config import ExperimentConfig, apply_overrides, override_list, parse_config, read_yaml
 from fel.errors import FelError, count_argument, seed_list
 from fel.experiment import RunResult
-from fel.sweep_folder import SweepFolder, check_destination, check_out, config_hash, read_json
+from fel.sweep_folder import VIEWER_ASSETS, SweepFolder, check_destination, check_out, config_hash, read_json
 from fel.sweep_grid import check_grid, grid_texts, point_names
 from fel.sweep_report import Progress
 
@@ -340,7 +340,7 @@ def _writer(out: Path, metadata: dict[str, Any], viewer_html: bool):
         sweep = {"point": point.name, "values": point.texts, "seeds": point.seeds, "wall_s": walls,
                  "batches": point.batches, "config_sha256": config_hash(point.config)}
         write_run_folder(result, point.config, out / "points" / point.name, wall_s=sum(w for _, w in parts),
-                         viewer_html=viewer_html,
+                         viewer_html=viewer_html, viewer_assets=out / VIEWER_ASSETS,
                          metadata={**metadata, "method": point.config.learning.method, "sweep": sweep})
 
     return write_point

@@ -145,14 +145,9 @@ def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():
     progress.close()
 
 
-def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
-    """Ctrl-C (SIGINT to the sweep's process group) once a point is written; the rerun keeps the finished points'
-    folders untouched (same inode and mtime) and runs only the rest."""
-    out = tmp_path / "sweep"
-    argv = [sys.executable, "-m", "fel", "sweep", str(root / "configs" / "arm.yaml"), *GRID,
-            "--seeds", "2", "--cycles", "100", "--batch", "1", "--jobs", "1", "--out", str(out), "--no-progress",
-            "--no-viewer-html"]
-    env = {**os.environ, "MPLBACKEND": "Agg"}
+def _interrupt_after_the_first_point(argv: list[str], out, env) -> tuple[int, str]:
+    """Run the sweep ``argv``, send Ctrl-C (SIGINT to its process group) once a point is written; its exit code and
+    stderr."""
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                                start_new_session=True)
     try:
@@ -170,8 +165,26 @@ def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, 
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait(timeout=30)
-    assert process.returncode != 0, "the sweep finished before the interrupt"
-    finished = {p.name: (p / "summary.json").stat() for p in (out / "points").iterdir() if not p.name.startswith(".")}
+    return process.returncode, err
+
+
+def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
+    """Ctrl-C (SIGINT to the sweep's process group) once a point is written; the rerun keeps the finished points'
+    folders untouched (same inode and mtime) and runs only the rest. On a loaded machine the test's own process can
+    be starved until the sweep has written its last point (seen once in CI): then the interrupt came too late to
+    test anything, and the sweep is tried again, 4 times longer."""
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    for attempt, cycles in enumerate((100, 400)):
+        out = tmp_path / f"sweep{attempt}"
+        argv = [sys.executable, "-m", "fel", "sweep", str(root / "configs" / "arm.yaml"), *GRID,
+                "--seeds", "2", "--cycles", str(cycles), "--batch", "1", "--jobs", "1", "--out", str(out),
+                "--no-progress", "--no-viewer-html"]
+        code, err = _interrupt_after_the_first_point(argv, out, env)
+        finished = {p.name: (p / "summary.json").stat() for p in (out / "points").iterdir()
+                    if not p.name.startswith(".")}
+        if len(finished) < 4:
+            break
+    assert code == 130 and "interrupted; " in err, f"exit {code}: {err[-3000:]}"
     assert 1 <= len(finished) < 4
     rows_before = read_csv(out / "sweep.csv")
     assert {r["point"] for r in rows_before} == set(finished)  # the csv holds the finished points already

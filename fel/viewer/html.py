@@ -118,8 +118,11 @@ def write_viewer_html(
     *,
     desired: str = "ghost",
     title: str | None = None,
+    shared_assets: str | os.PathLike | None = None,
 ) -> Path:
-    """Write one self-contained HTML file (no external loads) that plays the run's saved rollout in a loop.
+    """Write one self-contained HTML file (no external loads) that plays the run's saved rollout in a loop; with
+    ``shared_assets``, a page that loads meshcat's library and the robot's meshes from files in that folder, which
+    other pages of the same robot share (:mod:`fel.viewer.shared_assets`; a sweep's points).
 
     Args:
         run_dir: the run folder written by ``fel run``.
@@ -128,6 +131,7 @@ def write_viewer_html(
         cycles: "first", "last" and/or saved cycle indices, played in this order; None: every saved cycle.
         desired: "ghost", "beside" or "none" (see DESIRED_MODES).
         title: the run's name in the caption; default the run folder's name.
+        shared_assets: a folder for the shared files (made if missing), or None for one self-contained file.
 
     Returns the path written. Raises ViewerError (message says what to fix) for a bad folder or selection.
     """
@@ -140,6 +144,10 @@ def write_viewer_html(
     html = vis.static_html()
     caption = _caption_html(run, selection, playback, desired, title)
     html = html.replace("</body>", caption + "</body>", 1) if "</body>" in html else html + caption
+    if shared_assets is not None:
+        from fel.viewer.shared_assets import share_assets
+
+        html = share_assets(html, html_path, Path(shared_assets))
     _write_atomically(html_path, html)
     _log.info(
         "wrote %s (%.1f MB, %d frames, %.2f s to build)",
