@@ -49,8 +49,9 @@ def test_synchronous_controller_matches_fel_run(name, overrides):
 
 
 def test_asynchronous_updates_apply_only_at_cycle_boundaries():
-    """The default: the weights change only in a call that starts a cycle, never within one. (How many updates land
-    in 10 cycles depends on the machine: this loop runs a cycle in milliseconds, a robot in a period.)"""
+    """The default: the weights change only in a call that starts a cycle, never within one. This loop runs a cycle
+    in milliseconds, a robot in a period; it waits 0.3 s before each cycle's last call, so that the update (tens of
+    milliseconds) has time to land, as it has on a robot (unpaced, none landed once in CI, on a loaded machine)."""
     config = fel.load_config(ARM)
     cycles = 10
     with fel.Controller(config, seed=0, cycles=cycles) as controller:
@@ -59,6 +60,8 @@ def test_asynchronous_updates_apply_only_at_cycle_boundaries():
 
         def record(n):
             seen.append((n, controller.theta))
+            if (n + 2) % n_steps == 0:  # the next call closes the cycle and applies what has landed
+                time.sleep(0.3)
 
         _drive(controller, cycles, record)
         changes = [n for (n, a), (_, b) in zip(seen, seen[1:]) if not np.array_equal(a, b)]

@@ -17,6 +17,7 @@ from fel.cli import main
 from fel.errors import FelError
 from fel.sweep_grid import parse_grid, point_names, split_values
 from fel.sweep_report import cycles_below, read_csv
+from tests.support.signals import default_sigint
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
 
@@ -145,11 +146,17 @@ def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():
     progress.close()
 
 
-def _interrupt_after_the_first_point(argv: list[str], out, env) -> tuple[int, str]:
-    """Run the sweep ``argv``, send Ctrl-C (SIGINT to its process group) once a point is written; its exit code and
-    stderr."""
+def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
+    """Ctrl-C (SIGINT to the sweep's process group) once a point is written; the rerun keeps the finished points'
+    folders untouched (same inode and mtime) and runs only the rest. The sweep starts with SIGINT at its default
+    (a shell's background job, as a CI harness may run the tests, starts with it ignored)."""
+    out = tmp_path / "sweep"
+    argv = [sys.executable, "-m", "fel", "sweep", str(root / "configs" / "arm.yaml"), *GRID,
+            "--seeds", "2", "--cycles", "100", "--batch", "1", "--jobs", "1", "--out", str(out), "--no-progress",
+            "--no-viewer-html"]
+    env = {**os.environ, "MPLBACKEND": "Agg"}
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
-                               start_new_session=True)
+                               start_new_session=True, preexec_fn=default_sigint)
     try:
         deadline = time.monotonic() + 90
         done: list = []
@@ -165,26 +172,8 @@ def _interrupt_after_the_first_point(argv: list[str], out, env) -> tuple[int, st
         if process.poll() is None:
             os.killpg(process.pid, signal.SIGKILL)
             process.wait(timeout=30)
-    return process.returncode, err
-
-
-def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
-    """Ctrl-C (SIGINT to the sweep's process group) once a point is written; the rerun keeps the finished points'
-    folders untouched (same inode and mtime) and runs only the rest. On a loaded machine the test's own process can
-    be starved until the sweep has written its last point (seen once in CI): then the interrupt came too late to
-    test anything, and the sweep is tried again, 4 times longer."""
-    env = {**os.environ, "MPLBACKEND": "Agg"}
-    for attempt, cycles in enumerate((100, 400)):
-        out = tmp_path / f"sweep{attempt}"
-        argv = [sys.executable, "-m", "fel", "sweep", str(root / "configs" / "arm.yaml"), *GRID,
-                "--seeds", "2", "--cycles", str(cycles), "--batch", "1", "--jobs", "1", "--out", str(out),
-                "--no-progress", "--no-viewer-html"]
-        code, err = _interrupt_after_the_first_point(argv, out, env)
-        finished = {p.name: (p / "summary.json").stat() for p in (out / "points").iterdir()
-                    if not p.name.startswith(".")}
-        if len(finished) < 4:
-            break
-    assert code == 130 and "interrupted; " in err, f"exit {code}: {err[-3000:]}"
+    assert process.returncode == 130 and "interrupted; " in err, f"exit {process.returncode}: {err[-3000:]}"
+    finished = {p.name: (p / "summary.json").stat() for p in (out / "points").iterdir() if not p.name.startswith(".")}
     assert 1 <= len(finished) < 4
     rows_before = read_csv(out / "sweep.csv")
     assert {r["point"] for r in rows_before} == set(finished)  # the csv holds the finished points already

@@ -27,6 +27,7 @@ from fel.viewer.command import EXIT_USAGE, add_view_parser, run_view
 from fel.viewer.html import offline_visualizer
 from fel.viewer.live import _TransformPipe
 from fel.viewer.scene import draw_robot
+from tests.support.signals import default_sigint
 
 POSITION_TOL_M = 1e-9  # closed form vs keyframes (float64 all the way)
 
@@ -388,7 +389,7 @@ def test_view_command_serves_until_ctrl_c(arm_run, root):
     env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     process = subprocess.Popen(
         [sys.executable, "-m", "fel.viewer.command", str(arm_run), "--port", str(port)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=root,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=root, preexec_fn=default_sigint,
     )
     try:
         first = process.stdout.readline()

@@ -12,7 +12,8 @@ and each cycle shifted along x so that its mean base position is at x = 0 (the b
 
 Modules, each importing only those above it in this list:
 
-- ``errors``: :class:`ViewerError`, :class:`PortBusyError` (both :class:`fel.errors.FelError`);
+- ``errors``: :class:`ViewerError`, :class:`PortBusyError` (both :class:`fel.errors.FelError`); ``shared_assets``:
+  a page's meshcat library and meshes moved into files that pages share (a sweep's points);
 - ``run_folder``: reading a run folder, the robot resolved by :func:`fel.robot.resolve_urdf`; seed/cycle selection;
 - ``scene``: :class:`RobotScene` and drawing (robot, ghost, floor, stance marker, camera);
 - ``animation``: :func:`show_rollout`, :class:`Playback`;

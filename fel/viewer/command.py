@@ -19,11 +19,10 @@ subcommand costs nothing.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import signal
 import sys
 import threading
-from collections.abc import Iterator
+import time
 from pathlib import Path
 
 from fel.errors import FelError
@@ -87,6 +86,10 @@ def _error(message: str) -> int:
     return EXIT_USAGE
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def run_view(args: argparse.Namespace) -> int:
     """Run ``fel view`` with parsed arguments; returns the exit code."""
     cycles = args.cycles if args.cycles else ("first", "last")
@@ -112,35 +115,17 @@ def run_view(args: argparse.Namespace) -> int:
         print(f"  over ssh: ssh -L {server.port}:localhost:{server.port} HOST, then open the URL above locally")
         print("  press Ctrl-C to stop")
         sys.stdout.flush()
-        with _stop_on_signals() as stop:  # Ctrl-C or `kill PID`
-            while server.alive:
-                if stop.wait(0.5):
-                    print("stopped")
-                    return EXIT_OK
+        if threading.current_thread() is threading.main_thread():  # `kill PID` stops it as Ctrl-C does
+            signal.signal(signal.SIGTERM, _interrupt)
+        while server.alive:
+            time.sleep(0.5)
         print(f"fel view: error: the meshcat server exited (code {server.process.returncode})", file=sys.stderr)
         return EXIT_SERVER_DIED
-    except KeyboardInterrupt:  # before the handlers were in place
+    except KeyboardInterrupt:
         print("stopped")
         return EXIT_OK
     finally:
         server.close()
-
-
-@contextlib.contextmanager
-def _stop_on_signals() -> Iterator[threading.Event]:
-    """An event that SIGINT and SIGTERM set, in place of raising KeyboardInterrupt wherever the main thread is: an
-    exception raised inside ``Popen.poll`` can leave its lock taken, and ``server.close()`` then waits forever (the
-    likely cause of a hang after Ctrl-C seen once in CI, on a loaded machine)."""
-    stop = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-    previous = {number: signal.signal(number, lambda *_: stop.set()) for number in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, handler)
 
 
 def _write_html(args: argparse.Namespace, cycles) -> int:
