@@ -15,6 +15,8 @@ matplotlib.use("Agg")  # headless: the CLI writes PNG files
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+DPI = 120  # [dots per inch] drawn and saved at the same resolution: tight_layout's text layouts are reused by savefig
+
 
 def plot_forward_trajectories(t_first: np.ndarray, first: list[tuple[np.ndarray, np.ndarray, str]],
                               t_last: np.ndarray, last: list[tuple[np.ndarray, np.ndarray, str]],
@@ -23,7 +25,7 @@ def plot_forward_trajectories(t_first: np.ndarray, first: list[tuple[np.ndarray,
     system output dashed [rad]. ``first``, ``last``: per joint ``(q_d, q, name)``, each (N,). Cycles are numbered from
     0, as in the run table and summary.json."""
     rows = len(first)
-    figure, axes = plt.subplots(rows, 2, figsize=(10, 3.6 * rows), sharey="row", squeeze=False)
+    figure, axes = plt.subplots(rows, 2, figsize=(10, 3.6 * rows), sharey="row", squeeze=False, dpi=DPI)
     for row, (joint_first, joint_last) in enumerate(zip(first, last)):
         panels = ((t_first, joint_first, f"(a) initial (cycle {cycles[0]})"),
                   (t_last, joint_last, f"(b) final (cycle {cycles[1]})"))
@@ -47,7 +49,7 @@ def plot_feedback(time: np.ndarray, feedback: np.ndarray, label: str):
     ``feedback`` is (S, cycles); NaN (diverged seeds) are left out of the statistics. The band is clipped at zero:
     the feedback is a mean absolute value.
     """
-    figure, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    figure, axes = plt.subplots(1, 2, figsize=(10, 3.6), dpi=DPI)
     with warnings.catch_warnings():  # cycles after every seed diverged are all NaN: they stay NaN, unplotted
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(_finite(feedback), axis=0)
@@ -72,7 +74,7 @@ def plot_feedback(time: np.ndarray, feedback: np.ndarray, label: str):
 def plot_model_masses(masses: np.ndarray, bodies: list[str]):
     """The model's identified mass of every body [kg] over the cycles (``learning.model``): median over seeds, and the
     range of the seeds. ``masses`` is (S, cycles, n_bodies)."""
-    figure, ax = plt.subplots(figsize=(6.5, 3.6))
+    figure, ax = plt.subplots(figsize=(6.5, 3.6), dpi=DPI)
     cycles = np.arange(masses.shape[1])
     with warnings.catch_warnings():  # a diverged seed's cycles are NaN
         warnings.simplefilter("ignore", RuntimeWarning)
@@ -97,5 +99,5 @@ def _finite(values: np.ndarray) -> np.ndarray:
 
 
 def save(figure, path) -> None:
-    figure.savefig(path, dpi=120)
+    figure.savefig(path, dpi=DPI)
     plt.close(figure)

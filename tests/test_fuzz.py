@@ -7,8 +7,9 @@ The property (docs/errors.md): the exit code is 0, 1 or 2; no traceback is print
 1 writes one whole run folder (or sweep folder); no file of the user's is touched. The API returns or raises a
 ``FelError``, nothing else.
 
-Profiles: ``default`` (derandomized, a fixed number of examples, in every pytest run) and ``ci`` (more examples,
-still reproducible); pick one with ``FEL_FUZZ_PROFILE=ci`` (.ci/run does).
+Profiles: ``default`` (derandomized, 380 examples in all, in every pytest run) and ``ci`` (8 times as many, 3040,
+still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci`` (.ci/run sets it for README's
+test command).
 """
 
 from __future__ import annotations
@@ -40,7 +41,7 @@ _COMMON = dict(deadline=None, derandomize=True, print_blob=True, database=None,
 settings.register_profile("default", **_COMMON)
 settings.register_profile("ci", **_COMMON)
 PROFILE = os.environ.get("FEL_FUZZ_PROFILE", "default")
-SCALE = {"default": 1, "ci": 3}.get(PROFILE, 1)
+SCALE = {"default": 1, "ci": 8}.get(PROFILE, 1)
 settings.load_profile(PROFILE)
 
 
