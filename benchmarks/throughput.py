@@ -4,7 +4,8 @@
 
 Prints, per config: (a) fel's batched plant alone (``Engine.step`` on S copies, one control period, us per
 copy-step; a walker's plant is its contact plant, stepped by the run itself, so none), (b) a full learning run
-(``fel.run``, one process, S seeds: its wall time over its control steps, us per seed-step) and their ratio; then
+(``fel.run``, one process, S seeds: its wall time less the experiment's build, which it repeats, over its control
+steps, us per seed-step) and their ratio; then
 the arm as MuJoCo's ``rollout`` integrates it (RK4, S copies, open loop: us per copy-step); the time to build each
 experiment (the walkers' zero-dynamics orbit and LQR are found there); the start-up of a process (``import fel``,
 ``fel --help``); and writing the run folder (with and without viewer.html). The ratios are what issue 20 asks about:
@@ -119,7 +120,7 @@ def main() -> None:
         start = time.perf_counter()
         result = run(config, seeds=args.seeds)
         wall = time.perf_counter() - start
-        per_step = wall / result.control_steps * 1e6
+        per_step = max(wall - build, 0.0) / result.control_steps * 1e6  # fel.run builds the experiment again
         plant = None if config.walker is not None else plant_cost(config, experiment.robot, args.seeds)
         if name == "arm":
             arm_run_cost = per_step
@@ -136,6 +137,8 @@ def main() -> None:
     print(f"start-up: import fel {import_s:.2f} s, fel --help {help_s:.2f} s")
     if kept:
         with tempfile.TemporaryDirectory() as folder:
+            write_run_folder(kept["result"], kept["config"], Path(folder) / "warm", experiment=kept["experiment"],
+                             viewer_html=False)  # matplotlib's first figure loads its fonts
             for viewer in (False, True):
                 start = time.perf_counter()
                 write_run_folder(kept["result"], kept["config"], Path(folder) / f"run-{viewer}",
