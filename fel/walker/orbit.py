@@ -105,11 +105,17 @@ class _Shooter:
         self.pinned, self.plant, self.legs, self.first = pinned, plant, legs, first
         self.steps, self.substeps = steps, substeps
         self.dt = legs.period / steps
+        self._roles: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def roles(self, t: float, stance_first: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        q, qd, qdd = self.legs(t)
-        order = [0, 1] if stance_first else [1, 0]
-        return q[order], qd[order], qdd[order]
+        """The legs' (angles, rates, accelerations) at ``t`` in (stance, swing) order. Every cycle the Newton search
+        integrates passes through the same times: each is evaluated once (a quarter of the search's time)."""
+        key = (t, stance_first)
+        if key not in self._roles:
+            q, qd, qdd = self.legs(t)
+            order = [0, 1] if stance_first else [1, 0]
+            self._roles[key] = (q[order], qd[order], qdd[order])
+        return self._roles[key]
 
     def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
         """(d/dt of the torso state (2,), the full angles' (th, th_dot, th_ddot) (3, 3))."""
