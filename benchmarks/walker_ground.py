@@ -4,7 +4,7 @@
 
 RUN: a run folder of configs/biped_hip_only.yaml; writes walker_contact.png (per cycle, over the seeds: the smallest
 normal force [N] and the largest friction ratio |f_t|/f_n of any control step). With --slope, two run folders with
-walker.changes at 30 s (uphill, downhill): walker_slope_change.png (the summed feedback per cycle, mean and range
+walker.changes at 30 s (any number): walker_slope_change.png (the summed feedback per cycle, mean and range
 over the seeds) and a printed table of the recovery.
 """
 
@@ -44,8 +44,12 @@ def contact_figure(run: Path, out: Path) -> None:
 
 def slope_figure(runs: list[Path], out: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 3.5))
-    for run, label in zip(runs, ("slope +0.05 at 30 s", "slope -0.05 at 30 s")):
+    for run in runs:
         summary = json.loads((run / "summary.json").read_text())
+        change = summary["walker"]["ground"]["changes"][0]
+        identify = (summary["walker"].get("identify_slope") is not None
+                    or "identify_slope" in " ".join(summary.get("overrides", [])))
+        label = f"slope {change['slope']:+g} at {change['time']:g} s" + (", identified" if identify else "")
         feedback = np.array(summary["feedback_per_cycle"], dtype=float)
         t = np.arange(1, feedback.shape[1] + 1)
         ax.plot(t, feedback.mean(0), label=label)
@@ -72,7 +76,7 @@ def slope_figure(runs: list[Path], out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", type=Path)
-    parser.add_argument("--slope", type=Path, nargs=2)
+    parser.add_argument("--slope", type=Path, nargs="+")
     parser.add_argument("--out", type=Path, default=Path("docs/figures"))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -32,6 +32,8 @@ Keys (all required unless a default is given)::
         kind: lqr              # pd | lqr: periodic LQR on the two hips about the zero-dynamics orbit (fel.walker.lqr)
         q: [1e4, 1e4, 1e3, 10, 10, 10]   # LQR state weights on (th, th_dot) (stance, swing, torso)
         r: 0.01                # LQR input weight (R = r I on the two hip torques)
+        identify_slope: {window_steps: 40, tolerance: 3.0e-4, max_change: 0.05}   # optional (or true): identify
+                               # the ground's slope from the measured motion, re-plan orbit and LQR (fel.walker.replan)
       push: {time: 30.0, force: 100.0, duration: 0.1}   # optional: a horizontal push on the hip [s], [N], [s]
       ground: {slope: 0.0}     # optional: the ground's slope [rad], positive uphill (the plant's gravity turns)
       changes: [{time: 30.0, slope: 0.05}]   # optional: the slope changes under the walker at these times [s]
@@ -48,6 +50,8 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from fel.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -85,6 +89,17 @@ class StabilizerConfig:
     r: float = 1e-2  # LQR input weight on each hip torque
     gradient: str = "quasi_static"  # the learning's model of the feedback: quasi_static (-B_theta T df/dtheta) or
     # closed_loop (through the LQR's linearized closed loop)
+    identify_slope: SlopeIdentification | None = None  # None: the controller keeps the flat ground's plan
+
+
+@dataclass(frozen=True)
+class SlopeIdentification:
+    """``walker.stabilizer.identify_slope``: the controller identifies the ground's slope from its measured motion and
+    re-plans its orbit and LQR for it (fel.walker.replan)."""
+
+    window_steps: int = 40  # control steps of data per estimate (its four quarters must agree)
+    tolerance: float = 3e-4  # [rad] an estimate this far from the plan's slope re-plans
+    max_change: float = 0.05  # [rad] largest change of the plan's slope in one re-plan (continuation)
 
 
 @dataclass(frozen=True)
@@ -189,7 +204,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
 def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     skey = f"{key}.stabilizer"
-    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient"))
+    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient", "identify_slope"))
     kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
     default = StabilizerConfig()
     weights = body.get("q", list(default.q))
@@ -201,10 +216,29 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
         raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
     r = float(reader.number(body, "r", skey, default.r, positive=True))
     gradient = reader.choice(body, "gradient", skey, ("quasi_static", "closed_loop"), "quasi_static")
-    if kind == "pd" and ("q" in body or "r" in body or "gradient" in body):
-        raise reader.error(skey, "q, r and gradient are the LQR's; the pd stabilizer uses the joints' kp and kd",
-                           "set 'kind: lqr' or remove them")
-    return StabilizerConfig(kind=kind, q=q, r=r, gradient=gradient)
+    if kind == "pd" and ("q" in body or "r" in body or "gradient" in body or "identify_slope" in body):
+        raise reader.error(skey, "q, r, gradient and identify_slope are the LQR's; the pd stabilizer uses the joints' "
+                                 "kp and kd", "set 'kind: lqr' or remove them")
+    return StabilizerConfig(kind=kind, q=q, r=r, gradient=gradient,
+                            identify_slope=_identify_slope(reader, body.get("identify_slope"), skey))
+
+
+def _identify_slope(reader, raw: Any, skey: str) -> SlopeIdentification | None:
+    key = f"{skey}.identify_slope"
+    if raw is None or raw is False:
+        return None
+    if raw is True:
+        return SlopeIdentification()
+    body = reader.mapping(raw, key, ("window_steps", "tolerance", "max_change"))
+    default = SlopeIdentification()
+    window = reader.number(body, "window_steps", key, default.window_steps, positive=True)
+    if float(window) != int(window) or int(window) < 8 or int(window) % 4:
+        raise reader.error(f"{key}.window_steps", f"expected a multiple of 4 control steps, at least 8, got {window!r}",
+                           "write e.g. 'window_steps: 40' (0.2 s at 200 Hz)")
+    return SlopeIdentification(window_steps=int(window),
+                               tolerance=float(reader.number(body, "tolerance", key, default.tolerance, positive=True)),
+                               max_change=float(reader.number(body, "max_change", key, default.max_change,
+                                                              positive=True)))
 
 
 def _slope(reader, body: dict, name: str, key: str, default: Any = ...) -> float:
@@ -262,3 +296,27 @@ def warn_late_push(config: Any, cycles: int) -> None:
         return
     log.warning("%s: walker.push at %g s never happens: the run ends at %g s (%d cycles of %g s); push earlier or "
                 "run more cycles", config.source, push.time, cycles * period, cycles, period)
+
+
+def check_walker_joints(config: Any) -> None:
+    """A walker config's ``joints`` (an ExperimentConfig's) are the absolute angles stance, swing, torso, with roles
+    track, track, stabilize; only the torso learns. Raises ConfigError naming the key."""
+    source, joints = config.source, config.joints
+    names = tuple(j.name for j in joints)
+    if names != ANGLES:
+        raise ConfigError(source, "joints", f"a walker's joints are its absolute angles {list(ANGLES)} in this "
+                                            f"order, got {list(names)}",
+                          "name the entries stance, swing, torso (see fel/walker_config.py)")
+    roles = tuple(j.role for j in joints)
+    if roles != ("track", "track", "stabilize"):
+        raise ConfigError(source, "joints", f"expected roles track, track, stabilize for stance, swing, torso, "
+                                            f"got {', '.join(roles)}",
+                          "the legs track their primitives; the torso is stabilized at a target angle")
+    if joints[2].target.frame is not None:
+        raise ConfigError(source, "joints.torso.target.frame", "the torso's angle is the walker's base pitch; "
+                                                               "a frame target does not apply",
+                          "give 'target: {angle: pi/6}' only")
+    learning = [j.name for j in joints if j.learn]
+    if learning != ["torso"]:
+        raise ConfigError(source, "joints", f"only the torso primitive can learn on a walker, got learn: true on "
+                                            f"{learning}", "set 'learn: true' on torso only")

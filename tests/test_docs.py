@@ -152,6 +152,7 @@ plant:
     data = yaml.safe_load((ROOT / "configs" / "biped_hip_only.yaml").read_text())
     data["robot"]["urdf"] = (ROOT / "robots" / "planar_biped.urdf").as_posix()
     data["walker"]["changes"] = [{"time": 30.0, "slope": 0.05}]
+    data["walker"]["stabilizer"]["identify_slope"] = {"window_steps": 40, "tolerance": 3e-4, "max_change": 0.05}
     walker.write_text(yaml.safe_dump(data))
     return [config, plant, walker]
 

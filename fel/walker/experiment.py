@@ -39,13 +39,14 @@ from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
 from fel.walker.feedback import PDFeedback, WalkerFeedback
 from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason
-from fel.walker.lqr import HIP_ANGLES, PeriodicLQR
+from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
 from fel.walker.orbit import LegMotion, Orbit, torso_acceleration, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant, world_model
+from fel.walker.replan import PlanSetting, SlopePlanner
 from fel.walker.stats import StepStats
 from fel.walker.summary import quiet, walker_summary
-from fel.walker_config import ACTUATORS, ANGLES, WalkerConfig
+from fel.walker_config import ACTUATORS, ANGLES, WalkerConfig, check_walker_joints
 
 TORSO = 2  # index of the torso among the angles (stance, swing, torso) and among the primitive DoFs
 LOGS = (("q", "nv"), ("v", "nv"), ("q_desired", "nv"), ("v_desired", "nv"), ("u_ff", "nv"), ("u_fb", "nv"),
@@ -105,16 +106,17 @@ class WalkerExperiment(ExperimentBase):
         self.contact_frames = tuple(self.feet[leg] for leg in self.legs)  # indexed by rollouts' stance_foot
         first = walker.first_stance
         self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
-        self.pinned = PinnedStance(robot.model, (base[0], base[1], base[2]), hips, self.feet)
+        self._base, self._hips = (base[0], base[1], base[2]), hips
+        self.pinned = PinnedStance(robot.model, self._base, hips, self.feet)
         # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
         self.model_plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
         world = world_model(config, robot)
         self.plant = self.model_plant if world is robot.model else WalkerPlant(
-            world, PinnedStance(world, (base[0], base[1], base[2]), hips, self.feet), self.feet, walker.solver,
+            world, PinnedStance(world, self._base, hips, self.feet), self.feet, walker.solver,
             walker.impact)
         self.base_z, self.base_pitch = base[1], base[2]
 
-        self._check_joints()
+        check_walker_joints(config)
         joints = config.joints
         self.tracking = np.array([j.role == "track" for j in joints])
         self.target = joints[TORSO].target.angle
@@ -133,6 +135,7 @@ class WalkerExperiment(ExperimentBase):
         self._build_actuation()
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
+        self.planner: SlopePlanner | None = None
         if walker.stabilizer.kind == "lqr":
             self._build_lqr()
         elif walker.torso_acceleration != "primitive":
@@ -161,6 +164,14 @@ class WalkerExperiment(ExperimentBase):
         self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
                                self.config.control.substeps)
         self.stabilizer = self.lqr
+        if cfg.identify_slope is not None:  # per-seed plans, re-planned for the slope the walker finds
+            setting = PlanSetting(
+                model=self.robot.model, make_pinned=lambda m: PinnedStance(m, self._base, self._hips, self.feet),
+                make_plant=lambda m, p: WalkerPlant(m, p, self.feet, self.walker.solver, self.walker.impact),
+                legs=LegMotion(legs, self.period), first=self.walker.first_stance, steps=self.primitive.steps,
+                q=np.array(cfg.q), r=cfg.r, substeps=self.config.control.substeps)
+            self.planner = SlopePlanner(setting, self.pinned, self.orbit, self.lqr, cfg.identify_slope, self.dt)
+            self.stabilizer = self.planner
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
                  self.orbit.th[:, TORSO].min(), self.orbit.th[:, TORSO].max(), self.lqr.spectral_radius,
                  self.lqr.open_loop_radius)
@@ -181,29 +192,6 @@ class WalkerExperiment(ExperimentBase):
         if not self.exact_actuation:
             log.info("the actuators deliver B_theta T = %s on the angles (stance, swing, torso), not the identity",
                      np.round(self.delivered, 6).tolist())
-
-    def _check_joints(self) -> None:
-        """The walker's ``joints`` are the absolute angles stance, swing, torso; only the torso learns."""
-        config, source = self.config, self.config.source
-        names = tuple(j.name for j in config.joints)
-        if names != ANGLES:
-            raise ConfigError(source, "joints", f"a walker's joints are its absolute angles {list(ANGLES)} in this "
-                                                f"order, got {list(names)}",
-                              "name the entries stance, swing, torso (see fel/walker_config.py)")
-        roles = tuple(j.role for j in config.joints)
-        if roles != ("track", "track", "stabilize"):
-            raise ConfigError(source, "joints", f"expected roles track, track, stabilize for stance, swing, torso, "
-                                                f"got {', '.join(roles)}",
-                              "the legs track their primitives; the torso is stabilized at a target angle")
-        torso = config.joints[TORSO]
-        if torso.target.frame is not None:
-            raise ConfigError(source, "joints.torso.target.frame", "the torso's angle is the walker's base pitch; "
-                                                                   "a frame target does not apply",
-                              "give 'target: {angle: pi/6}' only")
-        learning = [j.name for j in config.joints if j.learn]
-        if learning != ["torso"]:
-            raise ConfigError(source, "joints", f"only the torso primitive can learn on a walker, got learn: true on "
-                                                f"{learning}", "set 'learn: true' on torso only")
 
     def _generalized_directions(self, stance: str) -> np.ndarray:
         """B_q (nv, n_act): the generalized force of each actuator's unit torque with ``stance`` in stance."""
@@ -234,7 +222,8 @@ class WalkerExperiment(ExperimentBase):
                          ) -> tuple[np.ndarray, np.ndarray]:
         """The torso's forward trajectory against its reference at step k, ``r`` (S, 1) [rad], and ``dr/dtheta``
         (S, 1, 1, n_basis)."""
-        residual = (torso - self.torso_reference(k))[:, None]
+        reference = self.torso_reference(k) if self.planner is None else self.planner.torso_reference(k)
+        residual = (torso - reference)[:, None]
         return residual, np.broadcast_to(dq_dtheta, (len(torso), 1, 1, len(dq_dtheta)))
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
@@ -246,6 +235,8 @@ class WalkerExperiment(ExperimentBase):
 
     def _start(self, theta, g, status: SeedStatus, learner: Learner, cycles) -> WalkerRollout:
         n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.primitive.steps
+        if self.planner is not None:
+            self.planner.start(n_seeds)
         pstate = self.primitive.settle(theta, g)
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))
@@ -309,6 +300,11 @@ class WalkerExperiment(ExperimentBase):
         for log_array in logs.values():  # seeds that have fallen: nothing to record
             log_array[~active, k] = np.nan
         self._move(rollout, self._push(u_act @ forces.T, cycle, k), u_act, stance, cycle, k)
+        if self.planner is not None:  # identify the ground's slope from the step just taken
+            torque, time = u_act @ self.actuator_angles.T, (cycle * self.primitive.steps + k + 1) * self.dt
+            for s in np.flatnonzero(status.active).tolist():
+                self.planner.observe(s, (th[s], th_d[s]), (angle_map @ q[s], angle_map @ v[s]), torque[s], stance,
+                                     rollout.foot[s], time)
         # learning signal (the primitives' state moves on with the weights held over this step)
         error[~active] = 0.0
         jac[~active] = 0.0
@@ -327,9 +323,10 @@ class WalkerExperiment(ExperimentBase):
         d_acc, d_pos, d_vel = rollout.d_ff
         zero_dynamics = self.walker.torso_acceleration == "zero_dynamics"
         for s in np.flatnonzero(rollout.status.active).tolist():
+            pinned = self.pinned if self.planner is None else self.planner.of_seed[s].pinned
             if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0
-                ff[2][s, TORSO] = torso_acceleration(self.pinned, ff[0][s], ff[1][s], ff[2][s, :2], stance)
-            inv = self.pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, rollout.foot[s], TORSO, full)
+                ff[2][s, TORSO] = torso_acceleration(pinned, ff[0][s], ff[1][s], ff[2][s, :2], stance)
+            inv = pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, rollout.foot[s], TORSO, full)
             rollout.u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
             if full:
                 d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
@@ -397,7 +394,8 @@ class WalkerExperiment(ExperimentBase):
 
     def _target_error(self, rollout: WalkerRollout) -> np.ndarray:
         with np.errstate(invalid="ignore"):
-            reference = np.array([self.torso_reference(k) for k in range(self.primitive.steps)])
+            reference = np.array([self.torso_reference(k) if self.planner is None else
+                                  self.planner.torso_reference(k) for k in range(self.primitive.steps)]).T
             return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - reference).max(axis=1)
 
     def _extras(self, rollout: WalkerRollout, feedback, status, cycles) -> Extras:
@@ -417,6 +415,8 @@ class WalkerExperiment(ExperimentBase):
                       max_friction_per_cycle=rollout.max_friction_cycle)
         names = dict(contact_frames=np.array(self.contact_frames, dtype=str), angle_names=np.array(ANGLES, dtype=str),
                      actuator_names=np.array(self.actuator_names, dtype=str))
+        if self.planner is not None:
+            per_seed.update(self.planner.summary())
         if self.orbit is not None and self.lqr is not None:  # the torso's reference, found by fel
             names.update(orbit_angles=self.orbit.th, orbit_rates=self.orbit.th_dot, lqr_gains=self.lqr.gains,
                          orbit_hip_torque=self.lqr.cycle.nominal_input)
@@ -443,12 +443,13 @@ class WalkerExperiment(ExperimentBase):
         """``-de_k/dtheta`` (S, 3, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
         closed_loop``): ``S_k = dx_k/dtheta`` carried from step to step, ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k``
         with ``dh_k`` the hips' share of this step's feedforward sensitivity, and ``de_k = -B_theta K_k S_k``."""
-        lqr, sens = self.lqr, rollout.state_sensitivity
-        assert lqr is not None and sens is not None
-        gain, a, b = lqr.gains[k], lqr.cycle.transition[k], lqr.cycle.input[k]
-        jac = np.einsum("ij,jk,skb->sib", HIP_ANGLES, gain, sens)  # -de_k/dtheta
-        hips = np.einsum("aj,sjb->sab", self._hip_order.T @ self.mapping, delivered)  # (S, 2, n_basis)
-        rollout.state_sensitivity = np.einsum("ij,sjb->sib", a - b @ gain, sens) + np.einsum("ij,sjb->sib", b, hips)
+        sens = rollout.state_sensitivity
+        assert self.lqr is not None and sens is not None
+        groups = [(self.lqr, slice(None))] if self.planner is None else [
+            (plan.lqr, seeds) for plan, seeds in self.planner.groups()]
+        jac, hips = np.zeros_like(delivered), np.einsum("aj,sjb->sab", self._hip_order.T @ self.mapping, delivered)
+        for lqr, seeds in groups:
+            jac[seeds], sens[seeds] = closed_loop_step(lqr, k, sens[seeds], hips[seeds])
         return jac
 
     def _push(self, tau: np.ndarray, cycle: int, k: int) -> np.ndarray:

@@ -32,7 +32,8 @@ from fel.walker.orbit import Orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
 
-__all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "hip_torques", "linearize", "monodromy", "periodic_riccati"]
+__all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "closed_loop_step", "hip_torques", "linearize", "monodromy",
+           "periodic_riccati"]
 
 HIP_ANGLES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])  # B_theta: (stance_hip, swing_hip) -> the angles
 
@@ -155,3 +156,13 @@ class PeriodicLQR(WalkerFeedback):
         if stance != self.orbit.stance[k]:
             raise WalkerModelError(f"step {k}: the orbit has {self.orbit.stance[k]} in stance, the walker {stance}")
         return self.hip_feedback(th, th_dot, k) @ HIP_ANGLES.T
+
+
+def closed_loop_step(lqr: PeriodicLQR, k: int, sensitivity: np.ndarray, hips: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """One control step of the learning's Jacobian through the LQR's linearized closed loop: from ``S_k = dx_k/dtheta``
+    (S, 6, n_basis) and the hips' share ``dh_k`` (S, 2, n_basis) of the step's feedforward sensitivity,
+    ``(-de_k/dtheta = B_theta K_k S_k`` (S, 3, n_basis), ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k)``."""
+    gain, a, b = lqr.gains[k], lqr.cycle.transition[k], lqr.cycle.input[k]
+    jacobian = np.einsum("ij,jk,skb->sib", HIP_ANGLES, gain, sensitivity)
+    return jacobian, np.einsum("ij,sjb->sib", a - b @ gain, sensitivity) + np.einsum("ij,sjb->sib", b, hips)

@@ -88,6 +88,7 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         **{f"step_{name}": [[float(x) for x in row] for row in values] for name, values in steps.items()},
         **rollout.failures.summary(),
     }
+    identify = experiment.walker.stabilizer.identify_slope
     shared = {"walker": {
         "actuators": list(experiment.actuator_names),
         "mapping_T": experiment.mapping.tolist(),
@@ -102,6 +103,9 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "torso_acceleration": experiment.walker.torso_acceleration,
         "ground": {"slope": experiment.walker.slope,
                    "changes": [{"time": c.time, "slope": c.slope} for c in experiment.walker.changes]},
+        "identify_slope": None if identify is None else {"window_steps": identify.window_steps,
+                                                         "tolerance_rad": identify.tolerance,
+                                                         "max_change_rad": identify.max_change},
     }}
     if experiment.orbit is not None:
         orbit, lqr = experiment.orbit, experiment.lqr
