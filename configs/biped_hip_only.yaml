@@ -85,4 +85,15 @@ walker:
   # jump at each switch. With the primitive's own acceleration the walker slips or lifts off in its first cycle on a
   # floor with mu = 0.8 (all 20 seeds) and needs mu 1.48 even with the primitive on the orbit (docs/biped.md).
   torso_acceleration: zero_dynamics
-  stabilizer: {kind: lqr, q: [1.0e+4, 1.0e+4, 1.0e+3, 10.0, 10.0, 10.0], r: 0.01, gradient: closed_loop}
+  # identify_slope: the controller is not told the ground (walker.ground, walker.changes): it identifies the slope from
+  # its torques and the measured angles and re-plans the orbit and the LQR for it (fel/walker/replan.py).
+  # friction_limit: the feedback is scaled so that the ground force the controller predicts stays within
+  # |f_t| <= 0.7 f_n, a margin below the floor's 0.8 (fel/walker/cone.py). On flat ground without a push neither acts:
+  # the walker's numbers are those without them, bit for bit (docs/biped.md, "Terrain").
+  stabilizer:
+    kind: lqr
+    q: [1.0e+4, 1.0e+4, 1.0e+3, 10.0, 10.0, 10.0]
+    r: 0.01
+    gradient: closed_loop
+    identify_slope: true
+    friction_limit: 0.7

@@ -34,6 +34,7 @@ Keys (all required unless a default is given)::
         r: 0.01                # LQR input weight (R = r I on the two hip torques)
         identify_slope: {window_steps: 40, tolerance: 3.0e-4, max_change: 0.05}   # optional (or true): identify
                                # the ground's slope from the measured motion, re-plan orbit and LQR (fel.walker.replan)
+        friction_limit: 0.7    # optional: u_fb scaled so the predicted |f_t| <= 0.7 f_n (fel.walker.cone)
       push: {time: 30.0, force: 100.0, duration: 0.1}   # optional: a horizontal push on the hip [s], [N], [s]
       ground: {slope: 0.0}     # optional: the ground's slope [rad], positive uphill (the plant's gravity turns)
       changes: [{time: 30.0, slope: 0.05}]   # optional: the slope changes under the walker at these times [s]
@@ -90,6 +91,7 @@ class StabilizerConfig:
     gradient: str = "quasi_static"  # the learning's model of the feedback: quasi_static (-B_theta T df/dtheta) or
     # closed_loop (through the LQR's linearized closed loop)
     identify_slope: SlopeIdentification | None = None  # None: the controller keeps the flat ground's plan
+    friction_limit: float | None = None  # the controller's mu': u_fb scaled to keep |f_t| <= mu' f_n (fel.walker.cone)
 
 
 @dataclass(frozen=True)
@@ -204,7 +206,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
 def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     skey = f"{key}.stabilizer"
-    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient", "identify_slope"))
+    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient", "identify_slope", "friction_limit"))
     kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
     default = StabilizerConfig()
     weights = body.get("q", list(default.q))
@@ -219,8 +221,10 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     if kind == "pd" and ("q" in body or "r" in body or "gradient" in body or "identify_slope" in body):
         raise reader.error(skey, "q, r, gradient and identify_slope are the LQR's; the pd stabilizer uses the joints' "
                                  "kp and kd", "set 'kind: lqr' or remove them")
+    limit = reader.number(body, "friction_limit", skey, None, positive=True, allow_none=True)
     return StabilizerConfig(kind=kind, q=q, r=r, gradient=gradient,
-                            identify_slope=_identify_slope(reader, body.get("identify_slope"), skey))
+                            identify_slope=_identify_slope(reader, body.get("identify_slope"), skey),
+                            friction_limit=None if limit is None else float(limit))
 
 
 def _identify_slope(reader, raw: Any, skey: str) -> SlopeIdentification | None:

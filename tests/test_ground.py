@@ -93,6 +93,8 @@ def test_zero_dynamics_feedforward_leaves_no_stance_foot_torque_and_its_jacobian
     rng = np.random.default_rng(7)
     n = 4
     q, qd, qdd = (rng.uniform(-a, a, (n, 1, 3)) for a in (0.3, 2.0, 10.0))
+    if hip_only.planner is not None:  # the config identifies the slope: every seed on the initial (flat) plan
+        hip_only.planner.start(n)
 
     def feedforward(dq=0.0, dqd=0.0):
         rollout = SimpleNamespace(status=SimpleNamespace(active=np.ones(n, dtype=bool)), u_ff=np.zeros((n, 3)),

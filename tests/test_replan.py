@@ -1,7 +1,8 @@
-"""The hip-only walker identifies the ground's slope and re-plans for it (fel/walker/replan.py).
+"""The hip-only walker identifies the ground's slope and re-plans for it (fel/walker/replan.py), and keeps its
+feedback inside the friction cone it assumes (fel/walker/cone.py).
 
-Independent reference: the plant's own slope (``WalkerPlant.set_slope``, whose contact forces
-tests/test_ground.py checks against Newton's law), which the controller is never given.
+Independent references: the plant's own slope (``WalkerPlant.set_slope``, whose contact forces tests/test_ground.py
+checks against Newton's law), which the controller is never given; the contact solver's force at the scaled torque.
 """
 
 import json
@@ -14,11 +15,13 @@ from fel.build import build_experiment
 from fel.cli import main
 from fel.config import load_config
 from fel.errors import ConfigError
+from fel.walker.cone import feedback_scale
 from fel.walker.lqr import HIP_ANGLES
 
 ROOT = Path(__file__).resolve().parent.parent
 HIP_ONLY = ROOT / "configs" / "biped_hip_only.yaml"
 IDENTIFY = "walker.stabilizer.identify_slope=true"
+LIMIT = "walker.stabilizer.friction_limit=0.7"
 
 
 @pytest.fixture(scope="module")
@@ -58,16 +61,47 @@ def test_the_slope_is_identified_from_the_measured_motion(identifying, slope):
 
 
 def test_without_a_change_the_walker_is_that_of_no_identification(identifying):
-    """Identification on flat ground re-plans nothing, and the feedback is bit-identical to the walker without it."""
+    """Identification on flat ground re-plans nothing, the friction limit of 0.7 scales nothing (the walker needs at
+    most 0.124), and the feedback is bit-identical to the walker without either."""
     plain = build_experiment(load_config(HIP_ONLY)).run([0, 1], 2)
-    watched = build_experiment(load_config(HIP_ONLY, [IDENTIFY])).run([0, 1], 2)
+    watched = build_experiment(load_config(HIP_ONLY, [IDENTIFY, LIMIT])).run([0, 1], 2)
     np.testing.assert_array_equal(plain.feedback_per_cycle, watched.feedback_per_cycle)
     assert watched.extras.summary_per_seed["slope_replans"] == [[], []]
+    assert watched.extras.summary_per_seed["feedback_scaled_steps"] == [0, 0]
     assert max(abs(x) for x in watched.extras.summary_per_seed["identified_slope_end_rad"]) < 1e-4
+
+
+@pytest.mark.parametrize("mu", [0.7, 0.3])
+def test_the_feedback_scale_puts_the_predicted_force_on_the_cone(identifying, mu):
+    """From an orbit state, the nominal hip torques plus a large feedback: the scale ``a`` makes the contact solver's
+    force at ``tau_ff + a (tau - tau_ff)`` lie on ``|f_t| = mu f_n`` (to 1e-9 relative: the force is affine in the
+    torque), a slightly larger scale leaves the cone, and a torque already inside is not scaled."""
+    experiment = identifying
+    pinned, contact = experiment.pinned, experiment.model_plant.contacts["left"]
+    state = pinned.state(experiment.orbit.th[10], experiment.orbit.th_dot[10], np.zeros(3), "left", np.zeros(2))
+    tau_ff = np.zeros(pinned.nv)
+    tau_ff[[pinned.hips["left"], pinned.hips["right"]]] = experiment.lqr.cycle.nominal_input[10]
+    assert feedback_scale(contact, state.q, state.v, tau_ff, tau_ff, mu) == 1.0
+    found = False
+    for push in ([400.0, 0.0], [-400.0, 0.0], [0.0, 400.0], [0.0, -400.0]):
+        tau = tau_ff.copy()
+        tau[[pinned.hips["left"], pinned.hips["right"]]] += push
+        scale = feedback_scale(contact, state.q, state.v, tau_ff, tau, mu)
+        if scale == 1.0:
+            f_t, f_n = contact.dynamics(state.q, state.v, tau).force
+            assert abs(f_t) <= mu * f_n
+            continue
+        found = True
+        f_t, f_n = contact.dynamics(state.q, state.v, tau_ff + scale * (tau - tau_ff)).force
+        assert abs(f_t) == pytest.approx(mu * f_n, rel=1e-9)
+        f_t, f_n = contact.dynamics(state.q, state.v, tau_ff + (scale + 1e-3) * (tau - tau_ff)).force
+        assert abs(f_t) > mu * f_n
+    assert found  # at least one of the feedbacks leaves the cone, so the scaling was exercised
 
 
 @pytest.mark.parametrize("override, match", [
     ("walker.stabilizer={kind: pd, identify_slope: true}", "LQR's"),
+    ("walker.stabilizer.friction_limit=-0.5", "must be > 0"),
     ("walker.stabilizer.identify_slope={window_steps: 6}", "multiple of 4"),
     ("walker.stabilizer.identify_slope={tolerance: 0}", "must be > 0"),
     ("walker.stabilizer.identify_slope={window: 40}", "window"),
@@ -92,6 +126,19 @@ def test_the_walker_replans_for_a_slope_change_and_its_feedback_comes_back(tmp_p
     assert 10.0 < time < 10.5 and planned == pytest.approx(slope, abs=3e-4)
     assert summary["identified_slope_end_rad"][0] == pytest.approx(slope, abs=1e-4)
     assert feedback[-1] < feedback[9] and code in (0, 1)
+
+
+@pytest.mark.slow
+def test_uphill_by_005_is_walked_with_the_feedback_in_the_cone(tmp_path):
+    """+0.05 rad at 10 s: with identification alone every seed slips at the first switch after the re-plan (friction
+    ratio 0.98, docs/biped.md); with the feedback held in a cone of 0.7 the walk goes on, and the ground needs at most
+    0.71 (the floor has 0.8; the cone is the controller's prediction, on the flat ground's model until the re-plan and
+    on the identified slope after it: measured 0.69999)."""
+    result = build_experiment(load_config(HIP_ONLY, ["walker.changes=[{time: 10, slope: 0.05}]", IDENTIFY, LIMIT]
+                                          )).run([0], 14)
+    summary = result.extras.summary_per_seed
+    assert summary["contact_failure"] == [None] and not result.diverged.any(), result.divergence_reason
+    assert summary["feedback_scaled_steps"][0] > 0 and summary["max_friction_ratio"][0] <= 0.71
 
 
 @pytest.mark.slow

@@ -370,10 +370,11 @@ def test_hip_only_acceptance_20_seeds(root):
 def test_hip_only_with_the_primitives_torso_acceleration_slips_at_mu_08(root):
     """The truth of the hip-only walker before its feedforward took the zero dynamics' torso acceleration
     (walker.torso_acceleration: primitive): on mu = 0.8 every one of 20 seeds slips or lifts off in its first cycle
-    (measured: 13 slipped, 7 lifted off; 13 at t = 0, the others at the first switch)."""
+    (measured: 13 slipped, 7 lifted off; 13 at t = 0, the others at the first switch). Without the friction limit,
+    which the config has since and which scales the feedback of such steps."""
     from fel.runner import run_seeds
 
-    config = load_config(root / HIP_ONLY, ["walker.torso_acceleration=primitive"])
+    config = load_config(root / HIP_ONLY, ["walker.torso_acceleration=primitive", "walker.stabilizer.friction_limit=null"])
     summary = run_seeds(config, list(range(20)), 60, jobs=2).extras.summary_per_seed
     assert all(kind in ("slipped", "lifted off") for kind in summary["contact_failure"])
     assert not any(summary["fell"]) and all(c == 0 for c in summary["contact_failure_cycle"])

@@ -37,8 +37,9 @@ from fel.experiment.result import Extras, SavedCycle
 from fel.feedforward import primitive_step
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
+from fel.walker.cone import ConeLimiter
 from fel.walker.feedback import PDFeedback, WalkerFeedback
-from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason
+from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason, slope_at
 from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
 from fel.walker.orbit import LegMotion, Orbit, torso_acceleration, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
@@ -136,6 +137,7 @@ class WalkerExperiment(ExperimentBase):
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
         self.planner: SlopePlanner | None = None
+        self.cone = None if walker.stabilizer.friction_limit is None else ConeLimiter(walker.stabilizer.friction_limit)
         if walker.stabilizer.kind == "lqr":
             self._build_lqr()
         elif walker.torso_acceleration != "primitive":
@@ -170,14 +172,18 @@ class WalkerExperiment(ExperimentBase):
                 make_plant=lambda m, p: WalkerPlant(m, p, self.feet, self.walker.solver, self.walker.impact),
                 legs=LegMotion(legs, self.period), first=self.walker.first_stance, steps=self.primitive.steps,
                 q=np.array(cfg.q), r=cfg.r, substeps=self.config.control.substeps)
-            self.planner = SlopePlanner(setting, self.pinned, self.orbit, self.lqr, cfg.identify_slope, self.dt)
+            self.planner = SlopePlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
+                                        cfg.identify_slope, self.dt)
             self.stabilizer = self.planner
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
                  self.orbit.th[:, TORSO].min(), self.orbit.th[:, TORSO].max(), self.lqr.spectral_radius,
                  self.lqr.open_loop_radius)
 
-    def torso_reference(self, k: int) -> float:
-        """The torso's reference at step k [rad]: the orbit's (lqr) or the target angle (pd)."""
+    def torso_reference(self, k: int) -> float | np.ndarray:
+        """The torso's reference at step k [rad]: the orbit's (lqr; each seed's plan's (S,) with identify_slope) or
+        the target angle (pd)."""
+        if self.planner is not None:
+            return self.planner.torso_reference(k)
         return self.target if self.orbit is None else float(self.orbit.th[k, TORSO])
 
     def _build_actuation(self) -> None:
@@ -222,8 +228,7 @@ class WalkerExperiment(ExperimentBase):
                          ) -> tuple[np.ndarray, np.ndarray]:
         """The torso's forward trajectory against its reference at step k, ``r`` (S, 1) [rad], and ``dr/dtheta``
         (S, 1, 1, n_basis)."""
-        reference = self.torso_reference(k) if self.planner is None else self.planner.torso_reference(k)
-        residual = (torso - reference)[:, None]
+        residual = (torso - self.torso_reference(k))[:, None]
         return residual, np.broadcast_to(dq_dtheta, (len(torso), 1, 1, len(dq_dtheta)))
 
     def forward_trajectory(self, saved: SavedCycle, seed_index: int) -> tuple[np.ndarray, np.ndarray, str]:
@@ -235,8 +240,9 @@ class WalkerExperiment(ExperimentBase):
 
     def _start(self, theta, g, status: SeedStatus, learner: Learner, cycles) -> WalkerRollout:
         n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.primitive.steps
-        if self.planner is not None:
-            self.planner.start(n_seeds)
+        for per_seed in (self.planner, self.cone):
+            if per_seed is not None:
+                per_seed.start(n_seeds)
         pstate = self.primitive.settle(theta, g)
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))
@@ -290,10 +296,12 @@ class WalkerExperiment(ExperimentBase):
             jac = np.einsum("ij,sjb->sib", self.delivered, jac)
         if self.lqr is not None and self.walker.stabilizer.gradient == "closed_loop":
             jac = self._closed_loop_jacobian(rollout, jac, k)
+        if self.cone is not None:  # the feedback scaled into the friction cone the controller assumes
+            u_fb = self._limit_feedback(rollout, u_fb, stance, self.cone)
         # actuators and generalized force
         u_act = (rollout.u_ff + u_fb) @ self.mapping.T
         forces = self._actuator_forces[stance]
-        q_des, v_des = self._desired_configuration(q, v, des, des_d, stance)
+        q_des, v_des = pinned.desired_configuration(q, v, des, des_d, stance)
         error = u_fb * self.error_mask
         self._log_step(rollout, k, q_des, v_des, u_fb, u_act, forces, error @ angle_map, th, des)
         rollout.stance_log[:, k] = self.legs.index(stance)
@@ -394,8 +402,7 @@ class WalkerExperiment(ExperimentBase):
 
     def _target_error(self, rollout: WalkerRollout) -> np.ndarray:
         with np.errstate(invalid="ignore"):
-            reference = np.array([self.torso_reference(k) if self.planner is None else
-                                  self.planner.torso_reference(k) for k in range(self.primitive.steps)]).T
+            reference = np.array([self.torso_reference(k) for k in range(self.primitive.steps)]).T
             return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - reference).max(axis=1)
 
     def _extras(self, rollout: WalkerRollout, feedback, status, cycles) -> Extras:
@@ -415,8 +422,9 @@ class WalkerExperiment(ExperimentBase):
                       max_friction_per_cycle=rollout.max_friction_cycle)
         names = dict(contact_frames=np.array(self.contact_frames, dtype=str), angle_names=np.array(ANGLES, dtype=str),
                      actuator_names=np.array(self.actuator_names, dtype=str))
-        if self.planner is not None:
-            per_seed.update(self.planner.summary())
+        for extra in (self.planner, self.cone):
+            if extra is not None:
+                per_seed.update(extra.summary())
         if self.orbit is not None and self.lqr is not None:  # the torso's reference, found by fel
             names.update(orbit_angles=self.orbit.th, orbit_rates=self.orbit.th_dot, lqr_gains=self.lqr.gains,
                          orbit_hip_torque=self.lqr.cycle.nominal_input)
@@ -425,19 +433,6 @@ class WalkerExperiment(ExperimentBase):
 
     # ---------------------------------------------------------------- helpers
 
-    def _desired_configuration(self, q, v, des, des_d, stance) -> tuple[np.ndarray, np.ndarray]:
-        """Full (S, nv) desired configuration and velocity: base (x, z) as measured, pitch and hips from the
-        desired absolute angles (so that ``A q_desired = th_d``)."""
-        pinned = self.pinned
-        swing = pinned.other(stance)
-        out = []
-        for base, angles in ((q, des), (v, des_d)):
-            full = base.copy()
-            full[:, pinned.base_pitch] = angles[:, TORSO]
-            full[:, pinned.hips[stance]] = angles[:, 0] - angles[:, TORSO]
-            full[:, pinned.hips[swing]] = angles[:, 1] - angles[:, TORSO]
-            out.append(full)
-        return out[0], out[1]
 
     def _closed_loop_jacobian(self, rollout: WalkerRollout, delivered: np.ndarray, k: int) -> np.ndarray:
         """``-de_k/dtheta`` (S, 3, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
@@ -451,6 +446,14 @@ class WalkerExperiment(ExperimentBase):
         for lqr, seeds in groups:
             jac[seeds], sens[seeds] = closed_loop_step(lqr, k, sens[seeds], hips[seeds])
         return jac
+
+    def _limit_feedback(self, rollout: WalkerRollout, u_fb: np.ndarray, stance: str, cone: ConeLimiter) -> np.ndarray:
+        forces, scaled = self._actuator_forces[stance], u_fb.copy()
+        tau_ff, tau = ((rollout.u_ff @ self.mapping.T) @ forces.T, ((rollout.u_ff + u_fb) @ self.mapping.T) @ forces.T)
+        for s in np.flatnonzero(rollout.status.active).tolist():  # the controller's model of the ground (its plan's)
+            plant = self.model_plant if self.planner is None else self.planner.of_seed[s].plant
+            scaled[s] *= cone.limit(s, plant.contacts[stance], rollout.q[s], rollout.v[s], tau_ff[s], tau[s])
+        return scaled
 
     def _push(self, tau: np.ndarray, cycle: int, k: int) -> np.ndarray:
         """``tau`` (S, nv) plus the configured push (a horizontal force on the hip, the base x joint) if the control
@@ -490,11 +493,8 @@ class WalkerExperiment(ExperimentBase):
         rollout.status.stop(s, cycle, f"{failure.kind} at t = {time:.3f} s: {failure.describe(self.walker.friction)}")
 
     def _ground(self, cycle: int, k: int) -> None:
-        """The ground's slope for the control step starting at ``(cycle N + k) dt`` (walker.ground, walker.changes):
-        the plant's, never the controller's (it is not told)."""
-        t, slope = (cycle * self.primitive.steps + k) * self.dt, self.walker.slope
-        for change in self.walker.changes:
-            if t >= change.time - 1e-9:
-                slope = change.slope
+        """The ground's slope for the control step starting at ``(cycle N + k) dt``: the plant's, never the
+        controller's (it is not told)."""
+        slope = slope_at(self.walker, (cycle * self.primitive.steps + k) * self.dt)
         if slope != self.plant.slope:
             self.plant.set_slope(slope)

@@ -19,9 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.walker_config import FallConfig
+from fel.walker_config import FallConfig, WalkerConfig
 
-__all__ = ["LIFTED_OFF", "SLIPPED", "ContactFailure", "ContactFailures", "coulomb_check", "fall_reason"]
+__all__ = ["LIFTED_OFF", "SLIPPED", "ContactFailure", "ContactFailures", "coulomb_check", "fall_reason", "slope_at"]
 
 LIFTED_OFF = "lifted off"
 SLIPPED = "slipped"
@@ -106,3 +106,13 @@ def fall_reason(fall: FallConfig, q: np.ndarray, v: np.ndarray, foot: np.ndarray
         return (f"torso at {math.degrees(q[base_pitch]):.1f} deg from the vertical, past "
                 f"walker.fall.max_torso_angle = {math.degrees(fall.max_torso_angle):.1f} deg")
     return ""
+
+
+def slope_at(walker: WalkerConfig, t: float) -> float:
+    """The ground's slope [rad] at time ``t`` [s]: ``walker.ground.slope``, then each of ``walker.changes`` from its
+    time on."""
+    slope = walker.slope
+    for change in walker.changes:
+        if t >= change.time - 1e-9:
+            slope = change.slope
+    return slope

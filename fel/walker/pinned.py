@@ -203,3 +203,18 @@ class PinnedStance:
         mass = pin.crba(model, data, s.q)  # full symmetric from Python (see PINOCCHIO_NOTES)
         return PinnedInverseDynamics(torque=torque, d_acceleration=phi_t @ (mass @ direction), d_position=None,
                                      d_velocity=None)
+
+    def desired_configuration(self, q: np.ndarray, v: np.ndarray, des: np.ndarray, des_d: np.ndarray, stance: str
+                              ) -> tuple[np.ndarray, np.ndarray]:
+        """Full (S, nv) desired configuration and velocity from the measured ``q``, ``v`` (S, nv) and the desired
+        angles and rates ``des``, ``des_d`` (S, 3): base (x, z) as measured, pitch and hips from the desired absolute
+        angles (so that ``A q_desired = th_d``)."""
+        swing = self.other(stance)
+        out = []
+        for base, angles in ((q, des), (v, des_d)):
+            full = base.copy()
+            full[:, self.base_pitch] = angles[:, 2]
+            full[:, self.hips[stance]] = angles[:, 0] - angles[:, 2]
+            full[:, self.hips[swing]] = angles[:, 1] - angles[:, 2]
+            out.append(full)
+        return out[0], out[1]

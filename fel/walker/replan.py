@@ -64,10 +64,12 @@ def gravity_on_slope(g: float, slope: float) -> np.ndarray:
 class Plan:
     """The controller's plan for ground of ``slope`` [rad]: ``pinned`` its model there (feedforward and
     identification), ``sensitivity`` the same model with gravity ``dg/ds`` (the identification's regressor), and the
-    ``orbit`` and ``lqr`` it walks by."""
+    ``orbit`` and ``lqr`` it walks by; ``plant`` the controller's plant on this slope (its contact predicts the ground
+    force, fel.walker.cone)."""
 
     slope: float
     pinned: PinnedStance
+    plant: WalkerPlant
     sensitivity: PinnedStance
     orbit: Orbit
     lqr: PeriodicLQR
@@ -94,16 +96,16 @@ class SlopePlanner(WalkerFeedback):
 
     Args:
         setting: what a plan is built from.
-        pinned, orbit, lqr: the plan the walker starts on, the flat ground's (slope 0: the controller is not told
+        pinned, plant, orbit, lqr: the plan the walker starts on, the flat ground's (slope 0: the controller is not told
             the configured ground either).
         identification: the window, tolerance and largest change of a re-plan; dt: the control period [s].
     """
 
-    def __init__(self, setting: PlanSetting, pinned: PinnedStance, orbit: Orbit, lqr: PeriodicLQR,
+    def __init__(self, setting: PlanSetting, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, lqr: PeriodicLQR,
                  identification: SlopeIdentification, dt: float):
         self.setting, self.identification, self.dt = setting, identification, dt
-        self.initial = Plan(slope=0.0, pinned=pinned, sensitivity=self.sensitivity_model(setting, 0.0), orbit=orbit,
-                            lqr=lqr)
+        self.initial = Plan(slope=0.0, pinned=pinned, plant=plant, sensitivity=self.sensitivity_model(setting, 0.0),
+                            orbit=orbit, lqr=lqr)
         self.plans: dict[int, Plan] = {self._key(0.0): self.initial}
         self.failed: set[int] = set()
         self.start(0)
@@ -134,8 +136,8 @@ class SlopePlanner(WalkerFeedback):
         lqr = PeriodicLQR(pinned, plant, orbit, setting.q, setting.r, setting.substeps)
         log.info("re-planned for a slope of %.5f rad: orbit torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g",
                  slope, orbit.th[:, TORSO].min(), orbit.th[:, TORSO].max(), lqr.spectral_radius)
-        return Plan(slope=slope, pinned=pinned, sensitivity=self.sensitivity_model(setting, slope), orbit=orbit,
-                    lqr=lqr)
+        return Plan(slope=slope, pinned=pinned, plant=plant, sensitivity=self.sensitivity_model(setting, slope),
+                    orbit=orbit, lqr=lqr)
 
     # ---------------------------------------------------------------- per seed
 
@@ -179,8 +181,10 @@ class SlopePlanner(WalkerFeedback):
         plan, window = self.of_seed[s], self.identification.window_steps
         th, th_dot = 0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1])
         th_ddot = (end[1] - start[1]) / self.dt
-        residual = torque - plan.pinned.inverse_dynamics(th, th_dot, th_ddot, stance, foot, TORSO).torque
-        c = plan.sensitivity.inverse_dynamics(th, np.zeros(3), np.zeros(3), stance, foot, TORSO).torque
+        state = plan.pinned.state(th, th_dot, th_ddot, stance, foot)  # kinematics only: the same for both models
+        residual = torque - state.phi.T @ pin.rnea(plan.pinned.model, plan.pinned.data, state.q, state.v, state.a)
+        sensitivity = plan.sensitivity
+        c = state.phi.T @ pin.computeGeneralizedGravity(sensitivity.model, sensitivity.data, state.q)
         self._products[s, self._count[s] % window] = (c @ residual, c @ c)
         self._count[s] += 1
         if self._count[s] < window:
