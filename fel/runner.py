@@ -16,6 +16,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 import numpy as np
 
@@ -45,8 +46,8 @@ def _start_worker(progress_queue, parent: int) -> None:
     _exit_with_parent(parent)
 
 
-def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int) -> RunResult:
-    experiment = build_experiment(config)
+def _run_batch(config: ExperimentConfig, seeds: list[int], cycles: int, shared: Any = None) -> RunResult:
+    experiment = build_experiment(config, shared=shared)
 
     def report(cycle: int) -> None:
         if _progress_queue is not None:
@@ -119,7 +120,8 @@ def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=context, initializer=_start_worker,
                                    initargs=(progress_queue, os.getpid()))
         try:
-            futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles) for batch in batches]
+            shared = None if experiment is None else experiment.shared_state()  # e.g. a walker's orbit, found once
+            futures = [pool.submit(_run_batch, config, [int(s) for s in batch], cycles, shared) for batch in batches]
             _follow(futures, progress_queue, progress)
             results = [f.result() for f in futures]
         except BaseException:

@@ -158,3 +158,28 @@ def test_closed_loop_jacobian_predicts_the_feedback_change(walker, orbit, lqr):
         x0 = step(k, x0, lqr.cycle.nominal_input[k] + lqr.hip_feedback(x0[None, :3], x0[None, 3:], k)[0])
         x1 = step(k, x1, lqr.cycle.nominal_input[k] + hips + lqr.hip_feedback(x1[None, :3], x1[None, 3:], k)[0])
     assert largest > 0.4  # [N m]: a change worth predicting
+
+
+def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeypatch):
+    """A run's workers get the parent's orbit and LQR (ExperimentBase.shared_state) instead of searching again: the
+    search is not called when it is given (checked in this process), and the workers give the same numbers, bit for bit, as workers that search
+    themselves (one process differs from two by 1e-13 relative already: the parent's BLAS is not single-threaded)."""
+    import fel.walker.experiment as walker_experiment
+    from fel.runner import run_seeds
+
+    shared = walker.shared_state()
+    again = build_experiment(walker.config, shared=shared)
+    assert again.lqr is shared[1] and again.orbit is walker.orbit
+    other_legs = (shared[0] + 1e-3, shared[1])  # another gait's orbit is not taken
+    assert build_experiment(walker.config, shared=other_legs).lqr is not shared[1]
+
+    searching = run_seeds(walker.config, [0, 1], 2, jobs=2)
+    taking = run_seeds(walker.config, [0, 1], 2, jobs=2, experiment=walker)
+    np.testing.assert_array_equal(searching.feedback_per_cycle, taking.feedback_per_cycle)
+    np.testing.assert_array_equal(searching.theta_final, taking.theta_final)
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("the orbit was searched again")
+
+    monkeypatch.setattr(walker_experiment, "zero_dynamics_orbit", no_search)
+    build_experiment(walker.config, shared=shared)  # in this process; the workers are spawned with the same path

@@ -216,6 +216,11 @@ class ExperimentBase(abc.ABC):
                          theta_final=theta.copy(), step_sizes=learner.step_sizes, saved=saved,
                          primitive_names=self.primitive_names, extras=extras, joint_ranges=self.learning_ranges())
 
+    def shared_state(self) -> Any:
+        """What the workers of a run may take from this experiment instead of computing it again (picklable; None:
+        nothing). A walker: its orbit and LQR."""
+        return None
+
     def learning_ranges(self) -> tuple[JointRange, ...]:
         """The URDF ranges of the joints the learning primitive DoFs drive, for the ``drifting`` status (a walker's
         DoFs are absolute angles, not joints: none)."""

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -88,8 +89,9 @@ class WalkerExperiment(ExperimentBase):
     """A walker config (with a ``walker`` section), built: robot, pinned-stance model, plant, primitives, feedback,
     actuation and learner."""
 
-    def __init__(self, config: ExperimentConfig):
+    def __init__(self, config: ExperimentConfig, shared: Any = None):
         super().__init__(config)
+        self._shared = shared  # shared_state() of an experiment of the same config: its orbit and LQR
         walker: WalkerConfig = config.walker
         self.walker = walker
         source, robot = config.source, self.robot
@@ -161,10 +163,15 @@ class WalkerExperiment(ExperimentBase):
         self._orbit_legs = theta[:2].copy()
         start = self.primitive.settle(theta[None], g[None])
         legs = self.primitive.cycle(theta[None], g[None], start).q[0, :, :2]
-        self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, LegMotion(legs, self.period),
-                                         self.walker.first_stance, self.primitive.steps)
-        self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
-                               self.config.control.substeps)
+        if self._shared is not None and np.array_equal(self._shared[0], legs):  # found once per run, not per worker
+            self.lqr = self._shared[1]
+            self.orbit = self.lqr.orbit
+        else:
+            self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, LegMotion(legs, self.period),
+                                             self.walker.first_stance, self.primitive.steps)
+            self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
+                                   self.config.control.substeps)
+        self._shared = (legs, self.lqr)
         self.stabilizer = self.lqr
         if cfg.identify_slope is not None:  # per-seed plans, re-planned for the slope the walker finds
             setting = PlanSetting(
@@ -194,24 +201,14 @@ class WalkerExperiment(ExperimentBase):
         self.actuator_angles = np.array([ACTUATORS[name] for name in walker.actuators]).T
         self.delivered = self.actuator_angles @ self.mapping  # B_theta T (3, 3)
         self.exact_actuation = bool(np.allclose(self.delivered, np.eye(3), atol=1e-12))
-        self._actuator_forces = {stance: self._generalized_directions(stance) for stance in self.legs}
+        self._actuator_forces = {leg: self.pinned.actuator_directions(leg, walker.actuators) for leg in self.legs}
         if not self.exact_actuation:
             log.info("the actuators deliver B_theta T = %s on the angles (stance, swing, torso), not the identity",
                      np.round(self.delivered, 6).tolist())
 
-    def _generalized_directions(self, stance: str) -> np.ndarray:
-        """B_q (nv, n_act): the generalized force of each actuator's unit torque with ``stance`` in stance."""
-        pinned = self.pinned
-        swing = pinned.other(stance)
-        out = np.zeros((self.robot.nv, len(self.actuator_names)))
-        for i, name in enumerate(self.actuator_names):
-            if name == "stance_ankle":  # the ground turns the stance leg: the stance row of A
-                out[:, i] = pinned.angle_map(stance)[0]
-            elif name == "stance_hip":
-                out[pinned.hips[stance], i] = 1.0
-            else:
-                out[pinned.hips[swing], i] = 1.0
-        return out
+    def shared_state(self) -> Any:
+        """The leg gait's samples and the LQR (with its orbit) found for them, for the workers of a run."""
+        return self._shared if self.lqr is not None else None
 
     def stance_leg(self, k: int) -> str:
         """The stance leg at step k of a cycle (the gait clock)."""

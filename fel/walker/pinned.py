@@ -218,3 +218,17 @@ class PinnedStance:
             full[:, self.hips[swing]] = angles[:, 1] - angles[:, 2]
             out.append(full)
         return out[0], out[1]
+
+    def actuator_directions(self, stance: str, names: tuple[str, ...]) -> np.ndarray:
+        """B_q (nv, n_act): the generalized force of each named actuator's unit torque (``stance_ankle``,
+        ``stance_hip``, ``swing_hip``) with ``stance`` in stance."""
+        swing = self.other(stance)
+        out = np.zeros((self.nv, len(names)))
+        for i, name in enumerate(names):
+            if name == "stance_ankle":  # the ground turns the stance leg: the stance row of A
+                out[:, i] = self.angle_map(stance)[0]
+            elif name == "stance_hip":
+                out[self.hips[stance], i] = 1.0
+            else:
+                out[self.hips[swing], i] = 1.0
+        return out
