@@ -161,9 +161,10 @@ def test_closed_loop_jacobian_predicts_the_feedback_change(walker, orbit, lqr):
 
 
 def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeypatch):
-    """A run's workers get the parent's orbit and LQR (ExperimentBase.shared_state) instead of searching again: the
-    search is not called when it is given (checked in this process), and the workers give the same numbers, bit for bit, as workers that search
-    themselves (one process differs from two by 1e-13 relative already: the parent's BLAS is not single-threaded)."""
+    """A run's workers get the parent's orbit and LQR (ExperimentBase.shared_state) instead of searching again. The
+    search is not called when they are given (checked in this process), and the workers give the same numbers, bit
+    for bit, as workers that search themselves (one process differs from two by 1e-13 relative already: the parent's
+    BLAS is not single-threaded)."""
     import fel.walker.experiment as walker_experiment
     from fel.runner import run_seeds
 

@@ -22,6 +22,7 @@ ROOT = Path(__file__).resolve().parent.parent
 HIP_ONLY = ROOT / "configs" / "biped_hip_only.yaml"
 IDENTIFY = "walker.stabilizer.identify_slope=true"
 LIMIT = "walker.stabilizer.friction_limit=0.7"
+NEITHER = ["walker.stabilizer.identify_slope=false", "walker.stabilizer.friction_limit=null"]  # the config has both
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +64,7 @@ def test_the_slope_is_identified_from_the_measured_motion(identifying, slope):
 def test_without_a_change_the_walker_is_that_of_no_identification(identifying):
     """Identification on flat ground re-plans nothing, the friction limit of 0.7 scales nothing (the walker needs at
     most 0.124), and the feedback is bit-identical to the walker without either."""
-    plain = build_experiment(load_config(HIP_ONLY)).run([0, 1], 2)
+    plain = build_experiment(load_config(HIP_ONLY, NEITHER)).run([0, 1], 2)
     watched = build_experiment(load_config(HIP_ONLY, [IDENTIFY, LIMIT])).run([0, 1], 2)
     np.testing.assert_array_equal(plain.feedback_per_cycle, watched.feedback_per_cycle)
     assert watched.extras.summary_per_seed["slope_replans"] == [[], []]
@@ -130,12 +131,11 @@ def test_the_walker_replans_for_a_slope_change_and_its_feedback_comes_back(tmp_p
 
 @pytest.mark.slow
 def test_uphill_by_005_is_walked_with_the_feedback_in_the_cone(tmp_path):
-    """+0.05 rad at 10 s: with identification alone every seed slips at the first switch after the re-plan (friction
-    ratio 0.98, docs/biped.md); with the feedback held in a cone of 0.7 the walk goes on, and the ground needs at most
+    """+0.05 rad at 10 s, the config as shipped: with identification alone every seed slips at the first switch after
+    the re-plan (friction ratio 0.98, docs/biped.md); with the feedback held in a cone of 0.7 the walk goes on, and the ground needs at most
     0.71 (the floor has 0.8; the cone is the controller's prediction, on the flat ground's model until the re-plan and
     on the identified slope after it: measured 0.69999)."""
-    result = build_experiment(load_config(HIP_ONLY, ["walker.changes=[{time: 10, slope: 0.05}]", IDENTIFY, LIMIT]
-                                          )).run([0], 14)
+    result = build_experiment(load_config(HIP_ONLY, ["walker.changes=[{time: 10, slope: 0.05}]"])).run([0], 14)
     summary = result.extras.summary_per_seed
     assert summary["contact_failure"] == [None] and not result.diverged.any(), result.divergence_reason
     assert summary["feedback_scaled_steps"][0] > 0 and summary["max_friction_ratio"][0] <= 0.71
@@ -146,7 +146,7 @@ def test_a_push_is_not_taken_for_a_slope(tmp_path):
     """The 100 N x 0.1 s push on the hip is an external force the identification also sees: its quarters disagree,
     and no re-plan follows (the feedback is that of the walker without identification)."""
     push = "walker.push={time: 3.0, force: 100.0, duration: 0.1}"
-    plain = build_experiment(load_config(HIP_ONLY, [push])).run([0], 6)
-    watched = build_experiment(load_config(HIP_ONLY, [push, IDENTIFY])).run([0], 6)
+    plain = build_experiment(load_config(HIP_ONLY, [push, *NEITHER])).run([0], 6)
+    watched = build_experiment(load_config(HIP_ONLY, [push, IDENTIFY, LIMIT])).run([0], 6)
     assert watched.extras.summary_per_seed["slope_replans"] == [[]]
     np.testing.assert_array_equal(plain.feedback_per_cycle, watched.feedback_per_cycle)

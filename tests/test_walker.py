@@ -374,7 +374,8 @@ def test_hip_only_with_the_primitives_torso_acceleration_slips_at_mu_08(root):
     which the config has since and which scales the feedback of such steps."""
     from fel.runner import run_seeds
 
-    config = load_config(root / HIP_ONLY, ["walker.torso_acceleration=primitive", "walker.stabilizer.friction_limit=null"])
+    config = load_config(root / HIP_ONLY, ["walker.torso_acceleration=primitive",
+                                           "walker.stabilizer.friction_limit=null"])
     summary = run_seeds(config, list(range(20)), 60, jobs=2).extras.summary_per_seed
     assert all(kind in ("slipped", "lifted off") for kind in summary["contact_failure"])
     assert not any(summary["fell"]) and all(c == 0 for c in summary["contact_failure_cycle"])
