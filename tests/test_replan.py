@@ -132,9 +132,9 @@ def test_the_walker_replans_for_a_slope_change_and_its_feedback_comes_back(tmp_p
 @pytest.mark.slow
 def test_uphill_by_005_is_walked_with_the_feedback_in_the_cone(tmp_path):
     """+0.05 rad at 10 s, the config as shipped: with identification alone every seed slips at the first switch after
-    the re-plan (friction ratio 0.98, docs/biped.md); with the feedback held in a cone of 0.7 the walk goes on, and the ground needs at most
-    0.71 (the floor has 0.8; the cone is the controller's prediction, on the flat ground's model until the re-plan and
-    on the identified slope after it: measured 0.69999)."""
+    the re-plan (friction ratio 0.98, docs/biped.md); with the feedback held in a cone of 0.7 the walk goes on, and
+    the ground needs at most 0.71 (the floor has 0.8; the cone is the controller's prediction, on the flat ground's
+    model until the re-plan and on the identified slope after it: measured 0.69999)."""
     result = build_experiment(load_config(HIP_ONLY, ["walker.changes=[{time: 10, slope: 0.05}]"])).run([0], 14)
     summary = result.extras.summary_per_seed
     assert summary["contact_failure"] == [None] and not result.diverged.any(), result.divergence_reason
