@@ -179,9 +179,8 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
         raise WalkerModelError(f"the orbit needs an even number of control steps ({steps}) and of RK4 substeps "
                                f"({substeps}) or one substep")
     shooter = _Shooter(pinned, plant, legs, first, steps, substeps)
-    z0, _ = _newton(shooter, np.array(guess, dtype=float), True, tolerance * 1e2, max_iterations)  # one step first
-    z0, jacobian = _newton(shooter, z0, False, tolerance, max_iterations)
-    end, samples, middles = shooter.cycle(z0, record=True)
+    z0, _, _ = _newton(shooter, np.array(guess, dtype=float), True, tolerance * 1e2, max_iterations)  # one step first
+    z0, jacobian, (end, samples, middles) = _newton(shooter, z0, False, tolerance, max_iterations)
     stance = tuple(first if k < steps // 2 else pinned.other(first) for k in range(steps))
     torques = [abs(ankle_torque(pinned, s[0], s[1], s[2], stance[k % steps]))
                for k, s in enumerate(np.concatenate([samples, middles]))]
@@ -190,14 +189,19 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
                  monodromy=jacobian, max_ankle_torque=float(max(torques)))
 
 
-def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """A fixed point of the torso's return map (one step relabeled if ``half``, else a walk cycle) near ``z0``, and
-    the map's Jacobian there (central differences). Newton steps are limited to 0.2 (rad, rad/s)."""
+def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int):
+    """A fixed point of the torso's return map (one step relabeled if ``half``, else a walk cycle) near ``z0``; for
+    the walk cycle also the map's Jacobian there (central differences) and the fixed point's recorded cycle
+    ``(end, samples, middles)`` (:meth:`_Shooter.cycle`). The step's Jacobian at its fixed point is not needed and not
+    computed (None), nor is its cycle recorded. Newton steps are limited to 0.2 (rad, rad/s)."""
     eps = 1e-6
     residual = np.full(2, np.nan)
     for _ in range(max_iterations):
-        residual = shooter.cycle(z0, half=half)[0] - z0
+        recorded = shooter.cycle(z0, record=not half, half=half)
+        residual = recorded[0] - z0
+        converged = bool(np.isfinite(residual).all() and np.abs(residual).max() < tolerance)
+        if converged and half:
+            return z0, None, None
         columns = []
         for i in range(2):
             dz = np.zeros(2)
@@ -206,8 +210,8 @@ def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max
         jacobian = np.column_stack(columns)
         if not np.isfinite(residual).all() or not np.isfinite(jacobian).all():
             break
-        if np.abs(residual).max() < tolerance:
-            return z0, jacobian
+        if converged:
+            return z0, jacobian, recorded
         change = np.linalg.solve(jacobian - np.eye(2), residual)
         z0 = z0 - change * min(1.0, 0.2 / np.abs(change).max())
     raise WalkerModelError(f"the zero-dynamics orbit did not converge in {max_iterations} Newton iterations from the "
