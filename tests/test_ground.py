@@ -180,6 +180,11 @@ def test_the_slope_changes_at_the_configured_times():
     ("walker.changes=[{time: 2, slope: 0.01}, {time: 1, slope: 0.02}]", "times must increase"),
     ("walker.changes={time: 2, slope: 0.01}", "expected a list"),
     ("walker.changes=[{time: 2, slop: 0.01}]", "slope"),
+    ("walker.stabilizer={kind: pd, identify_slope: true}", "LQR's"),  # the slope identification (fel.walker.replan)
+    ("walker.stabilizer.friction_limit=-0.5", "must be > 0"),
+    ("walker.stabilizer.identify_slope={window_steps: 6}", "multiple of 4"),
+    ("walker.stabilizer.identify_slope={tolerance: 0}", "must be > 0"),
+    ("walker.stabilizer.identify_slope={window: 40}", "window"),
 ])
 def test_bad_terrain_is_a_config_error(override, match):
     with pytest.raises(ConfigError, match=match):

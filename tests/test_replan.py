@@ -14,7 +14,6 @@ import pytest
 from fel.build import build_experiment
 from fel.cli import main
 from fel.config import load_config
-from fel.errors import ConfigError
 from fel.walker.cone import feedback_scale
 from fel.walker.lqr import HIP_ANGLES
 
@@ -98,18 +97,6 @@ def test_the_feedback_scale_puts_the_predicted_force_on_the_cone(identifying, mu
         f_t, f_n = contact.dynamics(state.q, state.v, tau_ff + (scale + 1e-3) * (tau - tau_ff)).force
         assert abs(f_t) > mu * f_n
     assert found  # at least one of the feedbacks leaves the cone, so the scaling was exercised
-
-
-@pytest.mark.parametrize("override, match", [
-    ("walker.stabilizer={kind: pd, identify_slope: true}", "LQR's"),
-    ("walker.stabilizer.friction_limit=-0.5", "must be > 0"),
-    ("walker.stabilizer.identify_slope={window_steps: 6}", "multiple of 4"),
-    ("walker.stabilizer.identify_slope={tolerance: 0}", "must be > 0"),
-    ("walker.stabilizer.identify_slope={window: 40}", "window"),
-])
-def test_bad_identification_is_a_config_error(override, match):
-    with pytest.raises(ConfigError, match=match):
-        load_config(HIP_ONLY, [override])
 
 
 @pytest.mark.slow

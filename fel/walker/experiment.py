@@ -110,13 +110,12 @@ class WalkerExperiment(ExperimentBase):
         first = walker.first_stance
         self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
         self._base, self._hips = (base[0], base[1], base[2]), hips
-        self.pinned = PinnedStance(robot.model, self._base, hips, self.feet)
+        self.pinned = self._make_pinned(robot.model)
         # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
-        self.model_plant = WalkerPlant(robot.model, self.pinned, self.feet, walker.solver, walker.impact)
+        self.model_plant = self._make_plant(robot.model, self.pinned)
         world = world_model(config, robot)
-        self.plant = self.model_plant if world is robot.model else WalkerPlant(
-            world, PinnedStance(world, self._base, hips, self.feet), self.feet, walker.solver,
-            walker.impact)
+        self.plant = (self.model_plant if world is robot.model
+                      else self._make_plant(world, self._make_pinned(world)))
         self.base_z, self.base_pitch = base[1], base[2]
 
         check_walker_joints(config)
@@ -174,14 +173,11 @@ class WalkerExperiment(ExperimentBase):
         self._shared = (legs, self.lqr)
         self.stabilizer = self.lqr
         if cfg.identify_slope is not None:  # per-seed plans, re-planned for the slope the walker finds
-            setting = PlanSetting(
-                model=self.robot.model, make_pinned=lambda m: PinnedStance(m, self._base, self._hips, self.feet),
-                make_plant=lambda m, p: WalkerPlant(m, p, self.feet, self.walker.solver, self.walker.impact),
-                legs=LegMotion(legs, self.period), first=self.walker.first_stance, steps=self.primitive.steps,
-                q=np.array(cfg.q), r=cfg.r, substeps=self.config.control.substeps)
-            self.planner = SlopePlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
-                                        cfg.identify_slope, self.dt)
-            self.stabilizer = self.planner
+            setting = PlanSetting(self.robot.model, self._make_pinned, self._make_plant, LegMotion(legs, self.period),
+                                  self.walker.first_stance, self.primitive.steps, np.array(cfg.q), cfg.r,
+                                  self.config.control.substeps)
+            self.stabilizer = self.planner = SlopePlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
+                                                          cfg.identify_slope, self.dt)
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
                  self.orbit.th[:, TORSO].min(), self.orbit.th[:, TORSO].max(), self.lqr.spectral_radius,
                  self.lqr.open_loop_radius)
@@ -205,6 +201,12 @@ class WalkerExperiment(ExperimentBase):
         if not self.exact_actuation:
             log.info("the actuators deliver B_theta T = %s on the angles (stance, swing, torso), not the identity",
                      np.round(self.delivered, 6).tolist())
+
+    def _make_pinned(self, model) -> PinnedStance:  # on the controller's model, the world's, or a re-plan's
+        return PinnedStance(model, self._base, self._hips, self.feet)
+
+    def _make_plant(self, model, pinned: PinnedStance) -> WalkerPlant:
+        return WalkerPlant(model, pinned, self.feet, self.walker.solver, self.walker.impact)
 
     def shared_state(self) -> Any:
         """The leg gait's samples and the LQR (with its orbit) found for them, for the workers of a run."""

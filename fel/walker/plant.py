@@ -36,7 +36,7 @@ from fel.robot import Robot
 from fel.walker.contact import PointContact
 from fel.walker.pinned import PinnedStance
 
-__all__ = ["StepRecord", "SwitchRecord", "WalkerPlant", "world_model"]
+__all__ = ["StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "gravity_on_slope"]
 
 # the plant: keys a walker's world does not support yet, and why
 WALKER_UNSUPPORTED = (("latency_steps", "a latency of the torque"), ("noise", "measurement noise"),
@@ -68,6 +68,12 @@ class SwitchRecord:
     angle_rate_jump: float
 
 
+def gravity_on_slope(g: float, slope: float) -> np.ndarray:
+    """Gravity [m/s^2] (3,) of magnitude ``g`` in the frame of ground rising by ``slope`` [rad] toward +x (z along the
+    ground's normal): ``g (-sin slope, 0, -cos slope)``."""
+    return g * np.array([-math.sin(slope), 0.0, -math.cos(slope)])
+
+
 class WalkerPlant:
     """Integrates one walker at a time (seeds share the plant: it keeps no per-seed state).
 
@@ -93,8 +99,7 @@ class WalkerPlant:
         along the ground, z along its normal: the contact's (f_t, f_n) and the landing heights stay the ground's),
         where gravity is ``g (-sin slope, -cos slope)``; the walker's angles are measured from the ground's normal."""
         self.slope = float(slope)
-        linear = self._gravity * np.array([-math.sin(self.slope), 0.0, -math.cos(self.slope)])
-        self.model.gravity = pin.Motion(linear, np.zeros(3))
+        self.model.gravity = pin.Motion(gravity_on_slope(self._gravity, self.slope), np.zeros(3))
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stance: str, dt: float, substeps: int
              ) -> StepRecord:

@@ -44,10 +44,10 @@ from fel.walker.feedback import WalkerFeedback
 from fel.walker.lqr import PeriodicLQR
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
-from fel.walker.plant import WalkerPlant
+from fel.walker.plant import WalkerPlant, gravity_on_slope
 from fel.walker_config import SlopeIdentification
 
-__all__ = ["GRID", "Plan", "SlopePlanner", "gravity_on_slope"]
+__all__ = ["GRID", "Plan", "SlopePlanner"]
 
 log = logging.getLogger(__name__)
 
@@ -55,22 +55,18 @@ GRID = 1e-5  # [rad] plans for slopes closer than this are one plan
 TORSO = 2
 
 
-def gravity_on_slope(g: float, slope: float) -> np.ndarray:
-    """Gravity [m/s^2] (3,) in the frame of ground rising by ``slope`` [rad] toward +x (z along its normal)."""
-    return g * np.array([-math.sin(slope), 0.0, -math.cos(slope)])
-
-
 @dataclass(frozen=True)
 class Plan:
     """The controller's plan for ground of ``slope`` [rad]: ``pinned`` its model there (feedforward and
-    identification), ``sensitivity`` the same model with gravity ``dg/ds`` (the identification's regressor), and the
+    identification), ``sensitivity`` the same model with gravity ``dg/ds`` and its data (the identification's
+    regressor: its generalized gravity), and the
     ``orbit`` and ``lqr`` it walks by; ``plant`` the controller's plant on this slope (its contact predicts the ground
     force, fel.walker.cone)."""
 
     slope: float
     pinned: PinnedStance
     plant: WalkerPlant
-    sensitivity: PinnedStance
+    sensitivity: tuple[pin.Model, pin.Data]
     orbit: Orbit
     lqr: PeriodicLQR
 
@@ -115,12 +111,13 @@ class SlopePlanner(WalkerFeedback):
         return int(round(slope / GRID))
 
     @staticmethod
-    def sensitivity_model(setting: PlanSetting, slope: float) -> PinnedStance:
-        """The controller's model with gravity ``dg/ds`` at ``slope``: its inverse dynamics at rest is ``c``."""
+    def sensitivity_model(setting: PlanSetting, slope: float) -> tuple[pin.Model, pin.Data]:
+        """The controller's model with gravity ``dg/ds`` at ``slope``, and its data: its generalized gravity, through
+        ``Phi^T``, is ``c``."""
         g = float(np.linalg.norm(setting.model.gravity.linear))
         model = setting.model.copy()
         model.gravity = pin.Motion(g * np.array([-math.cos(slope), 0.0, math.sin(slope)]), np.zeros(3))
-        return setting.make_pinned(model)
+        return model, model.createData()
 
     def build(self, slope: float, guess: Plan) -> Plan:
         """The plan for ``slope`` [rad] (its orbit's search starts from ``guess``'s). Raises WalkerModelError when the
@@ -149,16 +146,20 @@ class SlopePlanner(WalkerFeedback):
         self._count = np.zeros(n_seeds, dtype=int)  # steps recorded under the current plan
         self.history: list[list[list[float]]] = [[] for _ in range(n_seeds)]  # [time, slope] of each re-plan
         self.estimate = np.full(n_seeds, np.nan)  # the latest full-window estimate [rad]
+        self._groups: list[tuple[Plan, np.ndarray | slice]] | None = None  # groups(), until a seed re-plans
 
     def groups(self) -> list[tuple[Plan, np.ndarray | slice]]:
-        """The seeds of each plan in use (a slice of all seeds when they share one)."""
-        first = self.of_seed[0] if self.of_seed else self.initial
-        if all(plan is first for plan in self.of_seed):
-            return [(first, slice(None))]
-        out: dict[int, tuple[Plan, list[int]]] = {}
-        for s, plan in enumerate(self.of_seed):
-            out.setdefault(id(plan), (plan, []))[1].append(s)
-        return [(plan, np.array(seeds)) for plan, seeds in out.values()]
+        """The seeds of each plan in use (a slice of all seeds when they share one); computed again after a re-plan."""
+        if self._groups is None:
+            first = self.of_seed[0] if self.of_seed else self.initial
+            if all(plan is first for plan in self.of_seed):
+                self._groups = [(first, slice(None))]
+            else:
+                out: dict[int, tuple[Plan, list[int]]] = {}
+                for s, plan in enumerate(self.of_seed):
+                    out.setdefault(id(plan), (plan, []))[1].append(s)
+                self._groups = [(plan, np.array(seeds)) for plan, seeds in out.values()]
+        return self._groups
 
     def feedback(self, th, th_dot, desired, desired_dot, stance, k) -> np.ndarray:
         groups = self.groups()
@@ -183,8 +184,7 @@ class SlopePlanner(WalkerFeedback):
         th_ddot = (end[1] - start[1]) / self.dt
         state = plan.pinned.state(th, th_dot, th_ddot, stance, foot)  # kinematics only: the same for both models
         residual = torque - state.phi.T @ pin.rnea(plan.pinned.model, plan.pinned.data, state.q, state.v, state.a)
-        sensitivity = plan.sensitivity
-        c = state.phi.T @ pin.computeGeneralizedGravity(sensitivity.model, sensitivity.data, state.q)
+        c = state.phi.T @ pin.computeGeneralizedGravity(*plan.sensitivity, state.q)
         self._products[s, self._count[s] % window] = (c @ residual, c @ c)
         self._count[s] += 1
         if self._count[s] < window:
@@ -212,6 +212,7 @@ class SlopePlanner(WalkerFeedback):
                 self.failed.add(key)
                 return
         self.of_seed[s] = self.plans[key]
+        self._groups = None
         self.history[s].append([time, self.plans[key].slope])
 
     def summary(self) -> dict[str, list]:
