@@ -178,6 +178,15 @@ def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeyp
     taking = run_seeds(walker.config, [0, 1], 2, jobs=2, experiment=walker)
     np.testing.assert_array_equal(searching.feedback_per_cycle, taking.feedback_per_cycle)
     np.testing.assert_array_equal(searching.theta_final, taking.theta_final)
+    # the workers do take what they are handed: an LQR with its gains halved walks differently
+    import copy
+    from types import SimpleNamespace
+
+    softer = copy.copy(shared[1])
+    softer.gains = shared[1].gains * 0.5
+    handed = SimpleNamespace(shared_state=lambda: (shared[0], softer))
+    changed = run_seeds(walker.config, [0, 1], 2, jobs=2, experiment=handed)
+    assert np.abs(changed.feedback_per_cycle - searching.feedback_per_cycle).max() > 1e-3
 
     def no_search(*args, **kwargs):
         raise AssertionError("the orbit was searched again")
