@@ -17,6 +17,7 @@ from typing import Any
 
 from fel.config_reader import Reader, apply_overrides, override_list, read_yaml
 from fel.errors import ConfigError
+from fel.ilc_config import IlcConfig, parse_ilc
 from fel.model_config import ModelLearningConfig, parse_model
 from fel.plant_config import PlantConfig, parse_plant
 
@@ -27,7 +28,6 @@ STEP_RULES = ("gauss_newton", "normalized", "constant")
 GRADIENTS = ("mass_matrix", "full")
 FEEDFORWARD_POINTS = ("sample", "midpoint")
 METHODS = ("fel", "ilc")
-ILC_MODELS = ("lifted", "identity")
 
 
 @dataclass(frozen=True)
@@ -126,18 +126,7 @@ class StepConfig:
     damping: float = 1e-3  # (gauss_newton) initial relative damping mu [1]
     max_change: float | None = 0.2  # (gauss_newton) largest change of a learning joint's q_d per cycle [rad]
     undo: bool = False  # (gauss_newton) take back a step that raised the cost
-
-
-@dataclass(frozen=True)
-class IlcConfig:
-    """Iterative learning control of a feedforward torque per phase sample (``learning.method: ilc``, see
-    :mod:`fel.learning.ilc`): ``w_{j+1} = Q[w_j + gain * L e_j]``."""
-
-    model: str = "lifted"  # L: "lifted" (Tikhonov-regularized inverse of the linearized cycle) or "identity"
-    gain: float = 1.0  # [1] the fraction of the model's correction applied per cycle
-    regularization: float = 0.1  # [1] Tikhonov weight (lifted; the lifted map is torque to torque)
-    lead: int = 1  # [control steps] the phase lead of e (identity)
-    cutoff_hz: float | None = 20.0  # [Hz] Q: harmonics of the cycle above this are removed; None: no filter
+    rest_below: float | None = None  # (gauss_newton, per cycle) a seed rests below this predicted gain [1]; None: never
 
 
 @dataclass(frozen=True)
@@ -432,7 +421,8 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
                                                  "target_weight", "target_weight_start",
                                                  "target_weight_halflife", "method", "ilc", "model"))
     step_raw = reader.mapping(learn_raw.get("step"), "learning.step", ("rule", "eta", "alpha", "decay_cycles",
-                                                                       "damping", "max_change", "undo"))
+                                                                       "damping", "max_change", "undo",
+                                                                       "rest_below"))
     step = StepConfig(rule=reader.choice(step_raw, "rule", "learning.step", STEP_RULES, "gauss_newton"),
                       eta=reader.number(step_raw, "eta", "learning.step", 0.5, positive=True),
                       alpha=reader.number(step_raw, "alpha", "learning.step", 0.0, nonnegative=True),
@@ -441,8 +431,15 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
                       damping=reader.number(step_raw, "damping", "learning.step", 1e-3, positive=True),
                       max_change=reader.number(step_raw, "max_change", "learning.step", 0.2, positive=True,
                                                allow_none=True),
-                      undo=reader.boolean(step_raw, "undo", "learning.step", False))
+                      undo=reader.boolean(step_raw, "undo", "learning.step", False),
+                      rest_below=reader.number(step_raw, "rest_below", "learning.step", None, positive=True,
+                                               allow_none=True))
     method = reader.choice(learn_raw, "method", "learning", METHODS, "fel")
+    if step.rest_below is not None and (step.rest_below >= 1 or step.rule != "gauss_newton"
+                                        or learn_raw.get("update", "per_cycle") != "per_cycle"):
+        raise reader.error("learning.step.rest_below", f"{step.rest_below} is meaningless here: it is a fraction "
+                           "below 1 of the cost, for 'rule: gauss_newton' with 'update: per_cycle'",
+                           "give a fraction such as 0.01 with that rule, or remove 'rest_below'")
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")
@@ -456,20 +453,10 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
         target_weight_start=reader.number(learn_raw, "target_weight_start", "learning", 1.0, nonnegative=True),
         target_weight_halflife=reader.number(learn_raw, "target_weight_halflife", "learning", 2.0, positive=True),
         method=method,
-        ilc=_parse_ilc(reader, learn_raw.get("ilc")),
+        ilc=parse_ilc(reader, learn_raw.get("ilc")),
         model=parse_model(reader, learn_raw.get("model")),
     )
 
-
-
-def _parse_ilc(reader: Reader, raw: Any) -> IlcConfig:
-    key = "learning.ilc"
-    ilc_raw = reader.mapping(raw, key, ("model", "gain", "regularization", "lead", "cutoff_hz"))
-    return IlcConfig(model=reader.choice(ilc_raw, "model", key, ILC_MODELS, "lifted"),
-                     gain=reader.number(ilc_raw, "gain", key, 1.0, positive=True),
-                     regularization=reader.number(ilc_raw, "regularization", key, 0.1, nonnegative=True),
-                     lead=reader.integer(ilc_raw, "lead", key, 1, minimum=0),
-                     cutoff_hz=reader.number(ilc_raw, "cutoff_hz", key, 20.0, positive=True, allow_none=True))
 
 
 def _parse_run(reader: Reader, raw: Any) -> RunConfig:

@@ -361,26 +361,26 @@ class Robot:
     def inverse_dynamics_derivatives(self, q: np.ndarray, v: np.ndarray, a: np.ndarray
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(df/dq, df/dv, df/da = M)`` of RNEA for a batch of samples (..., nv), each (..., nv, nv)."""
-        return self._batched_derivatives(pin.computeRNEADerivatives, ("dtau_dq", "dtau_dv", "M"), q, v, a)
+        return self._batched_derivatives(pin.computeRNEADerivatives, q, v, a)  # data.dtau_dq, dtau_dv, M
 
     def forward_dynamics_derivatives(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray
                                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(da/dq, da/dv, da/dtau = M^-1)`` of ABA for a batch of samples (..., nv), each (..., nv, nv)
         [1/s^2, 1/s, 1/(kg m^2)]."""
-        return self._batched_derivatives(pin.computeABADerivatives, ("ddq_dq", "ddq_dv", "Minv"), q, v, tau)
+        return self._batched_derivatives(pin.computeABADerivatives, q, v, tau)  # data.ddq_dq, ddq_dv, Minv
 
-    def _batched_derivatives(self, compute, fields: tuple[str, str, str], q: np.ndarray, v: np.ndarray,
-                             third: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _batched_derivatives(self, compute, q: np.ndarray, v: np.ndarray, third: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pinocchio's ``compute(model, data, q, v, third)`` for each sample of a batch (..., nv), returning the three
-        ``data`` fields, each (..., nv, nv); the last is symmetric and Pinocchio fills only its upper triangle."""
+        matrices it returns (copies of three ``data`` fields), each (..., nv, nv); the last is symmetric and
+        Pinocchio may fill only its upper triangle."""
         nv = self.nv
         fq, fv, ft = (np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, third))
         out = np.empty((3, fq.shape[0], nv, nv))
         model, data = self.model, self.data
+        first, second, last = out
         for i in range(fq.shape[0]):
-            compute(model, data, fq[i], fv[i], ft[i])
-            for j, name in enumerate(fields):
-                out[j, i] = getattr(data, name)
+            first[i], second[i], last[i] = compute(model, data, fq[i], fv[i], ft[i])
         upper = np.triu(np.ones((nv, nv), bool), 1)
         out[2] = np.where(upper.T, out[2].transpose(0, 2, 1), out[2])
         shape = np.shape(q) + (nv,)

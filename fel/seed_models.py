@@ -27,6 +27,14 @@ class SeedModels:
         self.nv = robot.nv
         self.friction: list[tuple[np.ndarray, np.ndarray, float] | None] = [None] * n_seeds
 
+    def subset(self, seeds: np.ndarray) -> SeedModels:
+        """The models of the seeds at the batch positions ``seeds`` (S',), shared with this object (not copies)."""
+        part = SeedModels.__new__(SeedModels)
+        part.reference, part.nv = self.reference, self.nv
+        part.copies = [self.copies[int(s)] for s in seeds]
+        part.friction = [self.friction[int(s)] for s in seeds]
+        return part
+
     def parameters(self) -> np.ndarray:
         """(S, n_bodies, 10) every copy's body parameters (:mod:`fel.inertial`)."""
         return np.stack([c.body_parameters() for c in self.copies])

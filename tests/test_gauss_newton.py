@@ -88,7 +88,7 @@ def test_the_arm_learns_to_one_percent_in_a_few_cycles(root):
 
 def test_the_sign_flipped_step_does_not_learn(root, monkeypatch):
     original = GaussNewtonLearner._damped_step
-    monkeypatch.setattr(GaussNewtonLearner, "_damped_step", lambda self, *a: -original(self, *a))
+    monkeypatch.setattr(GaussNewtonLearner, "_damped_step", staticmethod(lambda *a: -original(*a)))
     result = FixedBaseExperiment(load_config(root / "configs" / "arm.yaml")).run([0], 12)
     feedback = result.feedback_per_cycle[0]
     assert result.diverged[0] or np.nanmin(feedback[2:]) > 0.1 * feedback[0]

@@ -206,6 +206,7 @@ class ExperimentBase(abc.ABC):
                 log.warning("every seed stopped by cycle %d of %d: the run stops there", cycle, cycles)
                 break
         extras = self._extras(rollout, feedback, status, cycles)
+        extras.summary_per_seed.update(learner.summary_per_seed())
         learned_torque = learner.feedforward_offset()
         if learned_torque is not None:  # a torque learner (ILC): what it learned, for the run folder
             extras.rollouts_per_seed["ilc_torque"] = learned_torque

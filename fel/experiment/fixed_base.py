@@ -15,6 +15,7 @@ Data flow of one cycle (period T, N control steps of dt), for all seeds at once:
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass
 
@@ -209,10 +210,11 @@ class FixedBaseExperiment(ExperimentBase):
             return CycleOutcome(feedback=feedback, error=error, jacobian=lambda: None)
         return CycleOutcome(feedback=feedback, error=error,
                             jacobian=lambda: self._torque_sensitivity(rollout.dynamics, feed, learn_joints),
-                            closed_loop=lambda: self._closed_loop(rollout, torque, feed, traj, error),
+                            closed_loop=functools.partial(self._closed_loop, rollout, torque, feed, traj, error),
                             target_residual=lambda: self._target_residual(desired.q_des, traj),
                             dq_dtheta=traj.dq_dtheta,
-                            cycle_model=lambda: self._cycle_model(rollout, torque))
+                            cycle_model=lambda: self._cycle_model(rollout, torque),
+                            state_drift=self._state_drift(rollout))
 
     def _shift_primitive(self, rollout: FixedBaseRollout, change: np.ndarray) -> None:
         """The periodic solution of Eq. 1 is linear in theta, and the state's sensitivities are those of the limit
@@ -222,18 +224,27 @@ class FixedBaseExperiment(ExperimentBase):
         state.q = state.q + change @ state.dq_dtheta
         state.qd = state.qd + change @ state.dqd_dtheta
 
-    def _linearize_cycle(self, rollout: FixedBaseRollout, torque: np.ndarray
+    def _linearize_cycle(self, rollout: FixedBaseRollout, torque: np.ndarray, seeds: np.ndarray | None = None
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The model's hold intervals along the cycle just measured (``zero_order_hold``, fel.learning.closed_loop,
         on the model's ABA derivatives at each step's measured start state and torque): ``(q, v, Phi, Gam)``, with
-        ``q, v`` (S, N, nv) where it was linearized. Stopped seeds are linearized at their parking state (their models
-        are discarded). Call it before the next cycle overwrites the logs: the learners do, in ``finish_cycle``."""
-        active = rollout.status.active[:, None, None]
-        q = np.where(active, rollout.q_log, rollout.q0[:, None])
-        v = np.where(active, rollout.v_log, rollout.v0[:, None])
-        derivatives = rollout.dynamics.forward_dynamics_derivatives(q, v, np.where(active, torque, 0.0))
+        ``q, v`` (S', N, nv) where it was linearized, for the seeds at the batch positions ``seeds`` (S',), or all.
+        Stopped seeds are linearized at their parking state (their models are discarded). Call it before the next
+        cycle overwrites the logs: the learners do, in ``finish_cycle``."""
+        pick = slice(None) if seeds is None else seeds
+        active = rollout.status.active[pick, None, None]
+        q = np.where(active, rollout.q_log[pick], rollout.q0[pick, None])
+        v = np.where(active, rollout.v_log[pick], rollout.v0[pick, None])
+        dynamics = rollout.dynamics if seeds is None else _seed_subset(rollout.dynamics, seeds)
+        derivatives = dynamics.forward_dynamics_derivatives(q, v, np.where(active, torque[pick], 0.0))
         phi, gam = zero_order_hold(*derivatives, self.dt)
         return q, v, phi, gam
+
+    @staticmethod
+    def _state_drift(rollout: FixedBaseRollout) -> np.ndarray:
+        """``x_N - x_0`` (S, 2 nv) of the cycle just measured; 0 for a stopped seed."""
+        drift = np.concatenate([rollout.q - rollout.q_log[:, 0], rollout.v - rollout.v_log[:, 0]], axis=1)
+        return drift * rollout.status.active[:, None]
 
     def _cycle_model(self, rollout: FixedBaseRollout, torque: np.ndarray) -> CycleModel:
         """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.learning.ilc`):
@@ -342,14 +353,20 @@ class FixedBaseExperiment(ExperimentBase):
         return full[0], full[1], full[2]
 
     def _closed_loop(self, rollout: FixedBaseRollout, torque: np.ndarray, feed: tuple, traj: Trajectory,
-                     error: np.ndarray) -> ClosedLoopModel:
+                     error: np.ndarray, seeds: np.ndarray | None = None) -> ClosedLoopModel:
         """The periodic closed loop along the measured cycle (:mod:`fel.learning.closed_loop`): ``G = de/dtheta``
-        (S, N, nv, n_learn, n_basis) and the cycle's steady-state error."""
+        (S', N, nv, n_learn, n_basis) and the cycle's steady-state error, for the seeds at the batch positions
+        ``seeds`` (S',) or all (a learner whose converged seeds rest asks only for the others)."""
         law, nb = self.law, self.params.n_basis
-        jac = self._torque_sensitivity(rollout.dynamics, feed, law.joints[self.learn_dofs])  # (S, N, nv, n_learn, nb)
+        dynamics = rollout.dynamics
+        if seeds is not None:
+            dynamics = _seed_subset(dynamics, seeds)
+            feed = (feed[0][seeds], feed[1][seeds], feed[2][seeds], feed[3])
+            error = error[seeds]
+        jac = self._torque_sensitivity(dynamics, feed, law.joints[self.learn_dofs])  # (S', N, nv, n_learn, nb)
         n_seeds, n_steps, nv = jac.shape[:3]
         w = jac.reshape(n_seeds, n_steps, nv, -1)
-        q, v, phi, gam = self._linearize_cycle(rollout, torque)
+        q, v, phi, gam = self._linearize_cycle(rollout, torque, seeds)
         gain_q, gain_v = law.gains()
         d = None
         tracking_learners = [i for i, dof in enumerate(self.learn_dofs) if law.tracking[dof]]
@@ -359,7 +376,9 @@ class FixedBaseExperiment(ExperimentBase):
                 dof = self.learn_dofs[i]
                 d[:, dof, i] = law.kp[dof] * traj.dq_dtheta + law.kd[dof] * traj.dqd_dtheta
             d = np.broadcast_to(d.reshape(n_steps, len(law.names), -1), (n_seeds,) + d.shape[:2] + (w.shape[-1],))
-        x_start, x_end = np.hstack([q[:, 0], v[:, 0]]), np.hstack([rollout.q, rollout.v])  # parked if stopped
+        pick = slice(None) if seeds is None else seeds
+        x_start = np.hstack([q[:, 0], v[:, 0]])
+        x_end = np.hstack([rollout.q[pick], rollout.v[pick]])  # parked if stopped
         model = closed_loop_model(phi, gam, np.hstack([gain_q, gain_v]), law.actuation, law.error_mask, w, d, error,
                                   x_start, x_end)
         model.sensitivity = model.sensitivity.reshape(jac.shape)
@@ -387,3 +406,8 @@ class FixedBaseExperiment(ExperimentBase):
         dfdq, dfdv, mass = dynamics.inverse_dynamics_derivatives(q_des, v_des, a_des)
         return torque_sensitivity(mass, traj.dqdd_dtheta, learn_joints, dfdq, traj.dq_dtheta, dfdv,
                                   traj.dqd_dtheta)
+
+
+def _seed_subset(dynamics: Robot | SeedModels, seeds: np.ndarray) -> Robot | SeedModels:
+    """The controller's model for the seeds at the batch positions ``seeds``: the shared robot, or their own."""
+    return dynamics if isinstance(dynamics, Robot) else dynamics.subset(seeds)

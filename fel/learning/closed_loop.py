@@ -89,6 +89,7 @@ class ClosedLoopModel:
 
     sensitivity: np.ndarray
     steady_error: np.ndarray
+    transient_map: np.ndarray | None = None  # (S, N, nv, 2 nv): e^ss = e + T (x_N - x_0) [N m per unit state]
 
 
 def closed_loop_model(phi: np.ndarray, gam: np.ndarray, feedback_gain: np.ndarray, actuation: np.ndarray,
@@ -101,7 +102,9 @@ def closed_loop_model(phi: np.ndarray, gam: np.ndarray, feedback_gain: np.ndarra
     offset = safe_solve(psi[:, -1] - np.eye(n_state), (x_end - x_start)[:, :, None])  # d0 (S, 2nv, 1)
     state_error = np.einsum("jr,rc->jc", actuation * error_mask, feedback_gain)  # B diag(mask) K (nv, 2nv)
     transient = np.einsum("jc,snci->snj", state_error, psi[:, :-1] @ offset[:, None])
-    return ClosedLoopModel(sensitivity=sensitivity, steady_error=error + transient)
+    inverse = safe_solve(psi[:, -1] - np.eye(n_state), np.broadcast_to(np.eye(n_state), psi[:, -1].shape))
+    transient_map = np.einsum("jc,snci->snji", state_error, psi[:, :-1] @ inverse[:, None])
+    return ClosedLoopModel(sensitivity=sensitivity, steady_error=error + transient, transient_map=transient_map)
 
 
 def periodic_sensitivity(phi: np.ndarray, gam: np.ndarray, feedback_gain: np.ndarray, actuation: np.ndarray,

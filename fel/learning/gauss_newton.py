@@ -31,17 +31,32 @@ then scaled down so that no learning joint's forward trajectory moves by more th
 far less than predicted) and shrinks 3-fold when ``rho > 3/4``. With ``learning.step.undo: true`` a step that raised
 the cost is taken back before the next one.
 
-Recorded per cycle (``step_sizes``): the fraction of the damped step that was taken (1 unless the bound cut it).
+Recorded per cycle (``step_sizes``): the fraction of the damped step that was taken (1 unless the bound cut it; 0 for
+a resting seed).
+
+Rest (``learning.step.rest_below: F``; null, the default, never rests). Linearizing the cycle is most of what the rule
+costs, and a converged seed has nothing left to gain from it. A seed whose model, linearized this cycle, predicts
+that the best step it allows (the Gauss-Newton step, damping ``MU_MIN``, before the ``max_change`` bound) would lower
+the cost by less than ``F`` of it, ``C - C_model < F C``, takes no step and rests: from then on its cycles are not
+linearized; each is checked against the model it rested with (its ``G``, with this cycle's measured error and prior),
+and the seed wakes, is linearized and steps again, as soon as that model predicts a gain of ``F C`` or more, or the
+measured cost exceeds ``WAKE_GROWTH`` times its cost when it went to rest (a change the old model does not see, such
+as a payload). With every seed awake the numbers are those of a run without the key, bit for bit.
 """
 
 from __future__ import annotations
+
+import logging
 
 import numpy as np
 
 from fel.learning.closed_loop import safe_solve
 from fel.learning.learner import CycleOutcome, FeedbackErrorLearner, Learner, StepSignal
 
+log = logging.getLogger(__name__)
+
 MU_MIN, MU_MAX = 1e-8, 1e4  # bounds of the relative damping [1]
+WAKE_GROWTH = 2.0  # a resting seed wakes when its cost exceeds this times its cost at rest [1]
 
 
 class GaussNewtonLearner(Learner):
@@ -72,41 +87,140 @@ class GaussNewtonLearner(Learner):
         self.predicted = np.full(n_seeds, np.nan)  # the model's C after the last step
         self.previous: np.ndarray | None = None  # theta before the last step (for undo)
         self.costs = np.full((n_seeds, cycles), np.nan)  # measured C per cycle [N^2 m^2]
+        self.rest_below = step.rest_below
+        self.resting = np.zeros(n_seeds, dtype=bool)
+        self.rest_cost = np.full(n_seeds, np.nan)  # C when the seed went to rest
+        self.rest_model: np.ndarray | None = None  # (S, N nv, P) the G each resting seed rested with
+        self.rest_transient: np.ndarray | None = None  # (S, N, nv, 2 nv) and its transient map
+        self.linearized = np.zeros((n_seeds, cycles), dtype=bool)  # whether each cycle was linearized
 
     def observe(self, theta: np.ndarray, step: StepSignal, active: np.ndarray, last_step: bool) -> None:
         return None
 
     def finish_cycle(self, theta: np.ndarray, outcome: CycleOutcome, active: np.ndarray) -> None:
         n_seeds = theta.shape[0]
-        model = outcome.closed_loop()
-        error = np.where(active[:, None, None], model.steady_error, 0.0).reshape(n_seeds, -1)
         residual, residual_jac = self._prior(outcome, active)
+        shape = theta[:, self.rule.learn_dofs].shape[1:]  # (n_learn, nb)
+        n_weights = int(np.prod(shape))
+        if self.rest_below is not None:
+            self._wake(outcome, active, n_weights)
+        resting = self.resting & active
+        error = self._rest_error(outcome, resting)  # a resting seed's steady error, by its rest model
+        sens = np.zeros((n_seeds, error.shape[1], n_weights))
+        transient = None
+        if not resting.any():  # every seed linearized, as without rest
+            linearized = active
+            model = outcome.closed_loop()
+            error = np.where(active[:, None, None], model.steady_error, 0.0).reshape(n_seeds, -1)
+            sens = np.where(active[:, None, None], model.sensitivity.reshape(sens.shape), 0.0)
+            transient = getattr(model, "transient_map", None)
+        else:
+            linearized = active & ~resting
+            seeds = np.flatnonzero(linearized)
+            if len(seeds):
+                model = outcome.closed_loop(seeds)
+                error[seeds] = model.steady_error.reshape(len(seeds), -1)
+                sens[seeds] = model.sensitivity.reshape((len(seeds),) + sens.shape[1:])
+                if getattr(model, "transient_map", None) is not None:
+                    transient = np.zeros((n_seeds,) + model.transient_map.shape[1:])
+                    transient[seeds] = model.transient_map
+        self.linearized[:, self.cycle] = linearized
         cost = 0.5 * (error**2).sum(axis=1) + (0.5 * (residual**2).sum(axis=1) if residual is not None else 0.0)
         self.costs[:, self.cycle] = np.where(active, cost, np.nan)
         undone = self._adapt(theta, cost, active)
         self.cost = cost
         if not self.learning:
             return
-        g_full = model.sensitivity  # (S, N, nv, n_learn, nb)
-        n_weights = g_full.shape[3] * g_full.shape[4]
-        sens = np.where(active[:, None, None, None, None], g_full, 0.0).reshape(n_seeds, -1, n_weights)
-        rows, values = [sens], [error]
-        if residual is not None:
-            rows.append(residual_jac.reshape(n_seeds, -1, n_weights))
-            values.append(residual)
-        jac = np.concatenate(rows, axis=1)  # (S, M, P)
-        value = np.concatenate(values, axis=1)  # (S, M)
-        step = self._damped_step(jac, value)
-        fraction = self._bound(step, outcome.dq_dtheta, g_full.shape[3:])
+        jac, value = self._stacked(sens, error, residual, residual_jac, n_weights)
+        step = self._damped_step(jac, value, self.mu)
+        fraction = self._bound(step, outcome.dq_dtheta, shape)
         step *= fraction[:, None]
         failed = ~np.isfinite(step).all(axis=1) & active  # the model of an unstable loop: no step, more damping
         self.mu[failed] = np.minimum(self.mu[failed] * 4.0, MU_MAX)
-        step[~active | undone | failed] = 0.0  # an undone seed measures its restored weights first
-        fraction[failed] = 0.0
+        if self.rest_below is not None:
+            self._rest(outcome, sens, transient, error, linearized & ~undone & ~failed & active, n_weights)
+            resting = self.resting & active
+        step[~active | undone | failed | resting] = 0.0  # an undone seed measures its restored weights first
+        fraction[failed | resting] = 0.0
         self.predicted = 0.5 * ((value + np.einsum("smp,sp->sm", jac, step)) ** 2).sum(axis=1)
+        self.predicted[resting] = np.nan  # no step: nothing for the trust region to compare
         self.previous = theta.copy()
-        theta[:, self.rule.learn_dofs, :] += step.reshape((n_seeds,) + g_full.shape[3:])
+        theta[:, self.rule.learn_dofs, :] += step.reshape((n_seeds,) + shape)
         self.step_sizes[:, self.cycle] = np.where(active, fraction, 0.0)
+
+    def summary_per_seed(self) -> dict[str, list]:
+        """summary.json entries: with rest, how many cycles each seed had linearized."""
+        if self.rest_below is None:
+            return {}
+        return {"linearized_cycles": [int(n) for n in self.linearized.sum(axis=1)]}
+
+    def _stacked(self, sens: np.ndarray, error: np.ndarray, residual: np.ndarray | None,
+                 residual_jac: np.ndarray | None, n_weights: int) -> tuple[np.ndarray, np.ndarray]:
+        """The model's rows and values, ``[G; R]`` (S, M, P) and ``[e; r]`` (S, M)."""
+        rows, values = [sens], [error]
+        if residual is not None:
+            rows.append(residual_jac.reshape(sens.shape[0], -1, n_weights))
+            values.append(residual)
+        return np.concatenate(rows, axis=1), np.concatenate(values, axis=1)
+
+    def _model_gain(self, jac: np.ndarray, value: np.ndarray) -> np.ndarray:
+        """The largest lowering of the cost the model allows, ``C - C_model`` (S,) of the Gauss-Newton step."""
+        step = self._damped_step(jac, value, np.full_like(self.mu, MU_MIN))
+        after = 0.5 * ((value + np.einsum("smp,sp->sm", jac, step)) ** 2).sum(axis=1)
+        return 0.5 * (value**2).sum(axis=1) - after
+
+    def _rest_value(self, outcome: CycleOutcome, sens: np.ndarray, error: np.ndarray, active: np.ndarray,
+                    n_weights: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The model's rows and values with the prior at its final weights (``target_weights``: where the learning
+        ends, not where the fading prior stands this cycle), and the cost they give (S,)."""
+        residual, residual_jac = self._prior(outcome, active, final=True)
+        jac, value = self._stacked(sens, error, residual, residual_jac, n_weights)
+        return jac, value, 0.5 * (value**2).sum(axis=1)
+
+    def _rest(self, outcome: CycleOutcome, sens: np.ndarray, transient: np.ndarray | None, error: np.ndarray,
+              candidates: np.ndarray, n_weights: int) -> None:
+        """Seeds (of ``candidates``, just linearized) whose model predicts a gain below the floor go to rest, with
+        that model (``G`` and the map of the start-up transient)."""
+        jac, value, cost = self._rest_value(outcome, sens, error, candidates, n_weights)
+        gain = self._model_gain(jac, value)
+        sleeping = candidates & (gain < self.rest_below * cost)
+        if not sleeping.any():
+            return
+        if self.rest_model is None:
+            self.rest_model = np.zeros(sens.shape)
+            self.rest_transient = None if transient is None else np.zeros(transient.shape)
+        self.rest_model[sleeping] = sens[sleeping]
+        if transient is not None and self.rest_transient is not None:
+            self.rest_transient[sleeping] = transient[sleeping]
+        self.resting |= sleeping
+        self.rest_cost[sleeping] = cost[sleeping]
+        log.debug("cycle %d: seeds %s rest (predicted gain below %g of the cost)", self.cycle,
+                  np.flatnonzero(sleeping).tolist(), self.rest_below)
+
+    def _rest_error(self, outcome: CycleOutcome, resting: np.ndarray) -> np.ndarray:
+        """(S, N nv) the measured error, with the start-up transient taken out by each resting seed's rest model
+        (``e^ss = e + T (x_N - x_0)``, :mod:`fel.learning.closed_loop`); 0 for a seed not resting."""
+        n_seeds = len(resting)
+        error = np.where(resting[:, None], outcome.error.reshape(n_seeds, -1), 0.0)
+        if self.rest_transient is not None and outcome.state_drift is not None and resting.any():
+            shift = np.einsum("snji,si->snj", self.rest_transient, outcome.state_drift).reshape(n_seeds, -1)
+            error = error + np.where(resting[:, None], shift, 0.0)
+        return error
+
+    def _wake(self, outcome: CycleOutcome, active: np.ndarray, n_weights: int) -> None:
+        """Resting seeds whose rest model predicts a gain of the floor or more, or whose cost grew past
+        ``WAKE_GROWTH`` times its rest level, wake (this cycle is linearized)."""
+        self.resting &= active
+        if not self.resting.any() or self.rest_model is None:
+            return
+        error = self._rest_error(outcome, self.resting)
+        jac, value, cost = self._rest_value(outcome, self.rest_model, error, self.resting, n_weights)
+        gain = self._model_gain(jac, value)
+        waking = self.resting & ((gain >= self.rest_below * cost) | (cost > WAKE_GROWTH * self.rest_cost)
+                                 | ~np.isfinite(cost))
+        if waking.any():
+            log.debug("cycle %d: seeds %s wake", self.cycle, np.flatnonzero(waking).tolist())
+        self.resting &= ~waking
 
     def prior_weights(self) -> np.ndarray:
         """``w_j(h)`` (n_stab,) [N m/rad] of this cycle: from ``start_weights`` toward ``target_weights``, the
@@ -117,13 +231,16 @@ class GaussNewtonLearner(Learner):
         fade = 0.5 ** (max(self.cycle - self.skip_cycles, 0) / self.halflife)
         return self.target_weights + (self.start_weights - self.target_weights) * fade
 
-    def _prior(self, outcome: CycleOutcome, active: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The weighted target residual ``w (y_d - y*)`` (S, M) and its Jacobian, or (None, None)."""
+    def _prior(self, outcome: CycleOutcome, active: np.ndarray, final: bool = False
+               ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The weighted target residual ``w (y_d - y*)`` (S, M) and its Jacobian, or (None, None); ``final``: with
+        the weights the prior fades to, not this cycle's."""
         if self.target_weights is None or outcome.target_residual is None or not self.target_weights.any():
             return None, None
         residual, jac = outcome.target_residual()
         n_stab = len(self.target_weights)
-        weights = np.tile(self.prior_weights(), residual.shape[1] // n_stab)  # the samples are (step, role) ordered
+        prior = self.target_weights if final else self.prior_weights()
+        weights = np.tile(prior, residual.shape[1] // n_stab)  # the samples are (step, role) ordered
         residual = np.where(active[:, None], residual * weights, 0.0)
         return residual, jac * weights[None, :, None, None]
 
@@ -147,13 +264,14 @@ class GaussNewtonLearner(Learner):
         self.predicted = np.full_like(self.predicted, np.nan)
         return undone
 
-    def _damped_step(self, jac: np.ndarray, value: np.ndarray) -> np.ndarray:
-        """``-(H + lambda I)^-1 J^T r`` per seed, (S, P)."""
+    @staticmethod
+    def _damped_step(jac: np.ndarray, value: np.ndarray, mu: np.ndarray) -> np.ndarray:
+        """``-(H + lambda I)^-1 J^T r`` per seed, (S, P), with ``lambda = mu trace(H) / P``, ``mu`` (S,)."""
         hessian = np.einsum("smp,smq->spq", jac, jac)
         gradient = np.einsum("smp,sm->sp", jac, value)
         n_weights = hessian.shape[-1]
         scale = np.trace(hessian, axis1=1, axis2=2) / n_weights
-        damped = hessian + (self.mu * np.where(scale > 0, scale, 1.0))[:, None, None] * np.eye(n_weights)
+        damped = hessian + (mu * np.where(scale > 0, scale, 1.0))[:, None, None] * np.eye(n_weights)
         finite = np.isfinite(damped).all(axis=(1, 2)) & np.isfinite(gradient).all(axis=1)
         damped[~finite], gradient[~finite] = np.eye(n_weights), np.nan
         return -safe_solve(damped, gradient[:, :, None])[:, :, 0]

@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fel.config import IlcConfig
+from fel.ilc_config import IlcConfig
 from fel.learning.learner import CycleModel, CycleOutcome, Learner, StepSignal
 
 

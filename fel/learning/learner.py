@@ -95,20 +95,23 @@ class CycleOutcome:
 
     Optional, where the experiment can give them (a learner that needs one checks for None):
         closed_loop: gives the periodic closed loop's model (``.sensitivity`` G = de/dtheta (S, N, nv, n_learn,
-            n_basis) and ``.steady_error`` (S, N, nv), the error without the cycle's start-up transient).
+            n_basis) and ``.steady_error`` (S, N, nv), the error without the cycle's start-up transient; optionally
+            ``.transient_map``); ``closed_loop(seeds)`` gives it for the seeds at the batch positions ``seeds``.
         target_residual: gives ``(r, dr/dtheta)``, (S, M) and (S, M, n_learn, n_basis): the stabilized coordinates
             of the forward trajectory against their targets [rad] over the cycle's M samples.
         dq_dtheta: (N, n_basis) the primitive's ``dq_d/dtheta`` over the cycle (shared by every DoF).
         cycle_model: gives the cycle's :class:`CycleModel` (a model-inverse ILC, :mod:`fel.learning.ilc`).
+        state_drift: (S, 2 nv) the measured cycle's end state less its start state, ``x_N - x_0``.
     """
 
     feedback: np.ndarray
     error: np.ndarray
     jacobian: Callable[[], np.ndarray]
-    closed_loop: Callable[[], Any] | None = None
+    closed_loop: Callable[..., Any] | None = None  # (seeds: batch positions, or None for all)
     target_residual: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
     dq_dtheta: np.ndarray | None = None  # (N, n_basis) dq_d/dtheta over the cycle, to bound a step's change of q_d
     cycle_model: Callable[[], CycleModel] | None = None
+    state_drift: np.ndarray | None = None  # (S, 2 nv) x_N - x_0 of the measured cycle (parked seeds: 0)
 
 
 class FeedbackErrorLearner:
@@ -192,6 +195,10 @@ class Learner(abc.ABC):
     def start_cycle(self, cycle: int) -> None:
         """Called before the first control step of ``cycle``."""
         self.cycle = cycle
+
+    def summary_per_seed(self) -> dict[str, list]:
+        """The learner's own summary.json entries, each a list with one JSON-ready item per seed (none by default)."""
+        return {}
 
     def feedforward_offset(self) -> np.ndarray | None:
         """An additive feedforward torque (S, N, nv) [N m] for the coming cycle (a learner of torques, such as

@@ -1,0 +1,127 @@
+"""A converged seed rests (``learning.step.rest_below``, fel.learning.gauss_newton): no linearization and no step
+while the model it rested with predicts less than the floor to gain; it wakes when that changes (a payload)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from fel.config import StepConfig, load_config
+from fel.errors import ConfigError
+from fel.experiment import FixedBaseExperiment
+from fel.learning.gauss_newton import GaussNewtonLearner
+from fel.learning.learner import CycleOutcome, FeedbackErrorLearner
+
+
+@dataclass
+class Model:
+    sensitivity: np.ndarray
+    steady_error: np.ndarray
+
+
+def linear_problem(n_seeds=2, n_steps=20, n_basis=4):
+    """e(theta) = e0 + G theta exactly for one learning DoF; ``calls`` records which seeds each linearization got."""
+    rng = np.random.default_rng(0)
+    g = rng.standard_normal((n_seeds, n_steps, 2, 1, n_basis))
+    e0 = rng.standard_normal((n_seeds, n_steps, 2))
+    calls = []
+
+    def outcome(theta, offset=0.0):
+        error = e0 + offset + np.einsum("snrlb,slb->snr", g, theta[:, 1:2])
+
+        def closed_loop(seeds=None):
+            calls.append(None if seeds is None else list(seeds))
+            pick = slice(None) if seeds is None else seeds
+            return Model(g[pick], error[pick])
+
+        return CycleOutcome(feedback=np.abs(error).sum(axis=2).mean(axis=1), error=error, jacobian=lambda: None,
+                            closed_loop=closed_loop, dq_dtheta=rng.standard_normal((n_steps, n_basis)))
+
+    return outcome, np.zeros((n_seeds, 2, n_basis)), calls
+
+
+def learner(rest_below, n_seeds=2, cycles=12):
+    step = StepConfig(rule="gauss_newton", damping=1e-8, max_change=None, rest_below=rest_below)
+    return GaussNewtonLearner(FeedbackErrorLearner(step, np.array([1]), np.eye(2)), 0, n_seeds, cycles)
+
+
+def run_cycles(rule, outcome, theta, cycles, offset_from=None, offset=0.0):
+    active = np.ones(theta.shape[0], bool)
+    for cycle in cycles:
+        rule.start_cycle(cycle)
+        shift = offset if offset_from is not None and cycle >= offset_from else 0.0
+        rule.finish_cycle(theta, outcome(theta, shift), active)
+
+
+def test_a_solved_seed_rests_and_is_not_linearized_again():
+    """The exactly linear problem is solved by the first step; the next cycle's model predicts no gain, so the seed
+    rests: from then on no linearization asks for it and its weights stay bit for bit."""
+    outcome, theta, calls = linear_problem()
+    rule = learner(1e-3)
+    run_cycles(rule, outcome, theta, range(2))
+    assert rule.resting.all()
+    rested = theta.copy()
+    calls.clear()
+    run_cycles(rule, outcome, theta, range(2, 6))
+    assert calls == [] and np.array_equal(theta, rested)
+    assert rule.linearized[:, :2].all() and not rule.linearized[:, 2:6].any()
+    assert np.all(rule.step_sizes[:, 1:6] == 0.0)
+    assert rule.summary_per_seed() == {"linearized_cycles": [2, 2]}
+
+
+def test_a_resting_seed_wakes_when_its_error_changes_and_learns_again():
+    """From cycle 5 on, seed 0's error gains an offset (a payload): its rest model predicts a gain, so it wakes, is
+    linearized alone, and the next step solves the new problem; seed 1 keeps resting."""
+    outcome, theta, calls = linear_problem()
+    rule = learner(1e-3)
+    offset = np.zeros((2, 1, 1))
+    offset[0] = 0.5
+    run_cycles(rule, outcome, theta, range(5))
+    calls.clear()
+    run_cycles(rule, outcome, theta, range(5, 8), offset_from=5, offset=offset)
+    assert calls[0] == [0]
+    assert rule.resting[1]
+    rows = np.random.default_rng(0)
+    g = rows.standard_normal((2, 20, 2, 1, 4))
+    e0 = rows.standard_normal((2, 20, 2)) + offset
+    best = np.linalg.lstsq(g[0].reshape(-1, 4), -e0[0].reshape(-1), rcond=None)[0]
+    assert np.allclose(theta[0, 1], best, atol=1e-6)
+
+
+def test_without_the_key_every_cycle_is_linearized():
+    outcome, theta, calls = linear_problem()
+    rule = learner(None)
+    run_cycles(rule, outcome, theta, range(6))
+    assert calls == [None] * 6 and rule.summary_per_seed() == {}
+
+
+def test_the_arm_rests_at_its_floor_and_wakes_for_a_payload(root):
+    """configs/arm.yaml, 3 seeds x 50 cycles, a 0.3 kg payload on the upper link from cycle 30 that the controller is
+    not told about. With ``rest_below: 0.001`` the seeds rest after converging (at most 20 of the first 30 cycles
+    linearized), wake at the payload, and end no more than 0.1 % above the feedback of the run that never rests;
+    before the first rest the runs are bit-identical."""
+    payload = "plant.changes=[{cycle: 30, payload: {frame: upper_link, mass: 0.3, com: [0.5, 0, 0]}}]"
+    runs = {}
+    for rest in ("null", "0.001"):
+        config = load_config(root / "configs" / "arm.yaml", [payload, f"learning.step.rest_below={rest}"])
+        runs[rest] = FixedBaseExperiment(config).run([0, 1, 2], 50)
+    never, rests = runs["null"].feedback_per_cycle, runs["0.001"].feedback_per_cycle
+    linearized = np.array(runs["0.001"].extras.summary_per_seed["linearized_cycles"])
+    assert "linearized_cycles" not in runs["null"].extras.summary_per_seed
+    steps = runs["0.001"].step_sizes
+    first_rest = int(np.argmax(steps[:, 1:] == 0.0, axis=1).min()) + 1
+    assert 5 < first_rest < 20
+    assert np.array_equal(never[:, :first_rest + 1], rests[:, :first_rest + 1])
+    assert np.all(steps[:, 20:30] == 0.0)  # resting before the payload
+    assert np.all(steps[:, 31] > 0.0)  # awake the cycle after it
+    assert np.all(linearized < 50 - 10)
+    assert np.all(rests[:, -1] < never[:, -1] * (1 + 1e-3))  # measured: 0.14 % below it
+    assert np.all(rests[:, 31] > 100 * rests[:, 29])  # the payload was felt
+
+
+@pytest.mark.parametrize("override", ["learning.step.rest_below=1.0", "learning.step.rest_below=0",
+                                      "learning.update=online", "learning.step.rule=normalized"])
+def test_rest_needs_a_fraction_and_the_per_cycle_second_order_rule(root, override):
+    overrides = [override] if "rest_below" in override else [override, "learning.step.rest_below=0.01"]
+    with pytest.raises(ConfigError, match="learning.step.rest_below"):
+        load_config(root / "configs" / "arm.yaml", overrides)
