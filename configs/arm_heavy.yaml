@@ -39,7 +39,8 @@ learning:
   error: stabilizing   # fully actuated: only the stabilizing feedback is the error signal
   gradient: full       # df/dtheta with the df/dq and df/dv terms (Eq. 10 keeps only M dqdd/dtheta)
   skip_cycles: 1       # no update in the first cycle (plant start-up transient)
-  step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
+  step: {rule: gauss_newton, max_change: 0.2, rest_below: 0.001}   # Levenberg-Marquardt on the closed-loop model
+                       # (docs/method.md); a converged seed rests: its cycles are no longer linearized
   target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
   cycles: 100          # the second-order rule is at 1e-4 of the first cycle by cycle 12 (docs/learning-speed.md)

@@ -65,7 +65,8 @@ learning:
   error: stabilizing
   gradient: full
   skip_cycles: 1
-  step: {rule: gauss_newton, max_change: 0.2}   # Levenberg-Marquardt on the closed-loop model (docs/method.md)
+  step: {rule: gauss_newton, max_change: 0.2, rest_below: 0.001}   # Levenberg-Marquardt on the closed-loop model
+                       # (docs/method.md); a converged seed rests: its cycles are no longer linearized
   target_weight: 0.01  # prior toward the physical forward trajectory (stabilized coordinates at their targets)
 run:
   cycles: 100          # the second-order rule is at 1e-4 of the first cycle by cycle 12 (docs/learning-speed.md)

@@ -11,6 +11,7 @@ The resolved config (defaults filled in, paths made absolute) is what a run writ
 from __future__ import annotations
 
 import copy
+import logging
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,8 @@ from fel.errors import ConfigError
 from fel.ilc_config import IlcConfig, parse_ilc
 from fel.model_config import ModelLearningConfig, parse_model
 from fel.plant_config import PlantConfig, parse_plant
+
+log = logging.getLogger(__name__)
 
 ROLES = ("track", "stabilize")
 ERROR_SIGNALS = ("stabilizing", "all")
@@ -435,11 +438,13 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
                       rest_below=reader.number(step_raw, "rest_below", "learning.step", None, positive=True,
                                                allow_none=True))
     method = reader.choice(learn_raw, "method", "learning", METHODS, "fel")
-    if step.rest_below is not None and (step.rest_below >= 1 or step.rule != "gauss_newton"
+    if step.rest_below is not None and step.rest_below >= 1:
+        raise reader.error("learning.step.rest_below", f"must be a fraction below 1 of the cost, got {step.rest_below}",
+                           "give a fraction such as 0.001, or null to linearize every cycle")
+    if step.rest_below is not None and (step.rule != "gauss_newton"
                                         or learn_raw.get("update", "per_cycle") != "per_cycle"):
-        raise reader.error("learning.step.rest_below", f"{step.rest_below} is meaningless here: it is a fraction "
-                           "below 1 of the cost, for 'rule: gauss_newton' with 'update: per_cycle'",
-                           "give a fraction such as 0.01 with that rule, or remove 'rest_below'")
+        log.warning("%s: learning.step.rest_below does nothing without 'rule: gauss_newton' and 'update: per_cycle' "
+                    "(set it to null to silence this)", reader.source)
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")

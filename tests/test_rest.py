@@ -1,6 +1,7 @@
 """A converged seed rests (``learning.step.rest_below``, fel.learning.gauss_newton): no linearization and no step
 while the model it rested with predicts less than the floor to gain; it wakes when that changes (a payload)."""
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,9 +120,17 @@ def test_the_arm_rests_at_its_floor_and_wakes_for_a_payload(root):
     assert np.all(rests[:, 31] > 100 * rests[:, 29])  # the payload was felt
 
 
-@pytest.mark.parametrize("override", ["learning.step.rest_below=1.0", "learning.step.rest_below=0",
-                                      "learning.update=online", "learning.step.rule=normalized"])
-def test_rest_needs_a_fraction_and_the_per_cycle_second_order_rule(root, override):
-    overrides = [override] if "rest_below" in override else [override, "learning.step.rest_below=0.01"]
+@pytest.mark.parametrize("value", ["1.0", "0", "-0.1"])
+def test_rest_needs_a_fraction_below_one(root, value):
     with pytest.raises(ConfigError, match="learning.step.rest_below"):
-        load_config(root / "configs" / "arm.yaml", overrides)
+        load_config(root / "configs" / "arm.yaml", [f"learning.step.rest_below={value}"])
+
+
+@pytest.mark.parametrize("override, warned", [("learning.update=online", True), ("learning.step.rule=normalized", True),
+                                              ("learning.step.rest_below=null", False)])
+def test_rest_with_another_rule_is_warned_about(root, caplog, override, warned):
+    """configs/arm.yaml rests; switching its rule from the command line keeps the key, which then does nothing."""
+    with caplog.at_level(logging.WARNING, logger="fel"):
+        load_config(root / "configs" / "arm.yaml", [override])
+    messages = [r.getMessage() for r in caplog.records if "rest_below does nothing" in r.getMessage()]
+    assert bool(messages) == warned
