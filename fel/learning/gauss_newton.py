@@ -132,7 +132,9 @@ class GaussNewtonLearner(Learner):
         if not self.learning:
             return
         jac, value = self._stacked(sens, error, residual, residual_jac, n_weights)
-        step = self._damped_step(jac, value, self.mu)
+        step = np.zeros((n_seeds, n_weights))
+        live = np.flatnonzero(~resting)  # a resting seed takes no step
+        step[live] = self._damped_step(jac[live], value[live], self.mu[live])
         fraction = self._bound(step, outcome.dq_dtheta, shape)
         step *= fraction[:, None]
         failed = ~np.isfinite(step).all(axis=1) & active  # the model of an unstable loop: no step, more damping
@@ -163,11 +165,17 @@ class GaussNewtonLearner(Learner):
             values.append(residual)
         return np.concatenate(rows, axis=1), np.concatenate(values, axis=1)
 
-    def _model_gain(self, jac: np.ndarray, value: np.ndarray) -> np.ndarray:
-        """The largest lowering of the cost the model allows, ``C - C_model`` (S,) of the Gauss-Newton step."""
-        step = self._damped_step(jac, value, np.full_like(self.mu, MU_MIN))
-        after = 0.5 * ((value + np.einsum("smp,sp->sm", jac, step)) ** 2).sum(axis=1)
-        return 0.5 * (value**2).sum(axis=1) - after
+    def _model_gain(self, jac: np.ndarray, value: np.ndarray, which: np.ndarray) -> np.ndarray:
+        """The largest lowering of the cost the model allows, ``C - C_model`` (S,) of the Gauss-Newton step, for the
+        seeds ``which`` (S,) (NaN for the others)."""
+        gain = np.full(len(which), np.nan)
+        seeds = np.flatnonzero(which)
+        if len(seeds):
+            jac, value = jac[seeds], value[seeds]
+            step = self._damped_step(jac, value, np.full(len(seeds), MU_MIN))
+            after = 0.5 * ((value + np.einsum("smp,sp->sm", jac, step)) ** 2).sum(axis=1)
+            gain[seeds] = 0.5 * (value**2).sum(axis=1) - after
+        return gain
 
     def _rest_value(self, outcome: CycleOutcome, sens: np.ndarray, error: np.ndarray, active: np.ndarray,
                     n_weights: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -182,7 +190,7 @@ class GaussNewtonLearner(Learner):
         """Seeds (of ``candidates``, just linearized) whose model predicts a gain below the floor go to rest, with
         that model (``G`` and the map of the start-up transient)."""
         jac, value, cost = self._rest_value(outcome, sens, error, candidates, n_weights)
-        gain = self._model_gain(jac, value)
+        gain = self._model_gain(jac, value, candidates)
         sleeping = candidates & (gain < self.rest_below * cost)
         if not sleeping.any():
             return
@@ -215,7 +223,7 @@ class GaussNewtonLearner(Learner):
             return
         error = self._rest_error(outcome, self.resting)
         jac, value, cost = self._rest_value(outcome, self.rest_model, error, self.resting, n_weights)
-        gain = self._model_gain(jac, value)
+        gain = self._model_gain(jac, value, self.resting)
         waking = self.resting & ((gain >= self.rest_below * cost) | (cost > WAKE_GROWTH * self.rest_cost)
                                  | ~np.isfinite(cost))
         if waking.any():
