@@ -244,15 +244,15 @@ def test_lqr_stabilizer_needs_the_hips_only(root):
 def test_push_adds_a_horizontal_force_on_the_hip(experiment):
     from dataclasses import replace
 
+    from fel.walker.ground import with_push
     from fel.walker_config import PushConfig
 
-    pushed = WalkerExperiment.__new__(WalkerExperiment)
-    pushed.__dict__.update(experiment.__dict__)
-    pushed.walker = replace(experiment.walker, push=PushConfig(time=0.5, force=100.0, duration=0.1))
-    tau = np.zeros((2, experiment.robot.nv))
-    assert np.all(pushed._push(tau, 0, 99) == 0.0) and np.all(pushed._push(tau, 0, 120) == 0.0)
-    out = pushed._push(tau, 0, 100)
-    assert np.all(out[:, experiment.pinned.base_x] == 100.0) and np.abs(out).sum() == 200.0
+    walker = replace(experiment.walker, push=PushConfig(time=0.5, force=100.0, duration=0.1))
+    tau, dt, base_x = np.zeros((2, experiment.robot.nv)), experiment.dt, experiment.pinned.base_x
+    assert np.all(with_push(walker, tau, 99 * dt, base_x) == 0.0)
+    assert np.all(with_push(walker, tau, 120 * dt, base_x) == 0.0)
+    out = with_push(walker, tau, 100 * dt, base_x)
+    assert np.all(out[:, base_x] == 100.0) and np.abs(out).sum() == 200.0
 
 
 def test_same_seed_same_walk_whatever_the_batch(root):

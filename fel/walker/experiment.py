@@ -25,6 +25,7 @@ recorded (``fell``, ``fall_reason``, ``contact_failure``, their times and forces
 
 from __future__ import annotations
 
+import functools
 import logging
 from dataclasses import dataclass, field
 from typing import Any
@@ -39,8 +40,9 @@ from fel.feedforward import primitive_step
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
 from fel.walker.cone import ConeLimiter
+from fel.walker.cycle_model import measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
-from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason, slope_at
+from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason, slope_at, with_push
 from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
 from fel.walker.orbit import LegMotion, Orbit, torso_acceleration, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
@@ -83,6 +85,8 @@ class WalkerRollout:
     failures: ContactFailures  # the seeds whose stance foot slipped or lifted off
     state_sensitivity: np.ndarray | None = None  # (S, 6, n_basis) dx/dtheta through the LQR loop (closed_loop)
     extra_saved: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    middle: np.ndarray | None = None  # (S, 6) the state before the mid-cycle switch, in the first step's roles
+    dq_log: np.ndarray | None = None  # (N, n_basis) the primitive's dq_d/dtheta at each step
 
 
 class WalkerExperiment(ExperimentBase):
@@ -122,19 +126,23 @@ class WalkerExperiment(ExperimentBase):
         joints = config.joints
         self.tracking = np.array([j.role == "track" for j in joints])
         self.target = joints[TORSO].target.angle
-        self.stabilizer: WalkerFeedback = PDFeedback(np.array([j.kp for j in joints]),
-                                                     np.array([j.kd for j in joints]), self.tracking, self.target)
+        self._gains = (np.array([j.kp for j in joints]), np.array([j.kd for j in joints]))  # of the roles
+        self.stabilizer: WalkerFeedback = PDFeedback(self._gains[0], self._gains[1], self.tracking, self.target)
         self.error_mask = (np.ones(3) if config.learning.error == "all" else (~self.tracking).astype(float))
         if self.primitive.steps % 2:
             raise ConfigError(source, "primitive.period", f"a walk cycle of {self.primitive.steps} control steps "
                                                           "cannot be split into two steps of whole control periods",
                               "choose period * control.rate_hz even")
         self.learn_dofs = np.array([TORSO])
-        if config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle":
-            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule needs the closed-loop model "
-                                                         "of the cycle, which a walker does not offer",
-                              "use learning.update: online (its damped Newton step), or step.rule: normalized")
         self._build_actuation()
+        self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
+        if self.per_cycle_model and (walker.stabilizer.kind != "pd" or not self.exact_actuation
+                                     or walker.stabilizer.identify_slope is not None):
+            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model "
+                                                         "(fel/walker/cycle_model.py) is that of the PD stabilizer "
+                                                         "with every torque delivered (B_theta T = I) on a known "
+                                                         "ground", "use learning.update: online (its damped Newton "
+                                                                   "step), or step.rule: normalized")
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
         self.planner: SlopePlanner | None = None
@@ -265,7 +273,8 @@ class WalkerExperiment(ExperimentBase):
             min_normal_cycle=np.full((n_seeds, cycles), np.nan), max_friction_cycle=np.full((n_seeds, cycles), np.nan),
             max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
             u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)), failures=ContactFailures(n_seeds),
-            state_sensitivity=np.zeros((n_seeds, 6, self.params.n_basis)) if self.orbit is not None else None)
+            state_sensitivity=np.zeros((n_seeds, 6, self.params.n_basis)) if self.orbit is not None else None,
+            middle=np.zeros((n_seeds, 6)), dq_log=np.zeros((n_steps, self.params.n_basis)))
 
     def _begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
         for log_array in rollout.logs.values():
@@ -306,7 +315,8 @@ class WalkerExperiment(ExperimentBase):
         rollout.stance_log[:, k] = self.legs.index(stance)
         for log_array in logs.values():  # seeds that have fallen: nothing to record
             log_array[~active, k] = np.nan
-        self._move(rollout, self._push(u_act @ forces.T, cycle, k), u_act, stance, cycle, k)
+        tau = with_push(self.walker, u_act @ forces.T, (cycle * self.primitive.steps + k) * self.dt, self.pinned.base_x)
+        self._move(rollout, tau, u_act, stance, cycle, k)
         if self.planner is not None:  # identify the ground's slope from the step just taken
             torque, time = u_act @ self.actuator_angles.T, (cycle * self.primitive.steps + k + 1) * self.dt
             for s in np.flatnonzero(status.active).tolist():
@@ -319,6 +329,7 @@ class WalkerExperiment(ExperimentBase):
         rollout.error_log[:, k] = error
         rollout.pstate = here.end
         torso, dq_dtheta = pstate.q[:, TORSO], pstate.dq_dtheta
+        rollout.dq_log[k] = dq_dtheta
         return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
                           error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1],
                           target_residual=lambda: self._target_residual(torso, dq_dtheta, k))
@@ -389,7 +400,27 @@ class WalkerExperiment(ExperimentBase):
             feedback = np.nanmean(feedback_row, axis=1)
             rollout.min_normal_cycle[:, cycle] = np.nanmin(logs["normal"], axis=1)
             rollout.max_friction_cycle[:, cycle] = np.nanmax(logs["friction"], axis=1)
-        return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log)
+        if not self.per_cycle_model:
+            return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log)
+        first = self.walker.first_stance
+        cycle_log = measured_cycle(self.pinned, logs, (first, self.pinned.other(first)), rollout.middle, rollout.q,
+                                   rollout.v)
+        n_seeds, n_steps = rollout.error_log.shape[:2]
+        closed_loop = functools.partial(walker_closed_loop, self.pinned, self.model_plant, cycle_log,
+                                        self._gains, self.error_mask,
+                                        rollout.jac_log.reshape(n_seeds, n_steps, 3, -1), rollout.error_log, self.dt,
+                                        rollout.status.active.copy())
+        residual = logs["q_d"][:, :, TORSO] - np.array([self.torso_reference(k) for k in range(n_steps)])
+        residual_jac = np.broadcast_to(rollout.dq_log[None, :, None], (n_seeds, n_steps, 1, rollout.dq_log.shape[1]))
+        return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log,
+                            closed_loop=closed_loop, target_residual=lambda: (np.nan_to_num(residual), residual_jac),
+                            dq_dtheta=rollout.dq_log.copy())
+
+    def _shift_primitive(self, rollout: WalkerRollout, change: np.ndarray) -> None:
+        """As the fixed base's (fel.experiment.fixed_base): the primitives' state moves onto the limit cycle of the
+        changed weights at the cycle boundary (their sensitivities there are the limit cycle's at phase 0)."""
+        state = rollout.pstate
+        state.q, state.qd = state.q + change @ state.dq_dtheta, state.qd + change @ state.dqd_dtheta
 
     def _save_cycle(self, rollout: WalkerRollout, cycle) -> SavedCycle:
         logs, n_steps = rollout.logs, self.primitive.steps
@@ -431,24 +462,13 @@ class WalkerExperiment(ExperimentBase):
             scaled[s] *= cone.limit(s, plant.contacts[stance], rollout.q[s], rollout.v[s], tau_ff[s], tau[s])
         return scaled
 
-    def _push(self, tau: np.ndarray, cycle: int, k: int) -> np.ndarray:
-        """``tau`` (S, nv) plus the configured push (a horizontal force on the hip, the base x joint) if the control
-        step starting at ``(cycle N + k) dt`` lies in it."""
-        push = self.walker.push
-        if push is None:
-            return tau
-        t = (cycle * self.primitive.steps + k) * self.dt
-        if not push.time - 1e-9 <= t < push.time + push.duration - 1e-9:
-            return tau
-        tau = tau.copy()
-        tau[:, self.pinned.base_x] += push.force
-        return tau
-
     def _switch(self, rollout: WalkerRollout, landing: str) -> None:
         """Every standing seed ends its step and lands on ``landing``."""
         old_stance = self.pinned.other(landing)
         for s in np.flatnonzero(rollout.status.active).tolist():
             q, v = rollout.q[s], rollout.v[s]
+            angle_map = self.pinned.angle_map(old_stance)
+            rollout.middle[s] = np.concatenate([angle_map @ q, angle_map @ v])
             rollout.stats.close_step(s, self.pinned.foot_position(q, old_stance))
             record = self.plant.switch(q, v, landing)
             rollout.foot[s] = self.pinned.foot_position(q, landing)

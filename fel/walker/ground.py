@@ -116,3 +116,14 @@ def slope_at(walker: WalkerConfig, t: float) -> float:
         if t >= change.time - 1e-9:
             slope = change.slope
     return slope
+
+
+def with_push(walker: WalkerConfig, tau: np.ndarray, t: float, base_x: int) -> np.ndarray:
+    """``tau`` (S, nv) plus the configured push (a horizontal force on the hip, the base x joint ``base_x``) if the
+    control step starting at ``t`` [s] lies in it."""
+    push = walker.push
+    if push is None or not push.time - 1e-9 <= t < push.time + push.duration - 1e-9:
+        return tau
+    tau = tau.copy()
+    tau[:, base_x] += push.force
+    return tau
