@@ -6,7 +6,9 @@ the final forward-trajectory error and the wall time, for each robot and rule ov
 
 Rules: ``paper`` (Eq. 10 as written: M dqdd/dtheta, feedforward at the sample, normalized step), ``normalized``
 (full gradient, midpoint feedforward, normalized step: fel's first-order rule), ``second_order`` (the shipped
-configs: Levenberg-Marquardt on the closed-loop model) and ``ilc`` (the ILC baseline, where the robot supports it).
+configs: Levenberg-Marquardt on the closed-loop model), ``ilc`` (the ILC baseline, where the robot supports it) and,
+for the biped, ``online_newton`` (the damped Newton step of every control step on the quasi-static model, the walker's
+rule before its cycle had a model). On the biped the first-order rules run online, as they were measured before.
 Prints a markdown table; writes ``learning_speed.md`` and one figure per robot (feedback per cycle, log scale, median
 and the 10-90 % spread over seeds) into ``--out``.
 """
@@ -37,7 +39,9 @@ RULES = {
     "normalized": FIRST_ORDER + ["learning.gradient=full", "control.feedforward=midpoint"],
     "second_order": [],
     "ilc": ["learning.method=ilc"],
+    "online_newton": ["learning.update=online", "learning.step.eta=0.25"],  # the walker's online form, for comparison
 }
+WALKER_ONLINE = ["learning.update=online", "learning.step.rest_below=null"]  # the first-order rules are online there
 
 
 def cycles_below(feedback: np.ndarray, fraction: float) -> list[int | None]:
@@ -64,8 +68,12 @@ def measure(robot: str, rule: str, seeds: int) -> dict | None:
 
     path, first_order_cycles, second_order_cycles = ROBOTS[robot]
     overrides = list(RULES[rule])
-    if robot == "biped" and rule != "second_order":
+    if robot == "biped" and rule not in ("second_order", "online_newton"):
         overrides = [o for o in overrides if not o.startswith("learning.target_weight")]
+    if robot == "biped" and rule != "second_order":
+        overrides = WALKER_ONLINE + overrides
+    elif rule == "online_newton":
+        return None  # a walker's form
     try:
         config = load_config(ROOT / path, overrides)
     except ConfigError as exc:

@@ -50,9 +50,10 @@ control:
 learning:
   error: all                  # underactuated robot (paper Sec. II-D): the sum of squares of all three feedbacks
   gradient: full              # df/dtheta with its position and velocity terms (Eq. 10 keeps only M dqdd/dtheta)
-  update: online              # every control step; per_cycle makes force spikes (docs/biped.md, section 7)
+  update: per_cycle           # Levenberg-Marquardt per cycle on the linearized hybrid cycle (fel/walker/cycle_model.py);
+                              # 'online' with 'eta: 0.25' is the damped Newton step on the quasi-static model
   skip_cycles: 1
-  step: {rule: gauss_newton, eta: 0.25, damping: 0.1}  # damped Newton on the quasi-static model (fel/gauss_newton.py)
+  step: {rule: gauss_newton, damping: 0.1, rest_below: 0.001}  # a converged seed rests (fel/learning/gauss_newton.py)
   target_weight: 1.0          # prior toward the target: w = 1.0 Kp = 1e4 N m/rad on the torso's forward trajectory
 run:
   cycles: 60                  # 60 s = 120 steps
@@ -69,8 +70,9 @@ walker:
     impact: plastic           # plastic impulse at the landing foot (or: relabel, the paper's coordinate swap)
     friction: 2.0             # Coulomb coefficient of the point foot: a step that needs more, or a pulling normal force,
                               # ends the walk as slipped or lifted off (fel/walker/ground.py). 2.0 is no floor's: this
-                              # walker's random start needs up to 1.94 (0.75 in the last 10 cycles); with 0.8 all 20
-                              # seeds slip in their first two cycles, 13 at t = 0 (docs/biped.md)
+                              # walker's random start needs up to 1.67 before it has learned (0.63 from the 7th cycle
+                              # on, what the paper's motion itself needs); with 0.8, 19 of 20 seeds slip in their first
+                              # cycle (13 at t = 0), before anything is learned (docs/biped.md)
   # Actuators and T: u_act = T (u_ff + u_fb), u the torques on the absolute angles (stance, swing, torso) [N m].
   # Each actuator puts (stance, swing, torso) torques: stance_ankle (1, 0, 0), stance_hip (1, 0, -1),
   # swing_hip (0, 1, -1); so B_theta T = I: every feedback and the whole feedforward reach the robot.

@@ -236,7 +236,7 @@ def test_hip_only_lqr_walks_on_its_orbit(root, tmp_path):
 
 
 def test_lqr_stabilizer_needs_the_hips_only(root):
-    config = load_config(root / BIPED, overrides=["walker.stabilizer={kind: lqr}"])
+    config = load_config(root / BIPED, overrides=["walker.stabilizer={kind: lqr}", "learning.update=online"])
     with pytest.raises(ConfigError, match="stance_hip and swing_hip"):
         build_experiment(config)
 
