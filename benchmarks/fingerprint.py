@@ -19,7 +19,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 FIRST_ORDER = ["learning.step.rule=normalized", "learning.step.eta=0.5"]
-BIPED = ["learning.step.rule=normalized", "learning.step.eta=0.25", "joints.torso.init.random.baseline=pi/6"]
+BIPED = ["learning.step.rule=normalized", "learning.step.eta=0.25", "joints.torso.init.random.baseline=pi/6",
+         "learning.update=online", "learning.step.rest_below=null"]  # the online first-order walker it always pinned
 CASES = {  # name: (config, overrides, seeds, cycles)
     "arm": ("configs/arm.yaml", FIRST_ORDER, 6, 100),
     "arm_online": ("configs/arm.yaml", FIRST_ORDER + ["learning.update=online"], 2, 30),
@@ -28,7 +29,7 @@ CASES = {  # name: (config, overrides, seeds, cycles)
     "arm_heavy": ("configs/arm_heavy.yaml", FIRST_ORDER, 6, 100),
     "ur5": ("configs/ur5.yaml", FIRST_ORDER, 3, 40),
     "biped": ("configs/biped.yaml", BIPED, 2, 20),
-    "biped_percycle": ("configs/biped.yaml", BIPED + ["learning.update=per_cycle"], 2, 10),
+    "biped_percycle": ("configs/biped.yaml", BIPED + ["learning.update=per_cycle"], 2, 10),  # the later key wins
     # the shipped configs as they are (second-order rule, ILC, the hip-only walker's LQR)
     "arm_shipped": ("configs/arm.yaml", [], 4, 30),
     "arm_heavy_shipped": ("configs/arm_heavy.yaml", [], 2, 20),
