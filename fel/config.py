@@ -441,10 +441,10 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
     if step.rest_below is not None and step.rest_below >= 1:
         raise reader.error("learning.step.rest_below", f"must be a fraction below 1 of the cost, got {step.rest_below}",
                            "give a fraction such as 0.001, or null to linearize every cycle")
-    if step.rest_below is not None and (step.rule != "gauss_newton"
+    if step.rest_below is not None and (step.rule != "gauss_newton" or learn_raw.get("method", "fel") != "fel"
                                         or learn_raw.get("update", "per_cycle") != "per_cycle"):
         log.warning("%s: learning.step.rest_below does nothing without 'rule: gauss_newton' and 'update: per_cycle' "
-                    "(set it to null to silence this)", reader.source)
+                    "(or with 'method: ilc'; set it to null to silence this)", reader.source)
     if step.rule == "constant" and step.alpha <= 0:
         raise reader.error("learning.step.alpha", "rule 'constant' needs a positive 'alpha'",
                            "set 'alpha', or use 'rule: normalized' with 'eta' (robot-independent)")

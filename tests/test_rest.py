@@ -71,22 +71,66 @@ def test_a_solved_seed_rests_and_is_not_linearized_again():
 
 
 def test_a_resting_seed_wakes_when_its_error_changes_and_learns_again():
-    """From cycle 5 on, seed 0's error gains an offset (a payload): its rest model predicts a gain, so it wakes, is
-    linearized alone, and the next step solves the new problem; seed 1 keeps resting."""
+    """From cycle 5 on, seed 1's error gains an offset (a payload): its rest model predicts a gain, so it wakes, is
+    linearized alone (batch position 1), and the next step solves the new problem; seed 0 keeps resting, its weights
+    untouched bit for bit."""
     outcome, theta, calls = linear_problem()
     rule = learner(1e-3)
     offset = np.zeros((2, 1, 1))
-    offset[0] = 0.5
+    offset[1] = 0.5
     run_cycles(rule, outcome, theta, range(5))
     calls.clear()
+    resting_weights = theta[0].copy()
     run_cycles(rule, outcome, theta, range(5, 8), offset_from=5, offset=offset)
-    assert calls[0] == [0]
-    assert rule.resting[1]
+    assert calls[0] == [1]
+    assert rule.resting[0] and np.array_equal(theta[0], resting_weights)
     rows = np.random.default_rng(0)
     g = rows.standard_normal((2, 20, 2, 1, 4))
     e0 = rows.standard_normal((2, 20, 2)) + offset
-    best = np.linalg.lstsq(g[0].reshape(-1, 4), -e0[0].reshape(-1), rcond=None)[0]
-    assert np.allclose(theta[0, 1], best, atol=1e-6)
+    best = np.linalg.lstsq(g[1].reshape(-1, 4), -e0[1].reshape(-1), rcond=None)[0]
+    assert np.allclose(theta[1, 1], best, atol=1e-6)
+
+
+def test_a_resting_seed_judges_its_error_without_the_start_up_transient():
+    """The measured error of a cycle holds the start-up transient ``-T (x_N - x_0)``, which its steady error has taken
+    out. A resting seed's rest model carries ``T``: a cycle whose measured error is the solved problem's plus a large
+    transient keeps it resting (the cycle is not linearized); the same cycle judged on its raw error (the correction
+    dropped) would wake it."""
+    rng = np.random.default_rng(3)
+    n_steps, n_basis = 20, 4
+    g = rng.standard_normal((1, n_steps, 2, 1, n_basis))
+    e0 = rng.standard_normal((1, n_steps, 2))
+    transient_map = rng.standard_normal((1, n_steps, 2, 4))
+
+    @dataclass
+    class TransientModel(Model):
+        transient_map: np.ndarray
+
+    def outcome(theta, drift):
+        steady = e0 + np.einsum("snrlb,slb->snr", g, theta[:, 1:2])
+        measured = steady - np.einsum("snji,si->snj", transient_map, drift)
+        return CycleOutcome(feedback=np.abs(measured).sum(axis=2).mean(axis=1), error=measured, jacobian=lambda: None,
+                            closed_loop=lambda seeds=None: TransientModel(g, steady, transient_map),
+                            dq_dtheta=np.ones((n_steps, n_basis)), state_drift=drift)
+
+    def rests_after(drift):
+        """Whether the seed, resting after cycle 1, stays at rest through cycle 2 (that cycle not linearized)."""
+        rule, theta = learner(1e-3, n_seeds=1), np.zeros((1, 2, n_basis))
+        for cycle, d in enumerate([np.zeros((1, 4)), np.zeros((1, 4)), drift]):
+            rule.start_cycle(cycle)
+            rule.finish_cycle(theta, outcome(theta, d), np.ones(1, bool))
+        assert rule.resting[0] and rule.linearized[0, :2].all()  # a woken seed has nothing to gain and rests again
+        return not rule.linearized[0, 2]
+
+    drift = np.full((1, 4), 0.7)
+    assert rests_after(np.zeros((1, 4)))
+    assert rests_after(drift)  # the transient is taken out: nothing to gain
+    plain = GaussNewtonLearner._rest_error
+    try:
+        GaussNewtonLearner._rest_error = lambda self, o, r: np.where(r[:, None], o.error.reshape(len(r), -1), 0.0)
+        assert not rests_after(drift)  # judged on the raw error, the seed would wake
+    finally:
+        GaussNewtonLearner._rest_error = plain
 
 
 def test_without_the_key_every_cycle_is_linearized():

@@ -66,12 +66,14 @@ def test_the_switch_relabels_the_angles_and_stops_the_landing_foot(biped):
     assert np.abs(velocity).max() < 1e-12
     jump = switch_jacobian(pinned, plant, x, "left")
     assert np.allclose(jump[:3, :3], np.eye(3)[[1, 0, 2]], atol=1e-9) and np.allclose(jump[:3, 3:], 0, atol=1e-9)
+    # the impact is linear in the velocity: its rate block maps the rates before it onto those after it
+    assert np.allclose(jump[3:, 3:] @ x[3:], after[3:], rtol=0, atol=1e-8)
 
 
 def test_the_cycle_sensitivity_matches_finite_differences_of_the_closed_loop(biped, monkeypatch):
     """``G[:, :, j]`` of the cycle's model against central differences (1e-3 per weight) of the steady error of the
-    closed loop run for 6 cycles without learning, the plant being the model: within 2e-3 of its largest entry
-    (measured 3.7e-4 to 4.9e-4 for weights 0, 5, 11)."""
+    closed loop run for 6 cycles without learning, the plant being the model, for weights 0 and 11: within 2e-3 of
+    its largest entry (measured 3.7e-4 to 4.9e-4 for weights 0, 5, 11)."""
     cycles, nb = 6, biped.params.n_basis
     captured = []
     finish = GaussNewtonLearner.finish_cycle
@@ -94,19 +96,33 @@ def test_the_cycle_sensitivity_matches_finite_differences_of_the_closed_loop(bip
     learning_off = load_config(biped.config.source, PER_CYCLE + ["learning.skip_cycles=50"])
     monkeypatch.setattr(biped, "config", learning_off)
     sensitivity, _ = run(0.0)
-    j, eps = 5, 1e-3
-    shift = np.zeros((3, nb))
-    shift[2, j] = eps
-    (_, plus), (_, minus) = run(shift), run(-shift)
-    numeric = (plus - minus) / (2 * eps)
-    assert np.abs(numeric - sensitivity[:, :, j]).max() < 2e-3 * np.abs(sensitivity[:, :, j]).max()
+    eps = 1e-3
+    for j in (0, 11):
+        shift = np.zeros((3, nb))
+        shift[2, j] = eps
+        (_, plus), (_, minus) = run(shift), run(-shift)
+        numeric = (plus - minus) / (2 * eps)
+        assert np.abs(numeric - sensitivity[:, :, j]).max() < 2e-3 * np.abs(sensitivity[:, :, j]).max()
 
 
-def test_the_declared_ankle_biped_learns_per_cycle(biped):
+def test_the_declared_ankle_biped_learns_per_cycle(biped, monkeypatch):
     """configs/biped.yaml with the per-cycle second-order rule, 3 seeds x 12 cycles: each below 1 % of its first two
     cycles' feedback by cycle 10 (measured 1.0e-3 to 2.8e-3 at the 8th), none falls or slips, and the torso's forward
-    trajectory ends within 0.02 rad of pi/6."""
+    trajectory ends within 0.02 rad of pi/6. On the way, the cycle model of seeds (2, 0) alone is that of the whole
+    batch at those positions, bit for bit (a resting seed's neighbours are linearized alone)."""
+    finish, compared = GaussNewtonLearner.finish_cycle, []
+
+    def compare(self, theta, outcome, active):
+        if self.cycle == 3:
+            whole, part = outcome.closed_loop(), outcome.closed_loop(np.array([2, 0]))
+            for name in ("sensitivity", "steady_error", "transient_map"):
+                assert np.array_equal(getattr(whole, name)[[2, 0]], getattr(part, name))
+            compared.append(True)
+        return finish(self, theta, outcome, active)
+
+    monkeypatch.setattr(GaussNewtonLearner, "finish_cycle", compare)
     result = biped.run([0, 1, 2], 12)
+    assert compared
     feedback = result.feedback_per_cycle
     ratio = feedback / feedback[:, :2].mean(axis=1, keepdims=True)
     assert not result.diverged.any()

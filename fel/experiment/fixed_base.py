@@ -244,7 +244,7 @@ class FixedBaseExperiment(ExperimentBase):
     def _state_drift(rollout: FixedBaseRollout) -> np.ndarray:
         """``x_N - x_0`` (S, 2 nv) of the cycle just measured; 0 for a stopped seed."""
         drift = np.concatenate([rollout.q - rollout.q_log[:, 0], rollout.v - rollout.v_log[:, 0]], axis=1)
-        return drift * rollout.status.active[:, None]
+        return np.where(rollout.status.active[:, None], drift, 0.0)
 
     def _cycle_model(self, rollout: FixedBaseRollout, torque: np.ndarray) -> CycleModel:
         """The closed cycle linearized about its measured motion (a model-inverse ILC's model, :mod:`fel.learning.ilc`):

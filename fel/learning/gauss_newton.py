@@ -40,8 +40,9 @@ that the best step it allows (the Gauss-Newton step, damping ``MU_MIN``, before 
 the cost by less than ``F`` of it, ``C - C_model < F C``, takes no step and rests: from then on its cycles are not
 linearized; each is checked against the model it rested with (its ``G``, with this cycle's measured error and prior),
 and the seed wakes, is linearized and steps again, as soon as that model predicts a gain of ``F C`` or more, or the
-measured cost exceeds ``WAKE_GROWTH`` times its cost when it went to rest (a change the old model does not see, such
-as a payload). With every seed awake the numbers are those of a run without the key, bit for bit.
+feedback's part of the cost, ``1/2 |e|^2``, exceeds ``WAKE_GROWTH`` times its value when it went to rest (a change
+the old model does not see, such as a payload). With every seed awake the numbers are those of a run without the key,
+bit for bit.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ from fel.learning.learner import CycleOutcome, FeedbackErrorLearner, Learner, St
 log = logging.getLogger(__name__)
 
 MU_MIN, MU_MAX = 1e-8, 1e4  # bounds of the relative damping [1]
-WAKE_GROWTH = 2.0  # a resting seed wakes when its cost exceeds this times its cost at rest [1]
+WAKE_GROWTH = 2.0  # a resting seed wakes when 1/2 |e|^2 exceeds this times its value at rest [1]
 
 
 class GaussNewtonLearner(Learner):
@@ -89,7 +90,7 @@ class GaussNewtonLearner(Learner):
         self.costs = np.full((n_seeds, cycles), np.nan)  # measured C per cycle [N^2 m^2]
         self.rest_below = step.rest_below
         self.resting = np.zeros(n_seeds, dtype=bool)
-        self.rest_cost = np.full(n_seeds, np.nan)  # C when the seed went to rest
+        self.rest_cost = np.full(n_seeds, np.nan)  # 1/2 |e|^2 (the feedback's part of C) when the seed went to rest
         self.rest_model: np.ndarray | None = None  # (S, N nv, P) the G each resting seed rested with
         self.rest_transient: np.ndarray | None = None  # (S, N, nv, 2 nv) and its transient map
         self.linearized = np.zeros((n_seeds, cycles), dtype=bool)  # whether each cycle was linearized
@@ -201,7 +202,7 @@ class GaussNewtonLearner(Learner):
         if transient is not None and self.rest_transient is not None:
             self.rest_transient[sleeping] = transient[sleeping]
         self.resting |= sleeping
-        self.rest_cost[sleeping] = cost[sleeping]
+        self.rest_cost[sleeping] = 0.5 * (error[sleeping]**2).sum(axis=1)
         log.debug("cycle %d: seeds %s rest (predicted gain below %g of the cost)", self.cycle,
                   np.flatnonzero(sleeping).tolist(), self.rest_below)
 
@@ -216,16 +217,16 @@ class GaussNewtonLearner(Learner):
         return error
 
     def _wake(self, outcome: CycleOutcome, active: np.ndarray, n_weights: int) -> None:
-        """Resting seeds whose rest model predicts a gain of the floor or more, or whose cost grew past
-        ``WAKE_GROWTH`` times its rest level, wake (this cycle is linearized)."""
+        """Resting seeds whose rest model predicts a gain of the floor or more, or whose feedback's part of the cost
+        grew past ``WAKE_GROWTH`` times its rest level, wake (this cycle is linearized)."""
         self.resting &= active
         if not self.resting.any() or self.rest_model is None:
             return
         error = self._rest_error(outcome, self.resting)
         jac, value, cost = self._rest_value(outcome, self.rest_model, error, self.resting, n_weights)
         gain = self._model_gain(jac, value, self.resting)
-        waking = self.resting & ((gain >= self.rest_below * cost) | (cost > WAKE_GROWTH * self.rest_cost)
-                                 | ~np.isfinite(cost))
+        grown = 0.5 * (error**2).sum(axis=1) > WAKE_GROWTH * self.rest_cost  # the feedback's part: the prior's
+        waking = self.resting & ((gain >= self.rest_below * cost) | grown | ~np.isfinite(cost))  # is constant at rest
         if waking.any():
             log.debug("cycle %d: seeds %s wake", self.cycle, np.flatnonzero(waking).tolist())
         self.resting &= ~waking

@@ -150,6 +150,16 @@ def measured_cycle(pinned: PinnedStance, logs: dict[str, np.ndarray], stance: tu
                          end=np.concatenate([q_end @ second.T, v_end @ second.T], axis=1), stance=stance)
 
 
+def cycle_drift(pinned: PinnedStance, plant: WalkerPlant, cycle: MeasuredCycle, active: np.ndarray) -> np.ndarray:
+    """``x_N - x_0`` (S, 6): the state after the cycle's last switch less the state it started from (both in the
+    first step's roles), 0 for a seed not ``active``; what the start-up transient of the periodic model is fitted to."""
+    drift = np.zeros((len(active), 6))
+    for s in np.flatnonzero(active).tolist():
+        start = np.concatenate([cycle.angles[s, 0], cycle.rates[s, 0]])
+        drift[s] = switch_state(pinned, plant, cycle.end[s], cycle.stance[1]) - start
+    return drift
+
+
 def _select(cycle: MeasuredCycle, seeds: np.ndarray) -> MeasuredCycle:
     return MeasuredCycle(angles=cycle.angles[seeds], rates=cycle.rates[seeds], torque=cycle.torque[seeds],
                          middle=cycle.middle[seeds], end=cycle.end[seeds], stance=cycle.stance)

@@ -40,7 +40,7 @@ from fel.feedforward import primitive_step
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.primitive import PrimitiveState
 from fel.walker.cone import ConeLimiter
-from fel.walker.cycle_model import measured_cycle, walker_closed_loop
+from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
 from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason, slope_at, with_push
 from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
@@ -137,12 +137,12 @@ class WalkerExperiment(ExperimentBase):
         self._build_actuation()
         self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
         if self.per_cycle_model and (walker.stabilizer.kind != "pd" or not self.exact_actuation
-                                     or walker.stabilizer.identify_slope is not None):
-            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model "
-                                                         "(fel/walker/cycle_model.py) is that of the PD stabilizer "
-                                                         "with every torque delivered (B_theta T = I) on a known "
-                                                         "ground", "use learning.update: online (its damped Newton "
-                                                                   "step), or step.rule: normalized")
+                                     or walker.stabilizer.identify_slope is not None
+                                     or walker.stabilizer.friction_limit is not None):
+            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model (fel/walker/"
+                              "cycle_model.py) is that of the PD stabilizer, unscaled, with every torque delivered "
+                              "(B_theta T = I) on a known ground", "use learning.update: online (its damped Newton "
+                              "step; eta 0.25 as the biped had), or step.rule: normalized")
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
         self.planner: SlopePlanner | None = None
@@ -414,7 +414,8 @@ class WalkerExperiment(ExperimentBase):
         residual_jac = np.broadcast_to(rollout.dq_log[None, :, None], (n_seeds, n_steps, 1, rollout.dq_log.shape[1]))
         return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log,
                             closed_loop=closed_loop, target_residual=lambda: (np.nan_to_num(residual), residual_jac),
-                            dq_dtheta=rollout.dq_log.copy())
+                            dq_dtheta=rollout.dq_log.copy(),
+                            state_drift=cycle_drift(self.pinned, self.model_plant, cycle_log, rollout.status.active))
 
     def _shift_primitive(self, rollout: WalkerRollout, change: np.ndarray) -> None:
         """As the fixed base's (fel.experiment.fixed_base): the primitives' state moves onto the limit cycle of the
@@ -467,8 +468,9 @@ class WalkerExperiment(ExperimentBase):
         old_stance = self.pinned.other(landing)
         for s in np.flatnonzero(rollout.status.active).tolist():
             q, v = rollout.q[s], rollout.v[s]
-            angle_map = self.pinned.angle_map(old_stance)
-            rollout.middle[s] = np.concatenate([angle_map @ q, angle_map @ v])
+            if landing != self.walker.first_stance:  # the mid-cycle switch: the cycle model's (the last: rollout.q)
+                angle_map = self.pinned.angle_map(old_stance)
+                rollout.middle[s] = np.concatenate([angle_map @ q, angle_map @ v])
             rollout.stats.close_step(s, self.pinned.foot_position(q, old_stance))
             record = self.plant.switch(q, v, landing)
             rollout.foot[s] = self.pinned.foot_position(q, landing)
