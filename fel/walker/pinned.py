@@ -102,10 +102,13 @@ class PinnedStance:
         if self.nv != 5 or len(self._rest) != 3:
             raise WalkerModelError(f"PinnedStance needs a planar walker with nv = 5 (x, z, pitch, two hips), "
                              f"got nv = {self.nv}")
-        self._rest_inverse = {}
+        self._rest_inverse, self._phi_rest = {}, {}
         for stance in self.legs:
             a_rest = self._angle_maps[stance][:, self._rest]
             self._rest_inverse[stance] = np.linalg.inv(a_rest)
+            self._phi_rest[stance] = np.zeros((self.nv, 3))  # Phi's constant rows, A_r^-1
+            self._phi_rest[stance][self._rest] = self._rest_inverse[stance]
+        self._lower = np.tril_indices(self.nv, -1)
         q0 = np.zeros(self.nv)
         for leg in self.legs:
             jac = pin.computeFrameJacobian(model, self.data, q0, self.foot_ids[leg], LWA)[PLANE, :]
@@ -145,10 +148,8 @@ class PinnedStance:
         return self._phi(jac, stance), jac
 
     def _phi(self, jac: np.ndarray, stance: str) -> np.ndarray:
-        inverse = self._rest_inverse[stance]
-        phi = np.empty((self.nv, 3))
-        phi[self._rest] = inverse
-        phi[self._base_xz] = -jac[:, self._rest] @ inverse
+        phi = self._phi_rest[stance].copy()
+        phi[self._base_xz] = -jac[:, self._rest] @ self._rest_inverse[stance]
         return phi
 
     def rest_velocity(self, q: np.ndarray, v: np.ndarray, stance: str) -> np.ndarray:
@@ -194,7 +195,7 @@ class PinnedStance:
             pin.computeRNEADerivatives(model, data, s.q, s.v, s.a)  # also fills data.tau = RNEA(q, v, a)
             torque = phi_t @ data.tau
             mass = np.array(data.M)  # Pinocchio fills the upper triangle only:
-            lower = np.tril_indices(mass.shape[0], -1)
+            lower = self._lower
             mass[lower] = mass.T[lower]
             return PinnedInverseDynamics(torque=torque, d_acceleration=phi_t @ (mass @ direction),
                                          d_position=phi_t @ (data.dtau_dq @ direction),
