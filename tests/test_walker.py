@@ -318,19 +318,24 @@ def test_merge_keeps_shared_arrays_once_and_joins_per_seed_ones():
 
 @pytest.mark.slow
 def test_biped_acceptance_20_seeds(root):
-    """The learner issue's biped acceptance, configs/biped.yaml (torso primitive random about 0, as the paper's
-    Fig. 6a) with 20 seeds x 60 s: none falls, the normal force stays positive after 3 cycles, the torso's forward
-    trajectory ends within 0.08 rad of pi/6, and the last 10 cycles' summed feedback is at most 40 % of the first 2
-    cycles' (measured numbers: docs/biped.md, Result)."""
+    """The biped acceptances, configs/biped.yaml as shipped (torso primitive random about 0, as the paper's Fig. 6a;
+    the per-cycle second-order rule through the linearized hybrid cycle) with 20 seeds x 60 s: none falls, slips or
+    lifts off, the normal force stays positive after 3 cycles, every seed is within 5 % of its first two cycles'
+    feedback by cycle 20, the torso's forward trajectory ends within 0.02 rad of pi/6, and the last 10 cycles' summed
+    feedback is at most 40 % of the first 2 cycles' (measured: by cycle 6, worst 4.7e-4 at cycle 20, 5.5e-6 rad;
+    docs/biped.md, Result)."""
     from fel.runner import run_seeds
 
     config = load_config(root / BIPED)
-    assert config.joints[2].init.baseline == 0.0
+    assert config.joints[2].init.baseline == 0.0 and config.learning.update == "per_cycle"
     result = run_seeds(config, list(range(20)), 60, jobs=2)
     summary = result.extras.summary_per_seed
     assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
+    assert summary["contact_failure"] == [None] * 20
     assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
-    assert np.all(result.target_error <= 0.08), result.target_error.max()
+    feedback = result.feedback_per_cycle
+    assert np.all(feedback[:, 19] <= 0.05 * feedback[:, :2].mean(axis=1))
+    assert np.all(result.target_error <= 0.02), result.target_error.max()
     assert max(summary["last10_over_first2"]) <= 0.4
 
 
