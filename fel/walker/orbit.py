@@ -28,6 +28,7 @@ import numpy as np
 
 from fel.errors import WalkerModelError
 from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import PinnedBatch
 from fel.walker.plant import WalkerPlant
 
 __all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "zero_dynamics_orbit"]
@@ -98,13 +99,16 @@ class Orbit:
 
 
 class _Shooter:
-    """Integrates the torso's zero dynamics over a walk cycle with the legs prescribed."""
+    """Integrates the torso's zero dynamics over a walk cycle with the legs prescribed, for B torso states at once
+    (the Newton search's shot and its four finite-difference neighbours: :class:`~fel.walker.pinned_batch.PinnedBatch`
+    evaluates them in single Pinocchio calls, bit-identical to one at a time)."""
 
     def __init__(self, pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
-                 substeps: int):
+                 substeps: int, copies: int = 5):
         self.pinned, self.plant, self.legs, self.first = pinned, plant, legs, first
         self.steps, self.substeps = steps, substeps
         self.dt = legs.period / steps
+        self.batch = PinnedBatch(pinned, copies)
         self._roles: dict[tuple[float, bool], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def roles(self, t: float, stance_first: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -117,29 +121,41 @@ class _Shooter:
             self._roles[key] = (q[order], qd[order], qdd[order])
         return self._roles[key]
 
+    def _angles(self, legs: np.ndarray, torso: np.ndarray) -> np.ndarray:
+        """(B, 3): the legs' (2,) values beside each torso value (B,)."""
+        out = np.empty((len(torso), 3))
+        out[:, :2] = legs
+        out[:, 2] = torso
+        return out
+
     def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(d/dt of the torso state (2,), the full angles' (th, th_dot, th_ddot) (3, 3))."""
+        """(d/dt of the torso states (B, 2), the full angles' (th, th_dot, th_ddot) (B, 3, 3))."""
         stance = self.first if stance_first else self.pinned.other(self.first)
         q, qd, qdd = self.roles(t, stance_first)
-        th, th_dot = np.array([q[0], q[1], z[0]]), np.array([qd[0], qd[1], z[1]])
-        acc = torso_acceleration(self.pinned, th, th_dot, qdd, stance)
-        return np.array([z[1], acc]), np.stack([th, th_dot, np.array([qdd[0], qdd[1], acc])])
+        th, th_dot = self._angles(q, z[:, 0]), self._angles(qd, z[:, 1])
+        torque, inertia = self.batch.torque_and_inertia(th, th_dot, self._angles(qdd, np.zeros(len(z))), stance,
+                                                        np.zeros(2), TORSO)
+        acc = -torque.sum(axis=1) / inertia.sum(axis=1)  # torso_acceleration's, row by row
+        return np.column_stack([z[:, 1], acc]), np.stack([th, th_dot, self._angles(qdd, acc)], axis=1)
 
     def switch(self, t: float, z: np.ndarray, stance_first: bool) -> np.ndarray:
-        """The torso state after the plant's impact at time ``t`` (the step that ends had ``stance_first``)."""
+        """The torso states (B, 2) after the plant's impact at time ``t`` (the step that ends had ``stance_first``)."""
         stance = self.first if stance_first else self.pinned.other(self.first)
-        q, qd, _ = self.roles(t, stance_first)
-        state = self.pinned.state(np.array([q[0], q[1], z[0]]), np.array([qd[0], qd[1], z[1]]), np.zeros(3), stance,
-                                  np.zeros(2))
-        pos, vel = state.q.copy(), state.v.copy()
         landing = self.pinned.other(stance)
-        self.plant.switch(pos, vel, landing)
         angle_map = self.pinned.angle_map(landing)
-        return np.array([angle_map[TORSO] @ pos, angle_map[TORSO] @ vel])
+        q, qd, _ = self.roles(t, stance_first)
+        out = np.empty_like(z)
+        for b, (angle, rate) in enumerate(z):
+            state = self.pinned.state(np.array([q[0], q[1], angle]), np.array([qd[0], qd[1], rate]), np.zeros(3),
+                                      stance, np.zeros(2))
+            pos, vel = state.q.copy(), state.v.copy()
+            self.plant.switch(pos, vel, landing)
+            out[b] = angle_map[TORSO] @ pos, angle_map[TORSO] @ vel
+        return out
 
     def cycle(self, z0: np.ndarray, record: bool = False, half: bool = False):
-        """The torso state after one cycle from ``z0`` (2,) (or after the first step, relabeled, if ``half``), and
-        (if ``record``) the samples and middles."""
+        """The torso states (B, 2) after one cycle from ``z0`` (B, 2) (or after the first step, relabeled, if
+        ``half``), and (if ``record``) the first state's samples and middles."""
         z, h = np.array(z0, dtype=float), self.dt / self.substeps
         samples, middles = [], []
         for k in range(self.steps // 2 if half else self.steps):
@@ -150,12 +166,12 @@ class _Shooter:
                 t = k * self.dt + i * h
                 d1, full = self.derivative(t, z, first)
                 if record and i == 0:
-                    samples.append(full)
+                    samples.append(full[0])
                 if record and 2 * i == self.substeps:
-                    middles.append(full)
+                    middles.append(full[0])
                 d2, mid = self.derivative(t + h / 2, z + h / 2 * d1, first)
                 if record and 2 * i + 1 == self.substeps:
-                    middles.append(mid)
+                    middles.append(mid[0])
                 d3, _ = self.derivative(t + h / 2, z + h / 2 * d2, first)
                 d4, _ = self.derivative(t + h, z + h * d3, first)
                 z = z + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
@@ -196,17 +212,15 @@ def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max
     computed (None), nor is its cycle recorded. Newton steps are limited to 0.2 (rad, rad/s)."""
     eps = 1e-6
     residual = np.full(2, np.nan)
+    shots = np.array([[0.0, 0.0], [eps, 0.0], [-eps, 0.0], [0.0, eps], [0.0, -eps]])  # the shot, then +-eps e_i
     for _ in range(max_iterations):
-        recorded = shooter.cycle(z0, record=not half, half=half)
-        residual = recorded[0] - z0
+        ends, samples, middles = shooter.cycle(z0 + shots, record=not half, half=half)
+        recorded = (ends[0], samples, middles)
+        residual = ends[0] - z0
         converged = bool(np.isfinite(residual).all() and np.abs(residual).max() < tolerance)
         if converged and half:
             return z0, None, None
-        columns = []
-        for i in range(2):
-            dz = np.zeros(2)
-            dz[i] = eps
-            columns.append((shooter.cycle(z0 + dz, half=half)[0] - shooter.cycle(z0 - dz, half=half)[0]) / (2 * eps))
+        columns = [(ends[1 + 2 * i] - ends[2 + 2 * i]) / (2 * eps) for i in range(2)]
         jacobian = np.column_stack(columns)
         if not np.isfinite(residual).all() or not np.isfinite(jacobian).all():
             break

@@ -1,0 +1,128 @@
+"""The pinned walker (:mod:`fel.walker.pinned`) evaluated for B states at once, through one Pinocchio model of B copies.
+
+Pinocchio's Python API has no batched kinematics, CRBA or frame quantities, and a 5-joint walker spends most of a call
+in Python. :func:`replicate_model` puts B copies of the walker side by side in one :class:`pinocchio.Model` (B
+independent kinematic trees under the universe, joints and frames renamed ``c{i}/...``), so that one call of
+``framesForwardKinematics``, ``computeJointJacobians``, ``forwardKinematics``, ``rnea`` or ``crba`` evaluates all B.
+Each copy's tree is its own: every algorithm above runs the same operations on a copy as on the walker alone, so the
+results are bit-identical to :class:`~fel.walker.pinned.PinnedStance` (tests/test_pinned_batch.py checks it to 0.0),
+and so are the matrix products here (NumPy's stacked ``matmul`` with a trailing axis).
+
+Shapes: ``th``, ``th_dot``, ``th_ddot`` (B, 3) absolute angles (stance, swing, torso) [rad, rad/s, rad/s^2]; ``q``,
+``v``, ``a`` (B, nv) the floating state [m, rad, m/s, rad/s, ...].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from fel.walker.contact import LWA, PLANE
+from fel.walker.pinned import PinnedStance
+
+__all__ = ["PinnedBatch", "replicate_model"]
+
+
+def replicate_model(model: pin.Model, copies: int) -> pin.Model:
+    """``copies`` copies of ``model`` in one Pinocchio model: copy i's joint j has velocity index ``i * nv + idx_v(j)``
+    and its frames are named ``c{i}/{name}``. Gravity is ``model``'s."""
+    if copies < 1:
+        raise ValueError(f"copies must be at least 1, got {copies}")
+    if model.nq != model.nv:
+        raise ValueError(f"replicate_model needs nq == nv (got nq = {model.nq}, nv = {model.nv})")
+    out = pin.Model()
+    out.name = f"{model.name} x {copies}"
+    out.gravity = model.gravity
+    for c in range(copies):
+        joints = {0: 0}
+        for j in range(1, model.njoints):
+            joints[j] = out.addJoint(joints[model.parents[j]], model.joints[j], model.jointPlacements[j],
+                                     f"c{c}/{model.names[j]}")
+            out.appendBodyToJoint(joints[j], model.inertias[j], pin.SE3.Identity())
+        frames = {0: 0}
+        for f in range(1, model.nframes):
+            frame = model.frames[f]
+            copy = pin.Frame(f"c{c}/{frame.name}", joints[frame.parentJoint], frames[frame.parentFrame],
+                             frame.placement, frame.type, frame.inertia)
+            frames[f] = out.addFrame(copy, False)  # the joint's inertia already holds the frame's
+    return out
+
+
+def _apply(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """``matrix[b] @ vector[b]`` for each b: (B, m, n) x (B, n) -> (B, m)."""
+    return (matrix @ vector[:, :, None])[:, :, 0]
+
+
+class PinnedBatch:
+    """:class:`~fel.walker.pinned.PinnedStance`'s ``state`` and inverse dynamics for B states in single calls.
+
+    Args:
+        pinned: the walker's pinned model (its angle maps, ``Phi``'s constant rows and foot frames are reused).
+        copies: B, the number of states each call takes.
+    """
+
+    def __init__(self, pinned: PinnedStance, copies: int):
+        self.pinned = pinned
+        self.copies = int(copies)
+        self.nv = pinned.nv
+        self.model = replicate_model(pinned.model, self.copies)
+        self.data = self.model.createData()
+        names = {leg: pinned.model.frames[fid].name for leg, fid in pinned.foot_ids.items()}
+        self.foot_ids = {leg: [self.model.getFrameId(f"c{c}/{name}") for c in range(self.copies)]
+                         for leg, name in names.items()}
+        self._blocks = [slice(c * self.nv, (c + 1) * self.nv) for c in range(self.copies)]
+
+    def _check(self, th: np.ndarray) -> None:
+        if th.shape != (self.copies, 3):
+            raise ValueError(f"expected angles of shape ({self.copies}, 3), got {th.shape}")
+
+    def configuration(self, th: np.ndarray, stance: str, foot: np.ndarray) -> np.ndarray:
+        """(B, nv): :meth:`PinnedStance.configuration` of each row of ``th`` with the stance foot at ``foot`` (2,)."""
+        self._check(th)
+        p = self.pinned
+        swing = p.other(stance)
+        q = np.zeros((self.copies, self.nv))
+        q[:, p.base_pitch] = th[:, 2]
+        q[:, p.hips[stance]] = th[:, 0] - th[:, 2]
+        q[:, p.hips[swing]] = th[:, 1] - th[:, 2]
+        pin.framesForwardKinematics(self.model, self.data, q.ravel())
+        offset = np.array([self.data.oMf[f].translation[PLANE] for f in self.foot_ids[stance]])
+        q[:, p.base_x] = foot[0] - offset[:, 0]
+        q[:, p.base_z] = foot[1] - offset[:, 1]
+        return q
+
+    def state(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str, foot: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, a, Phi): the floating states (B, nv) and velocity maps (B, nv, 3) of :meth:`PinnedStance.state`."""
+        p, model, data = self.pinned, self.model, self.data
+        q = self.configuration(th, stance, foot)
+        flat = q.ravel()
+        pin.computeJointJacobians(model, data, flat)
+        rest = p._rest  # noqa: SLF001 - the pinned model's own index sets, shared on purpose
+        jac = np.array([pin.getFrameJacobian(model, data, f, LWA)[PLANE, block][:, rest]
+                        for f, block in zip(self.foot_ids[stance], self._blocks)])
+        phi = np.repeat(p._phi_rest[stance][None], self.copies, axis=0)  # noqa: SLF001
+        phi[:, p._base_xz] = -jac @ p._rest_inverse[stance]  # noqa: SLF001
+        v = _apply(phi, th_dot)
+        pin.forwardKinematics(model, data, flat, v.ravel(), np.zeros(model.nv))
+        drift = np.array([pin.getFrameClassicalAcceleration(model, data, f, LWA).linear[PLANE]
+                          for f in self.foot_ids[stance]])
+        a = _apply(phi, th_ddot)
+        a[:, p._base_xz] -= drift  # noqa: SLF001
+        return q, v, a, phi
+
+    def torque_and_inertia(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
+                           foot: np.ndarray, column: int) -> tuple[np.ndarray, np.ndarray]:
+        """``f`` (B, 3) [N m] and ``df/dth_ddot_column`` (B, 3) [kg m^2]: :meth:`PinnedStance.inverse_dynamics`
+        without the position and velocity derivatives."""
+        if column == 0:
+            raise ValueError("the stance column of df/dtheta is not implemented (see fel.walker.pinned)")
+        q, v, a, phi = self.state(th, th_dot, th_ddot, stance, foot)
+        flat = q.ravel()
+        phi_t = np.swapaxes(phi, 1, 2)
+        tau = pin.rnea(self.model, self.data, flat, v.ravel(), a.ravel()).reshape(self.copies, self.nv)
+        torque = _apply(phi_t, tau)
+        mass = pin.crba(self.model, self.data, flat)  # full symmetric from Python (see PINOCCHIO_NOTES)
+        blocks = np.array([mass[block, block] for block in self._blocks])
+        d_acceleration = _apply(phi_t, _apply(blocks, phi[:, :, column]))
+        return torque, d_acceleration

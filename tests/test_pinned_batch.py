@@ -1,0 +1,80 @@
+"""The pinned walker batched through a replicated Pinocchio model (fel/walker/pinned_batch.py) against PinnedStance
+one state at a time: bit-identical (tolerance 0.0), because each copy's tree runs the same operations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from fel.walker.pinned_batch import PinnedBatch, replicate_model
+from tests.support.closed_forms import biped_pinned
+
+URDF = Path(__file__).resolve().parents[1] / "robots" / "planar_biped.urdf"
+
+COPIES = 4
+
+
+def _pinned():
+    return biped_pinned(pin.buildModelFromUrdf(str(URDF)))
+
+
+def _angles(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return rng.uniform(-0.4, 0.4, (COPIES, 3)), rng.normal(0.0, 1.0, (COPIES, 3)), rng.normal(0.0, 3.0, (COPIES, 3))
+
+
+def test_replicated_model_evaluates_each_copy_as_the_model_alone():
+    """RNEA, CRBA and the foot's frame Jacobian of copy c equal the single model's at copy c's state (0.0), and the
+    copies do not couple (the mass matrix's off-diagonal blocks are exactly zero)."""
+    pinned = _pinned()
+    model = pinned.model
+    big = replicate_model(model, COPIES)
+    assert (big.nq, big.nv) == (COPIES * model.nq, COPIES * model.nv)
+    rng = np.random.default_rng(3)
+    q, v, a = (rng.normal(size=(COPIES, model.nv)) for _ in range(3))
+    data, big_data = model.createData(), big.createData()
+    tau = pin.rnea(big, big_data, q.ravel(), v.ravel(), a.ravel()).reshape(COPIES, model.nv)
+    mass = pin.crba(big, big_data, q.ravel()).copy()
+    pin.computeJointJacobians(big, big_data, q.ravel())
+    for c in range(COPIES):
+        block = slice(c * model.nv, (c + 1) * model.nv)
+        assert np.array_equal(tau[c], pin.rnea(model, data, q[c], v[c], a[c]))
+        assert np.array_equal(mass[block, block], pin.crba(model, data, q[c]))
+        others = np.delete(mass[block], np.r_[block], axis=1)
+        assert not others.any()
+        pin.computeJointJacobians(model, data, q[c])
+        alone = pin.getFrameJacobian(model, data, model.getFrameId("left_foot"), pin.LOCAL_WORLD_ALIGNED)
+        copy = pin.getFrameJacobian(big, big_data, big.getFrameId(f"c{c}/left_foot"), pin.LOCAL_WORLD_ALIGNED)
+        assert np.array_equal(copy[:, block], alone)
+        assert not np.delete(copy, np.r_[block], axis=1).any()
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_batched_state_and_inverse_dynamics_equal_pinned_stance(stance):
+    pinned = _pinned()
+    batch = PinnedBatch(pinned, COPIES)
+    th, th_dot, th_ddot = _angles(np.random.default_rng(5))
+    foot = np.array([0.3, -0.02])
+    q, v, a, phi = batch.state(th, th_dot, th_ddot, stance, foot)
+    torque, inertia = batch.torque_and_inertia(th, th_dot, th_ddot, stance, foot, 2)
+    for c in range(COPIES):
+        alone = pinned.state(th[c], th_dot[c], th_ddot[c], stance, foot)
+        for got, want in ((q[c], alone.q), (v[c], alone.v), (a[c], alone.a), (phi[c], alone.phi)):
+            assert np.array_equal(got, want)
+        inv = pinned.inverse_dynamics(th[c], th_dot[c], th_ddot[c], stance, foot, 2)
+        assert np.array_equal(torque[c], inv.torque)
+        assert np.array_equal(inertia[c], inv.d_acceleration)
+
+
+def test_batch_refuses_a_wrong_shape_and_the_stance_column():
+    batch = PinnedBatch(_pinned(), COPIES)
+    th = np.zeros((COPIES + 1, 3))
+    with pytest.raises(ValueError, match=r"\(4, 3\)"):
+        batch.state(th, th, th, "left", np.zeros(2))
+    th = np.zeros((COPIES, 3))
+    with pytest.raises(ValueError, match="stance column"):
+        batch.torque_and_inertia(th, th, th, "left", np.zeros(2), 0)
+    with pytest.raises(ValueError, match="at least 1"):
+        replicate_model(_pinned().model, 0)
