@@ -78,3 +78,18 @@ def test_batch_refuses_a_wrong_shape_and_the_stance_column():
         batch.torque_and_inertia(th, th, th, "left", np.zeros(2), 0)
     with pytest.raises(ValueError, match="at least 1"):
         replicate_model(_pinned().model, 0)
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_batched_full_inverse_dynamics_equals_pinned_stance(stance):
+    """The feedforward's full derivatives (RNEA derivatives on the replicated model), each seed at its own foot."""
+    pinned = _pinned()
+    batch = PinnedBatch(pinned, COPIES)
+    rng = np.random.default_rng(11)
+    th, th_dot, th_ddot = _angles(rng)
+    feet = rng.normal(0.0, 0.5, (COPIES, 2))
+    got = batch.inverse_dynamics(th, th_dot, th_ddot, stance, feet, 2)
+    for c in range(COPIES):
+        inv = pinned.inverse_dynamics(th[c], th_dot[c], th_ddot[c], stance, feet[c], 2, full=True)
+        for value, want in zip(got, (inv.torque, inv.d_acceleration, inv.d_position, inv.d_velocity)):
+            assert np.array_equal(value[c], want)

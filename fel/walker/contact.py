@@ -165,6 +165,7 @@ class PointContact:
         self.foot = foot
         self.foot_id = frame_id(model, foot)
         self.solver = solver
+        self._zero = np.zeros(model.nv)
         if solver == "proximal":
             frame = model.frames[self.foot_id]
             cm = pin.RigidConstraintModel(pin.ContactType.CONTACT_3D, model, frame.parentJoint, frame.placement, LWA)
@@ -184,20 +185,30 @@ class PointContact:
         q = _check_vector("q", q, self.model.nq)
         v = _check_vector("v", v, self.model.nv)
         tau = _check_vector("tau", tau, self.model.nv)
+        a, force = self.accelerate(q, v, tau)
+        return ContactSolution(a=a, force=force)
+
+    def accelerate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`dynamics`' (a (nv,), force (2,)) without its checks of the arguments' shapes (the plant's RK4
+        stages call it with arrays it made): the same Pinocchio calls, so the same numbers."""
+        model, data = self.model, self.data
         if self.solver == "kkt":
-            J, drift = foot_jacobian_and_drift(self.model, self.data, q, v, self.foot_id)
-            a = pin.forwardDynamics(self.model, self.data, q, v, tau, J, drift, 0.0).copy()
+            pin.forwardKinematics(model, data, q, v, self._zero)
+            pin.computeJointJacobians(model, data)  # uses the kinematics above, leaves data.v and data.a
+            jacobian = pin.getFrameJacobian(model, data, self.foot_id, LWA)[PLANE, :]
+            drift = pin.getFrameClassicalAcceleration(model, data, self.foot_id, LWA).linear[PLANE].copy()
+            a = pin.forwardDynamics(model, data, q, v, tau, jacobian, drift, 0.0).copy()
         else:
             a = pin.constraintDynamics(
-                self.model, self.data, q, v, tau, self._constraint_models, self._constraint_datas, self._prox
+                model, data, q, v, tau, self._constraint_models, self._constraint_datas, self._prox
             ).copy()
             if self._prox.iter >= self._prox.max_iter:
                 logger.warning("constraintDynamics did not converge in %d iterations at q=%s", self._prox.iter, q)
         if not math.isfinite(a.sum()):
             raise FloatingPointError(f"{self.solver} contact dynamics returned {a} at q={q}, v={v}, tau={tau}")
         # lambda_c: the ground's force on the foot, world-aligned (2 rows for "kkt", 3 for "proximal")
-        f = self.data.lambda_c
-        return ContactSolution(a=a, force=(f if f.shape == (2,) else f[PLANE]).copy())
+        f = data.lambda_c
+        return a, (f if f.shape == (2,) else f[PLANE]).copy()
 
     def impact(self, q: np.ndarray, v: np.ndarray) -> ImpactSolution:
         """Plastic impact of this foot (restitution 0): the post-impact velocity leaves the foot at rest.

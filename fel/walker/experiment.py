@@ -42,10 +42,12 @@ from fel.primitive import PrimitiveState
 from fel.walker.cone import ConeLimiter
 from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
+from fel.walker.feedforward import walker_feedforward
 from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason, slope_at, with_push
 from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
-from fel.walker.orbit import LegMotion, Orbit, torso_acceleration, zero_dynamics_orbit
+from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import PinnedBatches
 from fel.walker.plant import WalkerPlant, world_model
 from fel.walker.replan import PlanSetting, SlopePlanner
 from fel.walker.stats import StepStats
@@ -115,6 +117,7 @@ class WalkerExperiment(ExperimentBase):
         self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
         self._base, self._hips = (base[0], base[1], base[2]), hips
         self.pinned = self._make_pinned(robot.model)
+        self.pinned_batches = PinnedBatches(self.pinned)  # the feedforward of all standing seeds in single calls
         # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
         self.model_plant = self._make_plant(robot.model, self.pinned)
         world = world_model(config, robot)
@@ -336,26 +339,11 @@ class WalkerExperiment(ExperimentBase):
 
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
         """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""
-        full = self.config.learning.gradient == "full"
-        ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order].copy())
-        d_acc, d_pos, d_vel = rollout.d_ff
-        zero_dynamics = self.walker.torso_acceleration == "zero_dynamics"
-        for s in np.flatnonzero(rollout.status.active).tolist():
-            pinned = self.pinned if self.planner is None else self.planner.of_seed[s].pinned
-            if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0
-                ff[2][s, TORSO] = torso_acceleration(pinned, ff[0][s], ff[1][s], ff[2][s, :2], stance)
-            inv = pinned.inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, rollout.foot[s], TORSO, full)
-            rollout.u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
-            if full:
-                d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
-        if zero_dynamics:  # d/dth_t of f(th, th_dot, a(th, th_dot)), 1^T f = 0: P df/dth_t, P = I - d_acc 1^T/1^T d_acc
-            scale = d_acc / d_acc.sum(axis=1, keepdims=True)
-            return ((d_pos - scale * d_pos.sum(axis=1, keepdims=True))[:, :, None] * feed.dq_dtheta[0]
-                    + (d_vel - scale * d_vel.sum(axis=1, keepdims=True))[:, :, None] * feed.dqd_dtheta[0])
-        jac = d_acc[:, :, None] * feed.dqdd_dtheta[0]  # (S, 3, n_basis)
-        if full:
-            jac = jac + d_pos[:, :, None] * feed.dq_dtheta[0] + d_vel[:, :, None] * feed.dqd_dtheta[0]
-        return jac
+        pinned = [self.pinned] * len(rollout.foot) if self.planner is None else [p.pinned for p in self.planner.of_seed]
+        return walker_feedforward(pinned, self.pinned_batches if self.planner is None else None, feed, order, stance,
+                                  rollout.foot, np.flatnonzero(rollout.status.active).tolist(),
+                                  self.config.learning.gradient == "full",
+                                  self.walker.torso_acceleration == "zero_dynamics", rollout.u_ff, rollout.d_ff)
 
     def _log_step(self, rollout: WalkerRollout, k, q_des, v_des, u_fb, u_act, forces, error_q, th, des) -> None:
         """Record the state the control step starts from and the torques it applies."""

@@ -20,7 +20,7 @@ import pinocchio as pin
 from fel.walker.contact import LWA, PLANE
 from fel.walker.pinned import PinnedStance
 
-__all__ = ["PinnedBatch", "replicate_model"]
+__all__ = ["PinnedBatch", "PinnedBatches", "replicate_model"]
 
 
 def replicate_model(model: pin.Model, copies: int) -> pin.Model:
@@ -77,7 +77,8 @@ class PinnedBatch:
             raise ValueError(f"expected angles of shape ({self.copies}, 3), got {th.shape}")
 
     def configuration(self, th: np.ndarray, stance: str, foot: np.ndarray) -> np.ndarray:
-        """(B, nv): :meth:`PinnedStance.configuration` of each row of ``th`` with the stance foot at ``foot`` (2,)."""
+        """(B, nv): :meth:`PinnedStance.configuration` of each row of ``th`` with the stance foot at ``foot`` (2,) [m],
+        or row b's at ``foot[b]`` (B, 2)."""
         self._check(th)
         p = self.pinned
         swing = p.other(stance)
@@ -87,8 +88,9 @@ class PinnedBatch:
         q[:, p.hips[swing]] = th[:, 1] - th[:, 2]
         pin.framesForwardKinematics(self.model, self.data, q.ravel())
         offset = np.array([self.data.oMf[f].translation[PLANE] for f in self.foot_ids[stance]])
-        q[:, p.base_x] = foot[0] - offset[:, 0]
-        q[:, p.base_z] = foot[1] - offset[:, 1]
+        foot = np.broadcast_to(foot, (self.copies, 2))
+        q[:, p.base_x] = foot[:, 0] - offset[:, 0]
+        q[:, p.base_z] = foot[:, 1] - offset[:, 1]
         return q
 
     def state(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str, foot: np.ndarray
@@ -126,3 +128,41 @@ class PinnedBatch:
         blocks = np.array([mass[block, block] for block in self._blocks])
         d_acceleration = _apply(phi_t, _apply(blocks, phi[:, :, column]))
         return torque, d_acceleration
+
+    def inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
+                         foot: np.ndarray, column: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`PinnedStance.inverse_dynamics` with ``full=True`` for B states: ``f``, df/dth_ddot_column,
+        df/dth_column and df/dth_dot_column, each (B, 3) (units there)."""
+        if column == 0:
+            raise ValueError("the stance column of df/dtheta is not implemented (see fel.walker.pinned)")
+        q, v, a, phi = self.state(th, th_dot, th_ddot, stance, foot)
+        model, data = self.model, self.data
+        pin.computeRNEADerivatives(model, data, q.ravel(), v.ravel(), a.ravel())  # also fills data.tau
+        phi_t = np.swapaxes(phi, 1, 2)
+        direction = phi[:, :, column]
+        torque = _apply(phi_t, data.tau.reshape(self.copies, self.nv))
+        mass = self._blocks_of(data.M)
+        lower = self.pinned._lower  # noqa: SLF001 - Pinocchio fills the upper triangle only
+        mass[:, lower[0], lower[1]] = np.swapaxes(mass, 1, 2)[:, lower[0], lower[1]]
+        return (torque, _apply(phi_t, _apply(mass, direction)),
+                _apply(phi_t, _apply(self._blocks_of(data.dtau_dq), direction)),
+                _apply(phi_t, _apply(self._blocks_of(data.dtau_dv), direction)))
+
+    def _blocks_of(self, matrix: np.ndarray) -> np.ndarray:
+        """The copies' diagonal blocks (B, nv, nv) of a (B nv, B nv) matrix, as a new array."""
+        n, b = self.nv, np.arange(self.copies)
+        return np.asarray(matrix).reshape(self.copies, n, self.copies, n)[b, :, b, :]
+
+
+class PinnedBatches:
+    """A :class:`PinnedBatch` of the pinned model per number of copies, made when first asked for."""
+
+    def __init__(self, pinned: PinnedStance):
+        self.pinned = pinned
+        self._made: dict[int, PinnedBatch] = {}
+
+    def __call__(self, copies: int) -> PinnedBatch:
+        if copies not in self._made:
+            self._made[copies] = PinnedBatch(self.pinned, copies)
+        return self._made[copies]
+

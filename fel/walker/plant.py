@@ -105,24 +105,24 @@ class WalkerPlant:
              ) -> StepRecord:
         """Advance ``q``, ``v`` (nv,) in place by ``dt`` [s] under the generalized force ``tau`` (nv,) held constant,
         ``substeps`` RK4 steps with the ``stance`` foot pinned."""
-        contact = self.contacts[stance]
+        accelerate = self.contacts[stance].accelerate
         h = dt / substeps
-        min_normal, max_friction, forces = math.inf, 0.0, []
-        for _ in range(substeps):
-            s1 = contact.dynamics(q, v, tau)
-            forces.append(s1.force)
-            min_normal = min(min_normal, s1.normal)
-            max_friction = max(max_friction, s1.friction_ratio)
-            a1 = s1.a
+        forces = np.empty((substeps, 2))
+        for i in range(substeps):
+            a1, forces[i] = accelerate(q, v, tau)
             q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = contact.dynamics(q2, v2, tau).a
+            a2 = accelerate(q2, v2, tau)[0]
             q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = contact.dynamics(q3, v3, tau).a
+            a3 = accelerate(q3, v3, tau)[0]
             q4, v4 = q + h * v3, v + h * a3
-            a4 = contact.dynamics(q4, v4, tau).a
+            a4 = accelerate(q4, v4, tau)[0]
             q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
             v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        return StepRecord(force=forces[0], min_normal=min_normal, max_friction=max_friction, forces=np.array(forces))
+        min_normal, max_friction = math.inf, 0.0
+        for f_t, f_n in forces.tolist():  # as ContactSolution.normal and .friction_ratio
+            min_normal = min(min_normal, f_n)
+            max_friction = max(max_friction, abs(f_t) / f_n if f_n > 0 else math.inf)
+        return StepRecord(force=forces[0].copy(), min_normal=min_normal, max_friction=max_friction, forces=forces)
 
     def switch(self, q: np.ndarray, v: np.ndarray, landing: str) -> SwitchRecord:
         """Make ``landing`` the stance leg: change ``v`` in place by the configured impact."""

@@ -1,0 +1,73 @@
+"""The walker's feedforward ``u_ff = f(th_d, th_dot_d, th_ddot_d)`` (paper Eq. 7, the pinned walker's inverse dynamics
+of :mod:`fel.walker.pinned`) and its Jacobian with respect to the torso's weights, for every standing seed.
+
+``u_ff`` (S, 3) [N m] are the torques on the absolute angles (stance, swing, torso); the Jacobian (S, 3, n_basis)
+pairs them with the torso primitive's weights ``theta`` (Eq. 10): ``df/dth_ddot dqdd/dtheta`` and, with
+``learning.gradient: full``, the position and velocity terms. With ``walker.torso_acceleration: zero_dynamics`` the
+torso's desired acceleration is replaced by the one that leaves no stance-foot torque (``1^T f = 0``,
+:mod:`fel.walker.orbit`), and the Jacobian is projected accordingly.
+
+With ``full`` and one pinned model for all seeds, the seeds are evaluated together through
+:class:`~fel.walker.pinned_batch.PinnedBatch` (single Pinocchio calls on a model of S copies, bit-identical to one
+seed at a time); otherwise (a per-seed model of the slope planner, or the mass-matrix term only) one seed at a time.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fel.walker.orbit import torso_acceleration
+from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import PinnedBatch, PinnedBatches
+
+__all__ = ["walker_feedforward"]
+
+TORSO = 2
+
+
+def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None, feed, order: list[int],
+                       stance: str, foot: np.ndarray, active: list[int], full: bool, zero_dynamics: bool,
+                       u_ff: np.ndarray, d_ff: np.ndarray) -> np.ndarray:
+    """``u_ff`` of the ``active`` seeds into ``u_ff`` (S, 3) and its Jacobian (S, 3, n_basis).
+
+    Args:
+        pinned: each seed's pinned model; batches: the batched form of them all (one model), or None.
+        feed: the primitives' state where the feedforward is evaluated (q, qd, qdd (S, 1, 3) and their weight
+            sensitivities); order: the primitives' columns in (stance, swing, torso) roles.
+        stance: the stance leg; foot: (S, 2) each seed's stance foot [m].
+        d_ff: (3, S, 3) out: df/dth_ddot, df/dth, df/dth_dot of the torso column.
+    """
+    ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order].copy())
+    d_acc, d_pos, d_vel = d_ff
+    if batches is not None and full and len(active) > 1:
+        _batched(batches(len(active)), ff, foot, active, stance, zero_dynamics, u_ff, d_ff)
+        active = []
+    for s in active:
+        if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0
+            ff[2][s, TORSO] = torso_acceleration(pinned[s], ff[0][s], ff[1][s], ff[2][s, :2], stance)
+        inv = pinned[s].inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, foot[s], TORSO, full)
+        u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
+        if full:
+            d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
+    if zero_dynamics:  # d/dth_t of f(th, th_dot, a(th, th_dot)), 1^T f = 0: P df/dth_t, P = I - d_acc 1^T/1^T d_acc
+        scale = d_acc / d_acc.sum(axis=1, keepdims=True)
+        return ((d_pos - scale * d_pos.sum(axis=1, keepdims=True))[:, :, None] * feed.dq_dtheta[0]
+                + (d_vel - scale * d_vel.sum(axis=1, keepdims=True))[:, :, None] * feed.dqd_dtheta[0])
+    jac = d_acc[:, :, None] * feed.dqdd_dtheta[0]  # (S, 3, n_basis)
+    if full:
+        jac = jac + d_pos[:, :, None] * feed.dq_dtheta[0] + d_vel[:, :, None] * feed.dqd_dtheta[0]
+    return jac
+
+
+def _batched(batch: PinnedBatch, ff: tuple[np.ndarray, np.ndarray, np.ndarray], foot: np.ndarray, rows: list[int],
+             stance: str, zero_dynamics: bool, u_ff: np.ndarray, d_ff: np.ndarray) -> None:
+    """The loop of :func:`walker_feedforward` (``full``) for the seeds ``rows`` in single calls of ``batch``
+    (B = ``len(rows)`` copies)."""
+    th, th_dot = ff[0][rows], ff[1][rows]
+    if zero_dynamics:  # as torso_acceleration: the legs' accelerations with the torso's at zero, the foot at 0
+        legs_only = ff[2][rows]
+        legs_only[:, TORSO] = 0.0
+        torque, inertia = batch.torque_and_inertia(th, th_dot, legs_only, stance, np.zeros(2), TORSO)  # foot at 0
+        ff[2][rows, TORSO] = -torque.sum(axis=1) / inertia.sum(axis=1)
+    torque, d_acc, d_pos, d_vel = batch.inverse_dynamics(th, th_dot, ff[2][rows], stance, foot[rows], TORSO)
+    u_ff[rows], d_ff[0][rows], d_ff[1][rows], d_ff[2][rows] = torque, d_acc, d_pos, d_vel
