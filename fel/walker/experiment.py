@@ -322,9 +322,8 @@ class WalkerExperiment(ExperimentBase):
         self._move(rollout, tau, u_act, stance, cycle, k)
         if self.planner is not None:  # identify the ground's slope from the step just taken
             torque, time = u_act @ self.actuator_angles.T, (cycle * self.primitive.steps + k + 1) * self.dt
-            for s in np.flatnonzero(status.active).tolist():
-                self.planner.observe(s, (th[s], th_d[s]), (angle_map @ q[s], angle_map @ v[s]), torque[s], stance,
-                                     rollout.foot[s], time)
+            self.planner.observe_many(np.flatnonzero(status.active).tolist(), (th, th_d),
+                                      (q @ angle_map.T, v @ angle_map.T), torque, stance, rollout.foot, time)
         # learning signal (the primitives' state moves on with the weights held over this step)
         error[~active] = 0.0
         jac[~active] = 0.0
@@ -340,7 +339,8 @@ class WalkerExperiment(ExperimentBase):
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
         """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""
         pinned = [self.pinned] * len(rollout.foot) if self.planner is None else [p.pinned for p in self.planner.of_seed]
-        return walker_feedforward(pinned, self.pinned_batches if self.planner is None else None, feed, order, stance,
+        shared = all(p is self.pinned for p in pinned)  # until a seed re-plans for a slope
+        return walker_feedforward(pinned, self.pinned_batches if shared else None, feed, order, stance,
                                   rollout.foot, np.flatnonzero(rollout.status.active).tolist(),
                                   self.config.learning.gradient == "full",
                                   self.walker.torso_acceleration == "zero_dynamics", rollout.u_ff, rollout.d_ff)

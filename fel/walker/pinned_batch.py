@@ -20,7 +20,7 @@ import pinocchio as pin
 from fel.walker.contact import LWA, PLANE
 from fel.walker.pinned import PinnedStance
 
-__all__ = ["PinnedBatch", "PinnedBatches", "replicate_model"]
+__all__ = ["PinnedBatch", "PinnedBatches", "matvec", "replicate_model"]
 
 
 def replicate_model(model: pin.Model, copies: int) -> pin.Model:
@@ -48,7 +48,7 @@ def replicate_model(model: pin.Model, copies: int) -> pin.Model:
     return out
 
 
-def _apply(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
+def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
     """``matrix[b] @ vector[b]`` for each b: (B, m, n) x (B, n) -> (B, m)."""
     return (matrix @ vector[:, :, None])[:, :, 0]
 
@@ -105,11 +105,11 @@ class PinnedBatch:
                         for f, block in zip(self.foot_ids[stance], self._blocks)])
         phi = np.repeat(p._phi_rest[stance][None], self.copies, axis=0)  # noqa: SLF001
         phi[:, p._base_xz] = -jac @ p._rest_inverse[stance]  # noqa: SLF001
-        v = _apply(phi, th_dot)
+        v = matvec(phi, th_dot)
         pin.forwardKinematics(model, data, flat, v.ravel(), np.zeros(model.nv))
         drift = np.array([pin.getFrameClassicalAcceleration(model, data, f, LWA).linear[PLANE]
                           for f in self.foot_ids[stance]])
-        a = _apply(phi, th_ddot)
+        a = matvec(phi, th_ddot)
         a[:, p._base_xz] -= drift  # noqa: SLF001
         return q, v, a, phi
 
@@ -123,10 +123,10 @@ class PinnedBatch:
         flat = q.ravel()
         phi_t = np.swapaxes(phi, 1, 2)
         tau = pin.rnea(self.model, self.data, flat, v.ravel(), a.ravel()).reshape(self.copies, self.nv)
-        torque = _apply(phi_t, tau)
+        torque = matvec(phi_t, tau)
         mass = pin.crba(self.model, self.data, flat)  # full symmetric from Python (see PINOCCHIO_NOTES)
         blocks = np.array([mass[block, block] for block in self._blocks])
-        d_acceleration = _apply(phi_t, _apply(blocks, phi[:, :, column]))
+        d_acceleration = matvec(phi_t, matvec(blocks, phi[:, :, column]))
         return torque, d_acceleration
 
     def inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
@@ -140,13 +140,13 @@ class PinnedBatch:
         pin.computeRNEADerivatives(model, data, q.ravel(), v.ravel(), a.ravel())  # also fills data.tau
         phi_t = np.swapaxes(phi, 1, 2)
         direction = phi[:, :, column]
-        torque = _apply(phi_t, data.tau.reshape(self.copies, self.nv))
+        torque = matvec(phi_t, data.tau.reshape(self.copies, self.nv))
         mass = self._blocks_of(data.M)
         lower = self.pinned._lower  # noqa: SLF001 - Pinocchio fills the upper triangle only
         mass[:, lower[0], lower[1]] = np.swapaxes(mass, 1, 2)[:, lower[0], lower[1]]
-        return (torque, _apply(phi_t, _apply(mass, direction)),
-                _apply(phi_t, _apply(self._blocks_of(data.dtau_dq), direction)),
-                _apply(phi_t, _apply(self._blocks_of(data.dtau_dv), direction)))
+        return (torque, matvec(phi_t, matvec(mass, direction)),
+                matvec(phi_t, matvec(self._blocks_of(data.dtau_dq), direction)),
+                matvec(phi_t, matvec(self._blocks_of(data.dtau_dv), direction)))
 
     def _blocks_of(self, matrix: np.ndarray) -> np.ndarray:
         """The copies' diagonal blocks (B, nv, nv) of a (B nv, B nv) matrix, as a new array."""

@@ -44,6 +44,7 @@ from fel.walker.feedback import WalkerFeedback
 from fel.walker.lqr import PeriodicLQR
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import PinnedBatch, matvec, replicate_model
 from fel.walker.plant import WalkerPlant, gravity_on_slope
 from fel.walker_config import SlopeIdentification
 
@@ -104,6 +105,7 @@ class SlopePlanner(WalkerFeedback):
                             orbit=orbit, lqr=lqr)
         self.plans: dict[int, Plan] = {self._key(0.0): self.initial}
         self.failed: set[int] = set()
+        self._batches: dict[tuple[int, int], tuple[PinnedBatch, tuple[pin.Model, pin.Data]]] = {}
         self.start(0)
 
     @staticmethod
@@ -179,22 +181,60 @@ class SlopePlanner(WalkerFeedback):
         """Seed ``s``'s control step from angles and rates ``start`` to ``end`` (each (3,), (3,)) under ``torque``
         (3,) [N m] on the angles, with the ``stance`` foot at ``foot``; re-plan if the window says so (``time`` [s]:
         the end of the step)."""
-        plan, window = self.of_seed[s], self.identification.window_steps
+        plan = self.of_seed[s]
         th, th_dot = 0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1])
         th_ddot = (end[1] - start[1]) / self.dt
         state = plan.pinned.state(th, th_dot, th_ddot, stance, foot)  # kinematics only: the same for both models
         residual = torque - state.phi.T @ pin.rnea(plan.pinned.model, plan.pinned.data, state.q, state.v, state.a)
         c = state.phi.T @ pin.computeGeneralizedGravity(*plan.sensitivity, state.q)
+        self._record(s, plan, c, residual, time)
+
+    def observe_many(self, seeds: list[int], start: tuple[np.ndarray, np.ndarray], end: tuple[np.ndarray, np.ndarray],
+                     torque: np.ndarray, stance: str, foot: np.ndarray, time: float) -> None:
+        """:meth:`observe` for the rows ``seeds`` of (S, 3) angles and rates, torques and (S, 2) feet, the seeds of
+        each plan in single Pinocchio calls (:class:`~fel.walker.pinned_batch.PinnedBatch`; bit-identical)."""
+        by_plan: dict[int, tuple[Plan, list[int]]] = {}
+        for s in seeds:
+            by_plan.setdefault(id(self.of_seed[s]), (self.of_seed[s], []))[1].append(s)
+        for plan, rows in by_plan.values():
+            if len(rows) == 1:
+                s = rows[0]
+                self.observe(s, (start[0][s], start[1][s]), (end[0][s], end[1][s]), torque[s], stance, foot[s], time)
+                continue
+            batch, (gravity_model, gravity_data) = self._batch(plan, len(rows))
+            th, th_dot = 0.5 * (start[0][rows] + end[0][rows]), 0.5 * (start[1][rows] + end[1][rows])
+            th_ddot = (end[1][rows] - start[1][rows]) / self.dt
+            q, v, a, phi = batch.state(th, th_dot, th_ddot, stance, foot[rows])
+            phi_t, shape = np.swapaxes(phi, 1, 2), q.shape
+            inverse = pin.rnea(batch.model, batch.data, q.ravel(), v.ravel(), a.ravel()).reshape(shape)
+            residual = torque[rows] - matvec(phi_t, inverse)
+            c = matvec(phi_t, pin.computeGeneralizedGravity(gravity_model, gravity_data, q.ravel()).reshape(shape))
+            for b, s in enumerate(rows):
+                self._record(s, plan, c[b], residual[b], time)
+
+    def _batch(self, plan: Plan, copies: int) -> tuple[PinnedBatch, tuple[pin.Model, pin.Data]]:
+        """The plan's pinned model and sensitivity model, ``copies`` times side by side (made once)."""
+        key = (id(plan), copies)
+        if key not in self._batches:
+            gravity_model = replicate_model(plan.sensitivity[0], copies)
+            self._batches[key] = (PinnedBatch(plan.pinned, copies), (gravity_model, gravity_model.createData()))
+        return self._batches[key]
+
+    def _record(self, s: int, plan: Plan, c: np.ndarray, residual: np.ndarray, time: float) -> None:
+        """One step's products ``(c.r, c.c)`` of seed ``s`` into its window; re-plan if the window says so."""
+        window = self.identification.window_steps
         self._products[s, self._count[s] % window] = (c @ residual, c @ c)
         self._count[s] += 1
         if self._count[s] < window:
             return
         ring = self._products[s]
         whole = float(ring[:, 0].sum() / ring[:, 1].sum())
-        quarters = [float(p[:, 0].sum() / p[:, 1].sum()) for p in np.split(ring, 4)]
         self.estimate[s] = plan.slope + whole
         tolerance = self.identification.tolerance
-        if abs(whole) > tolerance and max(quarters) - min(quarters) <= tolerance:
+        if abs(whole) <= tolerance or math.isnan(whole):
+            return
+        quarters = [float(p[:, 0].sum() / p[:, 1].sum()) for p in np.split(ring, 4)]
+        if max(quarters) - min(quarters) <= tolerance:
             change = max(-self.identification.max_change, min(self.identification.max_change, whole))
             self._replan(s, plan.slope + change, time)
 
