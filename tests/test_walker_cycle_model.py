@@ -135,3 +135,19 @@ def test_the_cycle_model_is_refused_where_it_does_not_hold(root):
     with pytest.raises(ConfigError, match="learning.update"):
         WalkerExperiment(load_config(root / "configs" / "biped_hip_only.yaml",
                                      ["learning.update=per_cycle", "walker.stabilizer.identify_slope=false"]))
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_batched_derivatives_equal_one_state_at_a_time(biped, stance):
+    """batched_derivatives (the cycle's linearization of every seed's step k in single calls) equals
+    pinned_derivatives state by state, to 0.0."""
+    from fel.walker.cycle_model import batched_derivatives
+    from fel.walker.pinned_batch import PinnedBatch
+
+    pinned = biped.pinned
+    rng = np.random.default_rng(21)
+    th, th_dot, u = rng.uniform(-0.3, 0.3, (4, 3)), rng.normal(0.0, 1.0, (4, 3)), rng.normal(0.0, 50.0, (4, 3))
+    got = batched_derivatives(PinnedBatch(pinned, 4), th, th_dot, u, stance)
+    for b in range(4):
+        for value, want in zip(got, pinned_derivatives(pinned, th[b], th_dot[b], u[b], stance)):
+            assert np.array_equal(value[b], want)

@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from fel.learning.closed_loop import ClosedLoopModel, closed_loop_model, zero_order_hold
 from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, matvec
 from fel.walker.plant import WalkerPlant
 
 EPS = 1e-6  # central-difference step of the stance column and of the switch map [rad, rad/s]
@@ -70,6 +71,36 @@ def pinned_derivatives(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray,
                              - pinned_torque(pinned, th - step, th_dot, acceleration, stance)) / (2 * EPS)
     d_velocity[:, STANCE] = (pinned_torque(pinned, th, th_dot + step, acceleration, stance)
                              - pinned_torque(pinned, th, th_dot - step, acceleration, stance)) / (2 * EPS)
+    return -minv @ d_position, -minv @ d_velocity, minv
+
+
+def batched_derivatives(batch: PinnedBatch, th: np.ndarray, th_dot: np.ndarray, u: np.ndarray, stance: str
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`pinned_derivatives` of B states (B, 3) each, (B, 3, 3) each, in single Pinocchio calls on ``batch``
+    (B copies): the same operations, so the same numbers (tests/test_walker_cycle_model.py checks it to 0.0)."""
+    model, data = batch.model, batch.data
+    zero = np.zeros(2)
+    q, v, a, phi = batch.state(th, th_dot, np.zeros_like(th), stance, zero)
+    phi_t, shape = np.swapaxes(phi, 1, 2), q.shape
+    bias = matvec(phi_t, pin.rnea(model, data, q.ravel(), v.ravel(), a.ravel()).reshape(shape))
+    mass = phi_t @ batch.blocks_of(pin.crba(model, data, q.ravel())) @ phi
+    mass = 0.5 * (mass + np.swapaxes(mass, 1, 2))
+    minv = np.linalg.inv(mass)
+    acceleration = matvec(minv, u - bias)
+    q, v, a, phi = batch.state(th, th_dot, acceleration, stance, zero)
+    phi_t = np.swapaxes(phi, 1, 2)
+    pin.computeRNEADerivatives(model, data, q.ravel(), v.ravel(), a.ravel())
+    d_position = phi_t @ batch.blocks_of(data.dtau_dq) @ phi
+    d_velocity = phi_t @ batch.blocks_of(data.dtau_dv) @ phi
+    step = np.zeros(3)
+    step[STANCE] = EPS
+
+    def torque(angles: np.ndarray, rates: np.ndarray) -> np.ndarray:
+        q, v, a, phi = batch.state(angles, rates, acceleration, stance, zero)
+        return matvec(np.swapaxes(phi, 1, 2), pin.rnea(model, data, q.ravel(), v.ravel(), a.ravel()).reshape(shape))
+
+    d_position[:, :, STANCE] = (torque(th + step, th_dot) - torque(th - step, th_dot)) / (2 * EPS)
+    d_velocity[:, :, STANCE] = (torque(th, th_dot + step) - torque(th, th_dot - step)) / (2 * EPS)
     return -minv @ d_position, -minv @ d_velocity, minv
 
 
@@ -115,18 +146,23 @@ class MeasuredCycle:
     stance: tuple[str, str]
 
 
-def linearized_cycle(pinned: PinnedStance, plant: WalkerPlant, cycle: MeasuredCycle, dt: float
-                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def linearized_cycle(pinned: PinnedStance, plant: WalkerPlant, cycle: MeasuredCycle, dt: float,
+                     batches: PinnedBatches | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(Phi, Gam, x_N)``: (S, N, 6, 6), (S, N, 6, 3) the held steps with the switches folded in, and (S, 6) the
-    cycle's end state after its last switch (the next cycle's start, in the first step's roles)."""
+    cycle's end state after its last switch (the next cycle's start, in the first step's roles). ``batches``: the
+    pinned model's batched forms (made here if not given)."""
+    batches = PinnedBatches(pinned) if batches is None else batches
     n_seeds, n_steps = cycle.angles.shape[:2]
     half = n_steps // 2
     da_dq, da_dv, minv = (np.empty((n_seeds, n_steps, 3, 3)) for _ in range(3))
-    for s in range(n_seeds):
-        for k in range(n_steps):
-            stance = cycle.stance[0] if k < half else cycle.stance[1]
-            da_dq[s, k], da_dv[s, k], minv[s, k] = pinned_derivatives(pinned, cycle.angles[s, k], cycle.rates[s, k],
-                                                                      cycle.torque[s, k], stance)
+    for k in range(n_steps):  # every seed's step k at once
+        stance = cycle.stance[0] if k < half else cycle.stance[1]
+        if n_seeds == 1:
+            da_dq[0, k], da_dv[0, k], minv[0, k] = pinned_derivatives(pinned, cycle.angles[0, k], cycle.rates[0, k],
+                                                                      cycle.torque[0, k], stance)
+        else:
+            da_dq[:, k], da_dv[:, k], minv[:, k] = batched_derivatives(batches(n_seeds), cycle.angles[:, k],
+                                                                       cycle.rates[:, k], cycle.torque[:, k], stance)
     phi, gam = zero_order_hold(da_dq, da_dv, minv, dt)
     after = np.empty((n_seeds, 6))
     for s in range(n_seeds):
@@ -167,7 +203,8 @@ def _select(cycle: MeasuredCycle, seeds: np.ndarray) -> MeasuredCycle:
 
 def walker_closed_loop(pinned: PinnedStance, plant: WalkerPlant, cycle: MeasuredCycle, gains: tuple[np.ndarray,
                        np.ndarray], error_mask: np.ndarray, w: np.ndarray, error: np.ndarray, dt: float,
-                       active: np.ndarray, seeds: np.ndarray | None = None) -> ClosedLoopModel:
+                       active: np.ndarray, seeds: np.ndarray | None = None,
+                       batches: PinnedBatches | None = None) -> ClosedLoopModel:
     """``G = de/dtheta`` (S', N, 3, P) and the steady error (S', N, 3) of the walker's periodic closed loop (module
     docstring), for the seeds at the batch positions ``seeds`` (S',) or all; a seed not ``active`` (S,) (it fell:
     its logs are NaN) gets ``G = 0`` and its error as measured. ``gains``: (kp, kd) (3,) each of the roles;
@@ -180,7 +217,7 @@ def walker_closed_loop(pinned: PinnedStance, plant: WalkerPlant, cycle: Measured
     live = np.flatnonzero(active[picked])
     if len(live):
         part = picked[live]
-        phi, gam, x_end = linearized_cycle(pinned, plant, _select(cycle, part), dt)
+        phi, gam, x_end = linearized_cycle(pinned, plant, _select(cycle, part), dt, batches)
         gain = np.hstack([np.diag(gains[0]), np.diag(gains[1])])
         x_start = np.concatenate([cycle.angles[part, 0], cycle.rates[part, 0]], axis=1)
         model = closed_loop_model(phi, gam, gain, np.eye(3), error_mask, w[part], None, error[part], x_start, x_end)

@@ -397,7 +397,7 @@ class WalkerExperiment(ExperimentBase):
         closed_loop = functools.partial(walker_closed_loop, self.pinned, self.model_plant, cycle_log,
                                         self._gains, self.error_mask,
                                         rollout.jac_log.reshape(n_seeds, n_steps, 3, -1), rollout.error_log, self.dt,
-                                        rollout.status.active.copy())
+                                        rollout.status.active.copy(), batches=self.pinned_batches)
         residual = logs["q_d"][:, :, TORSO] - np.array([self.torso_reference(k) for k in range(n_steps)])
         residual_jac = np.broadcast_to(rollout.dq_log[None, :, None], (n_seeds, n_steps, 1, rollout.dq_log.shape[1]))
         return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log,

@@ -141,14 +141,14 @@ class PinnedBatch:
         phi_t = np.swapaxes(phi, 1, 2)
         direction = phi[:, :, column]
         torque = matvec(phi_t, data.tau.reshape(self.copies, self.nv))
-        mass = self._blocks_of(data.M)
+        mass = self.blocks_of(data.M)
         lower = self.pinned._lower  # noqa: SLF001 - Pinocchio fills the upper triangle only
         mass[:, lower[0], lower[1]] = np.swapaxes(mass, 1, 2)[:, lower[0], lower[1]]
         return (torque, matvec(phi_t, matvec(mass, direction)),
-                matvec(phi_t, matvec(self._blocks_of(data.dtau_dq), direction)),
-                matvec(phi_t, matvec(self._blocks_of(data.dtau_dv), direction)))
+                matvec(phi_t, matvec(self.blocks_of(data.dtau_dq), direction)),
+                matvec(phi_t, matvec(self.blocks_of(data.dtau_dv), direction)))
 
-    def _blocks_of(self, matrix: np.ndarray) -> np.ndarray:
+    def blocks_of(self, matrix: np.ndarray) -> np.ndarray:
         """The copies' diagonal blocks (B, nv, nv) of a (B nv, B nv) matrix, as a new array."""
         n, b = self.nv, np.arange(self.copies)
         return np.asarray(matrix).reshape(self.copies, n, self.copies, n)[b, :, b, :]
