@@ -361,12 +361,11 @@ class WalkerExperiment(ExperimentBase):
     def _move(self, rollout: WalkerRollout, tau, u_act, stance, cycle, k) -> None:
         """The plant's control step for every standing seed; a seed that falls stops here."""
         logs, stats, status = rollout.logs, rollout.stats, rollout.status
-        for s in np.flatnonzero(status.active).tolist():
-            try:
-                record = self.plant.step(rollout.q[s], rollout.v[s], tau[s], stance, self.dt,
-                                         self.config.control.substeps)
-            except FloatingPointError as exc:
-                self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {exc}")
+        records = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(status.active).tolist(), stance,
+                                       self.dt, self.config.control.substeps)
+        for s, record in records.items():
+            if isinstance(record, FloatingPointError):
+                self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {record}")
                 continue
             logs["contact_force"][s, k] = record.force
             logs["normal"][s, k], logs["friction"][s, k] = record.min_normal, record.max_friction

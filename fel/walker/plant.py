@@ -34,6 +34,7 @@ from fel.errors import ConfigError
 from fel.plant.world import plant_robot
 from fel.robot import Robot
 from fel.walker.contact import PointContact
+from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance
 
 __all__ = ["StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "gravity_on_slope"]
@@ -93,6 +94,7 @@ class WalkerPlant:
         self.base_xz = np.array([pinned.base_x, pinned.base_z])
         self._gravity = float(np.linalg.norm(model.gravity.linear))
         self.slope = 0.0
+        self._batches: dict[tuple[str, int], BatchedContact] = {}
 
     def set_slope(self, slope: float) -> None:
         """Stand the walker on ground rising by ``slope`` [rad] toward +x. The plant works in the ground's frame (x
@@ -118,11 +120,47 @@ class WalkerPlant:
             a4 = accelerate(q4, v4, tau)[0]
             q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
             v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
-        min_normal, max_friction = math.inf, 0.0
-        for f_t, f_n in forces.tolist():  # as ContactSolution.normal and .friction_ratio
-            min_normal = min(min_normal, f_n)
-            max_friction = max(max_friction, abs(f_t) / f_n if f_n > 0 else math.inf)
-        return StepRecord(force=forces[0].copy(), min_normal=min_normal, max_friction=max_friction, forces=forces)
+        return _record(forces)
+
+    def step_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
+                  substeps: int) -> dict[int, StepRecord | FloatingPointError]:
+        """:meth:`step` for the rows ``seeds`` of ``q``, ``v`` (S, nv) (in place) under ``tau`` (S, nv): their RK4
+        stages together (:class:`~fel.walker.contact_batch.BatchedContact`; the same numbers). A seed whose contact
+        dynamics fail gets :meth:`step`'s ``FloatingPointError`` instead of a record: then every seed is stepped
+        again one at a time from where it was, so that the others' records are those of :meth:`step` as well."""
+        if len(seeds) < 2 or self.contacts[stance].solver != "kkt":
+            return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
+        key = (stance, len(seeds))
+        if key not in self._batches:
+            self._batches[key] = BatchedContact(self.contacts[stance], len(seeds))
+        accelerate = self._batches[key].accelerate
+        x, xd, u = q[seeds], v[seeds], tau[seeds]
+        h = dt / substeps
+        forces = np.empty((substeps, len(seeds), 2))
+        for i in range(substeps):
+            a1, forces[i] = accelerate(x, xd, u)
+            x2, xd2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
+            a2 = accelerate(x2, xd2, u)[0]
+            x3, xd3 = x + 0.5 * h * xd2, xd + 0.5 * h * a2
+            a3 = accelerate(x3, xd3, u)[0]
+            x4, xd4 = x + h * xd3, xd + h * a3
+            a4 = accelerate(x4, xd4, u)[0]
+            if not np.isfinite(a1).all() or not np.isfinite(a2).all() or not np.isfinite(a3).all() \
+                    or not np.isfinite(a4).all():
+                return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
+            x += (h / 6.0) * (xd + 2.0 * (xd2 + xd3) + xd4)
+            xd += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        q[seeds], v[seeds] = x, xd
+        return {s: _record(forces[:, b]) for b, s in enumerate(seeds)}
+
+    def _one_by_one(self, q, v, tau, seeds, stance, dt, substeps) -> dict[int, StepRecord | FloatingPointError]:
+        out: dict[int, StepRecord | FloatingPointError] = {}
+        for s in seeds:
+            try:
+                out[s] = self.step(q[s], v[s], tau[s], stance, dt, substeps)
+            except FloatingPointError as exc:
+                out[s] = exc
+        return out
 
     def switch(self, q: np.ndarray, v: np.ndarray, landing: str) -> SwitchRecord:
         """Make ``landing`` the stance leg: change ``v`` in place by the configured impact."""
@@ -144,6 +182,15 @@ class WalkerPlant:
                             angle_rate_jump=float(np.abs(angle_map @ (v_plus - v)).max()))
         v[:] = v_plus
         return jump
+
+
+def _record(forces: np.ndarray) -> StepRecord:
+    """The StepRecord of one walker's control step from its substeps' forces (substeps, 2) [N]."""
+    min_normal, max_friction = math.inf, 0.0
+    for f_t, f_n in forces.tolist():  # as ContactSolution.normal and .friction_ratio
+        min_normal = min(min_normal, f_n)
+        max_friction = max(max_friction, abs(f_t) / f_n if f_n > 0 else math.inf)
+    return StepRecord(force=forces[0].copy(), min_normal=min_normal, max_friction=max_friction, forces=forces)
 
 
 def world_model(config: ExperimentConfig, model: Robot) -> pin.Model:
