@@ -25,11 +25,11 @@ __all__ = ["ConeLimiter", "feedback_scale"]
 
 
 def feedback_scale(contact: PointContact, q: np.ndarray, v: np.ndarray, tau_ff: np.ndarray, tau: np.ndarray,
-                   mu: float) -> float:
+                   mu: float, full: np.ndarray | None = None) -> float:
     """The largest ``a`` in [0, 1] whose torque ``tau_ff + a (tau - tau_ff)`` (nv,) [N, N m] keeps the predicted
     ground force at ``(q, v)`` within ``|f_t| <= mu f_n`` (1.0 if the whole torque does; 0.0 if only the feedforward
-    is left, whether or not it is inside)."""
-    full = contact.dynamics(q, v, tau).force
+    is left, whether or not it is inside). ``full``: the force (2,) [N] under ``tau`` if already known."""
+    full = contact.dynamics(q, v, tau).force if full is None else full
     if abs(full[0]) <= mu * full[1]:
         return 1.0
     alone = contact.dynamics(q, v, tau_ff).force
@@ -54,9 +54,9 @@ class ConeLimiter:
         self.smallest = np.ones(n_seeds)  # the smallest scale applied
 
     def limit(self, s: int, contact: PointContact, q: np.ndarray, v: np.ndarray, tau_ff: np.ndarray,
-              tau: np.ndarray) -> float:
-        """Seed ``s``'s scale for this control step (recorded)."""
-        scale = feedback_scale(contact, q.copy(), v.copy(), tau_ff, tau, self.mu)
+              tau: np.ndarray, full: np.ndarray | None = None) -> float:
+        """Seed ``s``'s scale for this control step (recorded); ``full`` as :func:`feedback_scale`'s."""
+        scale = feedback_scale(contact, q.copy(), v.copy(), tau_ff, tau, self.mu, full)
         if scale < 1.0:
             self.scaled_steps[s] += 1
             self.smallest[s] = min(self.smallest[s], scale)

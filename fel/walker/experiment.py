@@ -445,9 +445,15 @@ class WalkerExperiment(ExperimentBase):
     def _limit_feedback(self, rollout: WalkerRollout, u_fb: np.ndarray, stance: str, cone: ConeLimiter) -> np.ndarray:
         forces, scaled = self._actuator_forces[stance], u_fb.copy()
         tau_ff, tau = ((rollout.u_ff @ self.mapping.T) @ forces.T, ((rollout.u_ff + u_fb) @ self.mapping.T) @ forces.T)
-        for s in np.flatnonzero(rollout.status.active).tolist():  # the controller's model of the ground (its plan's)
-            plant = self.model_plant if self.planner is None else self.planner.of_seed[s].plant
-            scaled[s] *= cone.limit(s, plant.contacts[stance], rollout.q[s], rollout.v[s], tau_ff[s], tau[s])
+        seeds = np.flatnonzero(rollout.status.active).tolist()
+        plants = [self.model_plant if self.planner is None else self.planner.of_seed[s].plant for s in seeds]
+        full: np.ndarray | list[None] = [None] * len(seeds)  # the predicted forces under tau, all seeds at once:
+        if len(seeds) > 1 and all(p is self.model_plant for p in plants) and self.walker.solver == "kkt":
+            a, forces = self.model_plant.batched_contact(stance, len(seeds)).accelerate(rollout.q[seeds],
+                                                                                         rollout.v[seeds], tau[seeds])
+            full = forces if np.isfinite(a).all() else full  # else one at a time, which says what failed
+        for s, plant, force in zip(seeds, plants, full):  # the controller's model of the ground (its plan's)
+            scaled[s] *= cone.limit(s, plant.contacts[stance], rollout.q[s], rollout.v[s], tau_ff[s], tau[s], force)
         return scaled
 
     def _switch(self, rollout: WalkerRollout, landing: str) -> None:

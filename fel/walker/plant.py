@@ -130,10 +130,7 @@ class WalkerPlant:
         again one at a time from where it was, so that the others' records are those of :meth:`step` as well."""
         if len(seeds) < 2 or self.contacts[stance].solver != "kkt":
             return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
-        key = (stance, len(seeds))
-        if key not in self._batches:
-            self._batches[key] = BatchedContact(self.contacts[stance], len(seeds))
-        accelerate = self._batches[key].accelerate
+        accelerate = self.batched_contact(stance, len(seeds)).accelerate
         x, xd, u = q[seeds], v[seeds], tau[seeds]
         h = dt / substeps
         forces = np.empty((substeps, len(seeds), 2))
@@ -152,6 +149,13 @@ class WalkerPlant:
             xd += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
         q[seeds], v[seeds] = x, xd
         return {s: _record(forces[:, b]) for b, s in enumerate(seeds)}
+
+    def batched_contact(self, stance: str, copies: int) -> BatchedContact:
+        """The ``stance`` foot's contact dynamics for ``copies`` walkers at once (made once per pair; solver kkt)."""
+        key = (stance, copies)
+        if key not in self._batches:
+            self._batches[key] = BatchedContact(self.contacts[stance], copies)
+        return self._batches[key]
 
     def _one_by_one(self, q, v, tau, seeds, stance, dt, substeps) -> dict[int, StepRecord | FloatingPointError]:
         out: dict[int, StepRecord | FloatingPointError] = {}
