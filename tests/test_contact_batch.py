@@ -40,14 +40,14 @@ def test_step_many_equals_step_seed_by_seed(biped, stance, substeps):
     q, v, tau = _states(biped, stance)
     seeds = [0, 2, 3, 4]  # seed 1 has fallen: it is left alone
     q_many, v_many = q.copy(), v.copy()
-    records = biped.plant.step_many(q_many, v_many, tau, seeds, stance, 0.005, substeps)
-    assert list(records) == seeds
-    for s in seeds:
+    step = biped.plant.step_many(q_many, v_many, tau, seeds, stance, 0.005, substeps)
+    assert step.seeds == seeds and not step.failed
+    for i, s in enumerate(seeds):
         q_one, v_one = q[s].copy(), v[s].copy()
         alone = biped.plant.step(q_one, v_one, tau[s], stance, 0.005, substeps)
         assert np.array_equal(q_many[s], q_one) and np.array_equal(v_many[s], v_one)
-        assert np.array_equal(records[s].forces, alone.forces)
-        assert (records[s].min_normal, records[s].max_friction) == (alone.min_normal, alone.max_friction)
+        assert np.array_equal(step.forces[i], alone.forces)
+        assert (step.min_normal[i], step.max_friction[i]) == (alone.min_normal, alone.max_friction)
     assert np.array_equal(q_many[1], q[1]) and np.array_equal(v_many[1], v[1])
 
 
@@ -55,9 +55,11 @@ def test_a_failing_seed_gets_the_error_and_the_others_their_records(biped):
     q, v, tau = _states(biped, "left")
     tau[2, biped.pinned.hips["left"]] = np.nan
     q_many, v_many = q.copy(), v.copy()
-    records = biped.plant.step_many(q_many, v_many, tau, list(range(SEEDS)), "left", 0.005, 1)
-    assert isinstance(records[2], FloatingPointError) and "contact dynamics returned" in str(records[2])
-    for s in (0, 1, 3, 4):
+    step = biped.plant.step_many(q_many, v_many, tau, list(range(SEEDS)), "left", 0.005, 1)
+    assert list(step.failed) == [2] and "contact dynamics returned" in str(step.failed[2])
+    assert step.seeds == [0, 1, 3, 4]
+    for i, s in enumerate(step.seeds):
         q_one, v_one = q[s].copy(), v[s].copy()
         alone = biped.plant.step(q_one, v_one, tau[s], "left", 0.005, 1)
-        assert np.array_equal(q_many[s], q_one) and np.array_equal(records[s].forces, alone.forces)
+        assert np.array_equal(q_many[s], q_one) and np.array_equal(step.forces[i], alone.forces)
+    assert np.array_equal(q_many[2], q[2])

@@ -62,6 +62,18 @@ class ConeLimiter:
             self.smallest[s] = min(self.smallest[s], scale)
         return scale
 
+    def limit_many(self, seeds: list[int], plants: list, shared, stance: str, q: np.ndarray, v: np.ndarray,
+                   tau_ff: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """:meth:`limit` of the ``seeds`` (n,), each with its controller's plant ``plants[i]`` (its plan's), from the
+        rows of ``q``, ``v``, ``tau_ff``, ``tau`` (S, nv). While every seed has the ``shared`` plant (solver kkt),
+        their forces under ``tau`` are predicted in one batched call (the same numbers)."""
+        full: np.ndarray | list[None] = [None] * len(seeds)
+        if len(seeds) > 1 and all(p is shared for p in plants) and shared.contacts[stance].solver == "kkt":
+            a, forces = shared.batched_contact(stance, len(seeds)).accelerate(q[seeds], v[seeds], tau[seeds])
+            full = forces if np.isfinite(a).all() else full  # else one at a time, which says what failed
+        return np.array([self.limit(s, plant.contacts[stance], q[s], v[s], tau_ff[s], tau[s], force)
+                         for s, plant, force in zip(seeds, plants, full)]).reshape(len(seeds))
+
     def summary(self) -> dict[str, list]:
         return {"feedback_scaled_steps": [int(x) for x in self.scaled_steps],
                 "smallest_feedback_scale": [float(x) for x in self.smallest]}

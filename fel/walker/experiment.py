@@ -43,7 +43,16 @@ from fel.walker.cone import ConeLimiter
 from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
 from fel.walker.feedforward import walker_feedforward
-from fel.walker.ground import ContactFailure, ContactFailures, coulomb_check, fall_reason, slope_at, with_push
+from fel.walker.ground import (
+    ContactFailure,
+    ContactFailures,
+    contact_failures,
+    coulomb_check,
+    fall_reason,
+    falls,
+    slope_at,
+    with_push,
+)
 from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
@@ -360,25 +369,26 @@ class WalkerExperiment(ExperimentBase):
 
     def _move(self, rollout: WalkerRollout, tau, u_act, stance, cycle, k) -> None:
         """The plant's control step for every standing seed; a seed that falls stops here."""
-        logs, stats, status = rollout.logs, rollout.stats, rollout.status
-        records = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(status.active).tolist(), stance,
-                                       self.dt, self.config.control.substeps)
-        for s, record in records.items():
-            if isinstance(record, FloatingPointError):
-                self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {record}")
-                continue
-            logs["contact_force"][s, k] = record.force
-            logs["normal"][s, k], logs["friction"][s, k] = record.min_normal, record.max_friction
-            stats.record_contact(s, record)
-            failure = coulomb_check(record.forces, self.walker.friction)
+        logs, stats = rollout.logs, rollout.stats
+        step = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(rollout.status.active).tolist(), stance,
+                                    self.dt, self.config.control.substeps)
+        for s, error in step.failed.items():
+            self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {error}")
+        moved = step.seeds
+        logs["contact_force"][moved, k] = step.forces[:, 0]
+        logs["normal"][moved, k], logs["friction"][moved, k] = step.min_normal, step.max_friction
+        stats.record_contacts(moved, step.min_normal, step.max_friction)
+        slipped = contact_failures(step.forces, self.walker.friction)  # (n,) bool, the cone's test of coulomb_check
+        q, v, foot = rollout.q[moved], rollout.v[moved], rollout.foot[moved]
+        fell = falls(self.walker.fall, q, v, foot, self.base_z, self.base_pitch)  # (n,) bool, fall_reason's test
+        for i in np.flatnonzero(slipped | fell).tolist():
+            s, failure = moved[i], coulomb_check(step.forces[i], self.walker.friction)
             if failure is not None:
                 self._contact_failed(rollout, s, cycle, k, failure)
-                continue
-            reason = self._fall_reason(rollout.q[s], rollout.v[s], rollout.foot[s])
-            if reason:
-                self._fall(rollout, s, cycle, k, reason)
             else:
-                rollout.max_actuator[s] = np.maximum(rollout.max_actuator[s], np.abs(u_act[s]))
+                self._fall(rollout, s, cycle, k, self._fall_reason(q[i], v[i], foot[i]))
+        fine = [s for s, bad in zip(moved, (slipped | fell).tolist()) if not bad]
+        rollout.max_actuator[fine] = np.maximum(rollout.max_actuator[fine], np.abs(u_act[fine]))
 
     def _end_cycle(self, rollout: WalkerRollout, cycle) -> CycleOutcome:
         logs = rollout.logs
@@ -428,7 +438,6 @@ class WalkerExperiment(ExperimentBase):
 
     # ---------------------------------------------------------------- helpers
 
-
     def _closed_loop_jacobian(self, rollout: WalkerRollout, delivered: np.ndarray, k: int) -> np.ndarray:
         """``-de_k/dtheta`` (S, 3, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
         closed_loop``): ``S_k = dx_k/dtheta`` carried from step to step, ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k``
@@ -447,13 +456,8 @@ class WalkerExperiment(ExperimentBase):
         tau_ff, tau = ((rollout.u_ff @ self.mapping.T) @ forces.T, ((rollout.u_ff + u_fb) @ self.mapping.T) @ forces.T)
         seeds = np.flatnonzero(rollout.status.active).tolist()
         plants = [self.model_plant if self.planner is None else self.planner.of_seed[s].plant for s in seeds]
-        full: np.ndarray | list[None] = [None] * len(seeds)  # the predicted forces under tau, all seeds at once:
-        if len(seeds) > 1 and all(p is self.model_plant for p in plants) and self.walker.solver == "kkt":
-            a, forces = self.model_plant.batched_contact(stance, len(seeds)).accelerate(rollout.q[seeds],
-                                                                                         rollout.v[seeds], tau[seeds])
-            full = forces if np.isfinite(a).all() else full  # else one at a time, which says what failed
-        for s, plant, force in zip(seeds, plants, full):  # the controller's model of the ground (its plan's)
-            scaled[s] *= cone.limit(s, plant.contacts[stance], rollout.q[s], rollout.v[s], tau_ff[s], tau[s], force)
+        scale = cone.limit_many(seeds, plants, self.model_plant, stance, rollout.q, rollout.v, tau_ff, tau)
+        scaled[seeds] *= scale[:, None]
         return scaled
 
     def _switch(self, rollout: WalkerRollout, landing: str) -> None:

@@ -21,7 +21,8 @@ import numpy as np
 
 from fel.walker_config import FallConfig, WalkerConfig
 
-__all__ = ["LIFTED_OFF", "SLIPPED", "ContactFailure", "ContactFailures", "coulomb_check", "fall_reason", "slope_at"]
+__all__ = ["LIFTED_OFF", "SLIPPED", "ContactFailure", "ContactFailures", "contact_failures", "coulomb_check",
+           "fall_reason", "falls", "slope_at"]
 
 LIFTED_OFF = "lifted off"
 SLIPPED = "slipped"
@@ -57,6 +58,15 @@ def coulomb_check(forces: np.ndarray, mu: float | None) -> ContactFailure | None
         if ratio > mu:
             return ContactFailure(SLIPPED, i, np.array([f_t, f_n]), float(ratio))
     return None
+
+
+def contact_failures(forces: np.ndarray, mu: float | None) -> np.ndarray:
+    """(n,) bool: whether :func:`coulomb_check` finds a failure in each walker's substep forces (n, substeps, 2)."""
+    if mu is None:
+        return np.zeros(len(forces), dtype=bool)
+    f_t, f_n = forces[:, :, 0], forces[:, :, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (~(f_n > 0.0) | (np.abs(f_t) / f_n > mu)).any(axis=1)
 
 
 @dataclass
@@ -106,6 +116,15 @@ def fall_reason(fall: FallConfig, q: np.ndarray, v: np.ndarray, foot: np.ndarray
         return (f"torso at {math.degrees(q[base_pitch]):.1f} deg from the vertical, past "
                 f"walker.fall.max_torso_angle = {math.degrees(fall.max_torso_angle):.1f} deg")
     return ""
+
+
+def falls(fall: FallConfig, q: np.ndarray, v: np.ndarray, foot: np.ndarray, base_z: int, base_pitch: int
+          ) -> np.ndarray:
+    """(n,) bool: whether :func:`fall_reason` finds each walker of ``q``, ``v`` (n, nv), ``foot`` (n, 2) fallen."""
+    finite = np.isfinite(q).all(axis=1) & np.isfinite(v).all(axis=1)
+    with np.errstate(invalid="ignore"):
+        return ~finite | (q[:, base_z] - foot[:, 1] < fall.min_hip_height) | (np.abs(q[:, base_pitch])
+                                                                               > fall.max_torso_angle)
 
 
 def slope_at(walker: WalkerConfig, t: float) -> float:

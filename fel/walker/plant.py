@@ -37,7 +37,7 @@ from fel.walker.contact import PointContact
 from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance
 
-__all__ = ["StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "gravity_on_slope"]
+__all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "gravity_on_slope"]
 
 # the plant: keys a walker's world does not support yet, and why
 WALKER_UNSUPPORTED = (("latency_steps", "a latency of the torque"), ("noise", "measurement noise"),
@@ -55,6 +55,19 @@ class StepRecord:
     min_normal: float
     max_friction: float
     forces: np.ndarray
+
+
+@dataclass(frozen=True)
+class StepBatch:
+    """:class:`StepRecord` of several walkers: ``seeds`` (n,) those that moved, their substeps' forces (n, substeps,
+    2) [N], minimum normal forces (n,) [N] and maximum friction ratios (n,); ``failed``: the seeds whose contact
+    dynamics failed, with the error (they did not move)."""
+
+    seeds: list[int]
+    forces: np.ndarray
+    min_normal: np.ndarray
+    max_friction: np.ndarray
+    failed: dict[int, FloatingPointError]
 
 
 @dataclass(frozen=True)
@@ -123,19 +136,20 @@ class WalkerPlant:
         return _record(forces)
 
     def step_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
-                  substeps: int) -> dict[int, StepRecord | FloatingPointError]:
+                  substeps: int) -> StepBatch:
         """:meth:`step` for the rows ``seeds`` of ``q``, ``v`` (S, nv) (in place) under ``tau`` (S, nv): their RK4
-        stages together (:class:`~fel.walker.contact_batch.BatchedContact`; the same numbers). A seed whose contact
-        dynamics fail gets :meth:`step`'s ``FloatingPointError`` instead of a record: then every seed is stepped
-        again one at a time from where it was, so that the others' records are those of :meth:`step` as well."""
+        stages together (:class:`~fel.walker.contact_batch.BatchedContact`; the same numbers, and the same minimum
+        and maximum as :meth:`step`'s, NaN aside). A seed whose contact dynamics fail is in ``failed`` with
+        :meth:`step`'s ``FloatingPointError``: then every seed is stepped again one at a time from where it was, so
+        that the others' records are those of :meth:`step` as well."""
         if len(seeds) < 2 or self.contacts[stance].solver != "kkt":
             return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
         accelerate = self.batched_contact(stance, len(seeds)).accelerate
         x, xd, u = q[seeds], v[seeds], tau[seeds]
         h = dt / substeps
-        forces = np.empty((substeps, len(seeds), 2))
+        forces = np.empty((len(seeds), substeps, 2))
         for i in range(substeps):
-            a1, forces[i] = accelerate(x, xd, u)
+            a1, forces[:, i] = accelerate(x, xd, u)
             x2, xd2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
             a2 = accelerate(x2, xd2, u)[0]
             x3, xd3 = x + 0.5 * h * xd2, xd + 0.5 * h * a2
@@ -148,7 +162,26 @@ class WalkerPlant:
             x += (h / 6.0) * (xd + 2.0 * (xd2 + xd3) + xd4)
             xd += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
         q[seeds], v[seeds] = x, xd
-        return {s: _record(forces[:, b]) for b, s in enumerate(seeds)}
+        normal = forces[:, :, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):  # as ContactSolution.friction_ratio: inf if f_n <= 0
+            ratio = np.where(normal > 0, np.abs(forces[:, :, 0]) / normal, np.inf)
+        # fmin / fmax from inf / 0 skip a NaN as step's min() and max() do
+        return StepBatch(seeds=list(seeds), forces=forces, min_normal=np.fmin.reduce(normal, axis=1, initial=np.inf),
+                         max_friction=np.fmax.reduce(ratio, axis=1, initial=0.0), failed={})
+
+    def _one_by_one(self, q, v, tau, seeds, stance, dt, substeps) -> StepBatch:
+        records: dict[int, StepRecord] = {}
+        failed: dict[int, FloatingPointError] = {}
+        for s in seeds:
+            try:
+                records[s] = self.step(q[s], v[s], tau[s], stance, dt, substeps)
+            except FloatingPointError as exc:
+                failed[s] = exc
+        moved = list(records)
+        return StepBatch(seeds=moved, forces=np.array([records[s].forces for s in moved]).reshape(len(moved),
+                                                                                                  substeps, 2),
+                         min_normal=np.array([records[s].min_normal for s in moved]),
+                         max_friction=np.array([records[s].max_friction for s in moved]), failed=failed)
 
     def batched_contact(self, stance: str, copies: int) -> BatchedContact:
         """The ``stance`` foot's contact dynamics for ``copies`` walkers at once (made once per pair; solver kkt)."""
@@ -156,15 +189,6 @@ class WalkerPlant:
         if key not in self._batches:
             self._batches[key] = BatchedContact(self.contacts[stance], copies)
         return self._batches[key]
-
-    def _one_by_one(self, q, v, tau, seeds, stance, dt, substeps) -> dict[int, StepRecord | FloatingPointError]:
-        out: dict[int, StepRecord | FloatingPointError] = {}
-        for s in seeds:
-            try:
-                out[s] = self.step(q[s], v[s], tau[s], stance, dt, substeps)
-            except FloatingPointError as exc:
-                out[s] = exc
-        return out
 
     def switch(self, q: np.ndarray, v: np.ndarray, landing: str) -> SwitchRecord:
         """Make ``landing`` the stance leg: change ``v`` in place by the configured impact."""

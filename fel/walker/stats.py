@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fel.walker.plant import StepRecord, SwitchRecord
+from fel.walker.plant import SwitchRecord
 
 STEP_STATS = ("landing_height_m", "landing_speed_m_s", "hip_velocity_jump_m_s", "angle_rate_jump_rad_s",
               "min_normal_force_N", "max_friction_ratio")
@@ -36,10 +36,11 @@ class StepStats:
         self.max_friction = np.zeros(self.n_seeds)
         self.max_slip = np.zeros(self.n_seeds)
 
-    def record_contact(self, s: int, record: StepRecord) -> None:
-        """One control step's contact force of seed ``s``."""
-        self.min_normal[s] = min(self.min_normal[s], record.min_normal)
-        self.max_friction[s] = max(self.max_friction[s], record.max_friction)
+    def record_contacts(self, seeds: list[int], min_normal: np.ndarray, max_friction: np.ndarray) -> None:
+        """One control step's contact forces of the ``seeds``: their minimum normal forces [N] and maximum friction
+        ratios, (n,) each."""
+        self.min_normal[seeds] = np.minimum(self.min_normal[seeds], min_normal)
+        self.max_friction[seeds] = np.maximum(self.max_friction[seeds], max_friction)
 
     def close_step(self, s: int, stance_foot_now: np.ndarray) -> None:
         """Seed ``s``'s step ends with its stance foot at ``stance_foot_now`` (x, z) [m]."""
