@@ -30,6 +30,7 @@ from fel.errors import WalkerModelError
 from fel.walker.feedback import WalkerFeedback
 from fel.walker.orbit import Orbit
 from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import PinnedBatch
 from fel.walker.plant import WalkerPlant
 
 __all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "closed_loop_step", "hip_torques", "linearize", "monodromy",
@@ -55,48 +56,58 @@ class LinearizedCycle:
 
 
 class _StepMap:
-    """``F_k``: one control step of the plant from the pinned state ``x`` under the hip torques ``u``."""
+    """``F_k``: one control step of the plant from pinned states ``x`` (B, 6) under hip torques ``u`` (B, 2), the B
+    states together (:class:`~fel.walker.pinned_batch.PinnedBatch`, :meth:`WalkerPlant.step_many`: the numbers of
+    one state at a time); a state (6,) and input (2,) give the state (6,) after the step."""
 
-    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int):
+    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int, copies: int = 1):
         self.pinned, self.plant, self.orbit, self.substeps = pinned, plant, orbit, substeps
         self.steps = len(orbit.stance)
+        self.batch = PinnedBatch(pinned, copies)
 
     def __call__(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        if x.ndim == 1:
+            return self(k, x[None], u[None])[0]
         pinned, stance = self.pinned, self.orbit.stance[k]
-        state = pinned.state(x[:3], x[3:], np.zeros(3), stance, np.zeros(2))
-        q, v = state.q.copy(), state.v.copy()
-        tau = np.zeros(pinned.nv)
-        tau[pinned.hips[stance]] = u[0]
-        tau[pinned.hips[pinned.other(stance)]] = u[1]
-        self.plant.step(q, v, tau, stance, self.orbit.dt, self.substeps)
+        q, v, _, _ = self.batch.state(x[:, :3], x[:, 3:], np.zeros((len(x), 3)), stance, np.zeros(2))
+        tau = np.zeros_like(q)
+        tau[:, pinned.hips[stance]] = u[:, 0]
+        tau[:, pinned.hips[pinned.other(stance)]] = u[:, 1]
+        moved = self.plant.step_many(q, v, tau, list(range(len(x))), stance, self.orbit.dt, self.substeps)
+        if moved.failed:
+            raise next(iter(moved.failed.values()))
         following = self.orbit.stance[(k + 1) % self.steps]
         if k + 1 in (self.steps // 2, self.steps):
-            self.plant.switch(q, v, following)
+            for b in range(len(x)):
+                self.plant.switch(q[b], v[b], following)
         angle_map = pinned.angle_map(following)
-        return np.concatenate([angle_map @ q, angle_map @ v])
+        return np.concatenate([q @ angle_map.T, v @ angle_map.T], axis=1)
 
 
 def linearize(pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int, eps_x: float = 1e-6,
               eps_u: float = 1e-3) -> LinearizedCycle:
-    """``A_k``, ``B_k`` by central differences of the plant's control step (see the module docstring)."""
-    step = _StepMap(pinned, plant, orbit, substeps)
+    """``A_k``, ``B_k`` by central differences of the plant's control step (see the module docstring): the step
+    and its 16 perturbations (+-eps_x on each state, +-eps_u on each input) taken together."""
+    step = _StepMap(pinned, plant, orbit, substeps, 17)
     n = step.steps
     states = np.concatenate([orbit.th, orbit.th_dot], axis=1)
     nominal = np.array([hip_torques(pinned.inverse_dynamics(orbit.mid_th[k], orbit.mid_th_dot[k],
                                                             orbit.mid_th_ddot[k], orbit.stance[k], np.zeros(2),
                                                             2).torque) for k in range(n)])
     transition, inputs, defect = np.empty((n, 6, 6)), np.empty((n, 6, 2)), np.empty((n, 6))
+    dx = np.zeros((17, 6))  # rows 1 + 2 i, 2 + 2 i: +-eps_x on state i; 13 + 2 j, 14 + 2 j: +-eps_u on input j
+    du = np.zeros((17, 2))
+    for i in range(6):
+        dx[1 + 2 * i, i], dx[2 + 2 * i, i] = eps_x, -eps_x
+    for j in range(2):
+        du[13 + 2 * j, j], du[14 + 2 * j, j] = eps_u, -eps_u
     for k in range(n):
-        x, u = states[k], nominal[k]
-        defect[k] = step(k, x, u) - states[(k + 1) % n]
+        ends = step(k, states[k] + dx, nominal[k] + du)
+        defect[k] = ends[0] - states[(k + 1) % n]
         for i in range(6):
-            dx = np.zeros(6)
-            dx[i] = eps_x
-            transition[k, :, i] = (step(k, x + dx, u) - step(k, x - dx, u)) / (2 * eps_x)
+            transition[k, :, i] = (ends[1 + 2 * i] - ends[2 + 2 * i]) / (2 * eps_x)
         for j in range(2):
-            du = np.zeros(2)
-            du[j] = eps_u
-            inputs[k, :, j] = (step(k, x, u + du) - step(k, x, u - du)) / (2 * eps_u)
+            inputs[k, :, j] = (ends[13 + 2 * j] - ends[14 + 2 * j]) / (2 * eps_u)
     return LinearizedCycle(transition=transition, input=inputs, nominal_input=nominal, defect=defect)
 
 
