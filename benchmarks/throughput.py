@@ -3,7 +3,7 @@
     python benchmarks/throughput.py [--seeds 20] [--configs arm ur5 ...] [--cycles arm=100 ...] [--no-mujoco]
 
 Prints, per config: (a) fel's batched plant alone (``Engine.step`` on S copies, one control period, us per
-copy-step; a walker's plant is its contact plant, stepped by the run itself, so none), (b) a full learning run
+copy-step; for a walker its contact plant, ``WalkerPlant.step_many`` on S walkers), (b) a full learning run
 (``fel.run``, one process, S seeds: its wall time less the experiment's build, which it repeats, over its control
 steps, us per seed-step) and their ratio; then
 the arm as MuJoCo's ``rollout`` integrates it (RK4, S copies, open loop: us per copy-step); the time to build each
@@ -51,6 +51,25 @@ def plant_cost(config, robot, copies: int, steps: int = 200) -> float:
     start = time.perf_counter()
     for _ in range(steps):
         engine.step(q, v, tau, dt, substeps)
+    return (time.perf_counter() - start) / steps / copies * 1e6
+
+
+def walker_plant_cost(config, experiment, copies: int, steps: int = 200) -> float:
+    """(a) for a walker: one ``WalkerPlant.step_many`` control step per walker [us], ``copies`` walkers standing on
+    the stance foot about the first sample of their gait (each step starts again from there)."""
+    pinned, stance = experiment.pinned, experiment.walker.first_stance
+    rng = np.random.default_rng(0)
+    q, v = np.empty((copies, pinned.nv)), np.empty((copies, pinned.nv))
+    for i in range(copies):
+        state = pinned.state(rng.uniform(-0.05, 0.05, 3) + [-0.17, 0.17, 0.5], rng.uniform(-0.1, 0.1, 3),
+                             np.zeros(3), stance, np.zeros(2))
+        q[i], v[i] = state.q, state.v
+    tau = np.zeros_like(q)
+    dt, substeps, seeds = 1.0 / config.control.rate_hz, config.control.substeps, list(range(copies))
+    experiment.plant.step_many(q.copy(), v.copy(), tau, seeds, stance, dt, substeps)  # warm
+    start = time.perf_counter()
+    for _ in range(steps):
+        experiment.plant.step_many(q.copy(), v.copy(), tau, seeds, stance, dt, substeps)
     return (time.perf_counter() - start) / steps / copies * 1e6
 
 
@@ -121,7 +140,8 @@ def main() -> None:
         result = run(config, seeds=args.seeds)
         wall = time.perf_counter() - start
         per_step = max(wall - build, 0.0) / result.control_steps * 1e6  # fel.run builds the experiment again
-        plant = None if config.walker is not None else plant_cost(config, experiment.robot, args.seeds)
+        plant = (walker_plant_cost(config, experiment, args.seeds) if config.walker is not None
+                 else plant_cost(config, experiment.robot, args.seeds))
         if name == "arm":
             arm_run_cost = per_step
             kept = {"config": config, "result": result, "experiment": experiment}
