@@ -9,7 +9,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fel.walker.pinned_batch import PinnedBatch, replicate_model
+from fel.walker.pinned_batch import MAX_COPIES, PinnedBatch, PinnedBatches, chunks, replicate_model
 from tests.support.closed_forms import biped_pinned
 
 URDF = Path(__file__).resolve().parents[1] / "robots" / "planar_biped.urdf"
@@ -93,3 +93,30 @@ def test_batched_full_inverse_dynamics_equals_pinned_stance(stance):
         inv = pinned.inverse_dynamics(th[c], th_dot[c], th_ddot[c], stance, feet[c], 2, full=True)
         for value, want in zip(got, (inv.torque, inv.d_acceleration, inv.d_position, inv.d_velocity)):
             assert np.array_equal(value[c], want)
+
+
+def test_replicated_model_keeps_gravity_and_armature():
+    """A sloped gravity and a joint armature (both enter RNEA and CRBA) are the source model's in every copy."""
+    model = _pinned().model.copy()
+    model.gravity = pin.Motion(np.array([-1.7, 0.0, -9.6]), np.zeros(3))
+    model.armature = np.array([0.0, 0.0, 0.0, 0.2, 0.3])
+    big = replicate_model(model, COPIES)
+    rng = np.random.default_rng(13)
+    q, v, a = (rng.normal(size=(COPIES, model.nv)) for _ in range(3))
+    data, big_data = model.createData(), big.createData()
+    tau = pin.rnea(big, big_data, q.ravel(), v.ravel(), a.ravel()).reshape(COPIES, model.nv)
+    mass = pin.crba(big, big_data, q.ravel())
+    for c in range(COPIES):
+        block = slice(c * model.nv, (c + 1) * model.nv)
+        assert np.array_equal(tau[c], pin.rnea(model, data, q[c], v[c], a[c]))
+        assert np.array_equal(mass[block, block], pin.crba(model, data, q[c]))
+
+
+def test_chunks_cover_the_seeds_in_order_and_batches_refuse_too_many_copies():
+    for count in (1, 2, MAX_COPIES, MAX_COPIES + 1, 3 * MAX_COPIES - 1, 47):
+        parts = chunks(count)
+        assert [i for part in parts for i in range(count)[part]] == list(range(count))
+        assert max(part.stop - part.start for part in parts) <= MAX_COPIES
+        assert max(part.stop - part.start for part in parts) - min(part.stop - part.start for part in parts) <= 1
+    with pytest.raises(ValueError, match="at most"):
+        PinnedBatches(_pinned())(MAX_COPIES + 1)

@@ -60,6 +60,33 @@ def test_the_slope_is_identified_from_the_measured_motion(identifying, slope):
     assert planner.history == [[]]  # the tolerance of 1 rad: no re-plan
 
 
+def test_observe_many_measures_as_observe_and_records_in_the_order_of_the_seeds(identifying, monkeypatch):
+    """Seeds on two plans (of_seed = [A, B, A, A]): observe_many batches each plan's seeds, gives each seed the
+    products observe gives it (0.0), and records them seed by seed in order (a re-plan builds from the calling seed's
+    plan, so the order matters)."""
+    import dataclasses
+
+    experiment, planner = identifying, identifying.planner
+    orbit, pinned = experiment.orbit, experiment.pinned
+    rng = np.random.default_rng(17)
+    n = 4
+    start = (orbit.th[3] + rng.normal(0.0, 0.01, (n, 3)), orbit.th_dot[3] + rng.normal(0.0, 0.1, (n, 3)))
+    end = (start[0] + 0.005 * start[1], start[1] + rng.normal(0.0, 0.05, (n, 3)))
+    torque, foot = rng.normal(0.0, 30.0, (n, 3)), rng.normal(0.0, 0.2, (n, 2))
+    other = dataclasses.replace(planner.initial)
+    recorded: list[tuple[int, np.ndarray, np.ndarray]] = []
+    monkeypatch.setattr(planner, "_record", lambda s, plan, c, r, time: recorded.append((s, c, r)))
+    planner.start(n)
+    planner.of_seed = [planner.initial, other, planner.initial, planner.initial]
+    planner.observe_many(list(range(n)), start, end, torque, orbit.stance[3], foot, 0.1)
+    assert [s for s, _, _ in recorded] == list(range(n))
+    for s, c, r in recorded:
+        want = planner._measure(planner.of_seed[s], (start[0][s], start[1][s]), (end[0][s], end[1][s]), torque[s],
+                                orbit.stance[3], foot[s])
+        assert np.array_equal(c, want[0]) and np.array_equal(r, want[1])
+    assert pinned is planner.initial.pinned
+
+
 def test_without_a_change_the_walker_is_that_of_no_identification(identifying):
     """Identification on flat ground re-plans nothing, the friction limit of 0.7 scales nothing (the walker needs at
     most 0.124), and the feedback is bit-identical to the walker without either."""

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from fel.walker.contact import PointContact
+from fel.walker.pinned_batch import chunks
 
 __all__ = ["ConeLimiter", "feedback_scale"]
 
@@ -69,7 +70,11 @@ class ConeLimiter:
         their forces under ``tau`` are predicted in one batched call (the same numbers)."""
         full: np.ndarray | list[None] = [None] * len(seeds)
         if len(seeds) > 1 and all(p is shared for p in plants) and shared.contacts[stance].solver == "kkt":
-            a, forces = shared.batched_contact(stance, len(seeds)).accelerate(q[seeds], v[seeds], tau[seeds])
+            a, forces = np.empty((len(seeds), q.shape[1])), np.empty((len(seeds), 2))
+            for part in chunks(len(seeds)):
+                rows = seeds[part]
+                a[part], forces[part] = shared.batched_contact(stance, len(rows)).accelerate(q[rows], v[rows],
+                                                                                             tau[rows])
             full = forces if np.isfinite(a).all() else full  # else one at a time, which says what failed
         return np.array([self.limit(s, plant.contacts[stance], q[s], v[s], tau_ff[s], tau[s], force)
                          for s, plant, force in zip(seeds, plants, full)]).reshape(len(seeds))

@@ -35,7 +35,7 @@ import pinocchio as pin
 
 from fel.learning.closed_loop import ClosedLoopModel, closed_loop_model, zero_order_hold
 from fel.walker.pinned import PinnedStance
-from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, matvec
+from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, chunks, matvec
 from fel.walker.plant import WalkerPlant
 
 EPS = 1e-6  # central-difference step of the stance column and of the switch map [rad, rad/s]
@@ -155,14 +155,13 @@ def linearized_cycle(pinned: PinnedStance, plant: WalkerPlant, cycle: MeasuredCy
     n_seeds, n_steps = cycle.angles.shape[:2]
     half = n_steps // 2
     da_dq, da_dv, minv = (np.empty((n_seeds, n_steps, 3, 3)) for _ in range(3))
+    parts = chunks(n_seeds)
     for k in range(n_steps):  # every seed's step k at once
         stance = cycle.stance[0] if k < half else cycle.stance[1]
-        if n_seeds == 1:
-            da_dq[0, k], da_dv[0, k], minv[0, k] = pinned_derivatives(pinned, cycle.angles[0, k], cycle.rates[0, k],
-                                                                      cycle.torque[0, k], stance)
-        else:
-            da_dq[:, k], da_dv[:, k], minv[:, k] = batched_derivatives(batches(n_seeds), cycle.angles[:, k],
-                                                                       cycle.rates[:, k], cycle.torque[:, k], stance)
+        for part in parts:
+            batch = batches(part.stop - part.start)
+            da_dq[part, k], da_dv[part, k], minv[part, k] = batched_derivatives(
+                batch, cycle.angles[part, k], cycle.rates[part, k], cycle.torque[part, k], stance)
     phi, gam = zero_order_hold(da_dq, da_dv, minv, dt)
     after = np.empty((n_seeds, 6))
     for s in range(n_seeds):

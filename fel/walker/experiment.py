@@ -372,8 +372,6 @@ class WalkerExperiment(ExperimentBase):
         logs, stats = rollout.logs, rollout.stats
         step = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(rollout.status.active).tolist(), stance,
                                     self.dt, self.config.control.substeps)
-        for s, error in step.failed.items():
-            self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {error}")
         moved = step.seeds
         logs["contact_force"][moved, k] = step.forces[:, 0]
         logs["normal"][moved, k], logs["friction"][moved, k] = step.min_normal, step.max_friction
@@ -381,13 +379,16 @@ class WalkerExperiment(ExperimentBase):
         slipped = contact_failures(step.forces, self.walker.friction)  # (n,) bool, the cone's test of coulomb_check
         q, v, foot = rollout.q[moved], rollout.v[moved], rollout.foot[moved]
         fell = falls(self.walker.fall, q, v, foot, self.base_z, self.base_pitch)  # (n,) bool, fall_reason's test
-        for i in np.flatnonzero(slipped | fell).tolist():
-            s, failure = moved[i], coulomb_check(step.forces[i], self.walker.friction)
-            if failure is not None:
+        stopped = dict.fromkeys(step.failed, -1) | {moved[i]: i for i in np.flatnonzero(slipped | fell).tolist()}
+        for s in sorted(stopped):  # in the order of the seeds, as one seed after another
+            i = stopped[s]
+            if i < 0:
+                self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {step.failed[s]}")
+            elif (failure := coulomb_check(step.forces[i], self.walker.friction)) is not None:
                 self._contact_failed(rollout, s, cycle, k, failure)
             else:
                 self._fall(rollout, s, cycle, k, self._fall_reason(q[i], v[i], foot[i]))
-        fine = [s for s, bad in zip(moved, (slipped | fell).tolist()) if not bad]
+        fine = [s for s in moved if s not in stopped]
         rollout.max_actuator[fine] = np.maximum(rollout.max_actuator[fine], np.abs(u_act[fine]))
 
     def _end_cycle(self, rollout: WalkerRollout, cycle) -> CycleOutcome:

@@ -18,7 +18,7 @@ import numpy as np
 
 from fel.walker.orbit import torso_acceleration
 from fel.walker.pinned import PinnedStance
-from fel.walker.pinned_batch import PinnedBatch, PinnedBatches
+from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, chunks
 
 __all__ = ["walker_feedforward"]
 
@@ -40,7 +40,9 @@ def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None
     ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order].copy())
     d_acc, d_pos, d_vel = d_ff
     if batches is not None and full and len(active) > 1:
-        _batched(batches(len(active)), ff, foot, active, stance, zero_dynamics, u_ff, d_ff)
+        for part in chunks(len(active)):
+            rows = active[part]
+            _batched(batches(len(rows)), ff, foot, rows, stance, zero_dynamics, u_ff, d_ff)
         active = []
     for s in active:
         if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0

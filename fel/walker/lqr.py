@@ -30,7 +30,7 @@ from fel.errors import WalkerModelError
 from fel.walker.feedback import WalkerFeedback
 from fel.walker.orbit import Orbit
 from fel.walker.pinned import PinnedStance
-from fel.walker.pinned_batch import PinnedBatch
+from fel.walker.pinned_batch import PinnedBatches, chunks
 from fel.walker.plant import WalkerPlant
 
 __all__ = ["HIP_ANGLES", "LinearizedCycle", "PeriodicLQR", "closed_loop_step", "hip_torques", "linearize", "monodromy",
@@ -60,16 +60,20 @@ class _StepMap:
     states together (:class:`~fel.walker.pinned_batch.PinnedBatch`, :meth:`WalkerPlant.step_many`: the numbers of
     one state at a time); a state (6,) and input (2,) give the state (6,) after the step."""
 
-    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int, copies: int = 1):
+    def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: int):
         self.pinned, self.plant, self.orbit, self.substeps = pinned, plant, orbit, substeps
         self.steps = len(orbit.stance)
-        self.batch = PinnedBatch(pinned, copies)
+        self.batches = PinnedBatches(pinned)
 
     def __call__(self, k: int, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         if x.ndim == 1:
             return self(k, x[None], u[None])[0]
         pinned, stance = self.pinned, self.orbit.stance[k]
-        q, v, _, _ = self.batch.state(x[:, :3], x[:, 3:], np.zeros((len(x), 3)), stance, np.zeros(2))
+        q, v = np.empty((len(x), pinned.nv)), np.empty((len(x), pinned.nv))
+        for part in chunks(len(x)):
+            rows = x[part]
+            q[part], v[part] = self.batches(len(rows)).state(rows[:, :3], rows[:, 3:], np.zeros((len(rows), 3)),
+                                                              stance, np.zeros(2))[:2]
         tau = np.zeros_like(q)
         tau[:, pinned.hips[stance]] = u[:, 0]
         tau[:, pinned.hips[pinned.other(stance)]] = u[:, 1]
@@ -88,7 +92,7 @@ def linearize(pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, substeps: 
               eps_u: float = 1e-3) -> LinearizedCycle:
     """``A_k``, ``B_k`` by central differences of the plant's control step (see the module docstring): the step
     and its 16 perturbations (+-eps_x on each state, +-eps_u on each input) taken together."""
-    step = _StepMap(pinned, plant, orbit, substeps, 17)
+    step = _StepMap(pinned, plant, orbit, substeps)
     n = step.steps
     states = np.concatenate([orbit.th, orbit.th_dot], axis=1)
     nominal = np.array([hip_torques(pinned.inverse_dynamics(orbit.mid_th[k], orbit.mid_th_dot[k],

@@ -20,12 +20,20 @@ import pinocchio as pin
 from fel.walker.contact import LWA, PLANE
 from fel.walker.pinned import PinnedStance
 
-__all__ = ["PinnedBatch", "PinnedBatches", "matvec", "replicate_model"]
+__all__ = ["MAX_COPIES", "PinnedBatch", "PinnedBatches", "chunks", "matvec", "replicate_model"]
+
+# Copies per replicated model. Pinocchio's Data of B copies grows faster than B (measured: 1.8 MB at 5, 4.6 MB
+# at 10, 23 MB at 17, 34 MB at 20, 250 MB at 40), so larger batches are taken in chunks of at most this many.
+MAX_COPIES = 10
+# the per-joint vectors a copy keeps (armature enters RNEA and CRBA; the rest are limits and friction)
+JOINT_VECTORS = ("armature", "damping", "friction", "rotorInertia", "rotorGearRatio", "effortLimit",
+                 "velocityLimit", "lowerPositionLimit", "upperPositionLimit")
 
 
 def replicate_model(model: pin.Model, copies: int) -> pin.Model:
     """``copies`` copies of ``model`` in one Pinocchio model: copy i's joint j has velocity index ``i * nv + idx_v(j)``
-    and its frames are named ``c{i}/{name}``. Gravity is ``model``'s."""
+    and its frames are named ``c{i}/{name}``. Gravity is ``model``'s when this is called (a later change of
+    ``model.gravity`` is not followed), and so are the per-joint vectors of :data:`JOINT_VECTORS`."""
     if copies < 1:
         raise ValueError(f"copies must be at least 1, got {copies}")
     if model.nq != model.nv:
@@ -45,7 +53,17 @@ def replicate_model(model: pin.Model, copies: int) -> pin.Model:
             copy = pin.Frame(f"c{c}/{frame.name}", joints[frame.parentJoint], frames[frame.parentFrame],
                              frame.placement, frame.type, frame.inertia)
             frames[f] = out.addFrame(copy, False)  # the joint's inertia already holds the frame's
+    for name in JOINT_VECTORS:
+        setattr(out, name, np.tile(np.asarray(getattr(model, name)), copies))
     return out
+
+
+def chunks(count: int) -> list[slice]:
+    """``range(count)`` in consecutive slices of at most :data:`MAX_COPIES`, as equal in size as can be."""
+    parts = max(1, -(-count // MAX_COPIES))
+    size, extra = divmod(count, parts)
+    bounds = np.cumsum([0] + [size + (i < extra) for i in range(parts)])
+    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
 
 
 def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
@@ -155,13 +173,16 @@ class PinnedBatch:
 
 
 class PinnedBatches:
-    """A :class:`PinnedBatch` of the pinned model per number of copies, made when first asked for."""
+    """A :class:`PinnedBatch` of the pinned model per number of copies (at most :data:`MAX_COPIES`: take larger sets
+    in :func:`chunks`), made when first asked for."""
 
     def __init__(self, pinned: PinnedStance):
         self.pinned = pinned
         self._made: dict[int, PinnedBatch] = {}
 
     def __call__(self, copies: int) -> PinnedBatch:
+        if not 1 <= copies <= MAX_COPIES:
+            raise ValueError(f"a PinnedBatch of {copies} copies: take at most {MAX_COPIES} at once (chunks())")
         if copies not in self._made:
             self._made[copies] = PinnedBatch(self.pinned, copies)
         return self._made[copies]

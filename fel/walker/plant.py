@@ -36,6 +36,7 @@ from fel.robot import Robot
 from fel.walker.contact import PointContact
 from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance
+from fel.walker.pinned_batch import MAX_COPIES, chunks
 
 __all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "gravity_on_slope"]
 
@@ -61,7 +62,8 @@ class StepRecord:
 class StepBatch:
     """:class:`StepRecord` of several walkers: ``seeds`` (n,) those that moved, their substeps' forces (n, substeps,
     2) [N], minimum normal forces (n,) [N] and maximum friction ratios (n,); ``failed``: the seeds whose contact
-    dynamics failed, with the error (they did not move)."""
+    dynamics failed, with the error (left where :meth:`WalkerPlant.step` left them: partly integrated if the failure
+    came after the first substep)."""
 
     seeds: list[int]
     forces: np.ndarray
@@ -139,11 +141,23 @@ class WalkerPlant:
                   substeps: int) -> StepBatch:
         """:meth:`step` for the rows ``seeds`` of ``q``, ``v`` (S, nv) (in place) under ``tau`` (S, nv): their RK4
         stages together (:class:`~fel.walker.contact_batch.BatchedContact`; the same numbers, and the same minimum
-        and maximum as :meth:`step`'s, NaN aside). A seed whose contact dynamics fail is in ``failed`` with
-        :meth:`step`'s ``FloatingPointError``: then every seed is stepped again one at a time from where it was, so
-        that the others' records are those of :meth:`step` as well."""
+        and maximum as :meth:`step`'s, NaN aside), in groups of at most
+        :data:`~fel.walker.pinned_batch.MAX_COPIES`. A seed whose contact dynamics fail is in ``failed`` with
+        :meth:`step`'s ``FloatingPointError``: then every seed of its group is stepped again one at a time from where
+        it was, so that the others' records are those of :meth:`step` as well, and the failed one is left where
+        :meth:`step` left it."""
         if len(seeds) < 2 or self.contacts[stance].solver != "kkt":
             return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
+        groups = [self._step_group(q, v, tau, seeds[part], stance, dt, substeps) for part in chunks(len(seeds))]
+        return StepBatch(seeds=[s for g in groups for s in g.seeds],
+                         forces=np.concatenate([g.forces for g in groups]),
+                         min_normal=np.concatenate([g.min_normal for g in groups]),
+                         max_friction=np.concatenate([g.max_friction for g in groups]),
+                         failed={s: e for g in groups for s, e in g.failed.items()})
+
+    def _step_group(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
+                    substeps: int) -> StepBatch:
+        """:meth:`step_many` of at most MAX_COPIES seeds through one BatchedContact."""
         accelerate = self.batched_contact(stance, len(seeds)).accelerate
         x, xd, u = q[seeds], v[seeds], tau[seeds]
         h = dt / substeps
@@ -184,7 +198,10 @@ class WalkerPlant:
                          max_friction=np.array([records[s].max_friction for s in moved]), failed=failed)
 
     def batched_contact(self, stance: str, copies: int) -> BatchedContact:
-        """The ``stance`` foot's contact dynamics for ``copies`` walkers at once (made once per pair; solver kkt)."""
+        """The ``stance`` foot's contact dynamics for ``copies`` walkers at once, at most MAX_COPIES (made once per
+        pair; solver kkt)."""
+        if not 1 <= copies <= MAX_COPIES:
+            raise ValueError(f"a BatchedContact of {copies} walkers: take at most {MAX_COPIES} at once (chunks())")
         key = (stance, copies)
         if key not in self._batches:
             self._batches[key] = BatchedContact(self.contacts[stance], copies)

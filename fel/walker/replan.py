@@ -44,7 +44,7 @@ from fel.walker.feedback import WalkerFeedback
 from fel.walker.lqr import PeriodicLQR
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
-from fel.walker.pinned_batch import PinnedBatch, matvec, replicate_model
+from fel.walker.pinned_batch import PinnedBatch, chunks, matvec, replicate_model
 from fel.walker.plant import WalkerPlant, gravity_on_slope
 from fel.walker_config import SlopeIdentification
 
@@ -182,35 +182,49 @@ class SlopePlanner(WalkerFeedback):
         (3,) [N m] on the angles, with the ``stance`` foot at ``foot``; re-plan if the window says so (``time`` [s]:
         the end of the step)."""
         plan = self.of_seed[s]
+        self._record(s, plan, *self._measure(plan, start, end, torque, stance, foot), time)
+
+    def _measure(self, plan: Plan, start: tuple[np.ndarray, np.ndarray], end: tuple[np.ndarray, np.ndarray],
+                 torque: np.ndarray, stance: str, foot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(c, r) (3,) each of one seed's step (see :meth:`observe`): the slope's direction and the torque residual."""
         th, th_dot = 0.5 * (start[0] + end[0]), 0.5 * (start[1] + end[1])
         th_ddot = (end[1] - start[1]) / self.dt
         state = plan.pinned.state(th, th_dot, th_ddot, stance, foot)  # kinematics only: the same for both models
         residual = torque - state.phi.T @ pin.rnea(plan.pinned.model, plan.pinned.data, state.q, state.v, state.a)
         c = state.phi.T @ pin.computeGeneralizedGravity(*plan.sensitivity, state.q)
-        self._record(s, plan, c, residual, time)
+        return c, residual
 
     def observe_many(self, seeds: list[int], start: tuple[np.ndarray, np.ndarray], end: tuple[np.ndarray, np.ndarray],
                      torque: np.ndarray, stance: str, foot: np.ndarray, time: float) -> None:
-        """:meth:`observe` for the rows ``seeds`` of (S, 3) angles and rates, torques and (S, 2) feet, the seeds of
-        each plan in single Pinocchio calls (:class:`~fel.walker.pinned_batch.PinnedBatch`; bit-identical)."""
+        """:meth:`observe` for the rows ``seeds`` of (S, 3) angles and rates, torques and (S, 2) feet: the seeds of
+        each plan measured in single Pinocchio calls (:class:`~fel.walker.pinned_batch.PinnedBatch`; bit-identical),
+        then recorded (and re-planned) in the order of ``seeds``, as one :meth:`observe` after another."""
+        plans = {s: self.of_seed[s] for s in seeds}
         by_plan: dict[int, tuple[Plan, list[int]]] = {}
         for s in seeds:
-            by_plan.setdefault(id(self.of_seed[s]), (self.of_seed[s], []))[1].append(s)
+            by_plan.setdefault(id(plans[s]), (plans[s], []))[1].append(s)
+        measured: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         for plan, rows in by_plan.values():
             if len(rows) == 1:
                 s = rows[0]
-                self.observe(s, (start[0][s], start[1][s]), (end[0][s], end[1][s]), torque[s], stance, foot[s], time)
+                measured[s] = self._measure(plan, (start[0][s], start[1][s]), (end[0][s], end[1][s]), torque[s],
+                                            stance, foot[s])
                 continue
-            batch, (gravity_model, gravity_data) = self._batch(plan, len(rows))
-            th, th_dot = 0.5 * (start[0][rows] + end[0][rows]), 0.5 * (start[1][rows] + end[1][rows])
-            th_ddot = (end[1][rows] - start[1][rows]) / self.dt
-            q, v, a, phi = batch.state(th, th_dot, th_ddot, stance, foot[rows])
-            phi_t, shape = np.swapaxes(phi, 1, 2), q.shape
-            inverse = pin.rnea(batch.model, batch.data, q.ravel(), v.ravel(), a.ravel()).reshape(shape)
-            residual = torque[rows] - matvec(phi_t, inverse)
-            c = matvec(phi_t, pin.computeGeneralizedGravity(gravity_model, gravity_data, q.ravel()).reshape(shape))
-            for b, s in enumerate(rows):
-                self._record(s, plan, c[b], residual[b], time)
+            for part in chunks(len(rows)):
+                group = rows[part]
+                batch, (gravity_model, gravity_data) = self._batch(plan, len(group))
+                th, th_dot = 0.5 * (start[0][group] + end[0][group]), 0.5 * (start[1][group] + end[1][group])
+                th_ddot = (end[1][group] - start[1][group]) / self.dt
+                q, v, a, phi = batch.state(th, th_dot, th_ddot, stance, foot[group])
+                phi_t, shape = np.swapaxes(phi, 1, 2), q.shape
+                inverse = pin.rnea(batch.model, batch.data, q.ravel(), v.ravel(), a.ravel()).reshape(shape)
+                residual = torque[group] - matvec(phi_t, inverse)
+                gravity = pin.computeGeneralizedGravity(gravity_model, gravity_data, q.ravel()).reshape(shape)
+                c = matvec(phi_t, gravity)
+                for b, s in enumerate(group):
+                    measured[s] = (c[b], residual[b])
+        for s in seeds:
+            self._record(s, plans[s], *measured[s], time)
 
     def _batch(self, plan: Plan, copies: int) -> tuple[PinnedBatch, tuple[pin.Model, pin.Data]]:
         """The plan's pinned model and sensitivity model, ``copies`` times side by side (made once)."""

@@ -39,8 +39,9 @@ class StepStats:
     def record_contacts(self, seeds: list[int], min_normal: np.ndarray, max_friction: np.ndarray) -> None:
         """One control step's contact forces of the ``seeds``: their minimum normal forces [N] and maximum friction
         ratios, (n,) each."""
-        self.min_normal[seeds] = np.minimum(self.min_normal[seeds], min_normal)
-        self.max_friction[seeds] = np.maximum(self.max_friction[seeds], max_friction)
+        low, high = self.min_normal[seeds], self.max_friction[seeds]
+        self.min_normal[seeds] = np.where(min_normal < low, min_normal, low)  # Python's min(low, x), max(high, x)
+        self.max_friction[seeds] = np.where(max_friction > high, max_friction, high)
 
     def close_step(self, s: int, stance_foot_now: np.ndarray) -> None:
         """Seed ``s``'s step ends with its stance foot at ``stance_foot_now`` (x, z) [m]."""
