@@ -14,6 +14,8 @@ Shapes: ``th``, ``th_dot``, ``th_ddot`` (B, 3) absolute angles (stance, swing, t
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pinocchio as pin
 
@@ -58,12 +60,17 @@ def replicate_model(model: pin.Model, copies: int) -> pin.Model:
     return out
 
 
-def chunks(count: int) -> list[slice]:
+@functools.lru_cache(maxsize=256)
+def chunks(count: int) -> tuple[slice, ...]:
     """``range(count)`` in consecutive slices of at most :data:`MAX_COPIES`, as equal in size as can be."""
     parts = max(1, -(-count // MAX_COPIES))
     size, extra = divmod(count, parts)
-    bounds = np.cumsum([0] + [size + (i < extra) for i in range(parts)])
-    return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+    out, start = [], 0
+    for i in range(parts):
+        stop = start + size + (i < extra)
+        out.append(slice(start, stop))
+        start = stop
+    return tuple(out)
 
 
 def matvec(matrix: np.ndarray, vector: np.ndarray) -> np.ndarray:
@@ -106,9 +113,8 @@ class PinnedBatch:
         q[:, p.hips[swing]] = th[:, 1] - th[:, 2]
         pin.framesForwardKinematics(self.model, self.data, q.ravel())
         offset = np.array([self.data.oMf[f].translation[PLANE] for f in self.foot_ids[stance]])
-        foot = np.broadcast_to(foot, (self.copies, 2))
-        q[:, p.base_x] = foot[:, 0] - offset[:, 0]
-        q[:, p.base_z] = foot[:, 1] - offset[:, 1]
+        q[:, p.base_x] = foot[..., 0] - offset[:, 0]  # one foot (2,) for all, or each row's (B, 2)
+        q[:, p.base_z] = foot[..., 1] - offset[:, 1]
         return q
 
     def state(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str, foot: np.ndarray
