@@ -14,8 +14,10 @@ from fel.config import load_config
 from fel.errors import ConfigError
 from fel.learning.gauss_newton import GaussNewtonLearner
 from fel.walker.contact import LWA, PLANE
-from fel.walker.cycle_model import pinned_derivatives, pinned_torque, switch_jacobian, switch_state
+from fel.walker.cycle_model import batched_derivatives, switch_jacobian, switch_state
 from fel.walker.experiment import WalkerExperiment
+from fel.walker.pinned_batch import PinnedBatch
+from tests.support.walker_reference import pinned_derivatives, pinned_torque
 
 PER_CYCLE = ["learning.update=per_cycle"]
 
@@ -42,7 +44,7 @@ def test_the_pinned_linearization_matches_finite_differences(biped, stance):
     pinned = biped.pinned
     rng = np.random.default_rng(1)
     th, th_dot, u = rng.uniform(-0.3, 0.3, 3) + [0, 0, 0.5], rng.uniform(-1, 1, 3), rng.uniform(-50, 50, 3)
-    analytic = pinned_derivatives(pinned, th, th_dot, u, stance)
+    analytic = [x[0] for x in batched_derivatives(PinnedBatch(pinned, 1), th[None], th_dot[None], u[None], stance)]
     h = 1e-5
     numeric = [np.stack([(forward(pinned, *(x + h * e if i == n else x for n, x in enumerate((th, th_dot, u))),
                                   stance)
@@ -141,9 +143,6 @@ def test_the_cycle_model_is_refused_where_it_does_not_hold(root):
 def test_batched_derivatives_equal_one_state_at_a_time(biped, stance):
     """batched_derivatives (the cycle's linearization of every seed's step k in single calls) equals
     pinned_derivatives state by state, to 0.0."""
-    from fel.walker.cycle_model import batched_derivatives
-    from fel.walker.pinned_batch import PinnedBatch
-
     pinned = biped.pinned
     rng = np.random.default_rng(21)
     th, th_dot, u = rng.uniform(-0.3, 0.3, (4, 3)), rng.normal(0.0, 1.0, (4, 3)), rng.normal(0.0, 50.0, (4, 3))

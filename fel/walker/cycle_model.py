@@ -42,42 +42,11 @@ EPS = 1e-6  # central-difference step of the stance column and of the switch map
 STANCE = 0
 
 
-def pinned_torque(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str
-                  ) -> np.ndarray:
-    """``f(th, th_dot, th_ddot)`` (3,) [N m] of the pinned walker (its foot at the origin: ``f`` does not depend on
-    where the foot is)."""
-    s = pinned.state(th, th_dot, th_ddot, stance, np.zeros(2))
-    return s.phi.T @ pin.rnea(pinned.model, pinned.data, s.q, s.v, s.a)
-
-
-def pinned_derivatives(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, u: np.ndarray, stance: str
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(da/dth, da/dth_dot, M^-1)`` (3, 3) each of the pinned walker under the torque ``u`` (3,) at ``(th,
-    th_dot)`` (see the module docstring)."""
-    model, data = pinned.model, pinned.data
-    rest = pinned.state(th, th_dot, np.zeros(3), stance, np.zeros(2))
-    bias = rest.phi.T @ pin.rnea(model, data, rest.q, rest.v, rest.a)
-    mass = rest.phi.T @ pin.crba(model, data, rest.q) @ rest.phi
-    mass = 0.5 * (mass + mass.T)
-    minv = np.linalg.inv(mass)
-    acceleration = minv @ (u - bias)
-    moving = pinned.state(th, th_dot, acceleration, stance, np.zeros(2))
-    pin.computeRNEADerivatives(model, data, moving.q, moving.v, moving.a)
-    d_position = moving.phi.T @ data.dtau_dq @ moving.phi
-    d_velocity = moving.phi.T @ data.dtau_dv @ moving.phi
-    step = np.zeros(3)
-    step[STANCE] = EPS
-    d_position[:, STANCE] = (pinned_torque(pinned, th + step, th_dot, acceleration, stance)
-                             - pinned_torque(pinned, th - step, th_dot, acceleration, stance)) / (2 * EPS)
-    d_velocity[:, STANCE] = (pinned_torque(pinned, th, th_dot + step, acceleration, stance)
-                             - pinned_torque(pinned, th, th_dot - step, acceleration, stance)) / (2 * EPS)
-    return -minv @ d_position, -minv @ d_velocity, minv
-
-
 def batched_derivatives(batch: PinnedBatch, th: np.ndarray, th_dot: np.ndarray, u: np.ndarray, stance: str
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`pinned_derivatives` of B states (B, 3) each, (B, 3, 3) each, in single Pinocchio calls on ``batch``
-    (B copies): the same operations, so the same numbers (tests/test_walker_cycle_model.py checks it to 0.0)."""
+    """``(da/dth, da/dth_dot, M^-1)`` (B, 3, 3) each of the pinned walker under the torques ``u`` (B, 3) at B states
+    ``(th, th_dot)`` (B, 3) each (see the module docstring), in single Pinocchio calls on ``batch`` (B copies): the
+    operations of one state at a time (tests/support/walker_reference.py, checked to 0.0)."""
     model, data = batch.model, batch.data
     zero = np.zeros(2)
     q, v, a, phi = batch.state(th, th_dot, np.zeros_like(th), stance, zero)

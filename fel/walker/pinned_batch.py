@@ -148,9 +148,8 @@ class PinnedBatch:
         phi_t = np.swapaxes(phi, 1, 2)
         tau = pin.rnea(self.model, self.data, flat, v.ravel(), a.ravel()).reshape(self.copies, self.nv)
         torque = matvec(phi_t, tau)
-        mass = pin.crba(self.model, self.data, flat)  # full symmetric from Python (see PINOCCHIO_NOTES)
-        blocks = np.array([mass[block, block] for block in self._blocks])
-        d_acceleration = matvec(phi_t, matvec(blocks, phi[:, :, column]))
+        mass = self.blocks_of(pin.crba(self.model, self.data, flat))  # full symmetric from Python (PINOCCHIO_NOTES)
+        d_acceleration = matvec(phi_t, matvec(mass, phi[:, :, column]))
         return torque, d_acceleration
 
     def inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,

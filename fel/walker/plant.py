@@ -122,19 +122,8 @@ class WalkerPlant:
              ) -> StepRecord:
         """Advance ``q``, ``v`` (nv,) in place by ``dt`` [s] under the generalized force ``tau`` (nv,) held constant,
         ``substeps`` RK4 steps with the ``stance`` foot pinned."""
-        accelerate = self.contacts[stance].accelerate
-        h = dt / substeps
         forces = np.empty((substeps, 2))
-        for i in range(substeps):
-            a1, forces[i] = accelerate(q, v, tau)
-            q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
-            a2 = accelerate(q2, v2, tau)[0]
-            q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
-            a3 = accelerate(q3, v3, tau)[0]
-            q4, v4 = q + h * v3, v + h * a3
-            a4 = accelerate(q4, v4, tau)[0]
-            q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
-            v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        _rk4(self.contacts[stance].accelerate, q, v, tau, dt / substeps, substeps, forces)  # raises when not finite
         return _record(forces)
 
     def step_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
@@ -158,30 +147,13 @@ class WalkerPlant:
     def _step_group(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
                     substeps: int) -> StepBatch:
         """:meth:`step_many` of at most MAX_COPIES seeds through one BatchedContact."""
-        accelerate = self.batched_contact(stance, len(seeds)).accelerate
         x, xd, u = q[seeds], v[seeds], tau[seeds]
-        h = dt / substeps
         forces = np.empty((len(seeds), substeps, 2))
-        for i in range(substeps):
-            a1, forces[:, i] = accelerate(x, xd, u)
-            x2, xd2 = x + 0.5 * h * xd, xd + 0.5 * h * a1
-            a2 = accelerate(x2, xd2, u)[0]
-            x3, xd3 = x + 0.5 * h * xd2, xd + 0.5 * h * a2
-            a3 = accelerate(x3, xd3, u)[0]
-            x4, xd4 = x + h * xd3, xd + h * a3
-            a4 = accelerate(x4, xd4, u)[0]
-            if not np.isfinite(a1).all() or not np.isfinite(a2).all() or not np.isfinite(a3).all() \
-                    or not np.isfinite(a4).all():
-                return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
-            x += (h / 6.0) * (xd + 2.0 * (xd2 + xd3) + xd4)
-            xd += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+        if not _rk4(self.batched_contact(stance, len(seeds)).accelerate, x, xd, u, dt / substeps, substeps, forces):
+            return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
         q[seeds], v[seeds] = x, xd
-        normal = forces[:, :, 1]
-        with np.errstate(divide="ignore", invalid="ignore"):  # as ContactSolution.friction_ratio: inf if f_n <= 0
-            ratio = np.where(normal > 0, np.abs(forces[:, :, 0]) / normal, np.inf)
-        # fmin / fmax from inf / 0 skip a NaN as step's min() and max() do
-        return StepBatch(seeds=list(seeds), forces=forces, min_normal=np.fmin.reduce(normal, axis=1, initial=np.inf),
-                         max_friction=np.fmax.reduce(ratio, axis=1, initial=0.0), failed={})
+        min_normal, max_friction = _extremes(forces)
+        return StepBatch(seeds=list(seeds), forces=forces, min_normal=min_normal, max_friction=max_friction, failed={})
 
     def _one_by_one(self, q, v, tau, seeds, stance, dt, substeps) -> StepBatch:
         records: dict[int, StepRecord] = {}
@@ -229,13 +201,41 @@ class WalkerPlant:
         return jump
 
 
+def _rk4(accelerate, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, substeps: int,
+         forces: np.ndarray) -> bool:
+    """``substeps`` RK4 steps of ``h`` [s] of ``q``, ``v`` (in place; (nv,) or (B, nv)) under ``accelerate(q, v,
+    tau) -> (a, force)``, each substep's first-stage force into ``forces[..., i, :]``. False (and ``q``, ``v`` left
+    after the last whole substep) as soon as a substep's accelerations are not all finite."""
+    for i in range(substeps):
+        a1, forces[..., i, :] = accelerate(q, v, tau)
+        q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1
+        a2 = accelerate(q2, v2, tau)[0]
+        q3, v3 = q + 0.5 * h * v2, v + 0.5 * h * a2
+        a3 = accelerate(q3, v3, tau)[0]
+        q4, v4 = q + h * v3, v + h * a3
+        a4 = accelerate(q4, v4, tau)[0]
+        if not (np.isfinite(a1).all() and np.isfinite(a2).all() and np.isfinite(a3).all() and np.isfinite(a4).all()):
+            return False
+        q += (h / 6.0) * (v + 2.0 * (v2 + v3) + v4)
+        v += (h / 6.0) * (a1 + 2.0 * (a2 + a3) + a4)
+    return True
+
+
+def _extremes(forces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The minimum normal force [N] and the maximum friction ratio ``|f_t| / f_n`` (inf where f_n <= 0, as
+    ContactSolution.friction_ratio) over the substeps' forces (..., substeps, 2). fmin / fmax from inf / 0 skip a NaN
+    and keep the first of equal values, as Python's min() and max() from those starts do."""
+    normal = forces[..., 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(normal > 0, np.abs(forces[..., 0]) / normal, np.inf)
+    return np.fmin.reduce(normal, axis=-1, initial=np.inf), np.fmax.reduce(ratio, axis=-1, initial=0.0)
+
+
 def _record(forces: np.ndarray) -> StepRecord:
     """The StepRecord of one walker's control step from its substeps' forces (substeps, 2) [N]."""
-    min_normal, max_friction = math.inf, 0.0
-    for f_t, f_n in forces.tolist():  # as ContactSolution.normal and .friction_ratio
-        min_normal = min(min_normal, f_n)
-        max_friction = max(max_friction, abs(f_t) / f_n if f_n > 0 else math.inf)
-    return StepRecord(force=forces[0].copy(), min_normal=min_normal, max_friction=max_friction, forces=forces)
+    min_normal, max_friction = _extremes(forces)
+    return StepRecord(force=forces[0].copy(), min_normal=float(min_normal), max_friction=float(max_friction),
+                      forces=forces)
 
 
 def world_model(config: ExperimentConfig, model: Robot) -> pin.Model:
