@@ -16,9 +16,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from fel.config import load_config  # noqa: E402
+from fel.config.core import load_config  # noqa: E402
 from fel.experiment import FixedBaseExperiment  # noqa: E402
-from fel.runner import default_jobs, run_seeds  # noqa: E402
+from fel.runs.runner import default_jobs, run_seeds  # noqa: E402
 
 
 def main() -> None:

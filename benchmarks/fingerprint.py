@@ -42,8 +42,8 @@ CASES = {  # name: (config, overrides, seeds, cycles)
 
 
 def capture(out: Path) -> None:
-    from fel.config import load_config
-    from fel.runner import run_seeds
+    from fel.config.core import load_config
+    from fel.runs.runner import run_seeds
 
     out.mkdir(parents=True, exist_ok=True)
     for name, (path, overrides, n_seeds, cycles) in CASES.items():

@@ -26,10 +26,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import fel.experiment.base as base  # noqa: E402
-from fel.config import load_config  # noqa: E402
+from fel.config.core import load_config  # noqa: E402
 from fel.experiment import FixedBaseExperiment  # noqa: E402
 from fel.learning.ilc import IlcLearner  # noqa: E402
-from fel.robot import Robot  # noqa: E402
+from fel.model.robot import Robot  # noqa: E402
 
 MEASURE = 3  # cycles run on the heavy arm without learning; the last one is measured
 

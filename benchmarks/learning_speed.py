@@ -62,9 +62,9 @@ def describe(values: list[int | None], limit: int) -> str:
 
 
 def measure(robot: str, rule: str, seeds: int) -> dict | None:
-    from fel.config import load_config
+    from fel.config.core import load_config
     from fel.errors import ConfigError
-    from fel.runner import default_jobs, run_seeds
+    from fel.runs.runner import default_jobs, run_seeds
 
     path, first_order_cycles, second_order_cycles = ROBOTS[robot]
     overrides = list(RULES[rule])

@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from fel.config import load_config  # noqa: E402
+from fel.config.core import load_config  # noqa: E402
 from fel.experiment import FixedBaseExperiment  # noqa: E402
 from fel.viewer import LiveView  # noqa: E402
 

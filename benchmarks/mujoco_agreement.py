@@ -22,9 +22,9 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fel.api import run  # noqa: E402
-from fel.config import load_config  # noqa: E402
+from fel.config.core import load_config  # noqa: E402
+from fel.model.robot import Robot  # noqa: E402
 from fel.plant.world import engine_factory  # noqa: E402
-from fel.robot import Robot  # noqa: E402
 
 PERTURBED = ["plant.payload={frame: upper_link, mass: 0.5, com: [1.0, 0, 0]}", "plant.mass_scale={lower_link: 1.2}",
              "plant.friction={'*': {viscous: 0.2, coulomb: 0.3}}", "plant.friction_smoothing=0.05"]

@@ -61,9 +61,9 @@ def cycles_to(ratio: np.ndarray, level: float, start: int = 0) -> str:
 
 
 def measure(robot: str, case: list[str], rule: list[str], seeds: int, cycles: int) -> dict[str, str]:
-    from fel.config import load_config
+    from fel.config.core import load_config
     from fel.errors import FelError
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     try:
         config = load_config(ROOT / ROBOTS[robot][0], [f"run.cycles={cycles}"] + case + rule)
@@ -86,8 +86,8 @@ def pickup_figure(path: Path, seeds: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from fel.config import load_config
-    from fel.runner import run_seeds
+    from fel.config.core import load_config
+    from fel.runs.runner import run_seeds
 
     change = ["run.cycles=61", "plant.changes=[{cycle: 40, payload: {frame: tool0, mass: 2.0, com: [0, 0, 0.08]}}]"]
     figure, ax = plt.subplots(figsize=(6.5, 3.6))

@@ -25,7 +25,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 import fel  # noqa: E402
-from fel.sweep_report import read_csv  # noqa: E402
+from fel.sweeps.report import read_csv  # noqa: E402
 from tests.support.dask_cluster import dask_cluster  # noqa: E402
 
 CONFIG = ROOT / "configs" / "arm.yaml"

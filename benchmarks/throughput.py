@@ -29,10 +29,10 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from fel.api import run  # noqa: E402
-from fel.build import build_experiment  # noqa: E402
-from fel.config import load_config  # noqa: E402
-from fel.output import write_run_folder  # noqa: E402
+from fel.config.core import load_config  # noqa: E402
 from fel.plant.world import engine_factory  # noqa: E402
+from fel.runs.build import build_experiment  # noqa: E402
+from fel.runs.output import write_run_folder  # noqa: E402
 
 CONFIGS = ("arm", "arm_heavy", "arm_paper", "arm_ilc", "ur5", "three_link_arm", "panda", "biped", "biped_hip_only")
 DEFAULT_CYCLES = {"arm": 100, "arm_heavy": 100, "arm_paper": 100, "arm_ilc": 100, "ur5": 40, "three_link_arm": 30,

@@ -19,7 +19,7 @@ primitive:
   n_basis: 16
   alpha_z: 25.0
   beta_z: 6.25
-joints:                       # the three absolute angles from the vertical (positive toward +x), see fel/walker_config.py
+joints:                       # the three absolute angles from the vertical (positive toward +x), see fel/config/walker.py
   stance:                     # gains: the stance leg's; primitive: the leg in stance during the first half cycle (left)
     role: track
     kp: 20000.0               # [N m/rad]

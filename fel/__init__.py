@@ -1,8 +1,10 @@
 """fel: feedback error learning for rhythmic motor primitives (Gopalan, Deisenroth, Peters).
 
-Data flow: config -> robot -> primitive -> feedforward / feedback -> learner -> experiment -> results -> plots.
-The public face (see :mod:`fel.api`): ``load_config``, ``run``, ``write_run_folder``, ``sweep`` (:mod:`fel.sweeps`),
-``Controller`` (a step API for a real robot, :mod:`fel.controller_api`), and the result and error types.
+Data flow, one subpackage each: config -> model -> primitive -> control -> learning -> plant -> experiment (walker)
+-> runs (results, plots) -> sweeps; check verifies a config before it runs; viewer shows a run.
+The public face (see :mod:`fel.api`): ``load_config``, ``run``, ``write_run_folder``, ``sweep``
+(:mod:`fel.sweeps.sweep`), ``Controller`` (a step API for a real robot, :mod:`fel.controller`), and the result and
+error types.
 Names load on first use, so ``import fel`` (and ``fel --help``) stays light: Pinocchio loads with the first run.
 """
 
@@ -14,10 +16,11 @@ from typing import Any
 __version__ = "0.1.0"
 
 _PUBLIC = {
-    "ConfigError": "fel.errors", "Controller": "fel.controller_api", "ExperimentConfig": "fel.config",
+    "ConfigError": "fel.errors", "Controller": "fel.controller", "ExperimentConfig": "fel.config.core",
     "FelError": "fel.errors", "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result",
-    "SavedCycle": "fel.experiment.result", "build_experiment": "fel.build", "load_config": "fel.config",
-    "run": "fel.api", "summarize": "fel.results", "sweep": "fel.sweeps", "write_run_folder": "fel.output",
+    "SavedCycle": "fel.experiment.result", "build_experiment": "fel.runs.build", "load_config": "fel.config.core",
+    "run": "fel.api", "summarize": "fel.runs.results", "sweep": "fel.sweeps.sweep",
+    "write_run_folder": "fel.runs.output",
 }
 
 __all__ = sorted([*_PUBLIC, "__version__"])

@@ -20,11 +20,11 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from fel.config import ExperimentConfig, load_config
+from fel.config.core import ExperimentConfig, load_config
 from fel.errors import FelError, count_argument, seed_list
 from fel.experiment import RunResult
-from fel.output import write_run_folder
-from fel.runner import run_seeds
+from fel.runs.output import write_run_folder
+from fel.runs.runner import run_seeds
 
 __all__ = ["load_config", "run", "write_run_folder"]
 
@@ -43,8 +43,8 @@ def run(config: ExperimentConfig | str | Path, seeds: Iterable[int] | int | None
         jobs: worker processes (seeds are split into batches; results do not depend on it).
         progress: called with the number of seed-cycles completed since its last call.
     """
+    from fel.control.memory import check_memory
     from fel.experiment import check_save_cycles
-    from fel.memory import check_memory
 
     config = _config(config)
     cycles = count_argument(cycles, "cycles") or config.run.cycles

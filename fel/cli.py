@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from fel import __version__
-from fel.config import ExperimentConfig, load_config
+from fel.config.core import ExperimentConfig, load_config
 from fel.errors import FelError
 from fel.signals import quiet_closed_pipe, terminate_as_interrupt
 
@@ -95,8 +95,8 @@ def _load_and_validate(path: str, overrides: list[str], seeds: int | None = None
     """The config and the experiment it builds (which loads the URDF and resolves every joint, frame, period and
     gain check): everything fails here, before anything runs or is written. The memory the run needs is estimated
     first, before the experiment allocates anything."""
-    from fel.build import build_experiment
-    from fel.memory import check_memory
+    from fel.control.memory import check_memory
+    from fel.runs.build import build_experiment
 
     config = load_config(path, overrides)
     check_memory(config, seeds, cycles)
@@ -104,13 +104,13 @@ def _load_and_validate(path: str, overrides: list[str], seeds: int | None = None
 
 
 def command_check(args) -> int:
-    """Every problem at once (fel.check_report), the sampled-loop table even when refused, and with
+    """Every problem at once (fel.check.report), the sampled-loop table even when refused, and with
     ``--suggest-gains`` a patch of gains. Exit 2 if the config as it stands is refused."""
-    from fel.build import build_experiment
-    from fel.check_report import inspect
+    from fel.check.report import inspect
+    from fel.control.memory import check_memory
     from fel.experiment import FixedBaseExperiment
-    from fel.memory import check_memory
     from fel.plant.world import check_changes
+    from fel.runs.build import build_experiment
 
     config = load_config(args.config, args.overrides)
     check_memory(config, None, None)
@@ -133,7 +133,7 @@ def command_check(args) -> int:
     for error in report.refusals:
         print(f"error: {error}", file=sys.stderr)
     if args.suggest_gains:
-        from fel.gain_suggestion import patch_text, suggest_gains
+        from fel.check.gains import patch_text, suggest_gains
 
         suggestion = suggest_gains(report.coupled, report.loops)
         print(patch_text(suggestion, config.control.rate_hz, len(report.coupled.labels)))
@@ -146,8 +146,8 @@ def _joint_list(config: ExperimentConfig) -> str:
 
 
 def _print_gain_report(report, config: ExperimentConfig) -> None:
-    """Each role's sampled PD loop alone at the nominal configuration, and all roles together (fel.validation)."""
-    from fel.validation import MARGIN_WARNING, stable_kd_range
+    """Each role's sampled PD loop alone at the nominal configuration, and all roles together (fel.check.validation)."""
+    from fel.check.validation import MARGIN_WARNING, stable_kd_range
 
     dt = 1.0 / config.control.rate_hz
     coupled = report.coupled
@@ -196,7 +196,7 @@ def _print_gain_report(report, config: ExperimentConfig) -> None:
 
 def command_robots(args) -> int:
     """Every URDF of example-robot-data, by the name ``robot.urdf: example-robot-data:NAME`` takes."""
-    from fel.robot_library import EXAMPLE_ROBOT_DATA, library_robots
+    from fel.model.library import EXAMPLE_ROBOT_DATA, library_robots
 
     robots = [r for r in library_robots() if args.contains.lower() in r.name.lower()]
     for robot in robots:
@@ -214,8 +214,8 @@ def command_run(args) -> int:
     from tqdm import tqdm
 
     from fel.experiment import check_save_cycles
-    from fel.output import reserve_run_folder, write_run_folder
-    from fel.runner import Timer, default_jobs, run_seeds
+    from fel.runs.output import reserve_run_folder, write_run_folder
+    from fel.runs.runner import Timer, default_jobs, run_seeds
 
     _positive(args.seeds, "--seeds")
     _positive(args.cycles, "--cycles")
@@ -279,8 +279,8 @@ def _report_status(summary: dict, path: Path) -> int:
 
 
 def command_sweep(args) -> int:
-    from fel.sweep_grid import parse_grid
-    from fel.sweeps import DEFAULT_BATCH, run_sweep
+    from fel.sweeps.grid import parse_grid
+    from fel.sweeps.sweep import DEFAULT_BATCH, run_sweep
 
     for value, name in ((args.seeds, "--seeds"), (args.cycles, "--cycles"), (args.jobs, "--jobs"),
                         (args.batch, "--batch")):
@@ -382,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"interrupted; {_what_was_written(args)}", file=sys.stderr)
             return 130
         except OSError as exc:  # the environment refused (a full disk, a read-only folder): not a bug in fel
-            from fel.output import environment_refusal
+            from fel.runs.output import environment_refusal
 
             print(f"error: the system refused: {environment_refusal(exc)}; {_what_was_written(args)}",
                   file=sys.stderr)

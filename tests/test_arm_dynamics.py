@@ -18,8 +18,8 @@ gives M(q) q'' + c(q, q') + g(q) = tau with
 import numpy as np
 import pytest
 
+from fel.model.robot import Robot
 from fel.plant.pinocchio_plant import PinocchioEngine
-from fel.robot import Robot
 from tests.support.closed_forms import GRAVITY, two_link_closed_form
 
 ARMS = {"two_link_arm.urdf": (1.0, 1.0), "two_link_arm_heavy.urdf": (15.0, 40.0)}

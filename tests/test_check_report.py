@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
-from fel.build import build_experiment
-from fel.check_report import inspect
+from fel.check.gains import MARGIN, suggest_gains
+from fel.check.report import inspect
 from fel.cli import main
-from fel.config import load_config
-from fel.gain_suggestion import MARGIN, suggest_gains
+from fel.config.core import load_config
+from fel.runs.build import build_experiment
 
 ROOT = Path(__file__).resolve().parent.parent
 THREE_LINK = ROOT / "configs" / "three_link_arm.yaml"
@@ -89,7 +89,7 @@ def test_the_suggested_patch_learns(capsys):
     """The acceptance: with the patch for the three unstable joints, 20 seeds learn, every one below 1 % of its first
     cycle's feedback within 20 cycles, none diverged, every plan within 0.02 rad of its target (measured: 9 cycles
     at worst, 0.0122 rad)."""
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     main(["check", str(THREE_LINK), *_sets(UNSTABLE), "--suggest-gains"])
     patch = _patch(capsys.readouterr().out)
@@ -104,7 +104,7 @@ def test_the_suggested_patch_learns(capsys):
 def test_the_light_end_link_arm_lands_on_its_targets():
     """configs/three_link_arm.yaml --set joints.elbow.kd=10 --set joints.wrist.kd=2 (frozen-unstable windows, the
     periodic test passes it): 20 of 20 seeds end with their plans within 0.02 rad of their targets."""
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     result = run_seeds(load_config(THREE_LINK, ["joints.elbow.kd=10", "joints.wrist.kd=2"]), list(range(20)), 40, 2)
     assert not result.diverged.any() and np.all(result.target_error <= 0.02), result.target_error.max()
@@ -113,7 +113,7 @@ def test_the_light_end_link_arm_lands_on_its_targets():
 def test_meshes_that_will_not_resolve_are_warned_about(tmp_path, capsys):
     """The UR5's URDF copied out of example-robot-data: its package:// meshes no longer resolve. fel check says so
     (before the run, not as a missing viewer.html after it); with the package's own name, nothing is said."""
-    from fel.robot_library import lookup
+    from fel.model.library import lookup
 
     data = yaml.safe_load((ROOT / "configs" / "ur5.yaml").read_text())
     (tmp_path / "ur5.urdf").write_text(lookup("ur5_robot").read_text())

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 import fel.experiment.base as base
-from fel.build import build_experiment
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.learning.closed_loop import periodic_sensitivity, zero_order_hold
 from fel.learning.learner import PerCycleLearner
-from fel.robot import Robot
+from fel.model.robot import Robot
+from fel.runs.build import build_experiment
 
 
 def test_forward_dynamics_derivatives_match_finite_differences(root):

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.walker.experiment import WalkerExperiment
 from fel.walker.pinned_batch import MAX_COPIES
 

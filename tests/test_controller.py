@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from fel.config import load_config
+from fel.config.core import load_config
+from fel.control.feedback import build_feedback_law, initial_plant_state
 from fel.errors import ConfigError
-from fel.feedback import build_feedback_law, initial_plant_state
-from fel.robot import Robot
+from fel.model.robot import Robot
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""The coupled sampled-loop check (fel.validation): the exact zero-order-hold plant and closed loop against closed
+"""The coupled sampled-loop check (fel.check.validation): the exact zero-order-hold plant and closed loop against closed
 forms, its bounds against the single-joint closed form and against simulation, and the refusals and warnings it
 gives on the three-link arm and the Panda.
 
@@ -13,11 +13,7 @@ import numpy as np
 import pytest
 
 import fel.experiment.fixed_base
-from fel.cli import main
-from fel.config import load_config
-from fel.experiment import FixedBaseExperiment
-from fel.feedback import FeedbackLaw
-from fel.validation import (
+from fel.check.validation import (
     MARGIN_WARNING,
     SampledLoop,
     check_gains,
@@ -26,6 +22,10 @@ from fel.validation import (
     spectral_radius,
     stable_kd_range,
 )
+from fel.cli import main
+from fel.config.core import load_config
+from fel.control.feedback import FeedbackLaw
+from fel.experiment import FixedBaseExperiment
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM = ROOT / "configs" / "arm.yaml"
@@ -251,7 +251,7 @@ def test_panda_refused_gains_diverge_in_simulation(no_check):
 def test_a_thin_margin_is_warned_about(caplog, capsys):
     """kd = 20 on the Panda's joints 1 and 3 passes (margin 1.10 < 1.5): a warning names the margin and the kd to
     lower, and `fel check` marks the margin."""
-    with caplog.at_level(logging.WARNING, logger="fel.validation"):
+    with caplog.at_level(logging.WARNING, logger="fel.check.validation"):
         code = main(["check", str(PANDA), "--set", "joints.panda_joint1.kd=20", "--set", "joints.panda_joint3.kd=20"])
     assert code == 0
     warning = " ".join(r.getMessage() for r in caplog.records if r.levelno == logging.WARNING)

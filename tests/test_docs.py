@@ -160,12 +160,12 @@ plant:
 def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     """Every dotted key the parsers accept, read off ``Reader.mapping(value, key, allowed)`` while every shipped
     config (and the extra ones) loads. Joint names become ``<name>``, ``plant.changes[i]`` ``plant.changes``."""
-    import fel.config as config
-    import fel.config_reader
-    import fel.plant_config as plant_config
-    import fel.walker_config as walker_config
+    import fel.config.core as config
+    import fel.config.plant as plant_config
+    import fel.config.reader
+    import fel.config.walker as walker_config
 
-    original = fel.config_reader.Reader.mapping
+    original = fel.config.reader.Reader.mapping
     recorded: set[tuple[str, tuple[str, ...]]] = set()
     reached: set[tuple[Path, int]] = set()
 
@@ -175,12 +175,12 @@ def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
         recorded.add((key, tuple(allowed)))
         return original(self, value, key, allowed)
 
-    monkeypatch.setattr(fel.config_reader.Reader, "mapping", recording)
+    monkeypatch.setattr(fel.config.reader.Reader, "mapping", recording)
     for path in [*sorted((ROOT / "configs").glob("*.yaml")), *_extra_configs(tmp_path)]:
         config.load_config(path)
 
     calls = _mapping_calls(config) + _mapping_calls(walker_config) + _mapping_calls(plant_config)
-    assert calls, "found no Reader.mapping(...) calls in fel/config.py and fel/walker_config.py"
+    assert calls, "found no Reader.mapping(...) calls in fel/config/core.py and fel/config/walker.py"
     unreached = [f"{path.relative_to(ROOT)}:{first}" for path, first, last in calls
                  if not any(p == path and first <= line <= last for p, line in reached)]
     assert not unreached, ("no config reaches these mapping() calls, so their keys are not checked; add a config that "

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 import numpy as np
 import pytest
 
-from fel.config import StepConfig, load_config
+from fel.config.core import StepConfig, load_config
 from fel.experiment import FixedBaseExperiment
 from fel.learning.gauss_newton import GaussNewtonLearner
 from fel.learning.learner import CycleOutcome, FeedbackErrorLearner

@@ -10,10 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fel.build import build_experiment
 from fel.cli import main
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.errors import ConfigError
+from fel.runs.build import build_experiment
 from fel.walker.ground import LIFTED_OFF, SLIPPED, coulomb_check
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -195,7 +195,7 @@ def test_batches_whose_seeds_stop_in_different_cycles_merge():
     """biped.yaml on mu = 0.8 with its former online rule: seeds 0, 1 slip in cycle 0 and seed 2 in cycle 1
     (measured), so the two batches of a 2-job run simulate different numbers of cycles; their saved cycles still merge
     (NaN where never simulated). (With the per-cycle rule seed 2 walks on: nothing changes before the first update.)"""
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     config = load_config(BIPED, ["walker.contact.friction=0.8", "learning.update=online", "learning.step.eta=0.25",
                                  "learning.step.rest_below=null"])

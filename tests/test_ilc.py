@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from fel.cli import main
-from fel.config import IlcConfig, load_config
+from fel.config.core import IlcConfig, load_config
 from fel.errors import ConfigError
 from fel.experiment import FixedBaseExperiment
 from fel.learning.closed_loop import zero_order_hold

@@ -192,12 +192,12 @@ def test_an_environment_refusal_while_writing_is_reported_without_traceback(arm,
                                                                             errno_, words):
     import os
 
-    import fel.results
+    import fel.runs.results
 
     def refuse(self, name, data):
         raise OSError(errno_, os.strerror(errno_), str(self.file(name)))
 
-    monkeypatch.setattr(fel.results.RunFolder, "write_json", refuse)
+    monkeypatch.setattr(fel.runs.results.RunFolder, "write_json", refuse)
     fails_cleanly(capsys, tmp_path, ["run", arm], words, "nothing written")
     assert list(tmp_path.iterdir()) == []
 

@@ -37,15 +37,18 @@ def test_fel_keeps_its_import_contracts():
 
 # (contract id, module of the copy, line appended to it, what import-linter says)
 BREAKS = [
-    ("layers", "fel/robot.py", "import fel.cli", "fel.robot is not allowed to import fel.cli"),
+    ("layers", "fel/model/robot.py", "import fel.cli", "fel.model is not allowed to import fel.cli"),
     ("layers", "fel/viewer/scene.py", "import fel.experiment", "fel.viewer is not allowed to import fel.experiment"),
-    ("layers", "fel/experiment/base.py", "import fel.plots", "fel.experiment is not allowed to import fel.plots"),
+    ("layers", "fel/experiment/base.py", "import fel.runs.plots", "fel.experiment is not allowed to import fel.runs"),
     ("layers", "fel/unplaced.py", "import fel.errors", "fel.unplaced"),  # exhaustive: every module has a layer
-    ("results-reads-result", "fel/results.py", "import fel.experiment.base",
-     "fel.results is not allowed to import fel.experiment"),
+    ("results-reads-result", "fel/runs/results.py", "import fel.experiment.base",
+     "fel.runs.results is not allowed to import fel.experiment"),
     ("results-standalone", "fel/experiment/result.py", "import fel.errors",
-     "fel.results is not allowed to import fel.errors"),
-    ("acyclic", "fel/primitive.py", "import fel.demonstration", "No cycles are allowed in fel."),
+     "fel.runs.results is not allowed to import fel.errors"),
+    ("acyclic", "fel/primitive/rhythmic.py", "import fel.primitive.demonstration",
+     "No cycles are allowed in fel.primitive."),
+    ("acyclic", "fel/config/reader.py", "import fel.config.core", "No cycles are allowed in fel.config."),
+    ("acyclic", "fel/check/roles.py", "import fel.check.report", "No cycles are allowed in fel.check."),
     ("acyclic", "fel/walker/contact.py", "import fel.walker.experiment", "No cycles are allowed in fel.walker."),
     ("acyclic", "fel/viewer/errors.py", "import fel.viewer.command", "No cycles are allowed in fel.viewer."),
     ("acyclic", "fel/experiment/divergence.py", "import fel.experiment.fixed_base",

@@ -4,7 +4,7 @@ J = df/dtheta against finite differences of the inverse dynamics along the primi
 import numpy as np
 import pytest
 
-from fel.config import StepConfig, load_config
+from fel.config.core import StepConfig, load_config
 from fel.experiment import FixedBaseExperiment
 from fel.learning.learner import FeedbackErrorLearner
 from tests.support.closed_forms import two_link_closed_form

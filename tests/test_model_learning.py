@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 import fel
+from fel.config.model import ModelLearningConfig
+from fel.control.seed_models import SeedModels
 from fel.errors import ConfigError
-from fel.inertial import is_physical, log_cholesky, parameters
 from fel.learning import model as model_learning
 from fel.learning.model import ModelLearner, learned_bodies
-from fel.model_config import ModelLearningConfig
-from fel.robot import Robot
-from fel.seed_models import SeedModels
+from fel.model.inertial import is_physical, log_cholesky, parameters
+from fel.model.robot import Robot
 
 HEAVY_PLANT = ["plant.urdf=../robots/two_link_arm_plant_heavy.urdf"]
 
@@ -126,7 +126,7 @@ def test_learned_friction_is_compensated_and_the_plan_stays_physical(root, monke
     inertial = fel.run(fel.load_config("configs/arm.yaml", friction), seeds=1)
     assert inertial.target_error[0] > 0.02
     config = fel.load_config("configs/arm.yaml", friction + ["learning.model.friction=true"])
-    experiment = __import__("fel.build", fromlist=["build_experiment"]).build_experiment(config)
+    experiment = __import__("fel.runs.build", fromlist=["build_experiment"]).build_experiment(config)
     result = experiment.run([0], 20)
     assert result.target_error[0] < 0.005
     ratio = result.feedback_per_cycle[0] / result.feedback_per_cycle[0, 0]
@@ -160,7 +160,7 @@ def test_unknown_bodies_and_walkers_are_refused(root):
     robot = Robot(root / "robots" / "two_link_arm.urdf")
     with pytest.raises(ConfigError, match="learning.model.bodies.*upper_lnk.*upper_link"):
         learned_bodies(ModelLearningConfig(learn=True, bodies=("upper_lnk",)), robot, "arm.yaml")
-    from fel.build import build_experiment
+    from fel.runs.build import build_experiment
 
     walker = fel.load_config(root / "configs" / "biped.yaml", ["learning.model.learn=true"])
     with pytest.raises(ConfigError, match="learning.model.learn.*fixed-base"):

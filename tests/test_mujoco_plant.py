@@ -15,15 +15,15 @@ import pytest
 
 import fel
 import fel.plant
-from fel.build import build_experiment
+from fel.config.plant import Payload, Perturbation
 from fel.errors import ConfigError
+from fel.model.library import example_robot_data_urdfs
+from fel.model.robot import Robot
 from fel.plant import mujoco_plant
 from fel.plant.description import perturbed_urdf
 from fel.plant.mujoco_plant import MujocoEngine, build_model
 from fel.plant.pinocchio_plant import PinocchioEngine
-from fel.plant_config import Payload, Perturbation
-from fel.robot import Robot
-from fel.robot_library import example_robot_data_urdfs
+from fel.runs.build import build_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = {"arm": ROOT / "robots" / "two_link_arm.urdf", "ur5": example_robot_data_urdfs()["ur5_robot"],

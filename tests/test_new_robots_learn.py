@@ -9,9 +9,9 @@ Panda's first 4 seeds below 1 % in cycle 5, the three-link arm's 20 seeds in cyc
 import numpy as np
 import pytest
 
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.experiment.result import seed_status
-from fel.runner import default_jobs, run_seeds
+from fel.runs.runner import default_jobs, run_seeds
 
 
 @pytest.mark.slow

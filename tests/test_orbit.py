@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fel.build import build_experiment
-from fel.config import load_config
+from fel.config.core import load_config
+from fel.runs.build import build_experiment
 from fel.walker.orbit import LegMotion, ankle_torque, zero_dynamics_orbit
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -166,7 +166,7 @@ def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeyp
     for bit, as workers that search themselves (one process differs from two by 1e-13 relative already: the parent's
     BLAS is not single-threaded)."""
     import fel.walker.experiment as walker_experiment
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     shared = walker.shared_state()
     again = build_experiment(walker.config, shared=shared)

@@ -1,4 +1,4 @@
-"""The plant that is not the model (fel.plant, fel.plant_config): each perturbation against an independent
+"""The plant that is not the model (fel.plant, fel.config.plant): each perturbation against an independent
 reference (closed forms of the two-link arm, the energy balance, the formula of the friction law, an instrumented
 fake engine), the refusals of bad plant values through the CLI, and ``plant:`` absent bit-identical.
 
@@ -22,18 +22,18 @@ import pinocchio as pin
 import pytest
 
 import fel
+from fel.check.validation import nominal_configuration
 from fel.cli import main
-from fel.config import load_config
+from fel.config.core import load_config
+from fel.config.plant import JointFriction, Payload, Perturbation, PlantChange, PlantConfig
+from fel.control.feedback import build_feedback_law
 from fel.errors import ConfigError
 from fel.experiment import FixedBaseExperiment
-from fel.feedback import build_feedback_law
+from fel.model.robot import Robot
 from fel.plant.description import perturbed_urdf
 from fel.plant.engine import Engine
 from fel.plant.pinocchio_plant import PinocchioEngine
 from fel.plant.world import World, build_world, check_plant, engine_factory
-from fel.plant_config import JointFriction, Payload, Perturbation, PlantChange, PlantConfig
-from fel.robot import Robot
-from fel.validation import nominal_configuration
 from tests.test_input_errors import fails_cleanly
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -353,7 +353,7 @@ def test_a_plant_urdf_from_example_robot_data_resolves(tmp_path):
     (its gravity torque, 1e-12), not the model. ``example-robot-data:double_pendulum`` is found too, but its joints
     are not the arm's: refused for that, naming them; an unknown name is refused with the key plant.urdf and a
     suggestion."""
-    from fel.robot_library import example_robot_data_urdfs
+    from fel.model.library import example_robot_data_urdfs
 
     config = load_config(ROOT / "configs" / "ur5.yaml", ["plant.urdf='example-robot-data:ur10_robot'"])
     model = Robot(config.robot.urdf)
@@ -511,7 +511,7 @@ def test_walkers_refuse_what_their_world_does_not_support(capsys, tmp_path):
 def test_a_walkers_world_integrates_the_plants_urdf_and_its_model_stays():
     """With the torso 10 % heavier and a 2 kg payload on it, the walker's world plant carries the extra mass and its
     stabilizer's plant (orbit, LQR) and pinned model do not."""
-    from fel.build import build_experiment
+    from fel.runs.build import build_experiment
 
     biped = ROOT / "configs" / "biped.yaml"
     plain = build_experiment(load_config(biped))

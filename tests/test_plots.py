@@ -1,4 +1,5 @@
-"""The run folder's figures (fel/plots.py) keep every label inside the figure and clear of the other axes with their
+"""The run folder's figures (fel/runs/plots.py) keep every
+label inside the figure and clear of the other axes with their
 fixed margins (no ``tight_layout``), for one to four rows of Fig. 3 and long feedback labels; Fig. 4's band is never
 below zero on the linear axis."""
 
@@ -7,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fel import plots
+from fel.runs import plots
 
 
 def _texts_inside(figure) -> list[str]:

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from fel.imitation import estimate_period, fit_fourier, imitate
-from fel.primitive import PrimitiveParameters, RhythmicPrimitive, von_mises_basis
+from fel.primitive.imitation import estimate_period, fit_fourier, imitate
+from fel.primitive.rhythmic import PrimitiveParameters, RhythmicPrimitive, von_mises_basis
 
 PARAMS = PrimitiveParameters(period=1.0, n_basis=10)
 DT = 0.01

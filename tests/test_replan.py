@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from fel.build import build_experiment
 from fel.cli import main
-from fel.config import load_config
+from fel.config.core import load_config
+from fel.runs.build import build_experiment
 from fel.walker.cone import feedback_scale
 from fel.walker.lqr import HIP_ANGLES
 

@@ -9,8 +9,8 @@ coordinates of q_d: the arm's q1_d + q2_d = pi/2, the UR5's wrists). Measured nu
 import numpy as np
 import pytest
 
-from fel.config import load_config
-from fel.runner import default_jobs, run_seeds
+from fel.config.core import load_config
+from fel.runs.runner import default_jobs, run_seeds
 
 
 def cycles_to(feedback: np.ndarray, fraction: float) -> np.ndarray:

@@ -10,7 +10,7 @@ import yaml
 from fel.cli import main
 from fel.errors import ConfigError
 
-robot_library = pytest.importorskip("fel.robot_library")
+robot_library = pytest.importorskip("fel.model.library")
 try:
     SHARE = robot_library.example_robot_data_root()
 except Exception:  # noqa: BLE001 - the package is missing: nothing to resolve

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from fel.cli import main
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.experiment import FixedBaseExperiment
 
 
@@ -123,7 +123,7 @@ def test_resolved_config_reads_back_to_the_same_experiment(root, tmp_path, name)
     """config.yaml of a run folder is a config: parsing the resolved dict gives the same resolved dict."""
     import yaml
 
-    from fel.config import parse_config
+    from fel.config.core import parse_config
 
     config = load_config(root / "configs" / f"{name}.yaml")
     resolved = config.to_dict()

@@ -11,7 +11,7 @@ import os
 import pytest
 
 from fel.cli import main
-from fel.results import MARKER
+from fel.runs.results import MARKER
 
 FAST = ["--seeds", "1", "--cycles", "2", "--jobs", "1", "--no-progress", "--no-viewer-html"]
 
@@ -60,12 +60,12 @@ def test_overwrite_of_the_working_directory_is_refused(arm, tmp_path, monkeypatc
 
 
 def test_a_file_a_symlink_and_a_dangling_symlink_are_refused_before_simulating(arm, tmp_path, capsys, monkeypatch):
-    import fel.runner
+    import fel.runs.runner
 
     def no_simulation(*args, **kwargs):
         raise AssertionError("simulated before the output was checked")
 
-    monkeypatch.setattr(fel.runner, "run_seeds", no_simulation)
+    monkeypatch.setattr(fel.runs.runner, "run_seeds", no_simulation)
     (tmp_path / "file").write_text("x")
     (tmp_path / "target").mkdir()
     (tmp_path / "link").symlink_to(tmp_path / "target")
@@ -108,12 +108,12 @@ def test_default_names_started_in_the_same_second_get_their_own_folders(arm, tmp
 
 
 def test_a_failed_run_removes_the_parent_folders_it_created(arm, tmp_path, monkeypatch):
-    import fel.runner
+    import fel.runs.runner
 
     def boom(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(fel.runner, "run_seeds", boom)
+    monkeypatch.setattr(fel.runs.runner, "run_seeds", boom)
     assert run(arm, "--out", str(tmp_path / "a" / "b" / "run")) == 130
     assert list(tmp_path.iterdir()) == []
 

@@ -12,7 +12,7 @@ import yaml
 
 from fel.cli import main
 from fel.experiment.result import JointRange, RunResult, SavedCycle, seed_status
-from fel.results import summarize
+from fel.runs.results import summarize
 
 ROOT = Path(__file__).resolve().parent.parent
 N = 8  # control steps per cycle of the constructed results

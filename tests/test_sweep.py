@@ -15,8 +15,8 @@ import pytest
 import fel
 from fel.cli import main
 from fel.errors import FelError
-from fel.sweep_grid import parse_grid, point_names, split_values
-from fel.sweep_report import cycles_below, read_csv
+from fel.sweeps.grid import parse_grid, point_names, split_values
+from fel.sweeps.report import cycles_below, read_csv
 from tests.support.signals import default_sigint
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
@@ -60,7 +60,7 @@ def test_a_bad_point_exits_2_and_writes_nothing(root, tmp_path, capsys, grid, fr
 
 
 def test_an_unreachable_scheduler_exits_2_and_writes_nothing(root, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("fel.sweeps.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("fel.sweeps.sweep.CONNECT_TIMEOUT", "1s")
     out = tmp_path / "sweep"
     code = main(["sweep", str(root / "configs" / "arm.yaml"), "--grid", "joints.elbow.kd=8,10", "--seeds", "1",
                  "--cycles", "3", "--out", str(out), "--scheduler", "tcp://127.0.0.1:1", "--no-progress"])
@@ -125,7 +125,7 @@ def test_python_sweep_returns_the_table(root, tmp_path):
 
 
 def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():
-    from fel.sweeps import Progress
+    from fel.sweeps.sweep import Progress
 
     class FakePoint:
         seeds, cycles = [0, 1], 10

@@ -11,7 +11,7 @@ import time
 import pytest
 
 from fel.cli import main
-from fel.sweep_report import read_csv
+from fel.sweeps.report import read_csv
 from tests.support.dask_cluster import dask_cluster
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]

@@ -17,9 +17,9 @@ import time
 import pytest
 
 from fel.cli import main
-from fel.results import MARKER
-from fel.sweep_folder import SWEEP_MARKER
-from fel.sweep_report import read_csv
+from fel.runs.results import MARKER
+from fel.sweeps.folder import SWEEP_MARKER
+from fel.sweeps.report import read_csv
 from tests.support.sweeps import in_process_client, use_client
 
 KD = ["--grid", "joints.elbow.kd=8,10"]
@@ -202,7 +202,7 @@ def _server(banner: bytes | None):
                                               (b"SSH-2.0-OpenSSH_8.9\r\n" * 4, "did not answer as a Dask scheduler")])
 def test_a_silent_or_foreign_scheduler_is_refused_within_the_timeout(sweep, tmp_path, capsys, monkeypatch, banner,
                                                                      fragment):
-    monkeypatch.setattr("fel.sweeps.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("fel.sweeps.sweep.CONNECT_TIMEOUT", "1s")
     server, address = _server(banner)
     try:
         start = time.monotonic()
@@ -218,7 +218,7 @@ def test_a_silent_or_foreign_scheduler_is_refused_within_the_timeout(sweep, tmp_
 def test_a_scheduler_without_workers_is_refused(sweep, tmp_path, capsys, monkeypatch):
     from distributed import LocalCluster
 
-    monkeypatch.setattr("fel.sweeps.WORKER_TIMEOUT", "1s")
+    monkeypatch.setattr("fel.sweeps.sweep.WORKER_TIMEOUT", "1s")
     with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster:
         assert sweep(tmp_path / "s", "--scheduler", cluster.scheduler_address) == 2
     err = capsys.readouterr().err
@@ -301,9 +301,9 @@ def test_a_scheduler_lost_mid_sweep_keeps_the_finished_points(sweep, tmp_path, c
 # ------------------------------------------------------------------------------------------ 6. true exit codes
 
 def test_a_full_disk_after_a_point_exits_1_and_says_where_the_points_are(sweep, tmp_path, capsys, monkeypatch):
-    import fel.output
+    import fel.runs.output
 
-    real = fel.output.write_run_folder
+    real = fel.runs.output.write_run_folder
     written = []
 
     def full_after_one(*args, **kwargs):
@@ -312,7 +312,7 @@ def test_a_full_disk_after_a_point_exits_1_and_says_where_the_points_are(sweep, 
         written.append(real(*args, **kwargs))
         return written[-1]
 
-    monkeypatch.setattr(fel.output, "write_run_folder", full_after_one)
+    monkeypatch.setattr(fel.runs.output, "write_run_folder", full_after_one)
     out = tmp_path / "s"
     assert sweep(out) == 1
     err = capsys.readouterr().err
@@ -321,12 +321,12 @@ def test_a_full_disk_after_a_point_exits_1_and_says_where_the_points_are(sweep, 
 
 
 def test_a_full_disk_before_any_point_exits_2_and_leaves_nothing(sweep, tmp_path, capsys, monkeypatch):
-    import fel.output
+    import fel.runs.output
 
     def full(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(fel.output, "write_run_folder", full)
+    monkeypatch.setattr(fel.runs.output, "write_run_folder", full)
     assert sweep(tmp_path / "a" / "s") == 2
     assert "nothing written" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []

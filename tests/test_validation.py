@@ -14,16 +14,16 @@ import pytest
 import yaml
 
 import fel.experiment.fixed_base
-from fel.cli import main
-from fel.config import load_config
-from fel.experiment import FixedBaseExperiment
-from fel.validation import (
+from fel.check.validation import (
     estimate_loops,
     nominal_configuration,
     sampled_pd_transition,
     spectral_radius,
     stable_kd_range,
 )
+from fel.cli import main
+from fel.config.core import load_config
+from fel.experiment import FixedBaseExperiment
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM = ROOT / "configs" / "arm.yaml"

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from fel.cli import main
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.viewer import ROOT, RobotScene, load_run
 
 CONFIGS = sorted((Path(__file__).resolve().parent.parent / "configs").glob("*.yaml"))

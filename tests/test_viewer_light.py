@@ -16,7 +16,7 @@ from fel.cli import main
 from fel.viewer.scene import CLUSTER_CELLS, _cluster
 
 trimesh = pytest.importorskip("trimesh")
-robot_library = pytest.importorskip("fel.robot_library")
+robot_library = pytest.importorskip("fel.model.library")
 
 
 def test_clustering_moves_no_vertex_more_than_a_cell():

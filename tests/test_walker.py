@@ -12,14 +12,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fel.build import build_experiment
 from fel.cli import main
-from fel.config import load_config
+from fel.config.core import load_config
+from fel.config.walker import ACTUATORS
 from fel.errors import ConfigError
 from fel.experiment import Extras
+from fel.runs.build import build_experiment
 from fel.walker.contact import PointContact, foot_velocity
 from fel.walker.experiment import WalkerExperiment
-from fel.walker_config import ACTUATORS
 from tests.support.closed_forms import closed_form_C_dq, closed_form_G, closed_form_M, floating_state
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -244,8 +244,8 @@ def test_lqr_stabilizer_needs_the_hips_only(root):
 def test_push_adds_a_horizontal_force_on_the_hip(experiment):
     from dataclasses import replace
 
+    from fel.config.walker import PushConfig
     from fel.walker.ground import with_push
-    from fel.walker_config import PushConfig
 
     walker = replace(experiment.walker, push=PushConfig(time=0.5, force=100.0, duration=0.1))
     tau, dt, base_x = np.zeros((2, experiment.robot.nv)), experiment.dt, experiment.pinned.base_x
@@ -324,7 +324,7 @@ def test_biped_acceptance_20_seeds(root):
     feedback by cycle 20, the torso's forward trajectory ends within 0.02 rad of pi/6, and the last 10 cycles' summed
     feedback is at most 40 % of the first 2 cycles' (measured: by cycle 6, worst 4.7e-4 at cycle 20, 5.5e-6 rad;
     docs/biped.md, Result)."""
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     config = load_config(root / BIPED)
     assert config.joints[2].init.baseline == 0.0 and config.learning.update == "per_cycle"
@@ -358,7 +358,7 @@ def test_hip_only_acceptance_20_seeds(root):
     slips or lifts off; the normal force stays above 600 N and the friction ratio below 0.2 in every control step of
     every cycle, the first three included; last 10 / first 2 cycles' feedback <= 5 % for every seed; the torso
     primitive ends within 0.01 rad of the orbit (measured: 635.1 N, 0.124, worst 2.2 %, 0.0059 rad; docs/biped.md)."""
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     config = load_config(root / HIP_ONLY)
     assert config.walker.friction == 0.8
@@ -377,7 +377,7 @@ def test_hip_only_with_the_primitives_torso_acceleration_slips_at_mu_08(root):
     (walker.torso_acceleration: primitive): on mu = 0.8 every one of 20 seeds slips or lifts off in its first cycle
     (measured: 13 slipped, 7 lifted off; 13 at t = 0, the others at the first switch). Without the friction limit,
     which the config has since and which scales the feedback of such steps."""
-    from fel.runner import run_seeds
+    from fel.runs.runner import run_seeds
 
     config = load_config(root / HIP_ONLY, ["walker.torso_acceleration=primitive",
                                            "walker.stabilizer.friction_limit=null"])

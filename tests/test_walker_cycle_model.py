@@ -10,7 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from fel.config import load_config
+from fel.config.core import load_config
 from fel.errors import ConfigError
 from fel.learning.gauss_newton import GaussNewtonLearner
 from fel.walker.contact import LWA, PLANE

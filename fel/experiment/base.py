@@ -25,17 +25,17 @@ from typing import Any
 
 import numpy as np
 
-from fel.config import ExperimentConfig
-from fel.demonstration import resolve_period, sample_demonstration
+from fel.check.validation import GainReport, LoopEstimate
+from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
 from fel.experiment.result import SAVED_ARRAYS, Extras, JointRange, RunResult, SavedCycle
-from fel.imitation import fit_fourier, imitate
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.learning.registry import build_learner
+from fel.model.robot import Robot
 from fel.plant.world import check_changes
-from fel.primitive import PrimitiveParameters, RhythmicPrimitive
-from fel.robot import Robot
-from fel.validation import GainReport, LoopEstimate
+from fel.primitive.demonstration import resolve_period, sample_demonstration
+from fel.primitive.imitation import fit_fourier, imitate
+from fel.primitive.rhythmic import PrimitiveParameters, RhythmicPrimitive
 
 log = logging.getLogger(__name__)
 
@@ -83,7 +83,7 @@ def _fill_unsimulated(saved: dict[int, SavedCycle], save: set[int], template: Sa
 def check_save_cycles(config: ExperimentConfig, cycles: int) -> None:
     """``run.save_cycles`` and ``plant.changes`` must name cycles that a run of ``cycles`` cycles has; a walker's push
     after the run's end is warned about (it would never happen)."""
-    from fel.walker_config import warn_late_push
+    from fel.config.walker import warn_late_push
 
     check_changes(config, cycles)
     warn_late_push(config, cycles)
@@ -101,7 +101,7 @@ class ExperimentBase(abc.ABC):
         config, robot, dt [s] (control period), period [s], params, primitive.
         learn_dofs: (n_learn,) the primitive DoFs whose weights learn.
         primitive_names: what each primitive DoF drives.
-        loops: the sampled PD loop of each role (fixed base, see :mod:`fel.validation`); empty for a walker.
+        loops: the sampled PD loop of each role (fixed base, see :mod:`fel.check.validation`); empty for a walker.
         gain_report: the coupled sampled-loop check of all roles together (fixed base), or None.
         contact_frames: frames the ``stance_foot`` of a step indexes into; empty for a fixed base.
     """

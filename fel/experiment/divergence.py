@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from fel.feedback import FeedbackLaw
-from fel.robot import Robot
+from fel.control.feedback import FeedbackLaw
+from fel.model.robot import Robot
 
 LIMIT_OVERSHOOT = 0.25  # a joint this fraction of its URDF range past a limit counts as diverged [1]
 EFFORT_OVERSHOOT = 10.0  # a torque this many times the URDF effort limit counts as diverged [1]

@@ -4,8 +4,8 @@ Data flow of one cycle (period T, N control steps of dt), for all seeds at once:
 
 1. the primitive generates ``q_d, qd_d, qdd_d`` (S, N, n_dof) and the sensitivities ``d(.)/dtheta``
    (per-cycle learning: the whole cycle at once; online: one step at a time with the weights of that moment);
-2. ``u_ff = f(q_d, qd_d, qdd_d)`` by RNEA (:mod:`fel.feedforward`);
-3. N control steps: ``u_fb`` from the measured state (:mod:`fel.feedback`), torque ``u_ff + B u_fb`` held over
+2. ``u_ff = f(q_d, qd_d, qdd_d)`` by RNEA (:mod:`fel.control.feedforward`);
+3. N control steps: ``u_fb`` from the measured state (:mod:`fel.control.feedback`), torque ``u_ff + B u_fb`` held over
    ``dt``, by the world (:mod:`fel.plant`: the model's own engine, or a plant that is not the model); the
    controller sees only the world's measured ``q, v``;
 4. the learning error ``e = B (mask * u_fb)`` of the cycle goes to the learner (:mod:`fel.learning.learner`); seeds
@@ -21,23 +21,23 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.config import ExperimentConfig
+from fel.check.periodic import check_gains_periodic
+from fel.check.roles import check_roles
+from fel.check.validation import check_gains
+from fel.config.core import ExperimentConfig
+from fel.control.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
+from fel.control.feedforward import midpoint, primitive_step, torque_sensitivity
+from fel.control.seed_models import SeedModels
 from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.divergence import DivergenceCheck
 from fel.experiment.result import Extras, SavedCycle
-from fel.feedback import FeedbackLaw, build_feedback_law, initial_plant_state
-from fel.feedforward import midpoint, primitive_step, torque_sensitivity
 from fel.learning.closed_loop import ClosedLoopModel, closed_loop_model, zero_order_hold
 from fel.learning.learner import CycleModel, CycleOutcome, Learner, StepSignal
 from fel.learning.model import ModelLearner, learned_bodies
-from fel.periodic_check import check_gains_periodic
+from fel.model.robot import Robot
 from fel.plant.world import World, build_world, check_changes, check_plant
-from fel.primitive import PrimitiveState, Trajectory
-from fel.robot import Robot
-from fel.role_check import check_roles
-from fel.seed_models import SeedModels
-from fel.validation import check_gains
+from fel.primitive.rhythmic import PrimitiveState, Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -83,9 +83,9 @@ class FixedBaseExperiment(ExperimentBase):
 
     Args:
         config: The validated experiment (no ``walker`` section).
-        check: Refuse unstable gains (the periodic loop over the initial cycle, :mod:`fel.periodic_check`, beside
+        check: Refuse unstable gains (the periodic loop over the initial cycle, :mod:`fel.check.periodic`, beside
             the frozen check) and uncovered joints here (``fel run``); ``False`` leaves that to
-            :func:`fel.check_report.inspect` (``fel check``, which reports every problem at once).
+            :func:`fel.check.report.inspect` (``fel check``, which reports every problem at once).
     """
 
     def __init__(self, config: ExperimentConfig, check: bool = True):
@@ -146,7 +146,7 @@ class FixedBaseExperiment(ExperimentBase):
 
     def _world(self, seeds: list[int], cycles: int) -> World:
         """The world the batch acts on, as ``plant:`` describes it (checked first); :class:`fel.Controller` gives
-        the world of a real robot instead (:mod:`fel.controller_api`). The plant was checked when the experiment was
+        the world of a real robot instead (:mod:`fel.controller`). The plant was checked when the experiment was
         built (:func:`fel.plant.world.check_plant`)."""
         return build_world(self.config, self.robot, seeds)
 
@@ -287,7 +287,8 @@ class FixedBaseExperiment(ExperimentBase):
                       rollouts_shared={"model_bodies": np.array(self.robot.body_links)})
 
     def _learned_gain_margin(self, model: Robot, seed: int) -> float | None:
-        """The coupled sampled-loop check (:func:`fel.validation.check_gains`) redone on a seed's learned model, about
+        """The coupled sampled-loop check (:func:`fel.check.validation.check_gains`) redone on a seed's
+        learned model, about
         the motion the run started from: its gain margin, or None (and a warning) if the learned model says the loop
         is unstable."""
         try:

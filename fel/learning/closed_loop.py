@@ -1,7 +1,7 @@
 """The closed-loop (lifted) sensitivity of a cycle's learning error to the weights: ``G = de/dtheta``.
 
 A change ``dtheta`` of the weights changes, at every control step k of the cycle, the feedforward by
-``W_k dtheta`` (``W_k = J_k = df/dtheta``, :mod:`fel.feedforward`) and the known part of the feedback by
+``W_k dtheta`` (``W_k = J_k = df/dtheta``, :mod:`fel.control.feedforward`) and the known part of the feedback by
 ``D_k dtheta`` (only for tracking roles that learn: ``D = Kp dq_d/dtheta + Kd dqd_d/dtheta``). The PD loop answers
 that change; the learning error it leaves is what a second-order learner must predict. Along the measured cycle
 (state ``x_k = (q_k, v_k)``, held torque ``tau_k``) the plant is linearized with Pinocchio's ABA derivatives and

@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fel.ilc_config import IlcConfig
+from fel.config.ilc import IlcConfig
 from fel.learning.learner import CycleModel, CycleOutcome, Learner, StepSignal
 
 

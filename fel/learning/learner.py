@@ -3,8 +3,8 @@
 Symbols (per seed; the code carries a leading seed axis S):
     theta   primitive weights, (n_dof, n_basis); only the rows of learning DoFs change
     e_k     the learning error of control step k [N m], (nv,): the feedback through the actuators
-            (see :mod:`fel.feedback`)
-    J_k     ``df/dtheta`` at step k, (nv, n_learn, n_basis) (see :mod:`fel.feedforward`)
+            (see :mod:`fel.control.feedback`)
+    J_k     ``df/dtheta`` at step k, (nv, n_learn, n_basis) (see :mod:`fel.control.feedforward`)
 
 The rule, once per cycle ``h`` (or online: the same sum spread over the cycle's control steps)::
 
@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from fel.config import StepConfig
+from fel.config.core import StepConfig
 
 
 @dataclass

@@ -6,7 +6,7 @@ fel does both: the model learns the dynamics' error from what the robot did, the
 :mod:`fel.learning.gauss_newton`) learns the motion's from the stabilizing feedback and its target prior.
 
 Symbols (per seed; the code carries a leading seed axis S):
-    pi_b   (10,) the dynamic parameters of body b (:mod:`fel.inertial`); ``f(q, v, a) = sum_b Y_b(q, v, a) pi_b``
+    pi_b   (10,) the dynamic parameters of body b (:mod:`fel.model.inertial`); ``f(q, v, a) = sum_b Y_b(q, v, a) pi_b``
     eta_b  (10,) its log-Cholesky parameters: ``pi_b = pi(eta_b)`` is a real rigid body for every ``eta_b``
     tau_k  (nv,) the torque commanded over control step k [N m] (``u_ff + B u_fb``)
 
@@ -34,12 +34,12 @@ import logging
 
 import numpy as np
 
+from fel.config.model import ModelLearningConfig
+from fel.control.seed_models import SeedModels
 from fel.errors import ConfigError, did_you_mean
-from fel.inertial import describe, log_cholesky, parameters
 from fel.learning.ilc import lowpass
-from fel.model_config import ModelLearningConfig
-from fel.robot import Robot
-from fel.seed_models import SeedModels
+from fel.model.inertial import describe, log_cholesky, parameters
+from fel.model.robot import Robot
 
 log = logging.getLogger(__name__)
 

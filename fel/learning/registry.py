@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fel.config import LearningConfig
+from fel.config.core import LearningConfig
 from fel.learning.gauss_newton import GaussNewtonLearner, OnlineGaussNewtonLearner
 from fel.learning.ilc import IlcLearner
 from fel.learning.learner import FeedbackErrorLearner, Learner, OnlineLearner, PerCycleLearner

@@ -2,7 +2,7 @@
 
 The controller (primitive, feedforward, feedback, learner) knows the *model* (``robot:``) and sees nothing of the world
 but measured ``q, v``; it sends a torque ``tau`` to hold for one control period. The world is built from the
-``plant:`` section (:mod:`fel.plant_config`):
+``plant:`` section (:mod:`fel.config.plant`):
 
 - :mod:`fel.plant.engine`: the engine interface (S copies of a robot, each advanced under a held torque);
 - :mod:`fel.plant.pinocchio_plant`: fel's own batched RK4/ABA engine;

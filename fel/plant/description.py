@@ -12,8 +12,8 @@ from __future__ import annotations
 import xml.etree.ElementTree as ElementTree
 from pathlib import Path
 
+from fel.config.plant import Perturbation
 from fel.errors import ConfigError, did_you_mean
-from fel.plant_config import Perturbation
 
 PAYLOAD_LINK = "fel_payload"
 

@@ -44,8 +44,8 @@ from contextlib import contextmanager
 import numpy as np
 
 from fel.errors import ConfigError
+from fel.model.robot import Robot
 from fel.plant.engine import Engine, friction_coefficients
-from fel.robot import Robot
 
 try:
     import mujoco

@@ -3,7 +3,7 @@
 Each control period ``dt`` the torque ``tau`` (S, nv) [N m] is held; the rigid-body dynamics
 ``a = ABA(q, v, tau - tau_friction(v))`` are integrated with ``substeps`` classical Runge-Kutta (RK4) steps. All S
 copies (one per seed) are advanced together with one call of Pinocchio's batched ABA (``abaInParallel``) per RK4
-stage, on one thread: fel parallelizes over seed batches in processes instead (:mod:`fel.runner`;
+stage, on one thread: fel parallelizes over seed batches in processes instead (:mod:`fel.runs.runner`;
 ``benchmarks/arm.py`` measures the rate).
 
 Joint friction (``plant.friction``), evaluated at every RK4 stage::

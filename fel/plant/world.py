@@ -1,5 +1,5 @@
 """The world a batch of seeds acts on: an engine, the latency of the torque, noise on the measurement, and changes of
-the robot from given cycles on (``plant:``, :mod:`fel.plant_config`).
+the robot from given cycles on (``plant:``, :mod:`fel.config.plant`).
 
 The controller's side of one control step k is::
 
@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
+from fel.config.plant import JointFriction, Perturbation, PlantConfig
 from fel.errors import ConfigError, did_you_mean
+from fel.model.robot import Robot, resolve_urdf
 from fel.plant.description import perturbed_urdf
 from fel.plant.engine import Engine
-from fel.plant_config import JointFriction, Perturbation, PlantConfig
-from fel.robot import Robot, resolve_urdf
 
 log = logging.getLogger(__name__)
 

@@ -32,13 +32,14 @@ from typing import Any
 
 import numpy as np
 
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
+from fel.config.walker import ACTUATORS, WalkerConfig, check_walker_joints
+from fel.control.feedforward import primitive_step
 from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase, SeedStatus
 from fel.experiment.result import Extras, SavedCycle
-from fel.feedforward import primitive_step
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
-from fel.primitive import PrimitiveState
+from fel.primitive.rhythmic import PrimitiveState
 from fel.walker.cone import ConeLimiter
 from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
@@ -61,7 +62,6 @@ from fel.walker.plant import WalkerPlant, world_model
 from fel.walker.replan import PlanSetting, SlopePlanner
 from fel.walker.stats import StepStats
 from fel.walker.summary import quiet, walker_extras
-from fel.walker_config import ACTUATORS, WalkerConfig, check_walker_joints
 
 TORSO = 2  # index of the torso among the angles (stance, swing, torso) and among the primitive DoFs
 LOGS = (("q", "nv"), ("v", "nv"), ("q_desired", "nv"), ("v_desired", "nv"), ("u_ff", "nv"), ("u_fb", "nv"),

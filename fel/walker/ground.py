@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.walker_config import FallConfig, WalkerConfig
+from fel.config.walker import FallConfig, WalkerConfig
 
 __all__ = ["LIFTED_OFF", "SLIPPED", "ContactFailure", "ContactFailures", "contact_failures", "coulomb_check",
            "fall_reason", "falls", "slope_at"]

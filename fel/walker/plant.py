@@ -29,10 +29,10 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
+from fel.model.robot import Robot
 from fel.plant.world import plant_robot
-from fel.robot import Robot
 from fel.walker.contact import PointContact
 from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
+from fel.config.walker import SlopeIdentification
 from fel.errors import WalkerModelError
 from fel.walker.feedback import WalkerFeedback
 from fel.walker.lqr import PeriodicLQR
@@ -46,7 +47,6 @@ from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch, chunks, matvec, replicate_model
 from fel.walker.plant import WalkerPlant, gravity_on_slope
-from fel.walker_config import SlopeIdentification
 
 __all__ = ["GRID", "Plan", "SlopePlanner"]
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from fel.config.walker import ANGLES
 from fel.experiment.result import Extras
-from fel.walker_config import ANGLES
 
 SETTLE_CYCLES = 3  # the acceptance's "after the first 3 cycles" for the normal-force statistic
 EARLY_TIME = 40.0  # [s] "at least half of the reduction within the first 40 s"

@@ -13,9 +13,9 @@ import shutil
 from pathlib import Path
 
 from fel.cli import main
-from fel.results import MARKER
-from fel.sweep_folder import SWEEP_MARKER
-from fel.sweep_report import read_csv
+from fel.runs.results import MARKER
+from fel.sweeps.folder import SWEEP_MARKER
+from fel.sweeps.report import read_csv
 
 FAST = ["--seeds", "1", "--cycles", "2", "--no-progress", "--no-viewer-html"]
 
@@ -145,16 +145,16 @@ def placeholder_figures():
     and the figures are fuzzed by the `fel run` tests already (they are drawn from the same results)."""
     import pytest
 
-    import fel.output
-    import fel.sweep_report
+    import fel.runs.output
+    import fel.sweeps.report
 
     def figures(folder, result, config, experiment) -> None:
         for name in ("fig3_forward_trajectory.png", "fig4_feedback.png"):
             folder.file(name).write_bytes(b"placeholder")
 
     patch = pytest.MonkeyPatch()
-    patch.setattr(fel.output, "write_figures", figures)
-    patch.setattr(fel.sweep_report, "plot_points", lambda path, curves, label: path.write_bytes(b"placeholder"))
+    patch.setattr(fel.runs.output, "write_figures", figures)
+    patch.setattr(fel.sweeps.report, "plot_points", lambda path, curves, label: path.write_bytes(b"placeholder"))
     try:
         yield
     finally:

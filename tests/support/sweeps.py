@@ -20,10 +20,11 @@ def in_process_client() -> Iterator[Any]:
 
 
 def use_client(monkeypatch, client: Any) -> None:
-    """``fel.sweeps.connect`` yields ``client`` for ``local`` (a remote address is still connected to for real)."""
-    import fel.sweeps
+    """``fel.sweeps.sweep.connect`` yields ``client`` for ``local``
+    (a remote address is still connected to for real)."""
+    import fel.sweeps.sweep
 
-    real = fel.sweeps.connect
+    real = fel.sweeps.sweep.connect
 
     @contextlib.contextmanager
     def connect(scheduler: str, jobs, n_tasks) -> Iterator[Any]:
@@ -33,4 +34,4 @@ def use_client(monkeypatch, client: Any) -> None:
             return
         yield client
 
-    monkeypatch.setattr(fel.sweeps, "connect", connect)
+    monkeypatch.setattr(fel.sweeps.sweep, "connect", connect)

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from fel.config_reader import Reader
+from fel.config.reader import Reader
 
 ILC_MODELS = ("lifted", "identity")
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from fel.config_reader import Reader
+from fel.config.reader import Reader
 
 ENGINES = ("pinocchio", "mujoco")
 PLANT_KEYS = ("engine", "urdf", "mass_scale", "payload", "friction", "friction_smoothing", "latency_steps", "noise",

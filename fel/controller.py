@@ -38,14 +38,14 @@ from typing import Any
 
 import numpy as np
 
-from fel.config import ExperimentConfig, load_config
+from fel.config.core import ExperimentConfig, load_config
+from fel.config.plant import PlantConfig
 from fel.errors import ConfigError
 from fel.experiment.base import SeedStatus, _park_non_finite
 from fel.experiment.fixed_base import FixedBaseExperiment, FixedBaseRollout
 from fel.learning.learner import CycleOutcome, Learner
 from fel.learning.registry import build_learner
 from fel.plant.world import World
-from fel.plant_config import PlantConfig
 
 log = logging.getLogger(__name__)
 
@@ -190,7 +190,7 @@ class Controller:
 
     def initial_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Where the robot should start, ``(q, v)`` (nv,) each [rad, rad/s]: the state the simulated experiment
-        starts in (:func:`fel.feedback.initial_plant_state` of the primitive settled on its limit cycle)."""
+        starts in (:func:`fel.control.feedback.initial_plant_state` of the primitive settled on its limit cycle)."""
         return self._rollout.q0[0].copy(), self._rollout.v0[0].copy()
 
     def command(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:

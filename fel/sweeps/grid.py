@@ -1,5 +1,5 @@
 """The grid of a sweep: ``--grid KEY=V1,V2,...`` options (or a Python mapping) as value texts, and the points'
-folder names. Values stay text here; they are read as YAML when applied, like ``--set`` values (fel.config)."""
+folder names. Values stay text here; they are read as YAML when applied, like ``--set`` values (fel.config.core)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 A demonstration of joint ``i`` is a time series ``t`` (n,) [s], ``q`` (n,) [rad]. The primitive's period ``T`` [s] is
 the config's ``primitive.period`` or, when that is null, estimated by Fourier analysis from the first demonstration
-(:func:`fel.imitation.estimate_period`), then rounded to a whole number of control steps.
+(:func:`fel.primitive.imitation.estimate_period`), then rounded to a whole number of control steps.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from fel.config import CsvDemo, ExperimentConfig, JointConfig, SineDemo
+from fel.config.core import CsvDemo, ExperimentConfig, JointConfig, SineDemo
 from fel.errors import ConfigError
-from fel.imitation import estimate_period
+from fel.primitive.imitation import estimate_period
 
 log = logging.getLogger(__name__)
 

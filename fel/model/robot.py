@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from fel.errors import ConfigError, did_you_mean
-from fel.robot_library import EXAMPLE_ROBOT_DATA, example_robot_data_root, lookup
+from fel.model.library import EXAMPLE_ROBOT_DATA, example_robot_data_root, lookup
 
 log = logging.getLogger(__name__)
 
@@ -32,7 +32,7 @@ log = logging.getLogger(__name__)
 
 def resolve_urdf(spec: str, source: str | None = None, key: str = "robot.urdf") -> tuple[Path, tuple[str, ...]]:
     """Resolve a config's ``robot.urdf`` (or the ``key`` naming another URDF) into a file path and the mesh package
-    directories it needs (``example-robot-data:NAME`` through :func:`fel.robot_library.lookup`)."""
+    directories it needs (``example-robot-data:NAME`` through :func:`fel.model.library.lookup`)."""
     if spec.startswith(EXAMPLE_ROBOT_DATA):
         return lookup(spec[len(EXAMPLE_ROBOT_DATA):], source, key), (str(example_robot_data_root()),)
     return Path(spec), ()
@@ -318,7 +318,7 @@ class Robot:
 
     def body_parameters(self) -> np.ndarray:
         """(n_bodies, 10) the dynamic parameters of the body each movable joint carries (links fixed to it merged), in
-        joint order (:mod:`fel.inertial`)."""
+        joint order (:mod:`fel.model.inertial`)."""
         return np.array([self.model.inertias[i].toDynamicParameters() for i in range(1, self.model.njoints)])
 
     def set_body_parameters(self, parameters: np.ndarray) -> None:

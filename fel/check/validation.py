@@ -1,6 +1,6 @@
 """Checks of a fixed-base config against its robot's model, made before anything is simulated.
 
-1. Coverage (:mod:`fel.role_check`): every movable joint of a fixed-base robot has a role and is actuated.
+1. Coverage (:mod:`fel.check.roles`): every movable joint of a fixed-base robot has a role and is actuated.
 2. Sampled-loop stability of all PD roles together at the control rate (the coupled check, which decides), with a
    per-role estimate beside it (which explains).
 
@@ -49,12 +49,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
+from fel.control.feedback import FeedbackLaw, initial_plant_state
 from fel.errors import ConfigError
-from fel.feedback import FeedbackLaw, initial_plant_state
 from fel.learning.closed_loop import zero_order_hold
-from fel.primitive import RhythmicPrimitive
-from fel.robot import Robot
+from fel.model.robot import Robot
+from fel.primitive.rhythmic import RhythmicPrimitive
 
 log = logging.getLogger(__name__)
 

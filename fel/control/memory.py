@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import os
 
-from fel.config import ExperimentConfig, SineDemo
+from fel.config.core import ExperimentConfig, SineDemo
 from fel.errors import ConfigError
 
 GIB = 1024 ** 3
-DEMO_PERIODS = 4  # a sine demonstration is sampled over this many periods (fel.demonstration.DEMO_PERIODS)
+DEMO_PERIODS = 4  # a sine demonstration is sampled over this many periods (fel.primitive.demonstration.DEMO_PERIODS)
 
 
 def memory_limit() -> tuple[float, str]:

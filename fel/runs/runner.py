@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from fel.build import build_experiment
-from fel.config import ExperimentConfig
+from fel.runs.build import build_experiment
+from fel.config.core import ExperimentConfig
 from fel.experiment import ExperimentBase, RunResult
 from fel.experiment.base import StepCallback
 

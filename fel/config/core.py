@@ -16,11 +16,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fel.config_reader import Reader, apply_overrides, override_list, read_yaml
+from fel.config.ilc import IlcConfig, parse_ilc
+from fel.config.model import ModelLearningConfig, parse_model
+from fel.config.plant import PlantConfig, parse_plant
+from fel.config.reader import Reader, apply_overrides, override_list, read_yaml
 from fel.errors import ConfigError
-from fel.ilc_config import IlcConfig, parse_ilc
-from fel.model_config import ModelLearningConfig, parse_model
-from fel.plant_config import PlantConfig, parse_plant
 
 log = logging.getLogger(__name__)
 
@@ -168,7 +168,7 @@ class ExperimentConfig:
     run: RunConfig
     walker: Any = None  # the ``walker`` section (legged robots, see fel.walker), parsed by that module
     walker_source: Any = None  # that section as written (for the resolved config)
-    plant: PlantConfig = field(default_factory=PlantConfig)  # the world, if not the model (fel.plant_config)
+    plant: PlantConfig = field(default_factory=PlantConfig)  # the world, if not the model (fel.config.plant)
 
     def to_dict(self) -> dict[str, Any]:
         """The resolved config in the input schema (defaults filled in, paths absolute): ``parse_config`` reads it
@@ -351,7 +351,7 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         _check_ilc(reader, learning.ilc, control.rate_hz, primitive.period)
     walker = None
     if top.get("walker") is not None:
-        from fel.walker_config import parse_walker  # legged robots: contact, gait clock, actuation
+        from fel.config.walker import parse_walker  # legged robots: contact, gait clock, actuation
 
         walker = parse_walker(reader, top["walker"], base_dir)
     return ExperimentConfig(name=name, source=source, robot=robot, primitive=primitive, joints=joints,

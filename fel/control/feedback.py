@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.config import ExperimentConfig
-from fel.robot import Robot
+from fel.config.core import ExperimentConfig
+from fel.model.robot import Robot
 
 
 @dataclass(frozen=True)

@@ -4,11 +4,11 @@ counts, robots), many seeds each, on this machine or on a Dask distributed clust
 Layout of the output folder ``DIR``:
     sweep.json          what the sweep is (config file, --set overrides, grid, seeds, cycles, batch): a rerun with
                         the same command resumes it; a different sweep is refused
-    points/<point>/     an ordinary run folder per grid point (fel.output.write_run_folder; ``fel view`` works)
-    sweep.csv           one row per point and seed (see fel.sweep_report), rewritten after every finished point
+    points/<point>/     an ordinary run folder per grid point (fel.runs.output.write_run_folder; ``fel view`` works)
+    sweep.csv           one row per point and seed (see fel.sweeps.report), rewritten after every finished point
     sweep.png           feedback per cycle, median and spread over seeds, one curve per point
 
-Work is one task per (point, batch of seeds); a task runs its batch like ``fel run`` does (fel.runner), and the
+Work is one task per (point, batch of seeds); a task runs its batch like ``fel run`` does (fel.runs.runner), and the
 batches of a point are joined with RunResult.concatenate. A seed's numbers depend on neither the worker nor the
 other seeds of its batch (beyond round-off), and the batches are fixed by ``batch`` alone, so a point gives the same
 numbers locally and on a cluster. A point's run folder is written, whole, as soon as its last batch is done: an
@@ -37,12 +37,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from fel.config import ExperimentConfig, apply_overrides, override_list, parse_config, read_yaml
+from fel.config.core import ExperimentConfig, apply_overrides, override_list, parse_config, read_yaml
 from fel.errors import FelError, count_argument, seed_list
 from fel.experiment import RunResult
-from fel.sweep_folder import VIEWER_ASSETS, SweepFolder, check_destination, check_out, config_hash, read_json
-from fel.sweep_grid import check_grid, grid_texts, point_names
-from fel.sweep_report import Progress
+from fel.sweeps.folder import VIEWER_ASSETS, SweepFolder, check_destination, check_out, config_hash, read_json
+from fel.sweeps.grid import check_grid, grid_texts, point_names
+from fel.sweeps.report import Progress
 
 log = logging.getLogger(__name__)
 
@@ -96,9 +96,9 @@ def plan_points(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequen
     """Every grid point, validated like ``fel run`` validates (config, URDF, gains, cycles, memory) before anything
     runs: a bad key or value in any point raises FelError naming the point. The grid's size is checked first;
     ``echo(text)`` is told when there are many points to validate."""
-    from fel.build import build_experiment
+    from fel.control.memory import check_memory
     from fel.experiment import check_save_cycles
-    from fel.memory import check_memory
+    from fel.runs.build import build_experiment
 
     cycles = count_argument(cycles, "cycles")
     batch = count_argument(batch, "batch") or DEFAULT_BATCH
@@ -151,7 +151,7 @@ def run_task(config: ExperimentConfig, seeds: list[int], cycles: int,
              key: str | None = None) -> tuple[RunResult, float]:
     """One task: ``seeds`` of ``config`` as one batch, as ``fel run`` runs a batch; the result and its wall time [s].
     On a Dask worker it reports each cycle on the topic ``fel-sweep-progress`` (for the sweep's progress bar)."""
-    from fel.runner import Timer, run_seeds
+    from fel.runs.runner import Timer, run_seeds
 
     on_cycle: Callable[[int], None] | None = None
     if key is not None:
@@ -175,7 +175,7 @@ def connect(scheduler: str, jobs: int | None, n_tasks: int) -> Iterator[Any]:
     from distributed import Client, LocalCluster
 
     if scheduler == "local":
-        from fel.runner import BLAS_THREADS
+        from fel.runs.runner import BLAS_THREADS
 
         workers = max(1, min(jobs or os.cpu_count() or 1, n_tasks))
         env = {name: os.environ.get(name, "1") for name in BLAS_THREADS}  # the workers are the parallelism
@@ -332,7 +332,7 @@ def execute(client: Any, points: list[Point], write_point, progress: Progress) -
 
 def _writer(out: Path, metadata: dict[str, Any], viewer_html: bool):
     """``write_point(point, parts)``: the point's run folder from its batches' (result, wall time) in batch order."""
-    from fel.output import write_run_folder
+    from fel.runs.output import write_run_folder
 
     def write_point(point: Point, parts: list[tuple[RunResult, float]]) -> None:
         result = RunResult.concatenate([r for r, _ in parts])
@@ -348,8 +348,7 @@ def _writer(out: Path, metadata: dict[str, Any], viewer_html: bool):
 
 def report(out: Path, points: list[Point], figure: bool = True) -> tuple[list[dict[str, Any]], str]:
     """sweep.csv (and sweep.png) from the points' run folders written so far; the rows and the summary table."""
-    from fel import sweep_report
-
+    from fel.sweeps import report as sweep_report
     rows, per_point, curves = [], [], []
     for point in points:
         summary_file = out / "points" / point.name / "summary.json"
@@ -475,7 +474,7 @@ def sweep(config: ExperimentConfig | str | Path, grid: Mapping[str, Sequence[Any
     Returns:
         one dict per point and seed: ``point``, the grid values, ``seed``, ``first_feedback``, ``last10_feedback``,
         ``last10_over_first``, ``cycles_to_5pct``, ``cycles_to_1pct``, ``target_error_rad``, ``diverged``,
-        ``status``, ``wall_s`` (see :mod:`fel.sweep_report`).
+        ``status``, ``wall_s`` (see :mod:`fel.sweeps.report`).
     """
     return run_sweep(config, grid, overrides=overrides, seeds=seeds, cycles=cycles, scheduler=scheduler, out=out,
                      jobs=jobs, batch=batch, overwrite=overwrite, progress=progress, viewer_html=viewer_html).rows

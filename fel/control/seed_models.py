@@ -1,16 +1,17 @@
 """The controller's model of the robot, one per seed: S copies of the model's dynamics with inertial parameters of
 their own, for a run that learns the model (``learning.model.learn``, :mod:`fel.learning.model`).
 
-Each call takes arrays with the seed as the leading axis, (S, ..., nv), as :class:`fel.robot.Robot`'s batched calls
+Each call takes arrays with the seed as the leading axis, (S, ..., nv), as
+:class:`fel.model.robot.Robot`'s batched calls
 do, and evaluates seed s's rows on seed s's model. Without model learning the experiment uses the shared
-:class:`~fel.robot.Robot` itself, which gives the same numbers faster.
+:class:`~fel.model.robot.Robot` itself, which gives the same numbers faster.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from fel.robot import Robot
+from fel.model.robot import Robot
 
 
 class SeedModels:
@@ -36,7 +37,7 @@ class SeedModels:
         return part
 
     def parameters(self) -> np.ndarray:
-        """(S, n_bodies, 10) every copy's body parameters (:mod:`fel.inertial`)."""
+        """(S, n_bodies, 10) every copy's body parameters (:mod:`fel.model.inertial`)."""
         return np.stack([c.body_parameters() for c in self.copies])
 
     def set_parameters(self, seed_index: int, parameters: np.ndarray) -> None:

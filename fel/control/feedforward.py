@@ -1,7 +1,8 @@
 """The feedforward ``u_ff = f(q_d, qd_d, qdd_d)`` (paper Eq. 7) and its sensitivity ``J = df/dtheta`` (Eq. 10).
 
 Symbols (a leading seed axis S on everything per seed):
-    q_d, qd_d, qdd_d  the primitive's desired trajectory [rad, rad/s, rad/s^2] (:class:`fel.primitive.Trajectory`)
+    q_d, qd_d, qdd_d  the primitive's desired trajectory [rad, rad/s, rad/s^2]
+                      (:class:`fel.primitive.rhythmic.Trajectory`)
     u_ff              feedforward torque [N m], the inverse dynamics at the desired trajectory (RNEA)
     J_k               ``df/dtheta`` at control step k [N m per unit weight], (S, N, nv, n_learn, n_basis)
 
@@ -14,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fel.primitive import PrimitiveState, RhythmicPrimitive, Trajectory
+from fel.primitive.rhythmic import PrimitiveState, RhythmicPrimitive, Trajectory
 
 
 def midpoint(traj: Trajectory, dt: float) -> Trajectory:
@@ -65,7 +66,7 @@ def torque_sensitivity(mass: np.ndarray, dqdd: np.ndarray, joints: np.ndarray,
 
     Args:
         mass: M(q_d^k) = df/dqdd, (S, N, nv, nv).
-        dqdd: dqdd_d/dtheta, (N, n_basis) (shared by all DoFs, see :mod:`fel.primitive`).
+        dqdd: dqdd_d/dtheta, (N, n_basis) (shared by all DoFs, see :mod:`fel.primitive.rhythmic`).
         joints: velocity index of each learning DoF's joint, (n_learn,).
         dfdq, dfdv: optional RNEA derivatives (S, N, nv, nv) with the sensitivities ``dq``, ``dqd`` (N, n_basis).
     """

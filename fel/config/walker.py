@@ -143,7 +143,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     """Validate the ``walker`` mapping of a config file.
 
     Args:
-        reader: the core config reader (:class:`fel.config_reader.Reader`): ConfigErrors with file and key path.
+        reader: the core config reader (:class:`fel.config.reader.Reader`): ConfigErrors with file and key path.
         raw: the YAML value of ``walker``.
         base_dir: the config file's folder (unused: the section holds no paths).
     """
@@ -310,7 +310,7 @@ def check_walker_joints(config: Any) -> None:
     if names != ANGLES:
         raise ConfigError(source, "joints", f"a walker's joints are its absolute angles {list(ANGLES)} in this "
                                             f"order, got {list(names)}",
-                          "name the entries stance, swing, torso (see fel/walker_config.py)")
+                          "name the entries stance, swing, torso (see fel/config/walker.py)")
     roles = tuple(j.role for j in joints)
     if roles != ("track", "track", "stabilize"):
         raise ConfigError(source, "joints", f"expected roles track, track, stabilize for stance, swing, torso, "

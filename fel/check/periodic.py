@@ -1,6 +1,6 @@
 """The periodic stability test: the sampled closed loop linearized over the whole initial cycle, not frozen.
 
-The coupled check of :mod:`fel.validation` freezes the loop at configurations of the motion (at rest, gravity
+The coupled check of :mod:`fel.check.validation` freezes the loop at configurations of the motion (at rest, gravity
 stiffness only). A motion may cross a window where the frozen loop is unstable in a fraction of a second and still
 run: what decides is the loop over the whole cycle. Along the cycle the plant would follow on the control law
 (tracking coordinates on ``q_d``, ``qd_d``, ``qdd_d``, stabilized ones at their target, at rest),
@@ -39,13 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.config import ExperimentConfig
-from fel.errors import ConfigError
-from fel.feedback import FeedbackLaw
-from fel.learning.closed_loop import zero_order_hold
-from fel.primitive import RhythmicPrimitive
-from fel.robot import Robot
-from fel.validation import (
+from fel.check.validation import (
     GainReport,
     check_gains,
     direction_problems,
@@ -53,6 +47,12 @@ from fel.validation import (
     operating_configurations,
     sampled_loop,
 )
+from fel.config.core import ExperimentConfig
+from fel.control.feedback import FeedbackLaw
+from fel.errors import ConfigError
+from fel.learning.closed_loop import zero_order_hold
+from fel.model.robot import Robot
+from fel.primitive.rhythmic import RhythmicPrimitive
 
 log = logging.getLogger(__name__)
 
@@ -144,7 +144,7 @@ def amplification(closed: np.ndarray, starts: int = STARTS) -> float:
 
 def check_gains_periodic(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primitive: RhythmicPrimitive,
                          theta: np.ndarray, g: np.ndarray) -> tuple[GainReport, PeriodicLoop]:
-    """The frozen coupled check (:func:`fel.validation.check_gains`) beside the periodic test, which decides
+    """The frozen coupled check (:func:`fel.check.validation.check_gains`) beside the periodic test, which decides
     (module docstring). Returns the frozen check's report (its numbers, even where it would have refused) and the
     periodic loop; raises the :class:`ConfigError` of an unstable periodic loop."""
     dt = 1.0 / config.control.rate_hz

@@ -1,5 +1,5 @@
 """A run folder from a result: the resolved config, ``summary.json``, ``rollouts.npz``, the figures and
-``viewer.html`` (see :mod:`fel.results` for the files' contents). Written whole or not at all."""
+``viewer.html`` (see :mod:`fel.runs.results` for the files' contents). Written whole or not at all."""
 
 from __future__ import annotations
 
@@ -11,10 +11,10 @@ from typing import Any
 import numpy as np
 
 from fel import __version__
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
 from fel.errors import FelError
 from fel.experiment import ExperimentBase, RunResult
-from fel.results import RunFolder, rollout_arrays, summarize
+from fel.runs.results import RunFolder, rollout_arrays, summarize
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +59,7 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
     :func:`reserve_run_folder`) and return its path. ``metadata`` goes into summary.json (e.g. the config file).
     ``viewer_assets``: a folder where viewer.html keeps meshcat's library and the robot's meshes, shared with other
     run folders' viewers (a sweep's points); default none, one self-contained viewer.html."""
-    from fel.build import build_experiment
+    from fel.runs.build import build_experiment
 
     if not isinstance(result, RunResult):
         raise FelError(f"write_run_folder needs the RunResult of fel.run, got {type(result).__name__}")
@@ -92,8 +92,7 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
 def write_figures(folder: RunFolder, result: RunResult, config: ExperimentConfig, experiment: ExperimentBase) -> None:
     """fig3_forward_trajectory.png (first and last saved cycle of the first seed, a row per learning joint),
     fig4_feedback.png, and with model learning model_masses.png."""
-    from fel import plots
-
+    from fel.runs import plots
     first, last = min(result.saved), max(result.saved)
     figure = plots.plot_forward_trajectories(result.saved[first].t,
                                              experiment.forward_trajectories(result.saved[first], 0),

@@ -4,9 +4,9 @@ cannot be represented."""
 
 from __future__ import annotations
 
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
-from fel.robot import Robot
+from fel.model.robot import Robot
 
 
 def check_roles(config: ExperimentConfig, robot: Robot) -> None:

@@ -1,17 +1,19 @@
 """Everything ``fel check`` finds about a fixed-base config at once, and the table it prints even when it refuses.
 
-:mod:`fel.validation` stops at the first problem (``fel run`` needs one reason to refuse); this module runs every
+:mod:`fel.check.validation` stops at the first problem (``fel run`` needs one reason to refuse); this module runs every
 check and keeps every finding, so a new robot's config is fixed in one pass rather than one joint per run:
 
-1. roles (:func:`fel.role_check.role_problems`): unactuated joints, joints without a role;
-2. directions (:func:`fel.validation.direction_problems`): feedback that cannot move, or pushes away from, its target;
-3. the coupled checks as ``fel run`` makes them (:func:`fel.periodic_check.check_gains_periodic`: the frozen
-   check of :func:`fel.validation.check_gains` beside the periodic loop over the initial cycle, which decides): the
+1. roles (:func:`fel.check.roles.role_problems`): unactuated joints, joints without a role;
+2. directions (:func:`fel.check.validation.direction_problems`):
+   feedback that cannot move, or pushes away from, its target;
+3. the coupled checks as ``fel run`` makes them (:func:`fel.check.periodic.check_gains_periodic`: the frozen
+   check of :func:`fel.check.validation.check_gains`
+   beside the periodic loop over the initial cycle, which decides): the
    refusal, or the warnings (a thin gain margin, frozen windows that are unstable); only once the roles and
    directions are right (a joint without a role is free in the model, and a role pushing the wrong way is unstable
    at any gain: neither says anything about the gains);
 4. when the coupled check refuses, every role whose own sampled loop (``m_j yddot = -kp y - kd ydot`` held over
-   ``dt``) is unstable too, outside ``kp dt / 2 < kd < 2 m_j / dt`` (:func:`fel.validation.stable_kd_range`), each
+   ``dt``) is unstable too, outside ``kp dt / 2 < kd < 2 m_j / dt`` (:func:`fel.check.validation.stable_kd_range`), each
    named with the fix of lowering ``kp`` and ``kd`` together (``fel check --suggest-gains``) beside raising the
    control rate. (Alone such a role does not refuse: another role's damping may stabilize its mode.)
 
@@ -24,14 +26,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fel.config import ExperimentConfig
-from fel.errors import ConfigError
-from fel.feedback import FeedbackLaw
-from fel.periodic_check import PeriodicLoop, check_gains_periodic, cycle_motion, periodic_loop
-from fel.primitive import RhythmicPrimitive
-from fel.robot import Robot
-from fel.role_check import role_problems
-from fel.validation import (
+from fel.check.periodic import PeriodicLoop, check_gains_periodic, cycle_motion, periodic_loop
+from fel.check.roles import role_problems
+from fel.check.validation import (
     GainReport,
     LoopEstimate,
     SampledLoop,
@@ -41,6 +38,11 @@ from fel.validation import (
     sampled_loop,
     stable_kd_range,
 )
+from fel.config.core import ExperimentConfig
+from fel.control.feedback import FeedbackLaw
+from fel.errors import ConfigError
+from fel.model.robot import Robot
+from fel.primitive.rhythmic import RhythmicPrimitive
 
 
 @dataclass(frozen=True)
@@ -61,7 +63,7 @@ class CheckReport:
     refusals: list[ConfigError] = field(default_factory=list)
     gain_report: GainReport | None = None
     units: tuple[str, ...] = ()
-    periodic: PeriodicLoop | None = None  # the loop over the whole initial cycle (fel.periodic_check)
+    periodic: PeriodicLoop | None = None  # the loop over the whole initial cycle (fel.check.periodic)
 
     @property
     def refused(self) -> bool:
@@ -111,7 +113,7 @@ def inspect(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primitive:
     """Run every check of a fixed-base config and keep every finding (module docstring).
 
     Args:
-        config, law, robot, primitive: as :func:`fel.validation.check_gains` takes them.
+        config, law, robot, primitive: as :func:`fel.check.validation.check_gains` takes them.
         theta, g: seed ``run.seed``'s initial weights (n_roles, n_basis) and baselines (n_roles,) [rad].
     """
     dt = 1.0 / config.control.rate_hz

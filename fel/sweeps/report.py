@@ -113,8 +113,7 @@ def table_text(points: list[tuple[str, list[dict[str, Any]], float]]) -> str:
 
 def plot_points(path: Path, curves: list[tuple[str, list[list[float | None]]]], label: str) -> None:
     """``sweep.png``: per point, the median over seeds of the feedback per cycle and its 10-90 % band, log scale."""
-    from fel import plots
-
+    from fel.runs import plots
     figure, ax = plots.plt.subplots(figsize=(8, 4.5))
     for index, (name, feedback) in enumerate(curves):
         data = np.array([[np.nan if x is None else x for x in row] for row in feedback], dtype=float)

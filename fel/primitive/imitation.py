@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.primitive import PrimitiveParameters
+from fel.primitive.rhythmic import PrimitiveParameters
 
 
 def estimate_period(q: np.ndarray, dt: float) -> float:

@@ -27,15 +27,15 @@ from pathlib import Path
 from typing import Any
 
 from fel import __version__
-from fel.config import ExperimentConfig
+from fel.config.core import ExperimentConfig
 from fel.errors import FelError
-from fel.results import MARKER, is_run_folder
+from fel.runs.results import MARKER, is_run_folder
 
 log = logging.getLogger(__name__)
 
 SWEEP_MARKER = ".fel-sweep"
 SWEEP_FILES = ("sweep.json", "sweep.csv", "sweep.png", ".sweep.csv.partial")
-_STAGING = re.compile(r"\.(.+)\.(old\.)?[a-z0-9_]{8}")  # fel.results.RunFolder's staging names
+_STAGING = re.compile(r"\.(.+)\.(old\.)?[a-z0-9_]{8}")  # fel.runs.results.RunFolder's staging names
 _LOCK = re.compile(r"\.(.+)\.fel-lock")
 VIEWER_ASSETS = "viewer-assets"  # the points' viewer.html share meshcat's library and the meshes here
 _ASSET = re.compile(r"[0-9a-f]{24}\.js|\.[0-9a-f]{24}\.js\.[0-9]+\.partial")  # fel.viewer.shared_assets' files
@@ -223,7 +223,7 @@ def remove_viewer_assets(out: Path) -> None:
 
 def remove_stale_staging(points: Path) -> None:
     """The staging folders of points in flight when a sweep was killed: hidden folders named as
-    :class:`fel.results.RunFolder` names them, holding its marker, whose lock is not held by a live process; and
+    :class:`fel.runs.results.RunFolder` names them, holding its marker, whose lock is not held by a live process; and
     the stale locks. Nothing else in ``points/`` is touched."""
     for entry in list(points.iterdir()):
         lock = _LOCK.fullmatch(entry.name)
@@ -241,7 +241,8 @@ def remove_stale_staging(points: Path) -> None:
 
 
 def check_out(out: Path, spec: dict[str, Any], points: list[Any], overwrite: bool) -> list[Any]:
-    """The points (:class:`fel.sweeps.Point`) still to run in ``out``, writing nothing: all of them for a new sweep
+    """The points (:class:`fel.sweeps.sweep.Point`) still to run in ``out``, writing
+    nothing: all of them for a new sweep
     (or ``overwrite``), the ones without a complete run folder for a rerun of the same sweep. Refuses another sweep's
     folder and a point folder that is not this point's whole run folder (FelError)."""
     spec_file = out / "sweep.json"
