@@ -103,7 +103,7 @@ def test_load_run_reads_the_run_folder(arm_run, root):
 
 
 def test_example_robot_data_urdf_resolves_as_the_robot_layer_does(arm_run, tmp_path, capsys):
-    from fel.model.robot import resolve_urdf
+    from fel.model.urdf import resolve_urdf
 
     config = yaml.safe_load((arm_run / "config.yaml").read_text())
     config["robot"]["urdf"] = "example-robot-data:ur5_robot"

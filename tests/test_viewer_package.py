@@ -26,7 +26,8 @@ LAYERS = {
     "live": 5,
     "command": 6,
 }
-ALLOWED_FEL = {"fel.errors", "fel.model.robot"}  # the lower layers of fel; never experiment, walker, runner or cli
+# the lower layers of fel; never experiment, walker, runner or cli
+ALLOWED_FEL = {"fel.errors", "fel.model.robot", "fel.model.urdf"}
 # Module and function sizes: tests/test_code_size.py (the whole package); the layers of fel: tests/test_layers.py.
 
 

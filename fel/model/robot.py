@@ -1,7 +1,8 @@
-"""The robot: a Pinocchio model loaded from a URDF, and the rigid-body dynamics the method needs.
+"""The robot: a Pinocchio model loaded from a URDF (read and checked by :mod:`fel.model.urdf`), and the rigid-body
+dynamics the method needs.
 
-Pinocchio stays at the edges: this module, the plant (simulation.py), the walker's contact, pinned and plant modules,
-and the viewer import it. Everything this module returns is numpy.
+Pinocchio stays at the edges: this module and :mod:`fel.model.urdf`, the plant (simulation.py), the walker's contact,
+pinned and plant modules, and the viewer import it. Everything this module returns is numpy.
 
 Symbols (shapes for a robot with ``nq`` configuration and ``nv`` velocity coordinates; fel requires ``nq == nv``):
     q   configuration [rad or m], (nq,)
@@ -14,9 +15,6 @@ Symbols (shapes for a robot with ``nq`` configuration and ``nv`` velocity coordi
 from __future__ import annotations
 
 import logging
-import os
-import tempfile
-import xml.etree.ElementTree as ElementTree
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,129 +22,9 @@ import numpy as np
 import pinocchio as pin
 
 from fel.errors import ConfigError, did_you_mean
-from fel.model.library import EXAMPLE_ROBOT_DATA, example_robot_data_root, lookup
+from fel.model.urdf import build_model, check_urdf, resolve_urdf
 
 log = logging.getLogger(__name__)
-
-
-
-def resolve_urdf(spec: str, source: str | None = None, key: str = "robot.urdf") -> tuple[Path, tuple[str, ...]]:
-    """Resolve a config's ``robot.urdf`` (or the ``key`` naming another URDF) into a file path and the mesh package
-    directories it needs (``example-robot-data:NAME`` through :func:`fel.model.library.lookup`)."""
-    if spec.startswith(EXAMPLE_ROBOT_DATA):
-        return lookup(spec[len(EXAMPLE_ROBOT_DATA):], source, key), (str(example_robot_data_root()),)
-    return Path(spec), ()
-
-
-def _check_urdf_text(path: Path, source: str | None) -> None:
-    """Give malformed URDFs a real reason (Pinocchio's own error says only that the model is invalid)."""
-    try:
-        root = ElementTree.parse(path).getroot()
-    except ElementTree.ParseError as exc:
-        raise ConfigError(str(path), None, f"malformed URDF (XML error: {exc})", "fix the XML of the URDF") from None
-    if root.tag != "robot":
-        raise ConfigError(str(path), None, f"malformed URDF: the root element is <{root.tag}>, not <robot>",
-                          "a URDF starts with <robot name=...>")
-    for link in root.iter("link"):
-        _check_inertial(link, path)
-    for joint in root.iter("joint"):
-        _check_joint(joint, path)
-
-
-def _urdf_number(element, name: str, default: str, what: str, path: Path) -> float:
-    text = element.get(name, default)
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise ConfigError(str(path), None, f"malformed URDF: {what} {text!r}, not a number",
-                          "write <mass value=\"...\"/> in kg, and numbers in every attribute") from None
-    if not np.isfinite(value):
-        raise ConfigError(str(path), None, f"{what} {text!r}, not a finite number", "give it a finite value")
-    return value
-
-
-def _check_inertial(link, path: Path) -> None:
-    """A link's mass and inertia must be physical: a finite mass >= 0, a finite symmetric inertia matrix with no
-    negative principal moment; the triangle inequality of the principal moments is warned about (exporters often
-    break it slightly)."""
-    name = link.get("name")
-    mass_element = link.find("inertial/mass")
-    if mass_element is None:
-        return
-    mass = _urdf_number(mass_element, "value", "0", f"link '{name}' has the mass", path)
-    if mass < 0:
-        raise ConfigError(str(path), None, f"link '{name}' has a negative mass {mass_element.get('value')}",
-                          "give every inertial a mass >= 0 [kg]")
-    inertia_element = link.find("inertial/inertia")
-    if inertia_element is None:
-        return
-    i = {k: _urdf_number(inertia_element, k, "0", f"link '{name}' has the inertia {k}", path)
-         for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
-    matrix = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]])
-    moments = np.linalg.eigvalsh(matrix)
-    scale = max(float(np.abs(moments).max()), 1e-300)
-    if moments.min() < -1e-9 * scale:
-        principal = np.round(moments, 6).tolist()
-        raise ConfigError(str(path), None, f"link '{name}' has a non-physical inertia: a negative principal moment "
-                                           f"{moments.min():.4g} kg m^2 (principal moments {principal})",
-                          "give the link a positive definite <inertia> (ixx, iyy, izz > 0 and the matrix positive "
-                          "definite)")
-    if mass == 0 and moments.max() > 0:
-        raise ConfigError(str(path), None, f"link '{name}' has inertia but no mass", "give it a mass > 0, or zero "
-                                                                                     "inertia")
-    low, mid, high = moments
-    if mass > 0 and low + mid < high * (1 - 1e-6):
-        log.warning("%s: link '%s' breaks the triangle inequality of its principal moments (%g + %g < %g kg m^2): "
-                    "no rigid body has this inertia", path, name, low, mid, high)
-
-
-def _check_joint(joint, path: Path) -> None:
-    """Say what Pinocchio would silently model otherwise: a ``<mimic>`` joint becomes independent (warned: real robots
-    such as the Panda's fingers have them, and a config holds them with a role of their own), and limits with
-    lower > upper (refused)."""
-    name = joint.get("name")
-    mimic = joint.find("mimic")
-    if mimic is not None:
-        log.warning("%s: joint '%s' mimics joint '%s': fel models every joint as independent, so the mimic is "
-                    "ignored; give it a role of its own (e.g. init: {constant: ...}) or make it fixed in a copy of "
-                    "the URDF", path, name, mimic.get("joint"))
-    limit = joint.find("limit")
-    if limit is not None and limit.get("lower") is not None and limit.get("upper") is not None:
-        lower = _urdf_number(limit, "lower", "0", f"joint '{name}' has the limit lower", path)
-        upper = _urdf_number(limit, "upper", "0", f"joint '{name}' has the limit upper", path)
-        if lower > upper:
-            raise ConfigError(str(path), None, f"joint '{name}' has limits lower={lower:g} > upper={upper:g}",
-                              "swap them, or fix the limit")
-
-
-def _build_model(path: Path) -> pin.Model:
-    """``pin.buildModelFromUrdf``, turning its bare "not a valid URDF model" into the parser's own reasons.
-
-    Pinocchio's URDF parser (urdfdom) writes why a file is invalid to the C-level stderr only, so that stream is
-    captured for the call and its ``Error:`` lines become the message.
-    """
-    with tempfile.TemporaryFile() as captured:
-        saved = os.dup(2)
-        os.dup2(captured.fileno(), 2)
-        try:
-            model, failure = pin.buildModelFromUrdf(str(path)), None
-        except (ValueError, RuntimeError) as exc:
-            model, failure = None, exc
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-        captured.seek(0)
-        output = captured.read().decode(errors="replace")
-    reasons = [line.split("Error:", 1)[1].strip() for line in output.splitlines() if "Error:" in line]
-    reasons = [r for r in reasons if r and "not initialized correctly" not in r] or reasons
-    if failure is not None:
-        reason = "; ".join(reasons) if reasons else str(failure)
-        raise ConfigError(str(path), None, f"malformed URDF: {reason}",
-                          "fix the URDF (every joint needs a known type, a parent and a child link that exist, "
-                          "and revolute/prismatic joints a <limit>)") from None
-    for reason in reasons:
-        log.warning("URDF parser on %s: %s", path, reason)
-    return model
 
 
 @dataclass(frozen=True)
@@ -177,8 +55,8 @@ class Robot:
                               "(see docs/add-your-robot.md), and set root_joint: null")
         if not self.urdf.is_file():
             raise ConfigError(source, "robot.urdf", f"URDF file not found: {self.urdf}")
-        _check_urdf_text(self.urdf, source)
-        self.model = _build_model(self.urdf)
+        check_urdf(self.urdf)
+        self.model = build_model(self.urdf)
         self.data = self.model.createData()
         self._pool: pin.ModelPool | None = None  # for batched RNEA, made on first use
         if self.model.nq != self.model.nv:

@@ -28,7 +28,8 @@ import numpy as np
 from fel.config.core import ExperimentConfig
 from fel.config.plant import JointFriction, Perturbation, PlantConfig
 from fel.errors import ConfigError, did_you_mean
-from fel.model.robot import Robot, resolve_urdf
+from fel.model.robot import Robot
+from fel.model.urdf import resolve_urdf
 from fel.plant.description import perturbed_urdf
 from fel.plant.engine import Engine
 

@@ -15,7 +15,7 @@ Modules, each importing only those above it in this list:
 - ``errors``: :class:`ViewerError`, :class:`PortBusyError` (both :class:`fel.errors.FelError`); ``shared_assets``:
   a page's meshcat library and meshes moved into files that pages share (a sweep's points);
 - ``run_folder``: reading a run folder, the robot resolved by
-  :func:`fel.model.robot.resolve_urdf`; seed/cycle selection;
+  :func:`fel.model.urdf.resolve_urdf`; seed/cycle selection;
 - ``scene``: :class:`RobotScene` and drawing (robot, ghost, floor, stance marker, camera);
 - ``animation``: :func:`show_rollout`, :class:`Playback`;
 - ``html``: the offline scene and :func:`write_viewer_html`; ``server``: :class:`MeshcatServer`, :func:`serve_run`;

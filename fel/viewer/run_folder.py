@@ -2,7 +2,7 @@
 
 A run folder holds ``config.yaml`` (the resolved config: the robot), ``rollouts.npz`` (the saved motions) and
 ``summary.json`` (the period). The robot's URDF and mesh folders are resolved by the robot layer's loader,
-:func:`fel.model.robot.resolve_urdf`, the one ``fel run`` uses, so every ``robot.urdf`` form it accepts (a path, or
+:func:`fel.model.urdf.resolve_urdf`, the one ``fel run`` uses, so every ``robot.urdf`` form it accepts (a path, or
 ``example-robot-data:<name>``) opens here too.
 """
 
@@ -21,7 +21,7 @@ import numpy as np
 import yaml
 
 from fel.errors import FelError
-from fel.model.robot import resolve_urdf
+from fel.model.urdf import resolve_urdf
 from fel.viewer.errors import ViewerError
 
 _log = logging.getLogger(__name__)
@@ -62,7 +62,7 @@ def robot_files(
     base_dir: Path | None = None,
     source: str | None = None,
 ) -> tuple[Path, tuple[Path, ...]]:
-    """The URDF file and the mesh folders of a robot, as :func:`fel.model.robot.resolve_urdf` resolves ``robot.urdf``.
+    """The URDF file and the mesh folders of a robot, as :func:`fel.model.urdf.resolve_urdf` resolves ``robot.urdf``.
 
     ``example-robot-data:<name>`` becomes the installed URDF, and that package's ``share`` folder joins the package
     dirs. With ``base_dir``, relative paths are taken beside it when they exist there, else against the working

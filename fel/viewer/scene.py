@@ -66,7 +66,7 @@ class RobotScene:
 
     Args:
         urdf: path of the URDF, or ``example-robot-data:<name>`` (resolved by
-            :func:`fel.model.robot.resolve_urdf`, which
+            :func:`fel.model.urdf.resolve_urdf`, which
             then adds that package's ``share`` folder to the package dirs).
         package_dirs: folders that ``package://`` and relative mesh paths resolve against.
         root_joint: None (fixed base, or a base made of ordinary joints in the URDF), "freeflyer" or "planar".
