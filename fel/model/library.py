@@ -9,6 +9,10 @@ solo12, bolt, the Talos models, tiago, icub, finger_edu, ...). Every URDF gets t
 
 A stem that two folders share (``anymal``) is ambiguous: the error names the qualified names to pick from.
 Meshes resolve with ``package_dirs = [<prefix>/share]`` (:func:`example_robot_data_root`).
+
+:func:`library_robots` reads the joints with :mod:`xml.etree.ElementTree`, not ``yourdfpy`` (0.0.60): 0.26 s for
+the 69 URDFs against 0.9 s (and 0.5-0.65 s more to import it), and yourdfpy raises a bare ``KeyError`` on
+``ur_description/urdf/ur3.urdf``, a ``<robot>`` with no name and no links, which the listing shows with no joints.
 """
 
 from __future__ import annotations

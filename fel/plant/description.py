@@ -5,6 +5,23 @@ Both engines read the same text, so the world is the same robot whichever integr
 - ``mass_scale {LINK: s}``: the link's ``<mass>`` and ``<inertia>`` times ``s`` (its centre of mass stays);
 - ``payload {frame, mass, com}``: a new link ``fel_payload`` of that mass, with no rotational inertia (a point mass),
   fixed to the link ``frame`` at ``com`` (Pinocchio and MuJoCo merge it into the body it is fixed to).
+
+Every other element and number is left as the file has it. The text is edited with :mod:`xml.etree.ElementTree`, not
+written back through ``yourdfpy`` (0.0.60), whose writer changes the robot:
+
+- it keeps every ``<origin>`` as a 4x4 matrix and writes ``rpy`` back from it (``euler_from_matrix``): read and
+  written back unchanged, 38 of the 71 URDFs of example-robot-data and ``robots/`` that it round-trips give Pinocchio
+  joint and frame placements that differ from the original's in the last bits (up to 7.0e-16; the UR5 of
+  ``configs/ur5.yaml`` among them), where the numbers must stay bit-identical; 3 more it fails to write (icub,
+  icub_reduced, romeo_laas_small: a ``TypeError``) and 1 to read (ur3, a ``<robot>`` with no name);
+- it drops ``<mimic>``, ``<calibration>``, ``<safety_controller>``, ``<transmission>``, ``<gazebo>`` and ``<mujoco>``
+  elements, and MuJoCo (:mod:`fel.plant.mujoco_plant`) reads this same text; it rewrites every mesh filename through
+  its filename handler (warning about each ``package://`` path it cannot resolve);
+- importing it costs 0.5-0.65 s of CPU per process (:mod:`fel.model.urdf`).
+
+The new numbers are written with ``repr`` (the shortest text that reads back as the same float): the scaled mass and
+inertia are exactly ``float(text) * s``. ``tests/test_plant_description.py`` checks the Pinocchio inertias of the
+written text bit for bit against the reference writer, and the written file with yourdfpy's reader.
 """
 
 from __future__ import annotations
