@@ -16,11 +16,11 @@ from typing import Any
 __version__ = "0.1.0"
 
 _PUBLIC = {
-    "ConfigError": "fel.errors", "Controller": "fel.controller", "ExperimentConfig": "fel.config.core",
-    "FelError": "fel.errors", "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result",
-    "SavedCycle": "fel.experiment.result", "build_experiment": "fel.runs.build", "load_config": "fel.config.core",
-    "run": "fel.api", "summarize": "fel.runs.results", "sweep": "fel.sweeps.sweep",
-    "write_run_folder": "fel.runs.output",
+    "ConfigError": "fel.errors", "Controller": "fel.controller", "ControllerError": "fel.errors",
+    "ExperimentConfig": "fel.config.core", "FelError": "fel.errors", "MeasurementError": "fel.errors",
+    "RobotModelError": "fel.errors", "RunResult": "fel.experiment.result", "SavedCycle": "fel.experiment.result",
+    "build_experiment": "fel.runs.build", "load_config": "fel.config.core", "run": "fel.api",
+    "summarize": "fel.runs.results", "sweep": "fel.sweeps.sweep", "write_run_folder": "fel.runs.output",
 }
 
 __all__ = sorted([*_PUBLIC, "__version__"])

@@ -48,6 +48,16 @@ class RobotModelError(FelError):
     """A URDF cannot be loaded or does not fit what the experiment needs."""
 
 
+class MeasurementError(FelError, ValueError):
+    """A measured state handed to :meth:`fel.Controller.command` is refused: not finite, not of shape ``(nv,)``, not
+    numbers, or a time stamp that does not advance. The controller's state is left exactly as it was."""
+
+
+class ControllerError(FelError):
+    """:class:`fel.Controller` used against its lifecycle: after ``close()``, from a second thread, a ``with`` block
+    entered twice, or after a fault (a torque that came out non-finite)."""
+
+
 class WalkerModelError(RobotModelError, ValueError):
     """A walker's model does not fit the pinned-stance walker: not planar, a missing foot frame, ``nq != nv``."""
 

@@ -103,7 +103,7 @@ def test_walker_is_refused():
 
 
 def test_command_checks_the_state_shape():
-    with fel.Controller(ARM) as controller, pytest.raises(ValueError, match=r"shape \(2,\)"):
+    with fel.Controller(ARM) as controller, pytest.raises(fel.MeasurementError, match=r"shape \(3,\), not \(2,\)"):
         controller.command(np.zeros(3), np.zeros(2))
 
 
