@@ -3,6 +3,7 @@
     python benchmarks/controller_latency.py                  # arm and UR5 at 100 Hz, Panda at 1 kHz, paced
     python benchmarks/controller_latency.py --unpaced        # as fast as the loop goes (a worst case: see below)
     python benchmarks/controller_latency.py --robots arm --cycles 20
+    python benchmarks/controller_latency.py --robots arm --set learning.model.learn=true   # the model learns too
 
 The loop measures, calls ``command`` (asynchronous learning, the default), and steps fel's own Pinocchio engine
 (one copy) with the torque; only the ``command`` call is timed (``time.perf_counter``). Paced, it sleeps to the next
@@ -22,11 +23,11 @@ ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = {"arm": "configs/arm.yaml", "ur5": "configs/ur5.yaml", "panda": "configs/panda.yaml"}
 
 
-def measure(path: Path, cycles: int, paced: bool) -> dict:
+def measure(path: Path, cycles: int, paced: bool, overrides: list[str] | None = None) -> dict:
     import fel
     from fel.plant.pinocchio_plant import PinocchioEngine
 
-    config = fel.load_config(path)
+    config = fel.load_config(path, overrides or [])
     with fel.Controller(config, seed=0, cycles=cycles) as controller:
         engine = PinocchioEngine(controller.experiment.robot.model, 1, None, None, config.plant.friction_smoothing)
         q, v = (x[None].copy() for x in controller.initial_state())
@@ -54,11 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--robots", nargs="+", default=list(ROBOTS), choices=list(ROBOTS))
     parser.add_argument("--cycles", type=int, default=8)
     parser.add_argument("--unpaced", action="store_true")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a config override")
     args = parser.parse_args(argv)
     print(f"command() per call [ms], {'unpaced' if args.unpaced else 'paced at the control rate'}, "
           f"{args.cycles} cycles, asynchronous learning")
     for name in args.robots:
-        r = measure(ROOT / ROBOTS[name], args.cycles, not args.unpaced)
+        r = measure(ROOT / ROBOTS[name], args.cycles, not args.unpaced, args.set)
         print(f"{name:6s} {r['rate']:6.0f} Hz  p50 {r['p50']:.3f}  p99 {r['p99']:.3f}  max {r['max']:.3f}  "
               f"(boundary calls: median {r['boundary_median']:.3f}; {r['calls']} calls, {r['updates']} updates, "
               f"last/first cycle feedback {r['ratio']:.2e})")
