@@ -100,11 +100,12 @@ class GaussNewtonLearner(Learner):
 
     def finish_cycle(self, theta: np.ndarray, outcome: CycleOutcome, active: np.ndarray) -> None:
         n_seeds = theta.shape[0]
-        residual, residual_jac = self._prior(outcome, active)
+        target = self._target_residual(outcome)  # once per cycle: this cycle's prior and the rest checks' weigh it
+        residual, residual_jac = self._prior(target, active)
         shape = theta[:, self.rule.learn_dofs].shape[1:]  # (n_learn, nb)
         n_weights = int(np.prod(shape))
         if self.rest_below is not None:
-            self._wake(outcome, active, n_weights)
+            self._wake(outcome, target, active, n_weights)
         resting = self.resting & active
         error = self._rest_error(outcome, resting)  # a resting seed's steady error, by its rest model
         sens = np.zeros((n_seeds, error.shape[1], n_weights))
@@ -141,7 +142,7 @@ class GaussNewtonLearner(Learner):
         failed = ~np.isfinite(step).all(axis=1) & active  # the model of an unstable loop: no step, more damping
         self.mu[failed] = np.minimum(self.mu[failed] * 4.0, MU_MAX)
         if self.rest_below is not None:
-            self._rest(outcome, sens, transient, error, linearized & ~undone & ~failed & active, n_weights)
+            self._rest(target, sens, transient, error, linearized & ~undone & ~failed & active, n_weights)
             resting = self.resting & active
         step[~active | undone | failed | resting] = 0.0  # an undone seed measures its restored weights first
         fraction[failed | resting] = 0.0
@@ -178,19 +179,19 @@ class GaussNewtonLearner(Learner):
             gain[seeds] = 0.5 * (value**2).sum(axis=1) - after
         return gain
 
-    def _rest_value(self, outcome: CycleOutcome, sens: np.ndarray, error: np.ndarray, active: np.ndarray,
-                    n_weights: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _rest_value(self, target: tuple[np.ndarray, np.ndarray] | None, sens: np.ndarray, error: np.ndarray,
+                    active: np.ndarray, n_weights: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The model's rows and values with the prior at its final weights (``target_weights``: where the learning
         ends, not where the fading prior stands this cycle), and the cost they give (S,)."""
-        residual, residual_jac = self._prior(outcome, active, final=True)
+        residual, residual_jac = self._prior(target, active, final=True)
         jac, value = self._stacked(sens, error, residual, residual_jac, n_weights)
         return jac, value, 0.5 * (value**2).sum(axis=1)
 
-    def _rest(self, outcome: CycleOutcome, sens: np.ndarray, transient: np.ndarray | None, error: np.ndarray,
-              candidates: np.ndarray, n_weights: int) -> None:
+    def _rest(self, target: tuple[np.ndarray, np.ndarray] | None, sens: np.ndarray, transient: np.ndarray | None,
+              error: np.ndarray, candidates: np.ndarray, n_weights: int) -> None:
         """Seeds (of ``candidates``, just linearized) whose model predicts a gain below the floor go to rest, with
         that model (``G`` and the map of the start-up transient)."""
-        jac, value, cost = self._rest_value(outcome, sens, error, candidates, n_weights)
+        jac, value, cost = self._rest_value(target, sens, error, candidates, n_weights)
         gain = self._model_gain(jac, value, candidates)
         sleeping = candidates & (gain < self.rest_below * cost)
         if not sleeping.any():
@@ -216,14 +217,15 @@ class GaussNewtonLearner(Learner):
             error = error + np.where(resting[:, None], shift, 0.0)
         return error
 
-    def _wake(self, outcome: CycleOutcome, active: np.ndarray, n_weights: int) -> None:
+    def _wake(self, outcome: CycleOutcome, target: tuple[np.ndarray, np.ndarray] | None, active: np.ndarray,
+              n_weights: int) -> None:
         """Resting seeds whose rest model predicts a gain of the floor or more, or whose feedback's part of the cost
         grew past ``WAKE_GROWTH`` times its rest level, wake (this cycle is linearized)."""
         self.resting &= active
         if not self.resting.any() or self.rest_model is None:
             return
         error = self._rest_error(outcome, self.resting)
-        jac, value, cost = self._rest_value(outcome, self.rest_model, error, self.resting, n_weights)
+        jac, value, cost = self._rest_value(target, self.rest_model, error, self.resting, n_weights)
         gain = self._model_gain(jac, value, self.resting)
         grown = 0.5 * (error**2).sum(axis=1) > WAKE_GROWTH * self.rest_cost  # the feedback's part: the prior's
         waking = self.resting & ((gain >= self.rest_below * cost) | grown | ~np.isfinite(cost))  # is constant at rest
@@ -240,13 +242,20 @@ class GaussNewtonLearner(Learner):
         fade = 0.5 ** (max(self.cycle - self.skip_cycles, 0) / self.halflife)
         return self.target_weights + (self.start_weights - self.target_weights) * fade
 
-    def _prior(self, outcome: CycleOutcome, active: np.ndarray, final: bool = False
-               ) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The weighted target residual ``w (y_d - y*)`` (S, M) and its Jacobian, or (None, None); ``final``: with
-        the weights the prior fades to, not this cycle's."""
+    def _target_residual(self, outcome: CycleOutcome) -> tuple[np.ndarray, np.ndarray] | None:
+        """The cycle's target residual ``(y_d - y*, d/dtheta)`` (``outcome.target_residual()``, unweighted), or None
+        if the cost has no prior. Computed once per cycle: :meth:`_prior` weighs it for every use."""
         if self.target_weights is None or outcome.target_residual is None or not self.target_weights.any():
+            return None
+        return outcome.target_residual()
+
+    def _prior(self, target: tuple[np.ndarray, np.ndarray] | None, active: np.ndarray, final: bool = False
+               ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The weighted target residual ``w (y_d - y*)`` (S, M) and its Jacobian, or (None, None), from ``target``
+        (:meth:`_target_residual`); ``final``: with the weights the prior fades to, not this cycle's."""
+        if target is None:
             return None, None
-        residual, jac = outcome.target_residual()
+        residual, jac = target
         n_stab = len(self.target_weights)
         prior = self.target_weights if final else self.prior_weights()
         weights = np.tile(prior, residual.shape[1] // n_stab)  # the samples are (step, role) ordered
