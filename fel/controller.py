@@ -9,16 +9,18 @@ state to a torque::
         tau = controller.command(q_meas, v_meas)  # (nv,) [N m]: hold it for dt
         ...                                       # the robot moves; measure q_meas, v_meas again
 
-Underneath, :meth:`Controller.command` drives :class:`fel.experiment.FixedBaseExperiment`'s own hooks with one seed
-(S = 1) on a world whose ``measure()`` returns the state handed to ``command`` and whose ``apply(tau)`` keeps the
-torque to return (:class:`MeasuredWorld`): the batched simulation and the controller share every line of control
-and learning code. Each call is one control step ``k`` of the current cycle (N = T / dt steps): ``u_fb`` from the
-measured state, ``tau = u_ff + B u_fb``. The call that starts a new cycle first closes the last one with the
-measured state (its learning error, feedback and divergence check, ``_end_cycle``: on the worker, by default).
+Underneath, :meth:`Controller.command` drives :class:`fel.experiment.FixedBaseExperiment` through its public stepping
+interface (``start_rollout``, ``begin_cycle``, ``control_step``, ``end_cycle``, ``shift_primitive``: what
+:meth:`fel.experiment.ExperimentBase.run`'s loop steps a batch with; and ``plan_cycle``, to plan a cycle ahead) with
+one seed (S = 1) on a world whose ``measure()`` returns the state handed to ``command`` and whose ``apply(tau)``
+keeps the torque to return (:class:`MeasuredWorld`): the batched simulation and the controller share every line of
+control and learning code. Each call is one control step ``k`` of the current cycle (N = T / dt steps): ``u_fb``
+from the measured state, ``tau = u_ff + B u_fb``. The call that starts a new cycle first closes the last one with the
+measured state (its learning error, feedback and divergence check, ``end_cycle``: on the worker, by default).
 
 Learning (per-cycle rules: the second-order rule, Eq. 10, ILC): ``synchronous=True`` computes the update in the call
 that closes the cycle (blocking, as ``fel run`` does: the same numbers). The default hands the closed cycle to a worker
-thread (``_end_cycle``, then ``learner.finish_cycle``: the rule's linearization and solve, then the next cycle's
+thread (``end_cycle``, then ``learner.finish_cycle``: the rule's linearization and solve, then the next cycle's
 desired motion for the new weights) and applies the new weights at the first cycle boundary after the worker has
 finished; until then the controller keeps running the current weights. A cycle run
 while an update was being computed is measured (its feedback is recorded) but not learned from: its data belong to
@@ -41,8 +43,9 @@ import numpy as np
 from fel.config.core import ExperimentConfig, load_config
 from fel.config.plant import PlantConfig
 from fel.errors import ConfigError
-from fel.experiment.base import SeedStatus, _park_non_finite
-from fel.experiment.fixed_base import FixedBaseExperiment, FixedBaseRollout
+from fel.experiment.base import SeedStatus, park_non_finite
+from fel.experiment.fixed_base import FixedBaseExperiment
+from fel.experiment.fixed_base_cycle import FixedBaseRollout
 from fel.learning.learner import CycleOutcome, Learner
 from fel.learning.registry import build_learner
 from fel.plant.world import World
@@ -97,7 +100,7 @@ class _MeasuredExperiment(FixedBaseExperiment):
         super().__init__(config)
         self.measured = MeasuredWorld(self.robot.nv)
 
-    def _world(self, seeds: list[int], cycles: int) -> World:
+    def make_world(self, seeds: list[int], cycles: int) -> World:
         return self.measured
 
 
@@ -171,9 +174,9 @@ class Controller:
         self._learner = build_learner(config.learning, experiment.learn_dofs, experiment.error_projection(), 1,
                                       self.cycles, experiment.target_stiffness(), experiment.period)
         self._status = SeedStatus([seed])
-        _park_non_finite(self._theta, self._g, self._status)
-        self._rollout: FixedBaseRollout = experiment._start(self._theta, self._g, self._status, self._learner,
-                                                            self.cycles)
+        park_non_finite(self._theta, self._g, self._status)
+        self._rollout: FixedBaseRollout = experiment.start_rollout(self._theta, self._g, self._status,
+                                                                   self._learner, self.cycles)
         self._offset = _FeedforwardOffset(self._learner)
         self._rollout.learner = self._offset  # type: ignore[assignment]
         self._asynchronous = not synchronous and not self._learner.online
@@ -217,7 +220,7 @@ class Controller:
                 if learn:
                     self._pending = future
         experiment, rollout = self.experiment, self._rollout
-        step = experiment._control_step(rollout, self._theta, self._g, self.cycle, self._k)
+        step = experiment.control_step(rollout, self._theta, self._g, self.cycle, self._k)
         self._k += 1
         if self._learner.online and self.cycle < self.cycles:
             self._learner.observe(self._theta, step, self._status.active, self._k == self.steps_per_cycle)
@@ -264,10 +267,10 @@ class Controller:
     def _open_cycle(self) -> None:
         if self._learns(self.cycle) and not self._asynchronous:
             self._learner.start_cycle(self.cycle)
-        self.experiment._begin_cycle(self._rollout, self._theta, self._g, self.cycle)
+        self.experiment.begin_cycle(self._rollout, self._theta, self._g, self.cycle)
         self._k = 0
         if self._executor is not None:  # the next cycle's desired motion and u_ff, off the control path
-            self._plan = self._executor.submit(_on_worker, self._learning._plan_cycle,
+            self._plan = self._executor.submit(_on_worker, self._learning.plan_cycle,
                                                copy.copy(self._rollout.trajectory.end), self._theta.copy(), self._g)
 
     def _close_cycle(self) -> tuple[FixedBaseRollout, bool] | None:
@@ -276,7 +279,7 @@ class Controller:
         cycle ran with the weights the learner's state belongs to), after any finished update is applied."""
         rollout, cycle = self._rollout, self.cycle
         if not self._asynchronous:
-            outcome = self.experiment._end_cycle(rollout, cycle)
+            outcome = self.experiment.end_cycle(rollout, cycle)
             self._closed(outcome, cycle)
             if self._learns(cycle):
                 before = self._theta.copy()
@@ -286,7 +289,7 @@ class Controller:
         self._rollout = copy.copy(rollout)  # the closed cycle's logs stay with the worker; new ones for the next
         for name in ("q_log", "v_log", "fb_log"):
             setattr(self._rollout, name, np.zeros_like(getattr(rollout, name)))
-        self._rollout.state = rollout.trajectory.end  # what _end_cycle sets for the next cycle (per-cycle learners)
+        self._rollout.state = rollout.trajectory.end  # what end_cycle sets for the next cycle (per-cycle learners)
         rollout.world = MeasuredWorld(self.nv)  # the state the cycle ended in, for the worker
         rollout.world.hold(self.world.q[0], self.world.v[0])
         clean = self._pending is None  # the cycle ran with the weights the learner's state belongs to
@@ -325,10 +328,10 @@ class Controller:
     def _finish(self, rollout: FixedBaseRollout, cycle: int, learn: bool, theta: np.ndarray, target: int,
                 holder: FixedBaseRollout) -> tuple | None:
         """On the worker thread (the only thread using the learner and the seed's status in asynchronous mode):
-        close ``cycle`` of ``rollout`` (``_end_cycle``: error, feedback, divergence) and, if ``learn``, the learner's
+        close ``cycle`` of ``rollout`` (``end_cycle``: error, feedback, divergence) and, if ``learn``, the learner's
         update from it, then the primitive shifted onto the new weights' limit cycle from the state at the end of
         cycle ``target`` (``holder.state``) and the cycle after it planned."""
-        outcome = self._learning._end_cycle(rollout, cycle)
+        outcome = self._learning.end_cycle(rollout, cycle)
         self._closed(outcome, cycle)
         if not learn:
             return None
@@ -336,8 +339,8 @@ class Controller:
         self._learner.start_cycle(cycle)
         self._learner.finish_cycle(theta, outcome, self._status.active.copy())
         if self._learner.shifts_primitive:
-            self._learning._shift_primitive(holder, theta - before)
-        plan = self._learning._plan_cycle(holder.state, theta, self._g)
+            self._learning.shift_primitive(holder, theta - before)
+        plan = self._learning.plan_cycle(holder.state, theta, self._g)
         return theta, self._learner.feedforward_offset(), target, holder, plan
 
     def _applied(self, before: np.ndarray, offset: np.ndarray | None, shifted: bool = False) -> None:
@@ -345,7 +348,7 @@ class Controller:
         (S, N, nv) [N m] or None: put the primitive onto the weights' limit cycle (learners with
         ``shifts_primitive``; unless the worker did) and hold the torque for the coming cycles."""
         if self._learner.shifts_primitive and not shifted:
-            self.experiment._shift_primitive(self._rollout, self._theta - before)
+            self.experiment.shift_primitive(self._rollout, self._theta - before)
         if not (np.array_equal(before, self._theta) and _same(self._offset.offset, offset)):
             self.updates += 1
         self._offset.offset = offset

@@ -109,7 +109,7 @@ def test_the_primitive_lands_on_the_new_limit_cycle_after_an_update(root):
 
     rollout = Rollout()
     rollout.state = state
-    experiment._shift_primitive(rollout, change)
+    experiment.shift_primitive(rollout, change)
     shifted = primitive.cycle(theta + change, g, rollout.state)
     settled = primitive.cycle(theta + change, g, primitive.settle(theta + change, g))
     assert np.abs(shifted.q - settled.q).max() < 1e-9 and np.abs(shifted.qd - settled.qd).max() < 1e-8

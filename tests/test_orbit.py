@@ -165,7 +165,7 @@ def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeyp
     search is not called when they are given (checked in this process), and the workers give the same numbers, bit
     for bit, as workers that search themselves (one process differs from two by 1e-13 relative already: the parent's
     BLAS is not single-threaded)."""
-    import fel.walker.experiment as walker_experiment
+    import fel.walker.actuation as walker_actuation
     from fel.runs.runner import run_seeds
 
     shared = walker.shared_state()
@@ -191,5 +191,5 @@ def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeyp
     def no_search(*args, **kwargs):
         raise AssertionError("the orbit was searched again")
 
-    monkeypatch.setattr(walker_experiment, "zero_dynamics_orbit", no_search)
+    monkeypatch.setattr(walker_actuation, "zero_dynamics_orbit", no_search)
     build_experiment(walker.config, shared=shared)  # in this process; the workers are spawned with the same path

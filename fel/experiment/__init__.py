@@ -1,5 +1,6 @@
 """The experiment core (:mod:`~fel.experiment.base`), its result types (:mod:`~fel.experiment.result`), and the
-fixed-base experiment (:mod:`~fel.experiment.fixed_base`) with its plant and divergence checks. Walkers extend the
+fixed-base experiment (:mod:`~fel.experiment.fixed_base`, its cycle planned and linearized in
+:mod:`~fel.experiment.fixed_base_cycle`) with its plant and divergence checks. Walkers extend the
 same core in :mod:`fel.walker`; :func:`fel.runs.build.build_experiment` knows both kinds.
 
 Names load on first use, so that reading results (:mod:`fel.experiment.result`) loads no dynamics.

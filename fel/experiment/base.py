@@ -7,10 +7,11 @@ One run simulates a batch of seeds for ``cycles`` periods of the primitive; each
 
 :meth:`ExperimentBase.run` owns that order, the weights ``theta`` (S, n_dof, n_basis), the learner
 (:mod:`fel.learning.learner`), the per-cycle feedback, the saved cycles and the result. A kind supplies only what
-differs,
-through the hooks ``_start`` (its plant and logs), ``_begin_cycle`` (the cycle's desired trajectory and ``u_ff``),
-``_control_step`` (feedback, actuation, plant, stops), ``_end_cycle`` (the cycle's learning error and statistics),
-``_save_cycle``, ``_target_error`` and ``_extras``.
+differs. Its stepping interface is public: ``start_rollout`` (its plant and logs), ``begin_cycle`` (the cycle's
+desired trajectory and ``u_ff``), ``control_step`` (feedback, actuation, plant, stops), ``end_cycle`` (the cycle's
+learning error and statistics) and ``shift_primitive`` (shared by the kinds, here); :meth:`ExperimentBase.run`'s
+loop and :class:`fel.Controller` (one seed, one control step per call) both drive a kind through it. The rest is
+the run's own: the hooks ``_learn_model``, ``_save_cycle``, ``_target_error`` and ``_extras``.
 
 Seed ``s`` is the integer fed to ``numpy.random.default_rng``; it draws the random initial weights and any noise in a
 demonstration, so a seed gives the same run whatever other seeds run beside it.
@@ -60,9 +61,18 @@ class SeedStatus:
         log.warning("seed %d stopped in cycle %d: %s", self.seeds[index], cycle, reason)
 
 
-def _park_non_finite(theta: np.ndarray, g: np.ndarray, status: SeedStatus) -> None:
-    """A seed whose initial primitive is not finite (an extreme basis width, huge demonstration values) has diverged
-    before its first cycle: it is recorded as diverged in cycle 0 and parked at zero weights, which simulate safely."""
+def park_non_finite(theta: np.ndarray, g: np.ndarray, status: SeedStatus) -> None:
+    """Park the seeds whose initial weights are not finite, before the first cycle (in place).
+
+    A seed whose initial primitive is not finite (an extreme basis width, huge demonstration values) has diverged
+    before its first cycle: it is recorded as diverged in cycle 0 (``status.stop``) and parked at zero weights, which
+    simulate safely.
+
+    Args:
+        theta: (S, n_dof, n_basis) the batch's initial weights; a non-finite seed's row is set to 0.
+        g: (S, n_dof) [rad] their baselines; likewise.
+        status: the batch's seeds (S of them), where the stop is recorded.
+    """
     for i in range(len(status.seeds)):
         if not (np.isfinite(theta[i]).all() and np.isfinite(g[i]).all()):
             status.stop(i, 0, "the primitive's initial weights are not finite (NaN/inf): the demonstration's values "
@@ -173,27 +183,27 @@ class ExperimentBase(abc.ABC):
         learner = build_learner(self.config.learning, self.learn_dofs, self.error_projection(), len(seeds), cycles,
                                 self.target_stiffness(), self.period)
         status = SeedStatus(seeds)
-        _park_non_finite(theta, g, status)
-        rollout = self._start(theta, g, status, learner, cycles)
+        park_non_finite(theta, g, status)
+        rollout = self.start_rollout(theta, g, status, learner, cycles)
         feedback = np.full((len(seeds), cycles), np.nan)
         save, saved = self.cycles_to_save(cycles), {}
         target_error = np.full(len(seeds), np.nan)
         n_steps = self.steps_per_cycle
         for cycle in range(cycles):
             learner.start_cycle(cycle)
-            self._begin_cycle(rollout, theta, g, cycle)
+            self.begin_cycle(rollout, theta, g, cycle)
             for k in range(n_steps):
-                step = self._control_step(rollout, theta, g, cycle, k)
+                step = self.control_step(rollout, theta, g, cycle, k)
                 if on_step is not None:
                     on_step(step.q, step.q_desired, step.stance_foot)
                 if learner.online:
                     learner.observe(theta, step, status.active, k == n_steps - 1)
-            outcome = self._end_cycle(rollout, cycle)
+            outcome = self.end_cycle(rollout, cycle)
             feedback[:, cycle] = outcome.feedback
             before = theta.copy() if learner.shifts_primitive else None
             learner.finish_cycle(theta, outcome, status.active)
             if before is not None:
-                self._shift_primitive(rollout, theta - before)
+                self.shift_primitive(rollout, theta - before)
             self._learn_model(rollout, cycle)
             if cycle in save:
                 saved[cycle] = self._save_cycle(rollout, cycle)
@@ -255,22 +265,38 @@ class ExperimentBase(abc.ABC):
         """:meth:`forward_trajectory` of every learning DoF (Fig. 3 has a row for each); one unless overridden."""
         return [self.forward_trajectory(saved, seed_index)]
 
-    @abc.abstractmethod
-    def _start(self, theta: np.ndarray, g: np.ndarray, status: SeedStatus, learner: Learner, cycles: int) -> Any:
-        """The kind's rollout state for a batch (plant, primitive state, logs); ``learner.online`` says whether
-        ``theta`` changes within a cycle, and ``learner.feedforward_offset()`` adds to ``u_ff``."""
+    # ---------------------------------------------------------------- the stepping interface
 
     @abc.abstractmethod
-    def _begin_cycle(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int) -> None:
+    def start_rollout(self, theta: np.ndarray, g: np.ndarray, status: SeedStatus, learner: Learner,
+                      cycles: int) -> Any:
+        """The kind's rollout state for a batch (plant, primitive state, logs); ``learner.online`` says whether
+        ``theta`` changes within a cycle, and ``learner.feedforward_offset()`` adds to ``u_ff``. The rollout's
+        ``state`` is the primitive's :class:`~fel.primitive.rhythmic.PrimitiveState` at the next step."""
+
+    @abc.abstractmethod
+    def begin_cycle(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int) -> None:
         """Prepare a cycle (for per-cycle learning: its whole desired trajectory and ``u_ff``)."""
 
     @abc.abstractmethod
-    def _control_step(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int, k: int) -> StepSignal:
+    def control_step(self, rollout: Any, theta: np.ndarray, g: np.ndarray, cycle: int, k: int) -> StepSignal:
         """Control step ``k``: desired state, ``u_ff``, ``u_fb``, the plant's motion; stop seeds that fell."""
 
     @abc.abstractmethod
-    def _end_cycle(self, rollout: Any, cycle: int) -> CycleOutcome:
+    def end_cycle(self, rollout: Any, cycle: int) -> CycleOutcome:
         """Close a cycle: its learning error and feedback; stop seeds that diverged."""
+
+    def shift_primitive(self, rollout: Any, change: np.ndarray) -> None:
+        """Move the primitive's state at the cycle boundary (``rollout.state``) onto the limit cycle of the changed
+        weights (``change`` (S, n_dof, n_basis)), for learners with ``shifts_primitive``. The periodic solution of
+        Eq. 1 is linear in theta, and the state's sensitivities are those of the limit cycle at phase 0: adding them
+        times the change puts the primitive on the new limit cycle, with no transient (a jump of ``q_d`` and ``qd_d``
+        at the boundary instead of a spike of ``qdd_d`` after it)."""
+        state = rollout.state
+        state.q = state.q + change @ state.dq_dtheta
+        state.qd = state.qd + change @ state.dqd_dtheta
+
+    # ---------------------------------------------------------------- the run's own hooks
 
     @abc.abstractmethod
     def _save_cycle(self, rollout: Any, cycle: int) -> SavedCycle:
@@ -280,11 +306,6 @@ class ExperimentBase(abc.ABC):
     def _target_error(self, rollout: Any) -> np.ndarray:
         """(S,) [rad] the stabilized coordinates of the cycle just closed, on the forward trajectory, from their
         targets (largest over the cycle)."""
-
-    def _shift_primitive(self, rollout: Any, change: np.ndarray) -> None:
-        """Move the primitive's state at the cycle boundary onto the limit cycle of the changed weights
-        (``change`` (S, n_dof, n_basis)), for learners with ``shifts_primitive``."""
-        raise NotImplementedError(f"{type(self).__name__} cannot shift its primitive's state")
 
     def _learn_model(self, rollout: Any, cycle: int) -> None:
         """Update the controller's model from the cycle just closed (``learning.model.learn``); by default the model
