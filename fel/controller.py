@@ -7,14 +7,23 @@ The robot's own loop owns time and the plant; fel maps a measured state to a tor
         while running:                                # every dt [s] (controller.dt)
             tau = controller.command(q_meas, v_meas)  # (nv,) [N m]: hold it for dt
 
-:meth:`Controller.command` drives :class:`fel.experiment.FixedBaseExperiment`'s own hooks with one seed (S = 1) on a
-world whose ``measure()`` returns the state handed to ``command`` and whose ``apply(tau)`` keeps the torque to return
-(:class:`MeasuredWorld`): simulation and controller share every line of control and learning code. Each call is step
-``k`` of the current cycle (N = T / dt steps), ``tau = u_ff + B u_fb``; the call that starts a cycle first closes the
-last one. ``synchronous=True`` learns in that call (``fel run``'s numbers); the default hands the closed cycle to a
-worker thread (its end, the plan's update, the model's, the next cycle's motion) and applies the new weights at the
-first boundary after the worker has finished. A cycle run while an update was computed, or with a clipped torque or
-missed ticks, is measured but not learned from. Online rules learn at every step, inside ``command``.
+Underneath, :meth:`Controller.command` drives :class:`fel.experiment.FixedBaseExperiment` through its public stepping
+interface (``start_rollout``, ``begin_cycle``, ``control_step``, ``end_cycle``, ``shift_primitive``: what
+:meth:`fel.experiment.ExperimentBase.run`'s loop steps a batch with; and ``plan_cycle``, to plan a cycle ahead) with
+one seed (S = 1) on a world whose ``measure()`` returns the state handed to ``command`` and whose ``apply(tau)``
+keeps the torque to return (:class:`MeasuredWorld`): the batched simulation and the controller share every line of
+control and learning code. Each call is one control step ``k`` of the current cycle (N = T / dt steps): ``u_fb``
+from the measured state, ``tau = u_ff + B u_fb``. The call that starts a new cycle first closes the last one with the
+measured state (its learning error, feedback and divergence check, ``end_cycle``: on the worker, by default).
+
+Learning (per-cycle rules: the second-order rule, Eq. 10, ILC): ``synchronous=True`` computes the update in the call
+that closes the cycle (blocking, as ``fel run`` does: the same numbers). The default hands the closed cycle to a worker
+thread (``end_cycle``, then ``learner.finish_cycle``: the rule's linearization and solve, then the next cycle's
+desired motion for the new weights) and applies the new weights at the first cycle boundary after the worker has
+finished; until then the controller keeps running the current weights. A cycle run while an update was being
+computed is measured (its feedback is recorded) but not learned from: its data belong to the weights being replaced;
+so is a cycle with a clipped torque or missed ticks. Online rules (``learning.update: online``) learn at every
+control step, inside ``command``, as in simulation. See docs/real-robot.md.
 """
 
 from __future__ import annotations
@@ -32,8 +41,9 @@ from fel.config.plant import PlantConfig
 from fel.control.learning_thread import FeedforwardOffset, ModelHandoff, on_worker, same_offset, with_own_robot_data
 from fel.control.step_guard import CycleBook, CycleReport, Lifecycle, TorqueLimit, controller_arguments, measured_state
 from fel.errors import ConfigError, ControllerError
-from fel.experiment.base import SeedStatus, _park_non_finite
-from fel.experiment.fixed_base import FixedBaseExperiment, FixedBaseRollout
+from fel.experiment.base import SeedStatus, park_non_finite
+from fel.experiment.fixed_base import FixedBaseExperiment
+from fel.experiment.fixed_base_cycle import FixedBaseRollout
 from fel.learning.learner import CycleOutcome
 from fel.learning.registry import build_learner
 from fel.plant.world import World
@@ -83,7 +93,7 @@ class _MeasuredExperiment(FixedBaseExperiment):
         super().__init__(config)
         self.measured = MeasuredWorld(self.robot.nv)
 
-    def _world(self, seeds: list[int], cycles: int) -> World:
+    def make_world(self, seeds: list[int], cycles: int) -> World:
         return self.measured
 
 
@@ -136,8 +146,8 @@ class Controller:
         self._learner = build_learner(config.learning, experiment.learn_dofs, experiment.error_projection(), 1,
                                       self.cycles, experiment.target_stiffness(), experiment.period)
         self._status = SeedStatus([seed])
-        _park_non_finite(self._theta, self._g, self._status)
-        self._rollout: FixedBaseRollout = experiment._start(self._theta, self._g, self._status, self._learner,
+        park_non_finite(self._theta, self._g, self._status)
+        self._rollout: FixedBaseRollout = experiment.start_rollout(self._theta, self._g, self._status, self._learner,
                                                             self.cycles)
         self._offset = FeedforwardOffset(self._learner)
         self._rollout.learner = self._offset  # type: ignore[assignment]
@@ -198,7 +208,7 @@ class Controller:
                 if learn:
                     self._pending = future
         experiment, rollout = self.experiment, self._rollout
-        step = experiment._control_step(rollout, self._theta, self._g, self.cycle, self._k)
+        step = experiment.control_step(rollout, self._theta, self._g, self.cycle, self._k)
         self._k += 1
         tau, saturated = self._limit.clip(self.world.tau[0])
         if not np.isfinite(tau).all():
@@ -267,10 +277,10 @@ class Controller:
     def _open_cycle(self) -> None:
         if self._learns(self.cycle) and not self._asynchronous:
             self._learner.start_cycle(self.cycle)
-        self.experiment._begin_cycle(self._rollout, self._theta, self._g, self.cycle)
+        self.experiment.begin_cycle(self._rollout, self._theta, self._g, self.cycle)
         self._k = 0
         if self._executor is not None:  # the next cycle's desired motion and u_ff, off the control path
-            self._plan = self._executor.submit(on_worker, self._learning._plan_cycle,
+            self._plan = self._executor.submit(on_worker, self._learning.plan_cycle,
                                                copy.copy(self._rollout.trajectory.end), self._theta.copy(), self._g,
                                                self._model.plan_dynamics)
 
@@ -282,20 +292,20 @@ class Controller:
         rollout, cycle = self._rollout, self.cycle
         learns = self._learns(cycle) and not self._book.skip
         if not self._asynchronous:
-            outcome = self.experiment._end_cycle(rollout, cycle)
+            outcome = self.experiment.end_cycle(rollout, cycle)
             self._closed(outcome, cycle)
             if learns:
                 before = self._theta.copy()
                 self._learner.finish_cycle(self._theta, outcome, self._status.active)
                 self._applied(before, self._learner.feedforward_offset())
-                self.experiment._learn_model(rollout, cycle)
+                self.experiment.learn_model(rollout, cycle)
             self._book.record(cycle, learns)
             return None
         self._model.sync(self._rollout)
         self._rollout = copy.copy(rollout)  # the closed cycle's logs stay with the worker; new ones for the next
         for name in ("q_log", "v_log", "fb_log"):
             setattr(self._rollout, name, np.zeros_like(getattr(rollout, name)))
-        self._rollout.state = rollout.trajectory.end  # what _end_cycle sets for the next cycle (per-cycle learners)
+        self._rollout.state = rollout.trajectory.end  # what end_cycle sets for the next cycle (per-cycle learners)
         rollout.world = MeasuredWorld(self.nv)  # the state the cycle ended in, for the worker
         rollout.world.hold(self.world.q[0], self.world.v[0])
         rollout.dynamics = self._model.worker_dynamics  # the worker's own model (its own Pinocchio Data)
@@ -338,11 +348,11 @@ class Controller:
     def _finish(self, rollout: FixedBaseRollout, cycle: int, learn: tuple[bool, bool], theta: np.ndarray,
                 target: int, holder: FixedBaseRollout) -> tuple | None:
         """On the worker thread (the only thread using the learner, the model learner and the seed's status in
-        asynchronous mode): close ``cycle`` of ``rollout`` (``_end_cycle``: error, feedback, divergence) and, if
+        asynchronous mode): close ``cycle`` of ``rollout`` (``end_cycle``: error, feedback, divergence) and, if
         ``learn[0]``, the learner's update from it, then the primitive shifted onto the new weights' limit cycle from
         the state at the end of cycle ``target`` (``holder.state``) and the cycle after it planned; if ``learn[1]``,
         the model learns from the cycle (after the plan's update, as in ``fel run``) and is published."""
-        outcome = self._learning._end_cycle(rollout, cycle)
+        outcome = self._learning.end_cycle(rollout, cycle)
         self._closed(outcome, cycle)
         if not learn[0]:
             if learn[1]:
@@ -352,10 +362,10 @@ class Controller:
         self._learner.start_cycle(cycle)
         self._learner.finish_cycle(theta, outcome, self._status.active.copy())
         if self._learner.shifts_primitive:
-            self._learning._shift_primitive(holder, theta - before)
+            self._learning.shift_primitive(holder, theta - before)
         if learn[1]:
             self._model.learn(self._learning, rollout, cycle)
-        plan = self._learning._plan_cycle(holder.state, theta, self._g, self._model.plan_dynamics)
+        plan = self._learning.plan_cycle(holder.state, theta, self._g, self._model.plan_dynamics)
         return theta, self._learner.feedforward_offset(), target, holder, plan
 
 
@@ -364,7 +374,7 @@ class Controller:
         (S, N, nv) [N m] or None: put the primitive onto the weights' limit cycle (learners with
         ``shifts_primitive``; unless the worker did) and hold the torque for the coming cycles."""
         if self._learner.shifts_primitive and not shifted:
-            self.experiment._shift_primitive(self._rollout, self._theta - before)
+            self.experiment.shift_primitive(self._rollout, self._theta - before)
         if not (np.array_equal(before, self._theta) and same_offset(self._offset.offset, offset)):
             self.updates += 1
         self._offset.offset = offset

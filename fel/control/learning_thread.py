@@ -81,8 +81,8 @@ class ModelHandoff:
             rollout.dynamics = SeedModels(worker_robot, 1)  # the control thread's (Robot.copy: their own Data)
 
     def learn(self, experiment: Any, rollout: Any, cycle: int) -> None:
-        """The model learns from the closed cycle (the experiment's ``_learn_model``) and is published."""
-        experiment._learn_model(rollout, cycle)
+        """The model learns from the closed cycle (the experiment's ``learn_model``) and is published."""
+        experiment.learn_model(rollout, cycle)
         models = self.learner.models
         self.published = (cycle, models.parameters()[0], models.friction[0])
 
