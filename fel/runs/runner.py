@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from fel.runs.build import build_experiment
 from fel.config.core import ExperimentConfig
 from fel.experiment import ExperimentBase, RunResult
 from fel.experiment.base import StepCallback
+from fel.runs.build import build_experiment
 
 log = logging.getLogger(__name__)
 
