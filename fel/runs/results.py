@@ -32,6 +32,7 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -133,22 +134,31 @@ def _looks_like_an_unmarked_run_folder(path: Path) -> bool:
     return {"summary.json", "config.yaml"} <= names and names <= RUN_FILES
 
 
-def check_destination(path: Path, overwrite: bool) -> None:
-    """Refuse (:class:`RunFolderRefused`) a destination that a run folder must not replace."""
+def check_output_path(path: Path, kind: str, refuse: Callable[[str], Exception]) -> bool:
+    """The checks of every output path fel writes a ``kind`` of folder to (``"run folder"``, ``"sweep folder"``):
+    raise ``refuse(message)`` for a path with a NUL byte, a symbolic link (dangling or not), a file, the working
+    directory or a folder that holds it. Returns whether ``path`` exists (then it is a real folder)."""
     if "\0" in str(path):
-        raise RunFolderRefused(f"output path {str(path)!r} contains a NUL byte")
+        raise refuse(f"output path {str(path)!r} contains a NUL byte; choose another --out")
     if path.is_symlink():
-        raise RunFolderRefused(f"output path {path} is a symbolic link (to {os.readlink(path)}); fel writes a run "
-                               "folder only to a real path: choose another --out")
+        raise refuse(f"output path {path} is a symbolic link (to {os.readlink(path)}); fel writes a {kind} only to a "
+                     "real path: choose another --out")
     if not path.exists():
-        return
+        return False
     if not path.is_dir():
-        raise RunFolderRefused(f"output path {path} exists and is a file, not a run folder; fel will not replace it: "
-                               "choose another --out")
+        raise refuse(f"output path {path} exists and is a file, not a {kind}; fel will not replace it: choose "
+                     "another --out")
     here = Path.cwd().resolve()
     if path.resolve() == here or path.resolve() in here.parents:
-        raise RunFolderRefused(f"output folder {path} is the working directory or holds it; fel will not replace "
-                               "it: choose another --out")
+        raise refuse(f"output folder {path} is the working directory or holds it; fel will not write a {kind} "
+                     "there: choose another --out")
+    return True
+
+
+def check_destination(path: Path, overwrite: bool) -> None:
+    """Refuse (:class:`RunFolderRefused`) a destination that a run folder must not replace."""
+    if not check_output_path(path, "run folder", RunFolderRefused):
+        return
     if not is_run_folder(path) and _looks_like_an_unmarked_run_folder(path):
         raise RunFolderRefused(f"output folder {path} looks like a run folder from before fel marked its run folders "
                                f"(no {MARKER} file), so fel will not replace it: delete it yourself if it is no "
@@ -171,8 +181,8 @@ class _Lock:
             try:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
-                if _alive(self._owner()):
-                    raise RunFolderRefused(f"another fel run (pid {self._owner()}) is writing {path}; choose "
+                if alive(lock_owner(self.path)):
+                    raise RunFolderRefused(f"another fel run (pid {lock_owner(self.path)}) is writing {path}; choose "
                                            "another --out") from None
                 self.path.unlink(missing_ok=True)  # stale: its run was killed
                 _remove_stale_staging(path)
@@ -182,14 +192,8 @@ class _Lock:
             return
         raise RunFolderRefused(f"cannot lock {path}: {self.path} keeps reappearing; choose another --out")
 
-    def _owner(self) -> int | None:
-        try:
-            return int(self.path.read_text().strip() or "0")
-        except (OSError, ValueError):
-            return None
-
     def release(self) -> None:
-        if self._owner() == os.getpid():
+        if lock_owner(self.path) == os.getpid():
             self.path.unlink(missing_ok=True)
 
 
@@ -205,7 +209,16 @@ def _remove_stale_staging(path: Path) -> None:
             log.info("removed %s, left by a run that was killed", sibling)
 
 
-def _alive(pid: int | None) -> bool:
+def lock_owner(path: Path) -> int | None:
+    """The pid a lock file ``path`` holds; None if it cannot be read (gone, empty, not a number)."""
+    try:
+        return int(path.read_text().strip() or "0")
+    except (OSError, ValueError):
+        return None
+
+
+def alive(pid: int | None) -> bool:
+    """Whether process ``pid`` is alive (one of another user counts as alive); None or 0: no."""
     if not pid:
         return False
     try:

@@ -29,7 +29,7 @@ from typing import Any
 from fel import __version__
 from fel.config.core import ExperimentConfig
 from fel.errors import FelError
-from fel.runs.results import MARKER, is_run_folder
+from fel.runs.results import MARKER, alive, check_output_path, is_run_folder, lock_owner
 
 log = logging.getLogger(__name__)
 
@@ -66,20 +66,8 @@ def is_sweep_folder(path: Path) -> bool:
 
 def check_destination(out: Path) -> None:
     """Refuse (FelError) an ``--out`` that is not a new path, an empty folder or a fel sweep folder."""
-    if "\0" in str(out):
-        raise FelError(f"output path {str(out)!r} contains a NUL byte; choose another --out")
-    if out.is_symlink():
-        raise FelError(f"output path {out} is a symbolic link; fel writes a sweep folder only to a real path: "
-                       "choose another --out")
-    if not out.exists():
+    if not check_output_path(out, "sweep folder", FelError):
         return
-    if not out.is_dir():
-        raise FelError(f"output path {out} exists and is a file, not a sweep folder; fel will not replace it: "
-                       "choose another --out")
-    here = Path.cwd().resolve()
-    if out.resolve() == here or out.resolve() in here.parents:
-        raise FelError(f"output folder {out} is the working directory or holds it; fel will not write a sweep "
-                       "there: choose another --out")
     if is_sweep_folder(out) or not any(out.iterdir()):
         return
     if (out / "sweep.json").is_file():
@@ -88,25 +76,6 @@ def check_destination(out: Path) -> None:
                        "needed, or choose another --out")
     raise FelError(f"output folder {out} exists and is not a fel sweep folder (no {SWEEP_MARKER} marker); fel writes "
                    "only into folders it made, so it leaves this one alone: choose another --out")
-
-
-def _alive(pid: int | None) -> bool:
-    if not pid:
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def _lock_owner(path: Path) -> int | None:
-    try:
-        return int(path.read_text().strip() or "0")
-    except (OSError, ValueError):
-        return None
 
 
 class SweepFolder:
@@ -137,8 +106,8 @@ class SweepFolder:
             try:
                 fd = os.open(self.lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
             except FileExistsError:
-                owner = _lock_owner(self.lock)
-                if _alive(owner):
+                owner = lock_owner(self.lock)
+                if alive(owner):
                     self._remove_parents()
                     raise FelError(f"another fel process (pid {owner}) is writing {self.out}; wait for it to end "
                                    "or choose another --out") from None
@@ -162,7 +131,7 @@ class SweepFolder:
                 break
 
     def release(self) -> None:
-        if _lock_owner(self.lock) == os.getpid():
+        if lock_owner(self.lock) == os.getpid():
             self.lock.unlink(missing_ok=True)
 
     def has_points(self) -> bool:
@@ -227,13 +196,13 @@ def remove_stale_staging(points: Path) -> None:
     the stale locks. Nothing else in ``points/`` is touched."""
     for entry in list(points.iterdir()):
         lock = _LOCK.fullmatch(entry.name)
-        if lock and entry.is_file() and not entry.is_symlink() and not _alive(_lock_owner(entry)):
+        if lock and entry.is_file() and not entry.is_symlink() and not alive(lock_owner(entry)):
             entry.unlink(missing_ok=True)
     for entry in list(points.iterdir()):
         staging = _STAGING.fullmatch(entry.name)
         if not staging or entry.is_symlink() or not entry.is_dir():
             continue
-        if _alive(_lock_owner(points / f".{staging.group(1)}.fel-lock")):
+        if alive(lock_owner(points / f".{staging.group(1)}.fel-lock")):
             continue
         if (entry / MARKER).is_file() or (entry / "run" / MARKER).is_file():
             shutil.rmtree(entry, ignore_errors=True)
