@@ -17,15 +17,7 @@ import pinocchio as pin
 from fel.viewer._meshcat import Animation, AnimationClip, AnimationTrack, meshcat
 from fel.viewer.errors import ViewerError
 from fel.viewer.run_folder import RunRollouts, Selection
-from fel.viewer.scene import (
-    ROOT,
-    RobotScene,
-    check_desired,
-    draw_floor,
-    draw_robot,
-    draw_stance_marker,
-    frame_content,
-)
+from fel.viewer.scene import RobotScene, check_desired, draw_floor, draw_robots, draw_stance_marker, frame_content
 
 _log = logging.getLogger(__name__)
 
@@ -151,9 +143,7 @@ def _draw_scene(vis: meshcat.Visualizer, robot: RobotScene, frames: _Frames) -> 
     Returns the animation tracks [(node path, (F, 4, 4) placements)] and the marker's path (None: no marker).
     """
     walker = frames.marker is not None
-    vis[ROOT].delete()
-    actual_paths = draw_robot(vis, robot, "actual", ghost=False)
-    ghost_paths = draw_robot(vis, robot, "desired", ghost=True) if frames.ghost is not None else []
+    actual_paths, ghost_paths = draw_robots(vis, robot, ghost=frames.ghost is not None)
     tracks = [(p, frames.actual[:, g]) for g, p in enumerate(actual_paths) if p is not None]
     tracks += [(p, frames.ghost[:, g]) for g, p in enumerate(ghost_paths) if p is not None]
 

@@ -23,7 +23,7 @@ from fel.viewer.scene import (
     RobotScene,
     check_desired,
     draw_floor,
-    draw_robot,
+    draw_robots,
     draw_stance_marker,
     frame_content,
 )
@@ -169,9 +169,7 @@ class LiveView:
     def _draw_scene(self) -> tuple[list, list]:
         """Put the robot, its ghost and (walkers) the marker and the floor on the server; returns the node paths."""
         vis = self._vis
-        vis[ROOT].delete()
-        actual = draw_robot(vis, self._robot, "actual", ghost=False)
-        ghost = draw_robot(vis, self._robot, "desired", ghost=True) if self.desired != "none" else []
+        actual, ghost = draw_robots(vis, self._robot, ghost=self.desired != "none")
         if self._contact_ids:
             draw_stance_marker(vis)
             draw_floor(vis, (-10.0, 10.0))

@@ -324,6 +324,15 @@ def draw_robot(vis: meshcat.Visualizer, robot: RobotScene, name: str, ghost: boo
     return paths
 
 
+
+def draw_robots(vis: meshcat.Visualizer, robot: RobotScene, ghost: bool) -> tuple[list[str | None], list[str | None]]:
+    """Clear everything under ROOT, then draw the robot (ROOT/actual) and, with ``ghost``, its translucent ghost
+    (ROOT/desired); returns the node paths of each (as :func:`draw_robot`; no ghost: [])."""
+    vis[ROOT].delete()
+    actual = draw_robot(vis, robot, "actual", ghost=False)
+    desired = draw_robot(vis, robot, "desired", ghost=True) if ghost else []
+    return actual, desired
+
 def draw_floor(vis: meshcat.Visualizer, x_range: tuple[float, float], width_m: float = 2.0) -> None:
     """A floor whose top is at z = 0 (just below, so the grid lines show), spanning x_range, with its own grid."""
     x0 = math.floor(x_range[0] / FLOOR_GRID_M) * FLOOR_GRID_M - 1.0
