@@ -60,7 +60,7 @@ def test_a_bad_point_exits_2_and_writes_nothing(root, tmp_path, capsys, grid, fr
 
 
 def test_an_unreachable_scheduler_exits_2_and_writes_nothing(root, tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr("fel.sweeps.sweep.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("fel.sweeps.cluster.CONNECT_TIMEOUT", "1s")
     out = tmp_path / "sweep"
     code = main(["sweep", str(root / "configs" / "arm.yaml"), "--grid", "joints.elbow.kd=8,10", "--seeds", "1",
                  "--cycles", "3", "--out", str(out), "--scheduler", "tcp://127.0.0.1:1", "--no-progress"])

@@ -202,7 +202,7 @@ def _server(banner: bytes | None):
                                               (b"SSH-2.0-OpenSSH_8.9\r\n" * 4, "did not answer as a Dask scheduler")])
 def test_a_silent_or_foreign_scheduler_is_refused_within_the_timeout(sweep, tmp_path, capsys, monkeypatch, banner,
                                                                      fragment):
-    monkeypatch.setattr("fel.sweeps.sweep.CONNECT_TIMEOUT", "1s")
+    monkeypatch.setattr("fel.sweeps.cluster.CONNECT_TIMEOUT", "1s")
     server, address = _server(banner)
     try:
         start = time.monotonic()
@@ -218,7 +218,7 @@ def test_a_silent_or_foreign_scheduler_is_refused_within_the_timeout(sweep, tmp_
 def test_a_scheduler_without_workers_is_refused(sweep, tmp_path, capsys, monkeypatch):
     from distributed import LocalCluster
 
-    monkeypatch.setattr("fel.sweeps.sweep.WORKER_TIMEOUT", "1s")
+    monkeypatch.setattr("fel.sweeps.cluster.WORKER_TIMEOUT", "1s")
     with LocalCluster(n_workers=0, processes=False, dashboard_address=":0") as cluster:
         assert sweep(tmp_path / "s", "--scheduler", cluster.scheduler_address) == 2
     err = capsys.readouterr().err

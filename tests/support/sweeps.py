@@ -20,11 +20,11 @@ def in_process_client() -> Iterator[Any]:
 
 
 def use_client(monkeypatch, client: Any) -> None:
-    """``fel.sweeps.sweep.connect`` yields ``client`` for ``local``
+    """``fel.sweeps.cluster.connect`` yields ``client`` for ``local``
     (a remote address is still connected to for real)."""
-    import fel.sweeps.sweep
+    import fel.sweeps.cluster
 
-    real = fel.sweeps.sweep.connect
+    real = fel.sweeps.cluster.connect
 
     @contextlib.contextmanager
     def connect(scheduler: str, jobs, n_tasks) -> Iterator[Any]:
@@ -34,4 +34,4 @@ def use_client(monkeypatch, client: Any) -> None:
             return
         yield client
 
-    monkeypatch.setattr(fel.sweeps.sweep, "connect", connect)
+    monkeypatch.setattr(fel.sweeps.cluster, "connect", connect)
