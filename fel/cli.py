@@ -146,8 +146,10 @@ def _joint_list(config: ExperimentConfig) -> str:
 
 
 def _print_gain_report(report, config: ExperimentConfig) -> None:
-    """Each role's sampled PD loop alone at the nominal configuration, and all roles together (fel.check.validation)."""
-    from fel.check.validation import MARGIN_WARNING, stable_kd_range
+    """Each role's sampled PD loop alone at the nominal configuration, and all roles together
+    (fel.check.sampled_loop)."""
+    from fel.check.sampled_loop import stable_kd_range
+    from fel.check.validation import MARGIN_WARNING
 
     dt = 1.0 / config.control.rate_hz
     coupled = report.coupled

@@ -1,6 +1,6 @@
-"""The coupled sampled-loop check (fel.check.validation): the exact zero-order-hold plant and closed loop against closed
-forms, its bounds against the single-joint closed form and against simulation, and the refusals and warnings it
-gives on the three-link arm and the Panda.
+"""The coupled sampled-loop check (fel.check.sampled_loop, fel.check.validation): the exact zero-order-hold plant
+and closed loop against closed forms, its bounds against the single-joint closed form and against simulation, and
+the refusals and warnings it gives on the three-link arm and the Panda.
 
 Simulations here run with the check switched off (``no_check``), so that they are an independent witness.
 """
@@ -13,15 +13,8 @@ import numpy as np
 import pytest
 
 import fel.experiment.fixed_base
-from fel.check.validation import (
-    MARGIN_WARNING,
-    SampledLoop,
-    check_gains,
-    sampled_pd_transition,
-    sampled_plant,
-    spectral_radius,
-    stable_kd_range,
-)
+from fel.check.sampled_loop import SampledLoop, sampled_pd_transition, sampled_plant, spectral_radius, stable_kd_range
+from fel.check.validation import MARGIN_WARNING, check_gains
 from fel.cli import main
 from fel.config.core import load_config
 from fel.control.feedback import FeedbackLaw

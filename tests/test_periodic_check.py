@@ -1,5 +1,5 @@
 """The periodic stability test (fel.check.periodic): the sampled closed loop linearized over the whole initial cycle.
-Checked against the frozen loop of fel.check.validation on a
+Checked against the frozen loop of fel.check.sampled_loop on a
 motion at rest (RNEA derivatives there, ABA derivatives here),
 against finite differences of the nonlinear plant (fel's RK4 engine) along a moving stretch, and against simulation:
 what it passes runs, what it refuses diverges."""
@@ -37,7 +37,7 @@ def test_at_rest_the_monodromy_is_the_frozen_loop_to_the_power_n():
     q, v, a = motion(experiment)
     assert np.abs(v).max() < 1e-9 and np.abs(a).max() < 1e-6
     periodic = periodic_loop(experiment.law, experiment.robot, q, v, a, experiment.dt)
-    from fel.check.validation import sampled_loop
+    from fel.check.sampled_loop import sampled_loop
 
     frozen = sampled_loop(experiment.law, experiment.robot, q[:1], experiment.dt, ("rest",)).radii()[0]
     assert periodic.radius == pytest.approx(frozen ** periodic.steps, rel=1e-6)

@@ -22,7 +22,7 @@ import pinocchio as pin
 import pytest
 
 import fel
-from fel.check.validation import nominal_configuration
+from fel.check.sampled_loop import nominal_configuration
 from fel.cli import main
 from fel.config.core import load_config
 from fel.config.plant import JointFriction, Payload, Perturbation, PlantChange, PlantConfig

@@ -14,7 +14,7 @@ import pytest
 import yaml
 
 import fel.experiment.fixed_base
-from fel.check.validation import (
+from fel.check.sampled_loop import (
     estimate_loops,
     nominal_configuration,
     sampled_pd_transition,

@@ -1,7 +1,7 @@
 """PD gains from the sampled-loop model: ``fel check --suggest-gains``.
 
 Each role ``j`` is sized as the
-double integrator of :mod:`fel.check.validation`, with effective inertia ``m_j`` [kg m^2]
+double integrator of :mod:`fel.check.sampled_loop`, with effective inertia ``m_j`` [kg m^2]
 ([kg] prismatic) at the nominal configuration: a chosen bandwidth ``w`` [rad/s] and damping ratio ``zeta`` [1] give
 
     kp_j = m_j (w^2 + max(0, -a_j)),    kd_j = 2 zeta m_j w,
@@ -14,8 +14,8 @@ is stable for ``kp dt / 2 < kd < 2 m_j / dt``, that is for ``w dt < 4 zeta`` and
 ``w0 = W_DT / dt`` (0.3 rad per control step), lies inside with a per-role kd margin of ``1 / (zeta w dt) = 3.3``.
 
 The gains are then checked as ``fel run`` checks them, all roles together at every configuration of the coupled
-check (:class:`fel.check.validation.SampledLoop`, gravity stiffness and coupling included), and accepted only when every
-``kp`` and ``kd`` together may grow ``MARGIN`` times before the loop is unstable. Otherwise ``w`` is moved by
+check (:class:`fel.check.sampled_loop.SampledLoop`, gravity stiffness and coupling included), and accepted only when
+every ``kp`` and ``kd`` together may grow ``MARGIN`` times before the loop is unstable. Otherwise ``w`` is moved by
 factors of 1.25 (down first, then up; up is what an inverted, gravity-unstable role needs) and ``zeta`` tried at
 0.7 and 1.5, the nearest passing pair taken. The gains printed are rounded to 3 significant digits and checked
 rounded.
@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.check.validation import LoopEstimate, SampledLoop
+from fel.check.sampled_loop import LoopEstimate, SampledLoop
 
 W_DT = 0.3  # the starting bandwidth times the control period [rad]
 MARGIN = 2.0  # the gain margin the suggestion must leave [1]

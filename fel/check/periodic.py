@@ -39,14 +39,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fel.check.validation import (
-    GainReport,
-    check_gains,
-    direction_problems,
-    estimate_loops,
-    operating_configurations,
-    sampled_loop,
-)
+from fel.check.sampled_loop import estimate_loops, operating_configurations, sampled_loop
+from fel.check.validation import GainReport, check_gains, direction_problems
 from fel.config.core import ExperimentConfig
 from fel.control.feedback import FeedbackLaw
 from fel.errors import ConfigError

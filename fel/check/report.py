@@ -13,9 +13,10 @@ check and keeps every finding, so a new robot's config is fixed in one pass rath
    directions are right (a joint without a role is free in the model, and a role pushing the wrong way is unstable
    at any gain: neither says anything about the gains);
 4. when the coupled check refuses, every role whose own sampled loop (``m_j yddot = -kp y - kd ydot`` held over
-   ``dt``) is unstable too, outside ``kp dt / 2 < kd < 2 m_j / dt`` (:func:`fel.check.validation.stable_kd_range`), each
-   named with the fix of lowering ``kp`` and ``kd`` together (``fel check --suggest-gains``) beside raising the
-   control rate. (Alone such a role does not refuse: another role's damping may stabilize its mode.)
+   ``dt``) is unstable too, outside ``kp dt / 2 < kd < 2 m_j / dt``
+   (:func:`fel.check.sampled_loop.stable_kd_range`), each named with the fix of lowering ``kp`` and ``kd`` together
+   (``fel check --suggest-gains``) beside raising the control rate. (Alone such a role does not refuse: another
+   role's damping may stabilize its mode.)
 
 The per-role and coupled numbers of the table come from the same functions whether or not the check refuses.
 """
@@ -28,16 +29,15 @@ import numpy as np
 
 from fel.check.periodic import PeriodicLoop, check_gains_periodic, cycle_motion, periodic_loop
 from fel.check.roles import role_problems
-from fel.check.validation import (
-    GainReport,
+from fel.check.sampled_loop import (
     LoopEstimate,
     SampledLoop,
-    direction_problems,
     estimate_loops,
     operating_configurations,
     sampled_loop,
     stable_kd_range,
 )
+from fel.check.validation import GainReport, direction_problems
 from fel.config.core import ExperimentConfig
 from fel.control.feedback import FeedbackLaw
 from fel.errors import ConfigError

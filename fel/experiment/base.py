@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from fel.check.validation import GainReport, LoopEstimate
+from fel.check.sampled_loop import LoopEstimate
+from fel.check.validation import GainReport
 from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
 from fel.experiment.result import SAVED_ARRAYS, Extras, JointRange, RunResult, SavedCycle
@@ -101,7 +102,7 @@ class ExperimentBase(abc.ABC):
         config, robot, dt [s] (control period), period [s], params, primitive.
         learn_dofs: (n_learn,) the primitive DoFs whose weights learn.
         primitive_names: what each primitive DoF drives.
-        loops: the sampled PD loop of each role (fixed base, see :mod:`fel.check.validation`); empty for a walker.
+        loops: the sampled PD loop of each role (fixed base, see :mod:`fel.check.sampled_loop`); empty for a walker.
         gain_report: the coupled sampled-loop check of all roles together (fixed base), or None.
         contact_frames: frames the ``stance_foot`` of a step indexes into; empty for a fixed base.
     """
