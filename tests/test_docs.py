@@ -161,6 +161,7 @@ def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     """Every dotted key the parsers accept, read off ``Reader.mapping(value, key, allowed)`` while every shipped
     config (and the extra ones) loads. Joint names become ``<name>``, ``plant.changes[i]`` ``plant.changes``."""
     import fel.config.core as config
+    import fel.config.joints as joints_config
     import fel.config.plant as plant_config
     import fel.config.reader
     import fel.config.walker as walker_config
@@ -179,8 +180,9 @@ def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     for path in [*sorted((ROOT / "configs").glob("*.yaml")), *_extra_configs(tmp_path)]:
         config.load_config(path)
 
-    calls = _mapping_calls(config) + _mapping_calls(walker_config) + _mapping_calls(plant_config)
-    assert calls, "found no Reader.mapping(...) calls in fel/config/core.py and fel/config/walker.py"
+    calls = (_mapping_calls(config) + _mapping_calls(joints_config) + _mapping_calls(walker_config)
+             + _mapping_calls(plant_config))
+    assert calls, "found no Reader.mapping(...) calls in fel/config/core.py, joints.py, walker.py and plant.py"
     unreached = [f"{path.relative_to(ROOT)}:{first}" for path, first, last in calls
                  if not any(p == path and first <= line <= last for p, line in reached)]
     assert not unreached, ("no config reaches these mapping() calls, so their keys are not checked; add a config that "

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import os
 
-from fel.config.core import ExperimentConfig, SineDemo
+from fel.config.core import ExperimentConfig
+from fel.config.joints import SineDemo
 from fel.errors import ConfigError
 
 GIB = 1024 ** 3

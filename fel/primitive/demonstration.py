@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from fel.config.core import CsvDemo, ExperimentConfig, JointConfig, SineDemo
+from fel.config.core import ExperimentConfig
+from fel.config.joints import CsvDemo, JointConfig, SineDemo
 from fel.errors import ConfigError
 from fel.primitive.imitation import estimate_period
 
