@@ -17,10 +17,9 @@ import logging
 import sys
 from pathlib import Path
 
-import numpy as np
-
 from fel import __version__
-from fel.config.core import ExperimentConfig, load_config
+from fel.cli_tables import joint_list, print_gain_report, print_table
+from fel.config.core import load_config
 from fel.errors import FelError
 from fel.signals import quiet_closed_pipe, terminate_as_interrupt
 
@@ -122,14 +121,14 @@ def command_check(args) -> int:
     if config.walker is not None:
         if args.suggest_gains:
             raise FelError("--suggest-gains sizes a fixed-base robot's PD roles; a walker's gains come from its LQR")
-        print(f"{args.config}: ok ({_joint_list(config)})")
+        print(f"{args.config}: ok ({joint_list(config)})")
         return EXIT_OK
     assert isinstance(experiment, FixedBaseExperiment)
     report = inspect(config, experiment.law, experiment.robot, experiment.primitive,
                      *experiment.initial_weights(config.run.seed))
     verdict = f"REFUSED ({len(report.refusals)} problems, below)" if report.refused else "ok"
-    print(f"{args.config}: {verdict} ({_joint_list(config)})")
-    _print_gain_report(report, config)
+    print(f"{args.config}: {verdict} ({joint_list(config)})")
+    print_gain_report(report, config)
     for error in report.refusals:
         print(f"error: {error}", file=sys.stderr)
     if args.suggest_gains:
@@ -138,62 +137,6 @@ def command_check(args) -> int:
         suggestion = suggest_gains(report.coupled, report.loops)
         print(patch_text(suggestion, config.control.rate_hz, len(report.coupled.labels)))
     return EXIT_BAD_INPUT if report.refused else EXIT_OK
-
-
-def _joint_list(config: ExperimentConfig) -> str:
-    return f"{len(config.joints)} joints: " + ", ".join(f"{j.name} {j.role}{' learn' if j.learn else ''}"
-                                                        for j in config.joints)
-
-
-def _print_gain_report(report, config: ExperimentConfig) -> None:
-    """Each role's sampled PD loop alone at the nominal configuration, and all roles together
-    (fel.check.sampled_loop)."""
-    from fel.check.sampled_loop import stable_kd_range
-    from fel.check.validation import MARGIN_WARNING
-
-    dt = 1.0 / config.control.rate_hz
-    coupled = report.coupled
-    print(f"sampled PD loops at {config.control.rate_hz:g} Hz: each role alone (nominal configuration) and all "
-          f"roles together ({len(coupled.labels)} configurations: nominal and along the initial motion of seed "
-          f"{config.run.seed})")
-    print(f"  {'joint':<22} {'inertia':>10} {'unit':>6} {'kp':>9} {'kd':>9} {'stable kd range':>21} {'radius':>7}"
-          f" {'coupled kd range':>21} {'kd margin':>9}")
-    for j, (joint, loop) in enumerate(zip(config.joints, report.loops)):
-        low, high = stable_kd_range(joint.kp, loop.inertia, dt)
-        interval = coupled.gain_interval(j, "kd")
-        together = "-" if interval is None else f"({interval[0]:.3g}, {interval[1]:.4g})"
-        margin = "-" if interval is None or joint.kd == 0 else f"{interval[1] / joint.kd:.3g}"
-        unit = "kg" if report.units[j] == "m" else "kg m^2"
-        print(f"  {joint.name:<22} {loop.inertia:>10.4g} {unit:>6} {joint.kp:>9g} {joint.kd:>9g} "
-              f"{f'({low:.3g}, {high:.4g})':>21} {loop.radius:>7.3f} {together:>21} {margin:>9}")
-    print("  (inertia: kg m^2 for a revolute role, gains in N m/rad and N m s/rad; kg for a prismatic one, gains in "
-          "N/m and N s/m; coupled kd range: each kd with the other gains fixed, at every configuration; kd margin: "
-          "its upper end / kd)")
-    worst = int(np.argmax(report.radii))
-    gain = report.gain_report
-    latency = config.plant.latency_steps
-    if latency:
-        print(f"  (assumed a latency of {latency} control step(s) (plant.latency_steps): the torque computed from step "
-              f"k's measurement acts over step k + {latency}; the coupled columns and the frozen line below are of "
-              "that delayed loop, the per-role columns and the periodic line without it)")
-    if report.periodic is not None:
-        p = report.periodic
-        print(f"over the whole initial cycle (linearized, velocity terms included; this decides): monodromy spectral "
-              f"radius {p.radius:.4g} over {p.steps} steps ({p.per_step:.4f} per step), a deviation grows at most "
-              f"{p.amplification:.3g} times (refused above 1e3): " + ("stable" if p.stable else "UNSTABLE"))
-    if gain is None:
-        verdict = "UNSTABLE" if report.radii[worst] >= 1 else "not checked further (fix the roles first)"
-        print(f"all roles together: spectral radius {report.radii[worst]:.4f} (the largest, at "
-              f"{coupled.labels[worst]}); {verdict}")
-        return
-    if not np.isfinite(gain.gain_margin):
-        print(f"all roles together, frozen: spectral radius {gain.radius:.4f} (the largest, at {gain.where}): "
-              "unstable there, but the periodic loop is stable (see the warning)")
-        return
-    low_margin = " (LOW: see the warning)" if gain.gain_margin < MARGIN_WARNING else ""
-    print(f"all roles together: spectral radius {gain.radius:.4f} (the largest, at {gain.where}); "
-          f"gain margin {gain.gain_margin:.3g}{low_margin}: every kp and kd may grow {gain.gain_margin:.3g} "
-          f"times before the loop is unstable (warned below {MARGIN_WARNING:g})")
 
 
 def command_robots(args) -> int:
@@ -256,7 +199,7 @@ def command_run(args) -> int:
                                           method=config.learning.method))
     args.written = path
     summary = json.loads((path / "summary.json").read_text())  # the table shows exactly what was written
-    _print_table(summary, config)
+    print_table(summary, config)
     print(f"wall {timer.seconds:.1f} s, {summary['control_steps']} control steps "
           f"({summary['control_steps'] / timer.seconds:,.0f} steps/s); results in {path}")
     if all(summary["diverged"]) and summary["cycles_simulated"] < cycles:
@@ -338,30 +281,6 @@ def _live_view(experiment):
     live = LiveView(robot.urdf, robot.package_dirs, None, contact_frames=experiment.contact_frames)
     print(f"live view: open {live.url}")
     return live
-
-
-def _fmt(value, spec: str) -> str:
-    return "-" if value is None else format(value, spec)
-
-
-def _print_table(summary: dict, config: ExperimentConfig) -> None:
-    mass = summary.get("largest_mass_change_kg")  # learning.model: the largest change of a body's mass
-    print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}"
-          + ("" if mass is None else f" {'mass change [kg]':>17}") + "  status")
-    for i, seed in enumerate(summary["seeds"]):
-        status = summary["status"][i]
-        if status == "diverged":
-            status = f"diverged in cycle {summary['diverged_cycle'][i]}"
-        print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
-              f"{_fmt(summary['last10_feedback'][i], '13.4g')} {_fmt(summary['reduction'][i], '13.3g')} "
-              f"{_fmt(summary['target_error_rad'][i], '18.3g')}"
-              + ("" if mass is None else f" {_fmt(mass[i], '+17.3f')}") + f"  {status}")
-    ratios = [r for r in summary["reduction"] if r is not None]
-    if ratios:
-        print(f"last10/first over seeds: median {np.median(ratios):.3g}, worst {max(ratios):.3g}")
-    for seed, status, reason in zip(summary["seeds"], summary["status"], summary["status_reason"]):
-        if status != "ok":
-            print(f"seed {seed} {status}: {reason}")
 
 
 def main(argv: list[str] | None = None) -> int:
