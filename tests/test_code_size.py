@@ -1,4 +1,5 @@
-"""Size limits for the whole fel package: no module over 500 lines, no function (or method) over 80 lines."""
+"""Size limits for the whole fel package: no module over 400 lines, no function (or method) over 80 lines, and at most
+8 modules directly in ``fel/`` (the public face; the rest lives in the subpackages named after the method's flow)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,10 @@ import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "fel"
 MODULES = sorted(PACKAGE.rglob("*.py"))
-MAX_MODULE_LINES = 500
+MAX_MODULE_LINES = 400
+MAX_TOP_MODULES = 8  # __init__, __main__, api, cli, cli_tables, controller, errors, signals
+FLOW_PACKAGES = ("config", "model", "primitive", "control", "learning", "plant", "experiment", "walker", "check",
+                 "runs", "sweeps", "viewer")
 MAX_FUNCTION_LINES = 80  # from the first decorator to the last line of the body
 
 
@@ -19,6 +23,15 @@ def _name(path: Path) -> str:
 
 def test_the_package_is_found():
     assert PACKAGE / "__init__.py" in MODULES and PACKAGE / "viewer" / "__init__.py" in MODULES
+
+
+def test_the_top_level_is_the_public_face_and_the_flow_its_subpackages():
+    top = sorted(p.name for p in PACKAGE.glob("*.py"))
+    assert len(top) <= MAX_TOP_MODULES, f"{len(top)} modules directly in fel/ (at most {MAX_TOP_MODULES}): {top}"
+    for name in FLOW_PACKAGES:
+        assert (PACKAGE / name / "__init__.py").is_file(), f"fel/{name}/ is not a package"
+    packages = sorted(p.parent.name for p in PACKAGE.glob("*/__init__.py"))
+    assert packages == sorted(FLOW_PACKAGES), f"fel's subpackages {packages}: name a new one in FLOW_PACKAGES"
 
 
 @pytest.mark.parametrize("path", MODULES, ids=_name)
