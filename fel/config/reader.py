@@ -162,6 +162,8 @@ class Reader:
         if not isinstance(raw, (list, tuple)) or len(raw) != 3:
             raise self.error(path, f"expected a list of 3 numbers, got {raw!r}", f"write e.g. '{name}: [0, 1, 0]'")
         values = tuple(self._to_float(v, path) for v in raw)
+        if not all(math.isfinite(v) for v in values):
+            raise self.error(path, f"must be three finite numbers, got {raw!r}", f"write e.g. '{name}: [0, 0, 0.1]'")
         if nonzero and math.hypot(*values) < 1e-9:
             raise self.error(path, f"must be a non-zero vector, got {raw!r}")
         return values

@@ -21,8 +21,9 @@ EFFORT_OVERSHOOT = 10.0  # a torque this many times the URDF effort limit counts
 class DivergenceCheck:
     """The end-of-cycle checks of one robot and feedback law."""
 
-    def __init__(self, robot: Robot, law: FeedbackLaw, max_angle_error: float):
+    def __init__(self, robot: Robot, law: FeedbackLaw, max_angle_error: float, plant_differs: bool = False):
         self.robot = robot
+        self.plant_differs = plant_differs  # a plant: section makes the world differ from the model (another cause)
         self.law = law
         self.max_angle_error = max_angle_error
         self.stabilizing = law.stabilizing
@@ -62,7 +63,10 @@ class DivergenceCheck:
     def reason(self, q_log: np.ndarray, torque: np.ndarray | None = None) -> str:
         """Why one seed's cycle (q_log (N, nq), torque (N, nv)) was judged diverged."""
         if not np.isfinite(q_log).all():
-            return "the state became NaN/inf (the sampled loop is unstable: lower the gains or raise control.rate_hz)"
+            cause = "lower the gains or raise control.rate_hz"
+            if self.plant_differs:
+                cause += ", or bring the plant: section's world nearer the model (its payload, masses, friction)"
+            return f"the state became NaN/inf (the sampled loop is unstable: {cause})"
         names = self.robot.joint_names
         stabilizing = self.stabilizing
         if stabilizing.any():

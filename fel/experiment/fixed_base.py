@@ -58,7 +58,8 @@ class FixedBaseExperiment(FixedBaseCycle):
         self.law: FeedbackLaw = build_feedback_law(config, self.robot)
         self.primitive_names = self.law.names
         self.learn_dofs = np.array([i for i, j in enumerate(config.joints) if j.learn], dtype=int)
-        self.divergence = DivergenceCheck(self.robot, self.law, config.run.max_angle_error)
+        self.divergence = DivergenceCheck(self.robot, self.law, config.run.max_angle_error,
+                                          plant_differs=not config.plant.is_model)
         gain_q, gain_v = self.law.gains()
         self._gain_q_t, self._gain_v_t = np.ascontiguousarray(gain_q.T), np.ascontiguousarray(gain_v.T)
         self._actuation_t = np.ascontiguousarray(self.law.actuation.T)

@@ -27,7 +27,7 @@ import numpy as np
 
 from fel.config.core import ExperimentConfig
 from fel.config.plant import JointFriction, Perturbation, PlantConfig
-from fel.errors import ConfigError, did_you_mean
+from fel.errors import ConfigError, FelError, did_you_mean
 from fel.model.robot import Robot
 from fel.model.urdf import resolve_urdf
 from fel.plant.description import perturbed_urdf
@@ -190,7 +190,14 @@ def plant_robot(config: ExperimentConfig, perturbation: Perturbation, model: Rob
     with tempfile.TemporaryDirectory() as folder:
         written = Path(folder) / path.name
         written.write_text(text)
-        robot = Robot(written, source=config.source)
+        try:
+            robot = Robot(written, source=config.source)
+        except FelError as exc:  # the written file is gone when the user reads this: name the key and the values
+            raise ConfigError(config.source, _perturbed_key(perturbation, key),
+                              f"the plant's robot ({path.name} with {_perturbation_text(perturbation)}) is not a "
+                              f"valid robot: {getattr(exc, 'problem', exc)}",
+                              "give a physical payload (mass [kg] > 0 and a centre of mass [m] in the link's "
+                              "frame of a size like the robot's) and mass scalings like 0.5 or 2") from None
     if robot.joint_names != model.joint_names:
         raise ConfigError(config.source, "plant.urdf", f"the plant's URDF {path.name} has the movable joints "
                                                        f"{robot.joint_names}, the model's {model.urdf.name} has "
@@ -198,6 +205,20 @@ def plant_robot(config: ExperimentConfig, perturbation: Perturbation, model: Rob
                           "give the plant a URDF of the same robot: the same movable joints, by name, in the same "
                           "order")
     return robot, text
+
+
+def _perturbed_key(perturbation: Perturbation, key: str) -> str:
+    """The key under ``key`` (``plant`` or ``plant.changes[i]``) whose value made the plant's robot."""
+    return f"{key}.payload" if perturbation.payload is not None and not perturbation.mass_scale else \
+        f"{key}.mass_scale" if perturbation.payload is None else key
+
+
+def _perturbation_text(perturbation: Perturbation) -> str:
+    parts = [f"mass_scale {dict(perturbation.mass_scale)}"] if perturbation.mass_scale else []
+    if perturbation.payload is not None:
+        p = perturbation.payload
+        parts.append(f"a payload of {p.mass:g} kg at {list(p.com)} m on {p.frame}")
+    return " and ".join(parts) or "no perturbation"
 
 
 def _perturbation_key(plant: PlantConfig, perturbation: Perturbation) -> str:
