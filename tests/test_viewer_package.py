@@ -17,7 +17,7 @@ PACKAGE = Path(fel.viewer.__file__).resolve().parent
 LAYERS = {
     "errors": 0,
     "_meshcat": 0,
-    "shared_assets": 0,
+    "shared_assets": 1,
     "run_folder": 1,
     "scene": 2,
     "animation": 3,

@@ -116,3 +116,71 @@ def test_the_z1_sweep_writes_its_meshes_once(tmp_path, capsys, root, client, mon
     assert 5e6 < shared < 15e6  # the meshes, once (two self-contained pages would hold them twice)
     rgb = _screenshot(pages[1], tmp_path / "z1.png", 3000, tmp_path / "profile")
     assert rgb.std(axis=(0, 1)).max() > 5  # it drew something, not a blank page
+
+
+def test_a_shared_file_that_is_not_whole_is_told_and_written_again(tmp_path):
+    """asset_problem tells a whole file from a truncated or edited one by its name alone; share_assets writes a damaged
+    file again and replaces a symbolic link by a file; a linked assets folder is refused."""
+    from fel.viewer.errors import ViewerError
+    from fel.viewer.shared_assets import asset_problem, page_asset_problem, share_assets
+
+    data = base64.b64encode(b"\x84\xa4type\xaaset_object" + b"x" * SHARED_BYTES).decode()
+    page = (f'<html><body><script>var MeshCat = 1;</script><script>fetch("data:application/octet-binary;base64,'
+            f'{data}");</script></body></html>')
+    written = tmp_path / "a" / "viewer.html"
+    written.parent.mkdir()
+    written.write_text(share_assets(page, written, tmp_path / "assets"))
+    files = sorted((tmp_path / "assets").glob("*.js"))
+    assert len(files) == 2 and all(asset_problem(f) is None for f in files)
+    assert page_asset_problem(written, tmp_path / "assets") is None
+    for damaged in files:
+        whole = damaged.read_text()
+        damaged.write_text(whole[: len(whole) // 2])  # truncated
+        assert "not whole" in asset_problem(damaged)
+        assert "not whole" in page_asset_problem(written, tmp_path / "assets")
+        share_assets(page, written, tmp_path / "assets")
+        assert damaged.read_text() == whole  # written again
+    files[0].unlink()
+    assert "missing" in page_asset_problem(written, tmp_path / "assets")
+    elsewhere = tmp_path / "elsewhere.js"
+    elsewhere.write_text("not fel's")
+    files[0].symlink_to(elsewhere)
+    assert asset_problem(files[0]) == "it is not a file"
+    share_assets(page, written, tmp_path / "assets")
+    assert not files[0].is_symlink() and asset_problem(files[0]) is None and elsewhere.read_text() == "not fel's"
+    (tmp_path / "linked").symlink_to(tmp_path / "assets")
+    with pytest.raises(ViewerError, match="symbolic link"):
+        share_assets(page, written, tmp_path / "linked")
+
+
+@pytest.mark.parametrize("damage", ["remove the folder", "truncate the library", "link the folder"])
+def test_a_sweep_whose_viewer_files_are_damaged_does_not_resume_as_done(root, client, monkeypatch, tmp_path, capsys,
+                                                                        damage):
+    """Issue 29: a resumed sweep used to take its points as done ("0 run now", exit 0) with blank pages."""
+    import shutil
+
+    use_client(monkeypatch, client)
+    out = tmp_path / "sweep"
+    sweep = ["sweep", str(root / "configs" / "arm.yaml"), "--grid", "joints.elbow.kd=8", "--seeds", "1",
+             "--cycles", "2", "--no-progress", "--out", str(out)]
+    assert main(sweep) == 0
+    assets = out / "viewer-assets"
+    library = next(assets.glob("*.js"))
+    if damage == "remove the folder":
+        shutil.rmtree(assets)
+    elif damage == "truncate the library":
+        library.write_text(library.read_text()[:1000])
+    else:
+        shutil.move(assets, tmp_path / "moved")
+        assets.symlink_to(tmp_path / "moved")
+    capsys.readouterr()
+    assert main(sweep) == 2
+    err = capsys.readouterr().err
+    assert "points/kd=8" in err and "viewer" in err and "remove it" in err, err
+    if damage != "link the folder":
+        shutil.rmtree(out / "points" / "kd=8")  # the fix the error gives: the point runs again, its files whole
+        assert main(sweep) == 0
+        page = out / "points" / "kd=8" / "viewer.html"
+        from fel.viewer.shared_assets import page_asset_problem
+
+        assert page_asset_problem(page, assets) is None

@@ -265,4 +265,11 @@ def point_problem(folder: Path, name: str, seeds: list[int], cycles: int, sha256
             whole = "feedback_per_cycle.npy" in archive.namelist()
     except (zipfile.BadZipFile, OSError, ValueError):
         whole = False
-    return None if whole else "its rollouts.npz is not whole"
+    if not whole:
+        return "its rollouts.npz is not whole"
+    page = folder / "viewer.html"
+    if page.exists() or page.is_symlink():
+        from fel.viewer.shared_assets import page_asset_problem  # the viewer loads meshcat only when drawing
+
+        return page_asset_problem(page, folder.parent.parent / VIEWER_ASSETS)
+    return None
