@@ -58,6 +58,29 @@ log = logging.getLogger(__name__)
 
 AMPLIFICATION_LIMIT = 1e3  # a deviation may grow at most this much over a stretch of the cycle [1]
 STARTS = 50  # where the stretches start, evenly over the cycle
+MAX_DELAYED_STATE = 64  # the largest state 2 nv + L n_roles of the delayed loop the frozen check analyses
+
+
+def check_latency_size(config: ExperimentConfig, law: FeedbackLaw, nv: int) -> None:
+    """Refuse a ``plant.latency_steps`` L whose delayed loop (:mod:`fel.check.validation`, Latency: the state
+    ``2 nv + L n_roles``) is larger than ``MAX_DELAYED_STATE``: the check's searches (the gain margin, the stable gain
+    ranges, the rate that would work) take about a thousand eigenvalue decompositions of it at each of the checked
+    configurations, each ``O(n^3)``. Measured (the arm, 2 roles, ``fel check`` of a refused loop on a shared core):
+    n = 44 (L = 20) 7.5 s, n = 64 (L = 30) 32 s, n = 124 (L = 60) over 10 min, n = 2004 (L = 1000) hours."""
+    latency, n_roles = config.plant.latency_steps, len(law.names)
+    size = 2 * nv + latency * n_roles
+    if size <= MAX_DELAYED_STATE:
+        return
+    largest = (MAX_DELAYED_STATE - 2 * nv) // n_roles
+    rate = config.control.rate_hz
+    fix = (f"give at most {largest} steps ({1e3 * largest / rate:.3g} ms at control.rate_hz = {rate:g})"
+           if largest >= 1 else "set plant.latency_steps: 0 (this robot's loop has no room for a latency)")
+    raise ConfigError(config.source, "plant.latency_steps",
+                      f"a latency of {latency} control steps makes the delayed loop that the gain check analyses "
+                      f"{size} states (2 nv + L n_roles = 2*{nv} + {latency}*{n_roles}), more than the "
+                      f"{MAX_DELAYED_STATE} it can decide in bounded time (its searches cost O(n^3) each)",
+                      f"{fix}; the latency counts control steps, so a lower control.rate_hz holds a longer latency "
+                      "in seconds")
 
 
 @dataclass(frozen=True)
@@ -146,7 +169,9 @@ def check_gains_periodic(config: ExperimentConfig, law: FeedbackLaw, robot: Robo
                          theta: np.ndarray, g: np.ndarray) -> tuple[GainReport, PeriodicLoop]:
     """The frozen coupled check (:func:`fel.check.validation.check_gains`) beside the periodic test, which decides
     (module docstring). Returns the frozen check's report (its numbers, even where it would have refused) and the
-    periodic loop; raises the :class:`ConfigError` of an unstable periodic loop."""
+    periodic loop; raises the :class:`ConfigError` of an unstable periodic loop, or of a latency too long to check
+    (:func:`check_latency_size`)."""
+    check_latency_size(config, law, robot.nv)
     dt = 1.0 / config.control.rate_hz
     periodic = periodic_loop(law, robot, *cycle_motion(law, primitive, theta, g, robot.nv), dt)
     try:

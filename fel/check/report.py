@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from fel.check.periodic import PeriodicLoop, check_gains_periodic, cycle_motion, periodic_loop
+from fel.check.periodic import PeriodicLoop, check_gains_periodic, check_latency_size, cycle_motion, periodic_loop
 from fel.check.roles import role_problems
 from fel.check.validation import (
     GainReport,
@@ -116,6 +116,7 @@ def inspect(config: ExperimentConfig, law: FeedbackLaw, robot: Robot, primitive:
         config, law, robot, primitive: as :func:`fel.check.validation.check_gains` takes them.
         theta, g: seed ``run.seed``'s initial weights (n_roles, n_basis) and baselines (n_roles,) [rad].
     """
+    check_latency_size(config, law, robot.nv)  # a loop too large to analyse in bounded time: refused first
     dt = 1.0 / config.control.rate_hz
     roles = role_problems(config, robot)
     labels, configurations = operating_configurations(law, primitive, theta, g, robot.nv)

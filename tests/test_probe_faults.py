@@ -1,0 +1,74 @@
+"""The outside probe's other faults (issue 29, item 6): each is refused with the key and the fix, or reported as what
+it is (docs/errors.md)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+ARM = ROOT / "configs" / "arm.yaml"
+
+
+def _fel(*argv: str) -> subprocess.Popen:
+    env = dict(os.environ, MPLBACKEND="Agg")
+    return subprocess.Popen([sys.executable, "-m", "fel", *argv], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env, cwd=ROOT)
+
+
+# ---------------------------------------------------------------------------------------------------- latency
+
+
+@pytest.mark.parametrize("command", ["check", "run"])
+def test_a_latency_too_long_to_check_is_refused_in_bounded_time(command, tmp_path):
+    """plant.latency_steps: 1000 is inside the config's range, but the delayed loop of the arm would have 2004 states:
+    refused (exit 2) naming the key and the largest latency that is checked, within a minute (it ran for hours)."""
+    extra = ["--out", str(tmp_path / "out"), "--cycles", "2", "--seeds", "1"] if command == "run" else []
+    process = _fel(command, str(ARM), "--set", "plant.latency_steps=1000", *extra)
+    try:
+        _, err = process.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.communicate()
+        pytest.fail("no verdict within 60 s")
+    text = err.decode()
+    assert process.returncode == 2, text
+    assert "plant.latency_steps" in text and "2004 states" in text and "give at most 30 steps" in text, text
+    assert "Traceback" not in text
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_largest_latency_checked_is_checked_and_the_next_refused():
+    """The arm (nv = 2, 2 roles): L = 30 makes 64 states, analysed; L = 31 makes 66, refused before the check."""
+    from fel.check.periodic import MAX_DELAYED_STATE, check_latency_size
+    from fel.config.core import load_config
+    from fel.errors import ConfigError
+    from fel.experiment import FixedBaseExperiment
+
+    assert MAX_DELAYED_STATE == 64
+    with pytest.raises(ConfigError) as caught:
+        FixedBaseExperiment(load_config(ARM, ["plant.latency_steps=31"]))
+    assert caught.value.key == "plant.latency_steps" and "66 states" in caught.value.problem
+    experiment = FixedBaseExperiment(load_config(ARM), check=False)
+    check_latency_size(load_config(ARM, ["plant.latency_steps=30"]), experiment.law, experiment.robot.nv)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="signals as on Linux")
+def test_sigterm_stops_the_longest_gain_check_at_once():
+    """The longest check allowed (the arm with a latency of 30 steps, about 30 s of eigenvalue searches) ends with
+    exit 130 within 2 s of SIGTERM."""
+    process = _fel("check", str(ARM), "--set", "plant.latency_steps=30")
+    time.sleep(5.0)  # past the imports, inside the gain check's searches
+    assert process.poll() is None, process.communicate()[1].decode()
+    sent = time.monotonic()
+    process.send_signal(signal.SIGTERM)
+    _, err = process.communicate(timeout=30)
+    assert time.monotonic() - sent < 2.0
+    assert process.returncode == 130, err.decode()
+    assert "interrupted; nothing written" in err.decode()
