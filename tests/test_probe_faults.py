@@ -72,3 +72,53 @@ def test_sigterm_stops_the_longest_gain_check_at_once():
     assert time.monotonic() - sent < 2.0
     assert process.returncode == 130, err.decode()
     assert "interrupted; nothing written" in err.decode()
+
+
+# ---------------------------------------------------------------------------------------------------- MuJoCo
+
+
+class _BrokenMujoco:
+    """A meta path finder under which ``import mujoco`` fails as an installed MuJoCo without its libraries does."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "mujoco":
+            raise ImportError("libGL.so.1: cannot open shared object file: No such file or directory")
+        return None
+
+
+def _fresh_mujoco_plant(monkeypatch, mujoco_module: object = "unset"):
+    """``fel.plant.mujoco_plant`` imported again (restored after the test), under the import system as it is now;
+    ``sys.modules["mujoco"]`` set to ``mujoco_module`` first (None: import mujoco raises ModuleNotFoundError)."""
+    import importlib
+
+    import fel.plant
+
+    monkeypatch.delitem(sys.modules, "mujoco", raising=False)
+    if mujoco_module != "unset":
+        monkeypatch.setitem(sys.modules, "mujoco", mujoco_module)
+    monkeypatch.delitem(sys.modules, "fel.plant.mujoco_plant", raising=False)
+    monkeypatch.delattr(fel.plant, "mujoco_plant", raising=False)
+    return importlib.import_module("fel.plant.mujoco_plant")
+
+
+def test_a_mujoco_that_fails_to_import_is_reported_with_its_error(monkeypatch):
+    """Installed but broken is not "not installed": the error names plant.engine and the import's own error."""
+    import fel
+    from fel.errors import ConfigError
+
+    monkeypatch.setattr(sys, "meta_path", [_BrokenMujoco(), *sys.meta_path])
+    _fresh_mujoco_plant(monkeypatch)
+    config = fel.load_config(ARM, ["plant.engine=mujoco", "run.cycles=2"])
+    with pytest.raises(ConfigError) as caught:
+        fel.run(config, seeds=1)
+    assert caught.value.key == "plant.engine"
+    assert "fails to import" in caught.value.problem and "libGL.so.1" in caught.value.problem
+    assert "not installed" not in str(caught.value)
+
+
+def test_a_mujoco_that_is_not_installed_is_still_named_so(monkeypatch):
+    from fel.errors import ConfigError
+
+    module = _fresh_mujoco_plant(monkeypatch, None)  # import mujoco raises ModuleNotFoundError(name="mujoco")
+    with pytest.raises(ConfigError, match="MuJoCo is not installed"):
+        module.require_mujoco("arm.yaml")

@@ -47,10 +47,16 @@ from fel.errors import ConfigError
 from fel.model.robot import Robot
 from fel.plant.engine import Engine, friction_coefficients
 
+IMPORT_ERROR: BaseException | None = None  # why an installed MuJoCo failed to import (not: it is not installed)
 try:
     import mujoco
-except ImportError:  # the optional extra: pip install '.[mujoco]'
+except ModuleNotFoundError as missing:  # the optional extra: pip install '.[mujoco]'
     mujoco = None
+    if missing.name != "mujoco":  # installed, but a module it needs is missing
+        IMPORT_ERROR = missing
+except Exception as broken:  # installed, but it fails to import (a missing shared library, a wrong build)
+    mujoco = None
+    IMPORT_ERROR = broken
 
 log = logging.getLogger(__name__)
 
@@ -60,7 +66,14 @@ MISSING = ("MuJoCo is not installed (the optional engine of plant.engine: mujoco
 
 
 def require_mujoco(source: str | None = None):
-    """The ``mujoco`` module, or a :class:`ConfigError` naming ``plant.engine`` and the fix."""
+    """The ``mujoco`` module, or a :class:`ConfigError` naming ``plant.engine`` and the fix: to install it, or, if
+    it is installed and fails to import, the import's own error."""
+    if mujoco is None and IMPORT_ERROR is not None:
+        first = str(IMPORT_ERROR).strip().splitlines()[0] if str(IMPORT_ERROR).strip() else ""
+        raise ConfigError(source, "plant.engine", f"MuJoCo is installed but fails to import: "
+                                                  f"{type(IMPORT_ERROR).__name__}: {first}",
+                          "repair the installation (pip install --force-reinstall mujoco, and the system libraries it "
+                          "names), or set plant.engine: pinocchio")
     if mujoco is None:
         raise ConfigError(source, "plant.engine", *MISSING)
     return mujoco
