@@ -122,3 +122,24 @@ def test_a_mujoco_that_is_not_installed_is_still_named_so(monkeypatch):
     module = _fresh_mujoco_plant(monkeypatch, None)  # import mujoco raises ModuleNotFoundError(name="mujoco")
     with pytest.raises(ConfigError, match="MuJoCo is not installed"):
         module.require_mujoco("arm.yaml")
+
+
+# ---------------------------------------------------------------------------------------------------- plant URDF
+
+
+def test_a_plant_urdf_whose_joint_types_differ_is_refused(tmp_path, capsys):
+    """The arm's elbow prismatic in the plant's URDF, revolute in the model's: exit 2 naming plant.urdf, the joint and
+    both types (it ran with status ok)."""
+    from fel.cli import main
+
+    urdf = (ROOT / "robots" / "two_link_arm.urdf").read_text()
+    elbow = '<joint name="elbow" type="revolute">'
+    assert elbow in urdf
+    (tmp_path / "plant.urdf").write_text(urdf.replace(elbow, '<joint name="elbow" type="prismatic">'))
+    out = tmp_path / "out"
+    code = main(["run", str(ARM), "--cycles", "2", "--seeds", "1", "--out", str(out),
+                 "--set", f"plant.urdf={(tmp_path / 'plant.urdf').as_posix()}"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "plant.urdf" in err and "joint 'elbow' is prismatic" in err and "revolute in the model's" in err, err
+    assert "fix:" in err and not out.exists()

@@ -196,7 +196,27 @@ def plant_robot(config: ExperimentConfig, perturbation: Perturbation, model: Rob
                                                        f"{model.joint_names}",
                           "give the plant a URDF of the same robot: the same movable joints, by name, in the same "
                           "order")
+    _check_joint_kinds(config, robot, model, path)
     return robot, text
+
+
+def _joint_kinds(robot: Robot) -> list[str]:
+    """Each movable joint's kind, ``revolute`` (an angle [rad], a torque [N m]) or ``prismatic`` (a length [m], a force
+    [N]), in joint order."""
+    return ["prismatic" if robot.is_prismatic(robot.model.joints[j].idx_v) else "revolute"
+            for j in range(1, robot.model.njoints)]
+
+
+def _check_joint_kinds(config: ExperimentConfig, robot: Robot, model: Robot, path: Path) -> None:
+    """The plant's joints must move as the model's do: a prismatic joint where the model has a revolute one would
+    be driven by torques sized for an angle (and its state read in other units)."""
+    for name, plant_kind, model_kind in zip(model.joint_names, _joint_kinds(robot), _joint_kinds(model)):
+        if plant_kind != model_kind:
+            raise ConfigError(config.source, "plant.urdf", f"joint '{name}' is {plant_kind} in the plant's URDF "
+                                                           f"{path.name} and {model_kind} in the model's "
+                                                           f"{model.urdf.name}",
+                              f"make '{name}' {model_kind} in {path.name} (the plant's joints must be of the model's "
+                              "types), or give the model the plant's joint")
 
 
 def _perturbation_key(plant: PlantConfig, perturbation: Perturbation) -> str:
