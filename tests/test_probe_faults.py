@@ -143,3 +143,24 @@ def test_a_plant_urdf_whose_joint_types_differ_is_refused(tmp_path, capsys):
     assert code == 2, err
     assert "plant.urdf" in err and "joint 'elbow' is prismatic" in err and "revolute in the model's" in err, err
     assert "fix:" in err and not out.exists()
+
+
+# ---------------------------------------------------------------------------------------------------- walker.changes
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "--cycles", "2", "--seeds", "1"],  # the run ends at 2 s: a change at 2 s never happens
+    ["check"],  # run.cycles = 60: a change at 60 s never happens
+])
+def test_walker_changes_at_or_after_the_end_are_refused(argv, tmp_path, capsys):
+    from fel.cli import main
+
+    end = "2" if argv[0] == "run" else "60"
+    out = tmp_path / "out"
+    code = main([argv[0], str(ROOT / "configs" / "biped.yaml"), *argv[1:],
+                 *(["--out", str(out)] if argv[0] == "run" else []),
+                 "--set", f"walker.changes=[{{time: 0.5, slope: 0.02}}, {{time: {end}, slope: 0.05}}]"])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "walker.changes" in err and f"changes at {end} s" in err and "never happen" in err and "fix:" in err, err
+    assert not out.exists()

@@ -302,6 +302,22 @@ def warn_late_push(config: Any, cycles: int) -> None:
                 "run more cycles", config.source, push.time, cycles * period, cycles, period)
 
 
+def check_late_changes(config: Any, cycles: int) -> None:
+    """Refuse ``walker.changes`` at or after the end of a run of ``cycles`` cycles (``cycles * primitive.period``
+    [s]): they would never happen (as ``plant.changes`` past the last cycle are refused)."""
+    walker = getattr(config, "walker", None)
+    period = config.primitive.period
+    if walker is None or period is None:
+        return
+    end = cycles * period
+    late = [change.time for change in walker.changes if change.time >= end]
+    if late:
+        raise ConfigError(config.source, "walker.changes", f"changes at {', '.join(f'{t:g}' for t in late)} s come "
+                                                           f"at or after the end of the run ({end:g} s: {cycles} "
+                                                           f"cycles of {period:g} s): they would never happen",
+                          "move them before the end, or run more cycles (run.cycles, --cycles)")
+
+
 def check_walker_joints(config: Any) -> None:
     """A walker config's ``joints`` (an ExperimentConfig's) are the absolute angles stance, swing, torso, with roles
     track, track, stabilize; only the torso learns. Raises ConfigError naming the key."""

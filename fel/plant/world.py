@@ -27,6 +27,7 @@ import numpy as np
 
 from fel.config.core import ExperimentConfig
 from fel.config.plant import JointFriction, Perturbation, PlantConfig
+from fel.config.walker import check_late_changes
 from fel.errors import ConfigError, did_you_mean
 from fel.model.robot import Robot, resolve_urdf
 from fel.plant.description import perturbed_urdf
@@ -257,7 +258,9 @@ def engine_factory(config: ExperimentConfig, model: Robot, n_copies: int) -> Cal
 
 
 def check_changes(config: ExperimentConfig, cycles: int) -> None:
-    """A change of the plant at or past the last cycle of a ``cycles``-cycle run would never happen: refused."""
+    """A change of the plant at or past the last cycle of a ``cycles``-cycle run would never happen: refused; so is
+    a walker's change of the ground at or after the run's end (:func:`fel.config.walker.check_late_changes`)."""
+    check_late_changes(config, cycles)
     late = [c.cycle for c in config.plant.changes if c.cycle >= cycles]
     if late:
         raise ConfigError(config.source, "plant.changes", f"changes at cycles {late} come after the last cycle "
