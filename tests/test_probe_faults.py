@@ -164,3 +164,28 @@ def test_walker_changes_at_or_after_the_end_are_refused(argv, tmp_path, capsys):
     assert code == 2, err
     assert "walker.changes" in err and f"changes at {end} s" in err and "never happen" in err and "fix:" in err, err
     assert not out.exists()
+
+
+# ---------------------------------------------------------------------------------------------------- learning.model
+
+
+def test_model_harmonics_beyond_a_cycles_samples_are_refused(tmp_path, capsys):
+    """The arm: 1 s at 100 Hz is 100 samples, which hold 50 harmonics; 51 are refused, 50 are built."""
+    from fel.cli import main
+    from fel.config.core import load_config
+    from fel.runs.build import build_experiment
+
+    code = main(["run", str(ARM), "--cycles", "2", "--seeds", "1", "--out", str(tmp_path / "out"),
+                 "--set", "learning.model={learn: true, harmonics: 51}"])
+    err = capsys.readouterr().err
+    assert code == 2 and "learning.model.harmonics" in err and "the 50 that a cycle's 100 samples hold" in err, err
+    assert not (tmp_path / "out").exists()
+    build_experiment(load_config(ARM, ["learning.model={learn: true, harmonics: 50}"]))
+
+
+def test_model_bodies_are_checked_also_when_learning_is_off(tmp_path, capsys):
+    from fel.cli import main
+
+    code = main(["check", str(ARM), "--set", "learning.model={learn: false, bodies: [uper_link]}"])
+    err = capsys.readouterr().err
+    assert code == 2 and "learning.model.bodies" in err and "did you mean 'upper_link'" in err, err

@@ -7,6 +7,7 @@ from typing import Any
 from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
 from fel.experiment import ExperimentBase, FixedBaseExperiment
+from fel.learning.model import learned_bodies
 from fel.walker.experiment import WalkerExperiment
 
 
@@ -23,4 +24,20 @@ def build_experiment(config: ExperimentConfig, check: bool = True, shared: Any =
                                                                      "and its orbit do not take learned parameters yet",
                               "remove learning.model for a walker config")
         return WalkerExperiment(config, shared)
-    return FixedBaseExperiment(config, check=check)
+    experiment = FixedBaseExperiment(config, check=check)
+    check_model_learning(config, experiment)
+    return experiment
+
+
+def check_model_learning(config: ExperimentConfig, experiment: FixedBaseExperiment) -> None:
+    """``learning.model.bodies`` must name moving bodies of the robot, also while ``learn`` is off (a typo would
+    surface only when learning is turned on); with ``learn`` on, ``harmonics`` must be at most the N // 2 harmonics
+    that a cycle's N samples hold (more keeps every harmonic: the filter would do nothing)."""
+    model = config.learning.model
+    learned_bodies(model, experiment.robot, config.source)
+    steps = experiment.steps_per_cycle
+    if model.learn and model.harmonics is not None and model.harmonics > steps // 2:
+        raise ConfigError(config.source, "learning.model.harmonics",
+                          f"{model.harmonics} harmonics is more than the {steps // 2} that a cycle's {steps} samples "
+                          f"hold (primitive.period x control.rate_hz), so the filter would remove nothing",
+                          f"set it to {steps // 2} or below, or 'harmonics: null' to keep every harmonic")
