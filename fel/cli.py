@@ -347,9 +347,7 @@ def _print_table(summary: dict, config: ExperimentConfig) -> None:
     print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}"
           + ("" if mass is None else f" {'mass change [kg]':>17}") + "  status")
     for i, seed in enumerate(summary["seeds"]):
-        status = summary["status"][i]
-        if status == "diverged":
-            status = f"diverged in cycle {summary['diverged_cycle'][i]}"
+        status = _status_text(summary, i)
         print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
               f"{_fmt(summary['last10_feedback'][i], '13.4g')} {_fmt(summary['reduction'][i], '13.3g')} "
               f"{_fmt(summary['target_error_rad'][i], '18.3g')}"
@@ -360,6 +358,19 @@ def _print_table(summary: dict, config: ExperimentConfig) -> None:
     for seed, status, reason in zip(summary["seeds"], summary["status"], summary["status_reason"]):
         if status != "ok":
             print(f"seed {seed} {status}: {reason}")
+
+
+def _status_text(summary: dict, i: int) -> str:
+    """Seed ``i``'s status for the table: a divergence says its cycle, a walker's contact failure what it was (the
+    foot slipped, or lifted off) and when, and a seed that stopped in cycle 0 that no cycle completed."""
+    status = summary["status"][i]
+    if status != "diverged":
+        return status
+    cycle = summary["diverged_cycle"][i]
+    kind = (summary.get("contact_failure") or [None] * (i + 1))[i]
+    time = (summary.get("contact_failure_time_s") or [None] * (i + 1))[i]
+    text = f"diverged in cycle {cycle}" if kind is None or time is None else f"diverged: {kind} at t = {time:.3f} s"
+    return text + (", no cycle completed" if cycle == 0 else "")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -189,3 +189,26 @@ def test_model_bodies_are_checked_also_when_learning_is_off(tmp_path, capsys):
     code = main(["check", str(ARM), "--set", "learning.model={learn: false, bodies: [uper_link]}"])
     err = capsys.readouterr().err
     assert code == 2 and "learning.model.bodies" in err and "did you mean 'upper_link'" in err, err
+
+
+# ---------------------------------------------------------------------------------------------------- slip at t = 0
+
+
+def test_a_walker_that_slips_at_once_reports_no_first_cycle(tmp_path, capsys):
+    """mu = 0.01: the biped's foot slips at t = 0. No cycle completed: summary.json's first_cycle_feedback is null
+    (it read 0.000, as perfect control), and the table says slipped and no cycle completed."""
+    import json
+
+    from fel.cli import main
+
+    out = tmp_path / "out"
+    code = main(["run", str(ROOT / "configs" / "biped.yaml"), "--cycles", "3", "--seeds", "1", "--no-progress",
+                 "--no-viewer-html", "--out", str(out), "--set", "walker.contact.friction=0.01"])
+    table = capsys.readouterr().out
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 1
+    assert summary["first_cycle_feedback"] == [None] and summary["contact_failure"] == ["slipped"]
+    assert summary["status"] == ["diverged"] and summary["status_reason"][0].startswith("slipped at t = 0.000 s")
+    row = next(line for line in table.splitlines() if line.strip().startswith("0 "))
+    assert "0.000" not in row.split("diverged")[0], row
+    assert "slipped at t = 0.000 s, no cycle completed" in row, row

@@ -9,7 +9,8 @@ end, so an interrupted or failed run leaves nothing half-written behind. Every r
     feedback_per_cycle [N m] (mean over each cycle of the summed absolute learning error; null after a divergence),
     diverged, diverged_cycle (null if not), divergence_reason, cycles_simulated (fewer than cycles when every seed
     had diverged: the run stops there; the cycles after it are null, their saved rollouts NaN),
-    first_cycle_feedback, last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
+    first_cycle_feedback (null for a seed that stopped in cycle 0: no cycle completed, e.g. a walker that slipped
+    at t = 0), last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
     target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets),
     status, status_reason (per seed; see :func:`fel.experiment.result.seed_status`),
     and from the command line fel_version, config_file, overrides and method (``learning.method``: fel or ilc).
@@ -51,7 +52,8 @@ def summarize(result: RunResult, wall_s: float, ranges: tuple[JointRange, ...] |
     """The JSON summary of a run (see the module docstring); ``ranges``: the joints the learning DoFs drive, for the
     ``drifting`` status (default: the result's own, ``RunResult.joint_ranges``)."""
     feedback = result.feedback_per_cycle
-    first = feedback[:, 0]
+    stopped_at_once = np.asarray(result.diverged, dtype=bool) & (np.asarray(result.diverged_cycle) == 0)
+    first = np.where(stopped_at_once, np.nan, feedback[:, 0])  # no cycle completed: no first cycle's feedback
     tail = min(10, result.cycles)
     with np.errstate(invalid="ignore"):
         last10 = np.where(result.diverged, np.nan, feedback[:, -tail:].mean(axis=1))
