@@ -212,3 +212,21 @@ def test_a_walker_that_slips_at_once_reports_no_first_cycle(tmp_path, capsys):
     row = next(line for line in table.splitlines() if line.strip().startswith("0 "))
     assert "0.000" not in row.split("diverged")[0], row
     assert "slipped at t = 0.000 s, no cycle completed" in row, row
+
+
+# ---------------------------------------------------------------------------------------------------- write_run_folder
+
+
+def test_write_run_folder_refuses_a_config_the_result_was_not_run_with(tmp_path):
+    """The result records its config's hash; another config would write a config.yaml that does not describe the
+    run: a FelError, nothing written. The config it was run with (and its seeds and cycles overridden) is written."""
+    import fel
+    from fel.errors import FelError
+
+    config = fel.load_config(ARM, ["run.cycles=2"])
+    result = fel.run(config, seeds=1, cycles=2)
+    other = fel.load_config(ARM, ["run.cycles=2", "joints.elbow.kp=40"])
+    with pytest.raises(FelError, match="not the one the result was run with"):
+        fel.write_run_folder(result, other, tmp_path / "other")
+    assert not (tmp_path / "other").exists()
+    assert (fel.write_run_folder(result, config, tmp_path / "same") / "config.yaml").is_file()

@@ -103,6 +103,7 @@ class RunResult:
     primitive_names: tuple[str, ...] = ()  # what each primitive DoF drives (the arm: joint names)
     extras: Extras = field(default_factory=Extras)
     joint_ranges: tuple[JointRange, ...] = ()
+    config_sha256: str | None = None  # of the config it was run with (fel.runs.build.config_sha256), if known
 
     @property
     def reduction(self) -> np.ndarray:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 from typing import Any
 
 from fel.config.core import ExperimentConfig
@@ -41,3 +43,11 @@ def check_model_learning(config: ExperimentConfig, experiment: FixedBaseExperime
                           f"{model.harmonics} harmonics is more than the {steps // 2} that a cycle's {steps} samples "
                           f"hold (primitive.period x control.rate_hz), so the filter would remove nothing",
                           f"set it to {steps // 2} or below, or 'harmonics: null' to keep every harmonic")
+
+
+def config_sha256(config: ExperimentConfig) -> str:
+    """The SHA-256 of the resolved config without ``run.seeds``, ``run.cycles`` and ``run.seed`` (which ``fel.run``'s
+    arguments override): what a result records it was run with, and what ``write_run_folder`` compares."""
+    resolved = config.to_dict()
+    resolved["run"] = {k: v for k, v in resolved["run"].items() if k not in ("seeds", "cycles", "seed")}
+    return hashlib.sha256(json.dumps(resolved, sort_keys=True, default=str).encode()).hexdigest()

@@ -59,13 +59,17 @@ def write_run_folder(result: RunResult, config: ExperimentConfig, out: str | Pat
     :func:`reserve_run_folder`) and return its path. ``metadata`` goes into summary.json (e.g. the config file).
     ``viewer_assets``: a folder where viewer.html keeps meshcat's library and the robot's meshes, shared with other
     run folders' viewers (a sweep's points); default none, one self-contained viewer.html."""
-    from fel.runs.build import build_experiment
+    from fel.runs.build import build_experiment, config_sha256
 
     if not isinstance(result, RunResult):
         raise FelError(f"write_run_folder needs the RunResult of fel.run, got {type(result).__name__}")
     if not isinstance(config, ExperimentConfig):
         raise FelError(f"write_run_folder needs the ExperimentConfig the result was run with (fel.load_config), got "
                        f"{type(config).__name__}")
+    if result.config_sha256 is not None and result.config_sha256 != config_sha256(config):
+        raise FelError("write_run_folder: the config is not the one the result was run with (their resolved configs "
+                       "differ, run.seeds, run.cycles and run.seed aside), so its config.yaml would not describe the "
+                       "run; pass the config given to fel.run")
     if not isinstance(out, (str, Path, RunFolder)):
         raise FelError(f"write_run_folder needs a folder path to write, got {out!r}")
     if viewer_assets is not None and not isinstance(viewer_assets, (str, Path)):

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from fel.runs.build import build_experiment
+from fel.runs.build import build_experiment, config_sha256
 from fel.config.core import ExperimentConfig
 from fel.experiment import ExperimentBase, RunResult
 from fel.experiment.base import StepCallback
@@ -107,6 +107,14 @@ def run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int
     """Run ``seeds`` for ``cycles`` cycles in ``jobs`` processes; ``progress(n)`` is called with the number of
     seed-cycles completed since its last call. ``on_step(q, q_desired, stance_foot)`` after every control step (e.g.
     a live viewer) needs ``jobs = 1``. ``experiment``: an already built experiment of ``config`` to reuse (jobs = 1)."""
+    result = _run_seeds(config, seeds, cycles, jobs, progress, on_step, experiment)
+    result.config_sha256 = config_sha256(config)  # what it was run with: write_run_folder checks its config
+    return result
+
+
+def _run_seeds(config: ExperimentConfig, seeds: list[int], cycles: int, jobs: int,
+               progress: Callable[[int], None] | None, on_step: StepCallback | None,
+               experiment: ExperimentBase | None) -> RunResult:
     jobs = max(1, min(jobs, len(seeds)))
     if on_step is not None and jobs != 1:
         raise ValueError("on_step needs jobs = 1")
