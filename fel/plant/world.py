@@ -27,6 +27,7 @@ import numpy as np
 
 from fel.config.core import ExperimentConfig
 from fel.config.plant import JointFriction, Perturbation, PlantConfig
+from fel.config.walker import check_late_changes
 from fel.errors import ConfigError, FelError, did_you_mean
 from fel.model.robot import Robot
 from fel.model.urdf import resolve_urdf
@@ -204,6 +205,7 @@ def plant_robot(config: ExperimentConfig, perturbation: Perturbation, model: Rob
                                                        f"{model.joint_names}",
                           "give the plant a URDF of the same robot: the same movable joints, by name, in the same "
                           "order")
+    _check_joint_kinds(config, robot, model, path)
     return robot, text
 
 
@@ -219,6 +221,25 @@ def _perturbation_text(perturbation: Perturbation) -> str:
         p = perturbation.payload
         parts.append(f"a payload of {p.mass:g} kg at {list(p.com)} m on {p.frame}")
     return " and ".join(parts) or "no perturbation"
+
+
+def _joint_kinds(robot: Robot) -> list[str]:
+    """Each movable joint's kind, ``revolute`` (an angle [rad], a torque [N m]) or ``prismatic`` (a length [m], a force
+    [N]), in joint order."""
+    return ["prismatic" if robot.is_prismatic(robot.model.joints[j].idx_v) else "revolute"
+            for j in range(1, robot.model.njoints)]
+
+
+def _check_joint_kinds(config: ExperimentConfig, robot: Robot, model: Robot, path: Path) -> None:
+    """The plant's joints must move as the model's do: a prismatic joint where the model has a revolute one would
+    be driven by torques sized for an angle (and its state read in other units)."""
+    for name, plant_kind, model_kind in zip(model.joint_names, _joint_kinds(robot), _joint_kinds(model)):
+        if plant_kind != model_kind:
+            raise ConfigError(config.source, "plant.urdf", f"joint '{name}' is {plant_kind} in the plant's URDF "
+                                                           f"{path.name} and {model_kind} in the model's "
+                                                           f"{model.urdf.name}",
+                              f"make '{name}' {model_kind} in {path.name} (the plant's joints must be of the model's "
+                              "types), or give the model the plant's joint")
 
 
 def _perturbation_key(plant: PlantConfig, perturbation: Perturbation) -> str:
@@ -259,7 +280,9 @@ def engine_factory(config: ExperimentConfig, model: Robot, n_copies: int) -> Cal
 
 
 def check_changes(config: ExperimentConfig, cycles: int) -> None:
-    """A change of the plant at or past the last cycle of a ``cycles``-cycle run would never happen: refused."""
+    """A change of the plant at or past the last cycle of a ``cycles``-cycle run would never happen: refused; so is
+    a walker's change of the ground at or after the run's end (:func:`fel.config.walker.check_late_changes`)."""
+    check_late_changes(config, cycles)
     late = [c.cycle for c in config.plant.changes if c.cycle >= cycles]
     if late:
         raise ConfigError(config.source, "plant.changes", f"changes at cycles {late} come after the last cycle "
