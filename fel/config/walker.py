@@ -1,12 +1,10 @@
 """The ``walker:`` section of a config: a legged robot on the ground (the planar biped of paper Sec. III-B).
 
 A walker config keeps the core sections (``robot``, ``primitive``, ``joints``, ``control``, ``learning``, ``run``) and
-adds this one. Its ``joints`` section names the three *absolute angles* from the vertical instead of URDF joints:
-``stance``, ``swing`` and ``torso`` (in this order), each with its feedback role and PD gains, and with the primitive of
-
-- ``stance``: the leg that is in stance during the first half of every walk cycle (``first_stance``),
-- ``swing``: the other leg,
-- ``torso``: the torso.
+adds this one. Its ``joints`` section names the *absolute angles* from the vertical instead of URDF joints
+(:func:`walker_angle_names`): the stance leg's links hip to foot, the swing leg's, the torso; for one-joint legs
+``stance``, ``swing``, ``torso``, each with its feedback role and PD gains, and with the primitive of the leg in that
+role during the first half of every walk cycle (``first_stance``), or of the torso.
 
 A leg's primitive spans the whole walk cycle (its stance half, then its swing half), so it is smooth; the roles, and
 with them the gains, pass from one leg to the other at every switch of the gait clock.
@@ -15,18 +13,19 @@ Keys (all required unless a default is given)::
 
     walker:
       base: {x: base_x, z: base_z, pitch: base_pitch}   # URDF joints of the unactuated planar base (pitch = torso)
-      legs:                                             # each leg's hip joint and point-foot frame
-        left: {hip: left_hip, foot: left_foot}
-        right: {hip: right_hip, foot: right_foot}
+      legs:                      # each leg's chain hip to foot ({hip: left_hip, ...}: one joint) and foot frame
+        left: {joints: [left_hip, left_knee], foot: left_foot}
+        right: {joints: [right_hip, right_knee], foot: right_foot}
+      links: [femur, tibia]      # optional: the links' names for the angles' (default: the URDF's bodies')
       first_stance: left
       contact:
         solver: kkt            # kkt | proximal (fel.walker.contact.SOLVERS)
         impact: plastic        # plastic (rigid impulse at the landing foot) | relabel (the paper's coordinate swap)
         friction: 0.8          # optional: Coulomb mu; a step needing f_n <= 0 or |f_t| > mu f_n ends the walk
-      actuators:               # name: its row of T, u_act = T u with u = u_ff + u_fb the torques on the absolute
-        stance_ankle: [1, 1, 1]   # angles (stance, swing, torso); names from ACTUATORS
-        stance_hip: [0, -1, -1]
-        swing_hip: [0, 1, 0]
+      actuators: urdf          # URDF efforts > 0, or [left_hip, ..., stance_ankle]: T derived (fel.walker.actuation);
+                               # or the explicit form name: its row of T, u_act = T u with u = u_ff + u_fb on the
+                               # angles (stance, swing, torso): {stance_ankle: [1, 1, 1], stance_hip: [0, -1, -1],
+                               # swing_hip: [0, 1, 0]} (names from ACTUATORS)
       fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]
       stabilizer:              # optional; default pd: the joints' PD gains (Eq. 3)
         kind: lqr              # pd | lqr: periodic LQR on the two hips about the zero-dynamics orbit (fel.walker.lqr)
@@ -69,8 +68,13 @@ SOLVERS = ("kkt", "proximal")  # = fel.walker.contact.SOLVERS (not imported: par
 
 @dataclass(frozen=True)
 class LegConfig:
-    hip: str  # URDF joint between the torso/hip body and the leg
+    joints: tuple[str, ...]  # URDF joints of the leg's chain, from the hip (torso to leg) to the foot's link
     foot: str  # URDF frame at the leg's point foot
+
+    @property
+    def hip(self) -> str:
+        """The leg's first joint (between the torso and the leg)."""
+        return self.joints[0]
 
 
 @dataclass(frozen=True)
@@ -128,9 +132,10 @@ class WalkerConfig:
     first_stance: str
     solver: str
     impact: str
-    actuators: tuple[str, ...]
-    mapping: tuple[tuple[float, float, float], ...]  # T, (n_actuators, 3): rows in the order of ``actuators``
+    actuators: tuple[str, ...]  # the old form's kinds (with ``mapping``), or URDF joints / stance_ankle, or ("urdf",)
+    mapping: tuple[tuple[float, ...], ...] | None  # T (n_actuators, n) as written (old form); None: derived
     fall: FallConfig
+    links: tuple[str, ...] | None = None  # names of the legs' links (hip to foot) for the coordinates' names
     stabilizer: StabilizerConfig = StabilizerConfig()
     push: PushConfig | None = None
     friction: float | None = None  # Coulomb coefficient mu of the stance foot; None: not enforced (fel.walker.ground)
@@ -148,8 +153,8 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         base_dir: the config file's folder (unused: the section holds no paths).
     """
     key = "walker"
-    body = reader.mapping(raw, key, ("base", "legs", "first_stance", "contact", "actuators", "fall",
-                                                  "stabilizer", "push", "torso_acceleration", "ground", "changes"))
+    body = reader.mapping(raw, key, ("base", "legs", "links", "first_stance", "contact", "actuators", "fall",
+                                     "stabilizer", "push", "torso_acceleration", "ground", "changes"))
     for required in ("base", "legs", "first_stance", "contact", "actuators"):
         if required not in body:
             raise reader.error(f"{key}.{required}", "missing required key", _FIXES[required])
@@ -162,9 +167,22 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     for leg in LEGS:
         lkey = f"{key}.legs.{leg}"
         if leg not in legs_raw:
-            raise reader.error(lkey, "missing required key", f"add '{leg}: {{hip: {leg}_hip, foot: {leg}_foot}}'")
-        leg_body = reader.mapping(legs_raw[leg], lkey, ("hip", "foot"))
-        legs[leg] = LegConfig(hip=reader.string(leg_body, "hip", lkey), foot=reader.string(leg_body, "foot", lkey))
+            raise reader.error(lkey, "missing required key",
+                               f"add '{leg}: {{joints: [{leg}_hip, {leg}_knee], foot: {leg}_foot}}'")
+        legs[leg] = _leg(reader, legs_raw[leg], lkey, leg)
+    if len(legs["left"].joints) != len(legs["right"].joints):
+        raise reader.error(f"{key}.legs", f"the legs have {len(legs['left'].joints)} and "
+                                          f"{len(legs['right'].joints)} joints: the roles pass from leg to leg",
+                           "give both legs the same chain (hip, knee, ...)")
+    links = None
+    if body.get("links") is not None:
+        links_raw = body["links"]
+        if (not isinstance(links_raw, list) or len(links_raw) != len(legs["left"].joints)
+                or not all(isinstance(x, str) and x for x in links_raw) or len(set(links_raw)) != len(links_raw)):
+            raise reader.error(f"{key}.links", f"expected {len(legs['left'].joints)} distinct link names (one per "
+                                               f"leg joint, hip to foot), got {links_raw!r}",
+                               "write e.g. 'links: [femur, tibia]'")
+        links = tuple(links_raw)
 
     first_stance = reader.choice(body, "first_stance", key, LEGS)
 
@@ -173,8 +191,53 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     impact = reader.choice(contact, "impact", f"{key}.contact", IMPACTS)
     friction = reader.number(contact, "friction", f"{key}.contact", None, positive=True, allow_none=True)
 
-    akey = f"{key}.actuators"
-    actuators_raw = reader.mapping(body["actuators"], akey, tuple(ACTUATORS))
+    actuators, rows = _actuators(reader, body["actuators"], f"{key}.actuators")
+
+    fall_raw = reader.mapping(body.get("fall"), f"{key}.fall", ("min_hip_height", "max_torso_angle"))
+    fall = FallConfig(
+        min_hip_height=reader.number(fall_raw, "min_hip_height", f"{key}.fall", 0.8, positive=True),
+        max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
+    )
+    return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
+                        first_stance=first_stance, solver=solver, impact=impact, friction=friction,
+                        actuators=actuators, mapping=rows, links=links, fall=fall,
+                        stabilizer=_stabilizer(reader, body.get("stabilizer"), key),
+                        push=_push(reader, body.get("push"), key),
+                        torso_acceleration=reader.choice(body, "torso_acceleration", key, TORSO_ACCELERATIONS,
+                                                         "primitive"),
+                        slope=_slope(reader, reader.mapping(body.get("ground"), f"{key}.ground", ("slope",)),
+                                     "slope", f"{key}.ground", 0.0),
+                        changes=_changes(reader, body.get("changes"), key))
+
+
+def _leg(reader, raw: Any, lkey: str, leg: str) -> LegConfig:
+    """One leg: ``{joints: [hip, knee, ...], foot: frame}``, or the one-joint form ``{hip: joint, foot: frame}``."""
+    body = reader.mapping(raw, lkey, ("joints", "hip", "foot"))
+    if ("joints" in body) == ("hip" in body):
+        raise reader.error(lkey, "give the leg's chain as 'joints' (or the one-joint 'hip'), not both or neither",
+                           f"write e.g. '{leg}: {{joints: [{leg}_hip, {leg}_knee], foot: {leg}_foot}}'")
+    if "hip" in body:
+        joints: tuple[str, ...] = (reader.string(body, "hip", lkey),)
+    else:
+        chain = body["joints"]
+        if not isinstance(chain, list) or not chain or not all(isinstance(x, str) and x for x in chain):
+            raise reader.error(f"{lkey}.joints", f"expected a list of URDF joint names, hip to foot, got {chain!r}",
+                               f"write e.g. 'joints: [{leg}_hip, {leg}_knee]'")
+        joints = tuple(chain)
+    return LegConfig(joints=joints, foot=reader.string(body, "foot", lkey))
+
+
+def _actuators(reader, raw: Any, akey: str) -> tuple[tuple[str, ...], tuple[tuple[float, ...], ...] | None]:
+    """``walker.actuators``: ``urdf`` (the leg joints with ``<limit effort>`` > 0), a list of URDF leg joints (and
+    ``stance_ankle``), or the explicit form ``{kind: row of T}`` with T's rows on (stance, swing, torso)."""
+    if raw == "urdf":
+        return ("urdf",), None
+    if isinstance(raw, list):
+        if not raw or not all(isinstance(x, str) and x for x in raw) or len(set(raw)) != len(raw):
+            raise reader.error(akey, f"expected distinct URDF joint names of the legs (and 'stance_ankle'), got "
+                                     f"{raw!r}", _FIXES["actuators"])
+        return tuple(raw), None
+    actuators_raw = reader.mapping(raw, akey, tuple(ACTUATORS))
     if not actuators_raw:
         raise reader.error(akey, "no actuator declared", _FIXES["actuators"])
     rows = []
@@ -186,22 +249,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         rows.append(tuple(reader._to_float(x, f"{akey}.{name}") for x in row))
     if all(abs(x) < 1e-12 for row in rows for x in row):
         raise reader.error(akey, "every row of T is zero: no torque would reach the robot", _FIXES["actuators"])
-
-    fall_raw = reader.mapping(body.get("fall"), f"{key}.fall", ("min_hip_height", "max_torso_angle"))
-    fall = FallConfig(
-        min_hip_height=reader.number(fall_raw, "min_hip_height", f"{key}.fall", 0.8, positive=True),
-        max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
-    )
-    return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
-                        first_stance=first_stance, solver=solver, impact=impact, friction=friction,
-                        actuators=tuple(actuators_raw),
-                        mapping=tuple(rows), fall=fall, stabilizer=_stabilizer(reader, body.get("stabilizer"), key),
-                        push=_push(reader, body.get("push"), key),
-                        torso_acceleration=reader.choice(body, "torso_acceleration", key, TORSO_ACCELERATIONS,
-                                                         "primitive"),
-                        slope=_slope(reader, reader.mapping(body.get("ground"), f"{key}.ground", ("slope",)),
-                                     "slope", f"{key}.ground", 0.0),
-                        changes=_changes(reader, body.get("changes"), key))
+    return tuple(actuators_raw), tuple(rows)
 
 
 def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
@@ -283,11 +331,14 @@ def _push(reader, raw: Any, key: str) -> PushConfig | None:
 
 _FIXES = {
     "base": "add 'base: {x: base_x, z: base_z, pitch: base_pitch}' (the URDF's planar base joints)",
-    "legs": "add 'legs: {left: {hip: left_hip, foot: left_foot}, right: {hip: right_hip, foot: right_foot}}'",
+    "legs": "add 'legs: {left: {joints: [left_hip, left_knee], foot: left_foot}, right: {joints: [right_hip, "
+            "right_knee], foot: right_foot}}'",
     "first_stance": "add 'first_stance: left' (the leg in stance during the first half of each walk cycle)",
     "contact": "add 'contact: {solver: kkt, impact: plastic}'",
-    "actuators": "declare the actuators and their rows of T, e.g. 'actuators: {stance_hip: [0, -1, -1], "
-                 "swing_hip: [0, 1, 0]}'; kinds: " + ", ".join(ACTUATORS),
+    "actuators": "write 'actuators: urdf' (the leg joints whose URDF <limit effort> is > 0), or list them, e.g. "
+                 "'actuators: [left_hip, right_hip, left_knee, right_knee]' (add 'stance_ankle' for a torque at the "
+                 "stance foot), or the explicit form with rows of T, e.g. 'actuators: {stance_hip: [0, -1, -1], "
+                 "swing_hip: [0, 1, 0]}' (kinds: " + ", ".join(ACTUATORS) + ")",
 }
 
 
@@ -302,24 +353,42 @@ def warn_late_push(config: Any, cycles: int) -> None:
                 "run more cycles", config.source, push.time, cycles * period, cycles, period)
 
 
-def check_walker_joints(config: Any) -> None:
-    """A walker config's ``joints`` (an ExperimentConfig's) are the absolute angles stance, swing, torso, with roles
-    track, track, stabilize; only the torso learns. Raises ConfigError naming the key."""
+def walker_angle_names(links: tuple[str, ...] | None, k: int) -> tuple[str, ...]:
+    """The walker's coordinates (its ``joints`` entries), in order: the stance leg's links hip to foot, the swing
+    leg's, the torso. One-joint legs without ``links``: ``stance``, ``swing``, ``torso`` (:data:`ANGLES`); else
+    ``stance_<link>``, ``swing_<link>`` for each link name, and ``torso``."""
+    if links is None and k == 1:
+        return ANGLES
+    assert links is not None and len(links) == k
+    return tuple(f"{role}_{link}" for role in ("stance", "swing") for link in links) + ("torso",)
+
+
+def check_walker_joints(config: Any, names: tuple[str, ...] = ANGLES) -> None:
+    """A walker config's ``joints`` (an ExperimentConfig's) are its absolute angles ``names``
+    (:func:`walker_angle_names`), in this order; each tracks its primitive or is stabilized at a target angle
+    (``target: {angle: ...}``, no frame), the torso is stabilized and only the torso learns. Raises ConfigError
+    naming the key."""
     source, joints = config.source, config.joints
-    names = tuple(j.name for j in joints)
-    if names != ANGLES:
-        raise ConfigError(source, "joints", f"a walker's joints are its absolute angles {list(ANGLES)} in this "
-                                            f"order, got {list(names)}",
-                          "name the entries stance, swing, torso (see fel/config/walker.py)")
-    roles = tuple(j.role for j in joints)
-    if roles != ("track", "track", "stabilize"):
-        raise ConfigError(source, "joints", f"expected roles track, track, stabilize for stance, swing, torso, "
-                                            f"got {', '.join(roles)}",
-                          "the legs track their primitives; the torso is stabilized at a target angle")
-    if joints[2].target.frame is not None:
-        raise ConfigError(source, "joints.torso.target.frame", "the torso's angle is the walker's base pitch; "
-                                                               "a frame target does not apply",
-                          "give 'target: {angle: pi/6}' only")
+    given = tuple(j.name for j in joints)
+    if given != names:
+        raise ConfigError(source, "joints", f"a walker's joints are its absolute angles {list(names)} in this "
+                                            f"order, got {list(given)}",
+                          f"name the entries {', '.join(names)} (see fel/config/walker.py)")
+    for joint in joints:
+        if joint.role not in ("track", "stabilize"):
+            raise ConfigError(source, f"joints.{joint.name}.role", f"a walker's angle tracks its primitive or is "
+                                                                   f"stabilized at a target, got {joint.role}",
+                              "use 'role: track' or 'role: stabilize' with 'target: {angle: ...}'")
+        if joint.role == "stabilize" and (joint.target is None or joint.target.frame is not None
+                                          or joint.target.angle is None):
+            raise ConfigError(source, f"joints.{joint.name}.target.frame", "a walker's angle is stabilized at its "
+                                                                           "world angle; a frame target does not "
+                                                                           "apply",
+                              "give 'target: {angle: pi/6}' only")
+    if joints[-1].role != "stabilize":
+        raise ConfigError(source, "joints.torso.role", "the torso is stabilized at a target (its primitive is "
+                                                       "the learned forward trajectory)",
+                          "set 'role: stabilize' and 'target: {angle: ...}' on torso")
     learning = [j.name for j in joints if j.learn]
     if learning != ["torso"]:
         raise ConfigError(source, "joints", f"only the torso primitive can learn on a walker, got learn: true on "

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from fel.config.walker import ACTUATORS, WalkerConfig
+from fel.config.walker import WalkerConfig
 from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase
 from fel.walker.cone import ConeLimiter
@@ -29,6 +29,33 @@ from fel.walker.replan import PlanSetting, SlopePlanner
 from fel.walker.rollout import TORSO, WalkerRollout
 
 log = logging.getLogger(__name__)
+
+_NEW_FORM = ("write 'actuators: urdf' (the legs' joints with URDF <limit effort> > 0) or list the legs' actuated "
+             "joints, e.g. 'actuators: [left_hip, left_knee, right_hip, right_knee]' (and 'stance_ankle')")
+
+
+def derived_mapping(actuator_angles: np.ndarray, links: int, source: Any = None) -> np.ndarray:
+    """T (n_act, n) from B_theta (n, n_act): every actuator's torque chosen so that the angles D get exactly the
+    torques asked of them, ``(B_theta T)[D] = I[D]``, ``T = [B_theta[D]^-1 on D, 0 elsewhere]``. D is all the
+    angles when the walker is fully actuated (n_act = n: ``T = B_theta^-1``); with n - n_act missing actuators it
+    leaves out the stance leg's lowest links (the point foot is the unactuated joint; RABBIT: its stance tibia, the
+    paper's hip-only biped: its stance leg, as configs/biped_hip_only.yaml writes T). Entries within 1e-9 of an
+    integer are that integer (B_theta is integer for the URDF chains of fel.walker.chain, and so is T when
+    ``B_theta[D]`` is unimodular)."""
+    n, n_act = actuator_angles.shape
+    missing = n - n_act
+    if missing < 0 or missing > links:
+        raise ConfigError(source, "walker.actuators", f"{n_act} actuators for {n} angles: at most {n} and at least "
+                          f"{n - links}", _NEW_FORM)
+    rows = [i for i in range(n) if not links - missing <= i < links]
+    block = actuator_angles[rows]
+    if np.linalg.matrix_rank(block) < n_act:
+        raise ConfigError(source, "walker.actuators", "these actuators cannot move the angles other than the stance "
+                          "leg's lowest links independently", _NEW_FORM)
+    mapping = np.zeros((n_act, n))
+    mapping[:, rows] = np.linalg.inv(block)
+    rounded = np.round(mapping)
+    return np.where(np.abs(mapping - rounded) < 1e-9, rounded, mapping)
 
 
 class WalkerActuation(ExperimentBase):
@@ -45,25 +72,67 @@ class WalkerActuation(ExperimentBase):
     lqr: PeriodicLQR | None
     planner: SlopePlanner | None
     _base: tuple[int, int, int]
-    _hips: dict[str, int]
+    _hips: dict[str, tuple[int, ...]]
+    angle_names: tuple[str, ...]
     _shared: Any
 
     def _build_actuation(self) -> None:
-        """T (n_act, 3) from the config; B_theta (3, n_act) what each actuator puts on the angles."""
+        """The actuators (in roles), T (n_act, n) and B_theta (n, n_act) what each actuator puts on the angles."""
         walker = self.walker
-        self.actuator_names = walker.actuators
-        self.mapping = np.array(walker.mapping, dtype=float)
-        self.actuator_angles = np.array([ACTUATORS[name] for name in walker.actuators]).T
-        self.delivered = self.actuator_angles @ self.mapping  # B_theta T (3, 3)
-        self.exact_actuation = bool(np.allclose(self.delivered, np.eye(3), atol=1e-12))
-        self._actuator_forces = {leg: self.pinned.actuator_directions(leg, walker.actuators) for leg in self.legs}
+        if walker.mapping is not None:  # the explicit form: kinds and their rows of T, as written
+            self.actuator_names = walker.actuators
+            self.mapping = np.array(walker.mapping, dtype=float)
+            if self.pinned.n_angles != 3:
+                raise ConfigError(self.config.source, "walker.actuators", "the explicit rows of T are for the "
+                                  "three-angle walker (stance, swing, torso)", _NEW_FORM)
+        else:
+            self.actuator_names = self._actuators_in_roles()
+        self.actuator_angles = self.pinned.actuator_angles(self.actuator_names)
+        if walker.mapping is None:
+            self.mapping = derived_mapping(self.actuator_angles, self.pinned.links, self.config.source)
+        self.delivered = self.actuator_angles @ self.mapping  # B_theta T (n, n)
+        self.exact_actuation = bool(np.allclose(self.delivered, np.eye(len(self.delivered)), atol=1e-12))
+        self._actuator_forces = {leg: self.pinned.actuator_directions(leg, self.actuator_names) for leg in self.legs}
         if not self.exact_actuation:
-            log.info("the actuators deliver B_theta T = %s on the angles (stance, swing, torso), not the identity",
-                     np.round(self.delivered, 6).tolist())
+            log.info("the actuators deliver B_theta T = %s on the angles %s, not the identity",
+                     np.round(self.delivered, 6).tolist(), self.angle_names)
+
+    def _actuators_in_roles(self) -> tuple[str, ...]:
+        """``walker.actuators`` as ``urdf`` or a list of URDF leg joints (and ``stance_ankle``), in roles:
+        ``stance_ankle`` first, then the stance leg's actuated joints hip to foot, then the swing leg's (both legs
+        must have the same ones)."""
+        source, robot, walker = self.config.source, self.robot, self.walker
+        chains = {leg: walker.legs[leg].joints for leg in self.legs}
+        if walker.actuators == ("urdf",):
+            efforts = robot.effort_limit
+            given = [name for leg in self.legs for name in chains[leg]
+                     if efforts[robot.joint_index(name)] > 0]
+            ankle = False
+        else:
+            given, ankle = [a for a in walker.actuators if a != "stance_ankle"], "stance_ankle" in walker.actuators
+            on_legs = {name for chain in chains.values() for name in chain}
+            for name in given:
+                if name not in on_legs:
+                    raise ConfigError(source, "walker.actuators", f"'{name}' is not a joint of a leg (the legs' "
+                                      f"joints: {', '.join(sorted(on_legs))})", _NEW_FORM)
+        positions = {leg: [m for m, name in enumerate(chains[leg]) if name in given] for leg in self.legs}
+        if positions[self.legs[0]] != positions[self.legs[1]]:
+            raise ConfigError(source, "walker.actuators", f"the legs' actuated joints differ ({given}): the roles "
+                              "pass from leg to leg at every step", "actuate the same joints of both legs")
+        if not positions[self.legs[0]]:
+            raise ConfigError(source, "walker.actuators", "no leg joint is actuated (URDF <limit effort> 0, or none "
+                              "listed): a walker needs at least its hips", _NEW_FORM)
+        suffixes = self.pinned.chains.suffixes
+        return (("stance_ankle",) if ankle else ()) + tuple(
+            f"{role}_{suffixes[m]}" for role in ("stance", "swing") for m in positions[self.legs[0]])
 
     def _build_lqr(self) -> None:
         """The zero-dynamics orbit of the leg primitives' gait and the periodic LQR about it (the hips only)."""
         source, cfg = self.config.source, self.walker.stabilizer
+        if self.pinned.n_angles != 3:
+            raise ConfigError(source, "walker.stabilizer.kind", "the zero-dynamics orbit and the periodic LQR are the "
+                              "three-angle hip-only walker's (fel/walker/orbit.py, lqr.py): legs of more joints are "
+                              "not implemented yet", "use 'kind: pd'")
         hips = np.array([[float(name == "stance_hip"), float(name == "swing_hip")] for name in self.actuator_names])
         self._hip_order = hips  # (n_act, 2): actuator i is hip j
         if set(self.actuator_names) != {"stance_hip", "swing_hip"} or not np.allclose(self.mapping @ HIP_ANGLES, hips):
@@ -95,7 +164,7 @@ class WalkerActuation(ExperimentBase):
                  self.lqr.open_loop_radius)
 
     def _make_pinned(self, model) -> PinnedStance:  # on the controller's model, the world's, or a re-plan's
-        return PinnedStance(model, self._base, self._hips, self.feet)
+        return PinnedStance(model, self._base, dict(self._hips), self.feet)
 
     def _make_plant(self, model, pinned: PinnedStance) -> WalkerPlant:
         return WalkerPlant(model, pinned, self.feet, self.walker.solver, self.walker.impact)

@@ -6,9 +6,9 @@ Data flow of one control step k (dt = 1 / control.rate_hz), for every seed still
    second; at each half-cycle boundary the plant switches legs (:mod:`fel.walker.plant`);
 2. the primitives (one per leg, one for the torso; advanced one control step at a time) give the desired absolute angles
    ``th_d``, relabeled into roles (stance, swing, torso);
-3. feedback ``u_fb`` (3,) [N m] on the absolute angles (Eq. 3): tracking for the legs, stabilizing for the torso
+3. feedback ``u_fb`` (n,) [N m] on the absolute angles (Eq. 3): tracking for the legs, stabilizing for the torso
    (target angle, desired rate 0);
-4. feedforward ``u_ff = f(th_d, thd_d, thdd_d)`` (3,) [N m]: the pinned walker's inverse dynamics in the same
+4. feedforward ``u_ff = f(th_d, thd_d, thdd_d)`` (n,) [N m]: the pinned walker's inverse dynamics in the same
    absolute angles (:mod:`fel.walker.pinned`), with the torso at the primitive's forward trajectory;
 5. actuators ``u_act = T (u_ff + u_fb)`` with the config's explicit matrix T (``walker.actuators``); the robot
    receives the generalized force ``B_q u_act``, which puts ``B_theta T u`` on the angles. With a stance-ankle
@@ -34,11 +34,12 @@ import functools
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from fel.config.core import ExperimentConfig
-from fel.config.walker import WalkerConfig, check_walker_joints
+from fel.config.walker import WalkerConfig, check_walker_joints, walker_angle_names
 from fel.control.feedforward import primitive_step
-from fel.errors import ConfigError
+from fel.errors import ConfigError, WalkerModelError
 from fel.experiment.base import SeedStatus
 from fel.experiment.result import Extras, SavedCycle
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
@@ -54,7 +55,7 @@ from fel.walker.orbit import Orbit
 from fel.walker.pinned_batch import PinnedBatches
 from fel.walker.plant import world_model
 from fel.walker.replan import SlopePlanner
-from fel.walker.rollout import LOGS, SAVED_EXTRAS, TORSO, WalkerRollout
+from fel.walker.rollout import LOGS, SAVED_EXTRAS, WalkerRollout
 from fel.walker.stats import StepStats
 from fel.walker.summary import quiet, walker_extras
 
@@ -71,20 +72,21 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         source, robot = config.source, self.robot
         base = tuple(robot.joint_index(name, f"walker.base.{axis}", source)
                      for axis, name in (("x", walker.base_x), ("z", walker.base_z), ("pitch", walker.base_pitch)))
-        hips = {leg: robot.joint_index(cfg.hip, f"walker.legs.{leg}.hip", source) for leg, cfg in walker.legs.items()}
+        chains = {leg: tuple(robot.joint_index(name, f"walker.legs.{leg}.joints", source) for name in cfg.joints)
+                  for leg, cfg in walker.legs.items()}
         for leg, cfg in walker.legs.items():
             robot.frame_id(cfg.foot, f"walker.legs.{leg}.foot", source)
-        if len(set(base) | set(hips.values())) != robot.nv:
-            raise ConfigError(source, "walker", f"the base joints {base} and hips {hips} must be all {robot.nv} "
-                                                f"joints of {robot.urdf.name} ({', '.join(robot.joint_names)})",
-                              "name each joint once: three base joints and one hip per leg")
+        used = list(base) + [i for chain in chains.values() for i in chain]
+        if len(set(used)) != len(used) or len(used) != robot.nv:
+            raise ConfigError(source, "walker", f"the base joints {base} and the legs' joints {chains} must be all "
+                                                f"{robot.nv} joints of {robot.urdf.name} "
+                                                f"({', '.join(robot.joint_names)})",
+                              "name each joint once: three base joints and each leg's chain, hip to foot")
         self.legs = tuple(walker.legs)  # (left, right): index 0 / 1 in stance_foot
         self.feet = {leg: cfg.foot for leg, cfg in walker.legs.items()}
         self.contact_frames = tuple(self.feet[leg] for leg in self.legs)  # indexed by rollouts' stance_foot
-        first = walker.first_stance
-        self.primitive_names = (f"{first}_leg", f"{'right' if first == 'left' else 'left'}_leg", "torso")
-        self._base, self._hips = (base[0], base[1], base[2]), hips
-        self.pinned = self._make_pinned(robot.model)
+        self._base, self._hips = (base[0], base[1], base[2]), chains
+        self._build_chains(chains)
         self.pinned_batches = PinnedBatches(self.pinned)  # the feedforward of all standing seeds in single calls
         # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
         self.model_plant = self._make_plant(robot.model, self.pinned)
@@ -93,27 +95,30 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
                       else self._make_plant(world, self._make_pinned(world)))
         self.base_z, self.base_pitch = base[1], base[2]
 
-        check_walker_joints(config)
-        joints = config.joints
+        check_walker_joints(config, self.angle_names)
+        joints, torso = config.joints, self.torso
         self.tracking = np.array([j.role == "track" for j in joints])
-        self.target = joints[TORSO].target.angle
+        self.target = joints[torso].target.angle
+        self.targets = np.array([0.0 if j.target is None else j.target.angle for j in joints])  # stabilized angles
         self._gains = (np.array([j.kp for j in joints]), np.array([j.kd for j in joints]))  # of the roles
-        self.stabilizer: WalkerFeedback = PDFeedback(self._gains[0], self._gains[1], self.tracking, self.target)
-        self.error_mask = (np.ones(3) if config.learning.error == "all" else (~self.tracking).astype(float))
+        self.stabilizer: WalkerFeedback = PDFeedback(self._gains[0], self._gains[1], self.tracking, self.targets)
+        self.error_mask = (np.ones(self.n_angles) if config.learning.error == "all"
+                           else (~self.tracking).astype(float))
         if self.primitive.steps % 2:
             raise ConfigError(source, "primitive.period", f"a walk cycle of {self.primitive.steps} control steps "
                                                           "cannot be split into two steps of whole control periods",
                               "choose period * control.rate_hz even")
-        self.learn_dofs = np.array([TORSO])
+        self.learn_dofs = np.array([torso])
         self._build_actuation()
         self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
-        if self.per_cycle_model and (walker.stabilizer.kind != "pd" or not self.exact_actuation
+        if self.per_cycle_model and (walker.stabilizer.kind != "pd" or not self.exact_actuation or self.n_angles != 3
                                      or walker.stabilizer.identify_slope is not None
                                      or walker.stabilizer.friction_limit is not None):
             raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model (fel/walker/"
-                              "cycle_model.py) is that of the PD stabilizer, unscaled, with every torque delivered "
-                              "(B_theta T = I) on a known ground", "use learning.update: online (its damped Newton "
-                              "step; eta 0.25 as the biped had), or step.rule: normalized")
+                              "cycle_model.py) is that of the three-angle walker's PD stabilizer, unscaled, with "
+                              "every torque delivered (B_theta T = I) on a known ground",
+                              "use learning.update: online (its damped Newton step; eta 0.25 as the biped had), or "
+                              "step.rule: normalized")
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
         self.planner: SlopePlanner | None = None
@@ -128,12 +133,47 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             raise ConfigError(source, "learning.gradient", "the zero-dynamics feedforward's Jacobian is through the "
                                                            "torso's angle and rate only", "use 'gradient: full'")
 
+    def _build_chains(self, chains: dict[str, tuple[int, ...]]) -> None:
+        """The pinned model on the URDF's leg chains, the angles' and primitives' names."""
+        source, walker, first = self.config.source, self.walker, self.walker.first_stance
+        try:
+            self.pinned = self._make_pinned(self.robot.model)
+        except WalkerModelError as exc:
+            raise ConfigError(source, "walker.legs", str(exc), "list each leg's joints from the hip to the joint "
+                                                               "that carries its foot frame") from exc
+        self.n_angles, self.torso = self.pinned.n_angles, self.pinned.torso
+        links = walker.links  # one-joint legs unnamed: the angles stance, swing, torso
+        if links is None and self.pinned.links > 1:
+            links = self._link_names(chains)
+        self.angle_names = walker_angle_names(links, self.pinned.links)
+        other = self.pinned.other(first)
+        self.primitive_names = ((f"{first}_leg", f"{other}_leg", "torso") if links is None else
+                                tuple(f"{leg}_{link}" for leg in (first, other) for link in links) + ("torso",))
+
+    def _link_names(self, chains: dict[str, tuple[int, ...]]) -> tuple[str, ...]:
+        """The legs' links, hip to foot, named after the URDF body each joint moves with the leg's name taken off
+        (``left_femur`` -> ``femur``); ``walker.links`` names them when the two legs' names do not agree."""
+        model, names = self.robot.model, []
+        joint_of = {model.joints[j].idx_v: j for j in range(1, model.njoints)}
+        for leg, chain in chains.items():
+            bodies = []
+            for i in chain:
+                body = next((f.name for f in model.frames if f.type == pin.FrameType.BODY
+                             and f.parentJoint == joint_of[i]), "")
+                bodies.append(body[len(leg):].strip("_") if body.startswith(leg) else "")
+            names.append(tuple(bodies))
+        if names[0] != names[1] or not all(names[0]) or len(set(names[0])) != len(names[0]):
+            raise ConfigError(self.config.source, "walker.links", f"the legs' links are named {names} in the URDF: "
+                                                                  "no common names for the coordinates",
+                              "name them, e.g. 'links: [femur, tibia]'")
+        return names[0]
+
     def torso_reference(self, k: int) -> float | np.ndarray:
         """The torso's reference at step k [rad]: the orbit's (lqr; each seed's plan's (S,) with identify_slope) or
         the target angle (pd)."""
         if self.planner is not None:
             return self.planner.torso_reference(k)
-        return self.target if self.orbit is None else float(self.orbit.th[k, TORSO])
+        return self.target if self.orbit is None else float(self.orbit.th[k, self.torso])
 
     def shared_state(self) -> Any:
         """The leg gait's samples and the LQR (with its orbit) found for them, for the workers of a run."""
@@ -148,7 +188,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         return np.diag(self.error_mask)
 
     def target_stiffness(self) -> np.ndarray:
-        return np.array([self.config.joints[TORSO].kp])
+        return np.array([self.config.joints[self.torso].kp])
 
     def _target_residual(self, torso: np.ndarray, dq_dtheta: np.ndarray, k: int
                          ) -> tuple[np.ndarray, np.ndarray]:
@@ -176,24 +216,25 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             raise ConfigError(self.config.source, "joints", "the lqr stabilizer's orbit is that of one leg gait; "
                                                             "these seeds' leg primitives differ",
                               "give the legs an 'imitate' init (the same for every seed)")
-        for s in range(n_seeds):
-            angles = np.array([pstate.q[s, 0], pstate.q[s, 1], self.target])
-            rates = np.array([pstate.qd[s, 0], pstate.qd[s, 1], 0.0])
+        n = self.n_angles
+        for s in range(n_seeds):  # tracked angles on their primitives, stabilized ones at their targets, at rest
+            angles = np.where(self.tracking, pstate.q[s], self.targets)
+            rates = np.where(self.tracking, pstate.qd[s], 0.0)
             if self.orbit is not None:  # the walker starts on its orbit (the torso moving at 2.4 rad/s)
                 angles, rates = self.orbit.th[0], self.orbit.th_dot[0]
-            state = self.pinned.state(angles, rates, np.zeros(3), self.walker.first_stance, foot[s])
+            state = self.pinned.state(angles, rates, np.zeros(n), self.walker.first_stance, foot[s])
             q[s], v[s] = state.q, state.v
-        sizes = {"nv": (nv,), "n_act": (len(self.actuator_names),), None: (), 2: (2,), 3: (3,)}
+        sizes = {"nv": (nv,), "n_act": (len(self.actuator_names),), "n": (n,), None: (), 2: (2,)}
         logs = {name: np.full((n_seeds, n_steps) + sizes[size], np.nan) for name, size in LOGS}
         return WalkerRollout(
             status=status, state=pstate, q=q, v=v, foot=foot, stats=StepStats(n_seeds, foot), logs=logs,
             stance_log=np.zeros((n_seeds, n_steps), dtype=np.int8),
-            jac_log=np.zeros((n_seeds, n_steps, 3, 1, self.params.n_basis)), error_log=np.zeros((n_seeds, n_steps, 3)),
+            jac_log=np.zeros((n_seeds, n_steps, n, 1, self.params.n_basis)), error_log=np.zeros((n_seeds, n_steps, n)),
             min_normal_cycle=np.full((n_seeds, cycles), np.nan), max_friction_cycle=np.full((n_seeds, cycles), np.nan),
             max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
-            u_ff=np.zeros((n_seeds, 3)), d_ff=np.zeros((3, n_seeds, 3)), failures=ContactFailures(n_seeds),
+            u_ff=np.zeros((n_seeds, n)), d_ff=np.zeros((3, n_seeds, n)), failures=ContactFailures(n_seeds),
             state_sensitivity=np.zeros((n_seeds, 6, self.params.n_basis)) if self.orbit is not None else None,
-            middle=np.zeros((n_seeds, 6)), dq_log=np.zeros((n_steps, self.params.n_basis)))
+            middle=np.zeros((n_seeds, 2 * n)), dq_log=np.zeros((n_steps, self.params.n_basis)))
 
     def begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
         for log_array in rollout.logs.values():
@@ -208,11 +249,11 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         stance = self.stance_leg(k)
         if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0):
             self._switch(rollout, stance)
-        # desired angles (the primitives one step at a time), relabeled into (stance, swing, torso)
+        # desired angles (the primitives one step at a time), relabeled into roles (stance links, swing links, torso)
         pstate = rollout.state
         at_midpoint = self.config.control.feedforward == "midpoint"
         here, feed = primitive_step(self.primitive, theta, g, pstate, k, at_midpoint, self.dt)
-        order = [0, 1, 2] if stance == self.walker.first_stance else [1, 0, 2]
+        order = pinned.roles(stance)
         des, des_d = pstate.q[:, order], pstate.qd[:, order]
         # feedback on the measured absolute angles; feedforward and its sensitivity to the torso weights
         angle_map = pinned.angle_map(stance)
@@ -246,14 +287,14 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         rollout.jac_log[:, k, :, 0, :] = jac
         rollout.error_log[:, k] = error
         rollout.state = here.end
-        torso, dq_dtheta = pstate.q[:, TORSO], pstate.dq_dtheta
+        torso, dq_dtheta = pstate.q[:, self.torso], pstate.dq_dtheta
         rollout.dq_log[k] = dq_dtheta
         return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
                           error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1],
                           target_residual=lambda: self._target_residual(torso, dq_dtheta, k))
 
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
-        """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, 3, n_basis)."""
+        """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, n, n_basis)."""
         pinned = [self.pinned] * len(rollout.foot) if self.planner is None else [p.pinned for p in self.planner.of_seed]
         shared = all(p is self.pinned for p in pinned)  # until a seed re-plans for a slope
         return walker_feedforward(pinned, self.pinned_batches if shared else None, feed, order, stance,
@@ -276,9 +317,10 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         n_seeds, n_steps = rollout.error_log.shape[:2]
         closed_loop = functools.partial(walker_closed_loop, self.pinned, self.model_plant, cycle_log,
                                         self._gains, self.error_mask,
-                                        rollout.jac_log.reshape(n_seeds, n_steps, 3, -1), rollout.error_log, self.dt,
+                                        rollout.jac_log.reshape(n_seeds, n_steps, self.n_angles, -1), rollout.error_log,
+                                        self.dt,
                                         rollout.status.active.copy(), batches=self.pinned_batches)
-        residual = logs["q_d"][:, :, TORSO] - np.array([self.torso_reference(k) for k in range(n_steps)])
+        residual = logs["q_d"][:, :, self.torso] - np.array([self.torso_reference(k) for k in range(n_steps)])
         residual_jac = np.broadcast_to(rollout.dq_log[None, :, None], (n_seeds, n_steps, 1, rollout.dq_log.shape[1]))
         return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log,
                             closed_loop=closed_loop, target_residual=lambda: (np.nan_to_num(residual), residual_jac),
@@ -296,7 +338,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
     def _target_error(self, rollout: WalkerRollout) -> np.ndarray:
         with np.errstate(invalid="ignore"):
             reference = np.array([self.torso_reference(k) for k in range(self.primitive.steps)]).T
-            return np.abs(rollout.logs["angles_desired"][:, :, TORSO] - reference).max(axis=1)
+            return np.abs(rollout.logs["angles_desired"][:, :, self.torso] - reference).max(axis=1)
 
     def _extras(self, rollout: WalkerRollout, feedback, status, cycles) -> Extras:
         return walker_extras(self, rollout, feedback, status, cycles)

@@ -1,7 +1,8 @@
 """The walker's feedforward ``u_ff = f(th_d, th_dot_d, th_ddot_d)`` (paper Eq. 7, the pinned walker's inverse dynamics
 of :mod:`fel.walker.pinned`) and its Jacobian with respect to the torso's weights, for every standing seed.
 
-``u_ff`` (S, 3) [N m] are the torques on the absolute angles (stance, swing, torso); the Jacobian (S, 3, n_basis)
+``u_ff`` (S, n) [N m] are the torques on the absolute angles (stance links, swing links, torso); the Jacobian (S, n,
+n_basis)
 pairs them with the torso primitive's weights ``theta`` (Eq. 10): ``df/dth_ddot dqdd/dtheta`` and, with
 ``learning.gradient: full``, the position and velocity terms. With ``walker.torso_acceleration: zero_dynamics`` the
 torso's desired acceleration is replaced by the one that leaves no stance-foot torque (``1^T f = 0``,
@@ -22,22 +23,22 @@ from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, chunks
 
 __all__ = ["walker_feedforward"]
 
-TORSO = 2
 
 
 def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None, feed, order: list[int],
                        stance: str, foot: np.ndarray, active: list[int], full: bool, zero_dynamics: bool,
                        u_ff: np.ndarray, d_ff: np.ndarray) -> np.ndarray:
-    """``u_ff`` of the ``active`` seeds into ``u_ff`` (S, 3) and its Jacobian (S, 3, n_basis).
+    """``u_ff`` of the ``active`` seeds into ``u_ff`` (S, n) and its Jacobian (S, n, n_basis).
 
     Args:
         pinned: each seed's pinned model; batches: the batched form of them all (one model), or None.
-        feed: the primitives' state where the feedforward is evaluated (q, qd, qdd (S, 1, 3) and their weight
-            sensitivities); order: the primitives' columns in (stance, swing, torso) roles.
+        feed: the primitives' state where the feedforward is evaluated (q, qd, qdd (S, 1, n) and their weight
+            sensitivities); order: the primitives' columns in roles (stance links, swing links, torso).
         stance: the stance leg; foot: (S, 2) each seed's stance foot [m].
-        d_ff: (3, S, 3) out: df/dth_ddot, df/dth, df/dth_dot of the torso column.
+        d_ff: (3, S, n) out: df/dth_ddot, df/dth, df/dth_dot of the torso column.
     """
     ff = (feed.q[:, 0, order], feed.qd[:, 0, order], feed.qdd[:, 0, order].copy())
+    torso = pinned[0].torso  # the learned column: the last angle
     d_acc, d_pos, d_vel = d_ff
     if batches is not None and full and len(active) > 1:
         for part in chunks(len(active)):
@@ -46,8 +47,8 @@ def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None
         active = []
     for s in active:
         if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0
-            ff[2][s, TORSO] = torso_acceleration(pinned[s], ff[0][s], ff[1][s], ff[2][s, :2], stance)
-        inv = pinned[s].inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, foot[s], TORSO, full)
+            ff[2][s, torso] = torso_acceleration(pinned[s], ff[0][s], ff[1][s], ff[2][s, :2], stance)
+        inv = pinned[s].inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, foot[s], torso, full)
         u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
         if full:
             d_pos[s], d_vel[s] = inv.d_position, inv.d_velocity
@@ -65,11 +66,11 @@ def _batched(batch: PinnedBatch, ff: tuple[np.ndarray, np.ndarray, np.ndarray], 
              stance: str, zero_dynamics: bool, u_ff: np.ndarray, d_ff: np.ndarray) -> None:
     """The loop of :func:`walker_feedforward` (``full``) for the seeds ``rows`` in single calls of ``batch``
     (B = ``len(rows)`` copies)."""
-    th, th_dot = ff[0][rows], ff[1][rows]
+    th, th_dot, torso = ff[0][rows], ff[1][rows], batch.pinned.torso
     if zero_dynamics:  # as torso_acceleration: the legs' accelerations with the torso's at zero, the foot at 0
         legs_only = ff[2][rows]
-        legs_only[:, TORSO] = 0.0
-        torque, inertia = batch.torque_and_inertia(th, th_dot, legs_only, stance, np.zeros(2), TORSO)  # foot at 0
-        ff[2][rows, TORSO] = -torque.sum(axis=1) / inertia.sum(axis=1)
-    torque, d_acc, d_pos, d_vel = batch.inverse_dynamics(th, th_dot, ff[2][rows], stance, foot[rows], TORSO)
+        legs_only[:, torso] = 0.0
+        torque, inertia = batch.torque_and_inertia(th, th_dot, legs_only, stance, np.zeros(2), torso)  # foot at 0
+        ff[2][rows, torso] = -torque.sum(axis=1) / inertia.sum(axis=1)
+    torque, d_acc, d_pos, d_vel = batch.inverse_dynamics(th, th_dot, ff[2][rows], stance, foot[rows], torso)
     u_ff[rows], d_ff[0][rows], d_ff[1][rows], d_ff[2][rows] = torque, d_acc, d_pos, d_vel

@@ -8,8 +8,8 @@ Each copy's tree is its own: every algorithm above runs the same operations on a
 results are bit-identical to :class:`~fel.walker.pinned.PinnedStance` (tests/test_pinned_batch.py checks it to 0.0),
 and so are the matrix products here (NumPy's stacked ``matmul`` with a trailing axis).
 
-Shapes: ``th``, ``th_dot``, ``th_ddot`` (B, 3) absolute angles (stance, swing, torso) [rad, rad/s, rad/s^2]; ``q``,
-``v``, ``a`` (B, nv) the floating state [m, rad, m/s, rad/s, ...].
+Shapes: ``th``, ``th_dot``, ``th_ddot`` (B, n) absolute angles (stance links, swing links, torso) [rad, rad/s,
+rad/s^2]; ``q``, ``v``, ``a`` (B, nv) the floating state [m, rad, m/s, rad/s, ...].
 """
 
 from __future__ import annotations
@@ -98,19 +98,16 @@ class PinnedBatch:
         self._blocks = [slice(c * self.nv, (c + 1) * self.nv) for c in range(self.copies)]
 
     def _check(self, th: np.ndarray) -> None:
-        if th.shape != (self.copies, 3):
-            raise ValueError(f"expected angles of shape ({self.copies}, 3), got {th.shape}")
+        if th.shape != (self.copies, self.pinned.n_angles):
+            raise ValueError(f"expected angles of shape ({self.copies}, {self.pinned.n_angles}), got {th.shape}")
 
     def configuration(self, th: np.ndarray, stance: str, foot: np.ndarray) -> np.ndarray:
         """(B, nv): :meth:`PinnedStance.configuration` of each row of ``th`` with the stance foot at ``foot`` (2,) [m],
         or row b's at ``foot[b]`` (B, 2)."""
         self._check(th)
         p = self.pinned
-        swing = p.other(stance)
         q = np.zeros((self.copies, self.nv))
-        q[:, p.base_pitch] = th[:, 2]
-        q[:, p.hips[stance]] = th[:, 0] - th[:, 2]
-        q[:, p.hips[swing]] = th[:, 1] - th[:, 2]
+        q[:, p._rest] = th @ p._rest_inverse[stance].T  # noqa: SLF001 - exact: integer A_r^-1 (fel.walker.chain)
         pin.framesForwardKinematics(self.model, self.data, q.ravel())
         offset = np.array([self.data.oMf[f].translation[PLANE] for f in self.foot_ids[stance]])
         q[:, p.base_x] = foot[..., 0] - offset[:, 0]  # one foot (2,) for all, or each row's (B, 2)
@@ -119,7 +116,7 @@ class PinnedBatch:
 
     def state(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str, foot: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(q, v, a, Phi): the floating states (B, nv) and velocity maps (B, nv, 3) of :meth:`PinnedStance.state`."""
+        """(q, v, a, Phi): the floating states (B, nv) and velocity maps (B, nv, n) of :meth:`PinnedStance.state`."""
         p, model, data = self.pinned, self.model, self.data
         q = self.configuration(th, stance, foot)
         flat = q.ravel()
@@ -139,10 +136,11 @@ class PinnedBatch:
 
     def torque_and_inertia(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
                            foot: np.ndarray, column: int) -> tuple[np.ndarray, np.ndarray]:
-        """``f`` (B, 3) [N m] and ``df/dth_ddot_column`` (B, 3) [kg m^2]: :meth:`PinnedStance.inverse_dynamics`
+        """``f`` (B, n) [N m] and ``df/dth_ddot_column`` (B, n) [kg m^2]: :meth:`PinnedStance.inverse_dynamics`
         without the position and velocity derivatives."""
-        if column == 0:
-            raise ValueError("the stance column of df/dtheta is not implemented (see fel.walker.pinned)")
+        if column in self.pinned.stance_columns():
+            raise ValueError("the stance columns of df/dtheta (the stance leg's links) are not implemented (see "
+                             "fel.walker.pinned)")
         q, v, a, phi = self.state(th, th_dot, th_ddot, stance, foot)
         flat = q.ravel()
         phi_t = np.swapaxes(phi, 1, 2)
@@ -155,9 +153,10 @@ class PinnedBatch:
     def inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
                          foot: np.ndarray, column: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`PinnedStance.inverse_dynamics` with ``full=True`` for B states: ``f``, df/dth_ddot_column,
-        df/dth_column and df/dth_dot_column, each (B, 3) (units there)."""
-        if column == 0:
-            raise ValueError("the stance column of df/dtheta is not implemented (see fel.walker.pinned)")
+        df/dth_column and df/dth_dot_column, each (B, n) (units there)."""
+        if column in self.pinned.stance_columns():
+            raise ValueError("the stance columns of df/dtheta (the stance leg's links) are not implemented (see "
+                             "fel.walker.pinned)")
         q, v, a, phi = self.state(th, th_dot, th_ddot, stance, foot)
         model, data = self.model, self.data
         pin.computeRNEADerivatives(model, data, q.ravel(), v.ravel(), a.ravel())  # also fills data.tau

@@ -1,9 +1,10 @@
 """The state of a batch of walkers between control steps (:class:`WalkerRollout`) and what each control step logs.
 
 ``LOGS`` names the per-step logs (S, N, ...) of a cycle and their trailing shape ("nv": the robot's velocity
-coordinates, "n_act": the actuators, None: a scalar); ``SAVED_EXTRAS`` those a saved cycle keeps besides a
-:class:`~fel.experiment.result.SavedCycle`'s own arrays. ``TORSO`` is the torso's index among the angles (stance,
-swing, torso) and among the primitive DoFs.
+coordinates, "n": the absolute angles, "n_act": the actuators, None: a scalar); ``SAVED_EXTRAS`` those a saved cycle
+keeps besides a :class:`~fel.experiment.result.SavedCycle`'s own arrays. ``TORSO`` is the torso's index among the
+three-angle walker's angles (stance, swing, torso), for the hip-only walker's orbit and LQR; a walker of any chain has
+its own (``pinned.torso``, the last angle).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ from fel.walker.stats import StepStats
 
 TORSO = 2  # index of the torso among the angles (stance, swing, torso) and among the primitive DoFs
 LOGS = (("q", "nv"), ("v", "nv"), ("q_desired", "nv"), ("v_desired", "nv"), ("u_ff", "nv"), ("u_fb", "nv"),
-        ("error", "nv"), ("angles", 3), ("angles_desired", 3), ("feedback_angles", 3), ("feedforward_angles", 3),
-        ("actuator_torque", "n_act"), ("contact_force", 2), ("normal", None), ("friction", None), ("q_d", 3))
+        ("error", "nv"), ("angles", "n"), ("angles_desired", "n"), ("feedback_angles", "n"),
+        ("feedforward_angles", "n"), ("actuator_torque", "n_act"), ("contact_force", 2), ("normal", None),
+        ("friction", None), ("q_d", "n"))
 SAVED_EXTRAS = ("angles", "angles_desired", "feedback_angles", "feedforward_angles", "actuator_torque",
                 "contact_force")
 

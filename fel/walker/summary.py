@@ -15,7 +15,6 @@ from typing import Any
 
 import numpy as np
 
-from fel.config.walker import ANGLES
 from fel.experiment.result import Extras
 
 SETTLE_CYCLES = 3  # the acceptance's "after the first 3 cycles" for the normal-force statistic
@@ -98,7 +97,7 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "impact": experiment.walker.impact,
         "update": experiment.config.learning.update,
         "solver": experiment.walker.solver,
-        "angles": list(ANGLES),
+        "angles": list(experiment.angle_names),
         "stabilizer": experiment.walker.stabilizer.kind,
         "friction": experiment.walker.friction,
         "torso_acceleration": experiment.walker.torso_acceleration,
@@ -142,7 +141,8 @@ def walker_extras(self, rollout, feedback: np.ndarray, status, cycles: int) -> E
               for name in rollout.extra_saved[ordered[0]]}
     arrays.update(min_normal_force_per_cycle=rollout.min_normal_cycle,
                   max_friction_per_cycle=rollout.max_friction_cycle)
-    names = dict(contact_frames=np.array(self.contact_frames, dtype=str), angle_names=np.array(ANGLES, dtype=str),
+    names = dict(contact_frames=np.array(self.contact_frames, dtype=str),
+                 angle_names=np.array(self.angle_names, dtype=str),
                  actuator_names=np.array(self.actuator_names, dtype=str))
     for extra in (self.planner, self.cone):
         if extra is not None:
