@@ -95,7 +95,7 @@ def _fill_unsimulated(saved: dict[int, SavedCycle], save: set[int], template: Sa
 def check_save_cycles(config: ExperimentConfig, cycles: int) -> None:
     """``run.save_cycles`` and ``plant.changes`` must name cycles that a run of ``cycles`` cycles has; a walker's push
     after the run's end is warned about (it would never happen)."""
-    from fel.config.walker import warn_late_push
+    from fel.config.walker_checks import warn_late_push
 
     check_changes(config, cycles)
     warn_late_push(config, cycles)

@@ -27,7 +27,7 @@ import numpy as np
 
 from fel.config.core import ExperimentConfig
 from fel.config.plant import JointFriction, Perturbation, PlantConfig
-from fel.config.walker import check_late_changes
+from fel.config.walker_checks import check_late_changes
 from fel.errors import ConfigError, FelError, did_you_mean
 from fel.model.robot import Robot
 from fel.model.urdf import resolve_urdf
