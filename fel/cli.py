@@ -209,17 +209,19 @@ def command_run(args) -> int:
 
 
 def _report_status(summary: dict, path: Path) -> int:
-    """Exit 1, with one stderr line per kind of failure, if any seed's status is not ``ok``."""
-    from fel.experiment.result import STATUSES
+    """Exit 1, with one stderr line per kind of failure, if any seed's status is not ``ok`` or ``still learning``
+    (``PASSING``); the seeds still learning get a note."""
+    from fel.experiment.result import PASSING, STATUSES, STOPPED
 
     failed = False
     for status in STATUSES[1:]:  # all but "ok"
         seeds = [s for s, x in zip(summary["seeds"], summary["status"]) if x == status]
         if seeds:
-            failed = True
-            see = "divergence_reason" if status == "diverged" else "status_reason"
-            verb = "diverged" if status == "diverged" else f"are {status}" if len(seeds) > 1 else f"is {status}"
-            print(f"error: seeds {seeds} {verb} (see {see} in {path / 'summary.json'})", file=sys.stderr)
+            failed = failed or status not in PASSING
+            see = "divergence_reason" if status in STOPPED else "status_reason"
+            verb = status if status in STOPPED else f"are {status}" if len(seeds) > 1 else f"is {status}"
+            print(f"{'note' if status in PASSING else 'error'}: seeds {seeds} {verb} (see {see} in "
+                  f"{path / 'summary.json'})", file=sys.stderr)
     return EXIT_SEEDS_NOT_OK if failed else EXIT_OK
 
 
@@ -251,17 +253,18 @@ def command_sweep(args) -> int:
 
 
 def _report_sweep_status(rows: list[dict], out: Path) -> int:
-    """Exit 1, with one stderr line per kind of failure, if any seed of any point is not ``ok``."""
-    from fel.experiment.result import STATUSES
+    """Exit 1, with one stderr line per kind of failure, if any seed of any point is not ``ok`` or ``still learning``
+    (``PASSING``); the points with seeds still learning get a note."""
+    from fel.experiment.result import PASSING, STATUSES, STOPPED
 
     failed = False
     for status in STATUSES[1:]:
         points = sorted({row["point"] for row in rows if row["status"] == status})
         if points:
-            failed = True
-            verb = "diverged" if status == "diverged" else f"are {status}"
-            print(f"error: seeds {verb} at points {points} (see the status column of {out / 'sweep.csv'})",
-                  file=sys.stderr)
+            failed = failed or status not in PASSING
+            verb = status if status in STOPPED else f"are {status}"
+            print(f"{'note' if status in PASSING else 'error'}: seeds {verb} at points {points} (see the status "
+                  f"column of {out / 'sweep.csv'})", file=sys.stderr)
     return EXIT_SEEDS_NOT_OK if failed else EXIT_OK
 
 

@@ -72,10 +72,10 @@ def print_table(summary: dict, config: ExperimentConfig) -> None:
     mass = summary.get("largest_mass_change_kg")  # learning.model: the largest change of a body's mass
     print(f"{'seed':>6} {'first [N m]':>12} {'last10 [N m]':>13} {'last10/first':>13} {'forward err [rad]':>18}"
           + ("" if mass is None else f" {'mass change [kg]':>17}") + "  status")
+    from fel.experiment.result import status_label
+
     for i, seed in enumerate(summary["seeds"]):
-        status = summary["status"][i]
-        if status == "diverged":
-            status = f"diverged in cycle {summary['diverged_cycle'][i]}"
+        status = status_label(summary["status"][i], summary["reduction"][i], summary["diverged_cycle"][i])
         print(f"{seed:>6} {_fmt(summary['first_cycle_feedback'][i], '12.3f')} "
               f"{_fmt(summary['last10_feedback'][i], '13.4g')} {_fmt(summary['reduction'][i], '13.3g')} "
               f"{_fmt(summary['target_error_rad'][i], '18.3g')}"

@@ -110,7 +110,7 @@ def test_sweep_refuses_bad_arguments_with_the_clis_words(tmp_path, kwargs, messa
 def test_sweep_takes_the_seed_lists_run_takes(tmp_path):
     rows = fel.sweep(ARM, {"joints.elbow.kd": [8]}, seeds=[3, 5], cycles=2, out=tmp_path / "s", jobs=1,
                      viewer_html=False)
-    assert [r["seed"] for r in rows] == [3, 5] and [r["status"] for r in rows] == ["ok", "ok"]
+    assert [r["seed"] for r in rows] == [3, 5] and [r["status"] for r in rows] == ["still learning"] * 2
 
 
 def _sweeps_md_example() -> str:
@@ -128,7 +128,7 @@ def test_the_python_example_of_sweeps_md_runs_as_a_script(tmp_path):
     done = subprocess.run([sys.executable, "example.py"], cwd=tmp_path, capture_output=True, text=True, timeout=300,
                           env={**os.environ, "MPLBACKEND": "Agg"})
     assert done.returncode == 0, done.stderr
-    assert len([line for line in done.stdout.splitlines() if line.endswith(" ok")]) == 2
+    assert len([line for line in done.stdout.splitlines() if line.endswith(" still learning")]) == 2  # 2 cycles
 
 
 def test_the_example_without_its_main_guard_is_a_fel_error_not_a_crash_of_the_workers(tmp_path):

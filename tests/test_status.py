@@ -1,7 +1,8 @@
-"""A seed that does not learn is reported as such: each seed's ``status`` in summary.json, ``RunResult.status`` and the
-run table is ``ok``, ``diverged``, ``drifting``, ``not learning`` or ``off target``
-(fel.experiment.result.seed_status), and `fel run` exits with 1 for any seed not ``ok``. The statuses are checked on
-constructed results, and end to end."""
+"""A seed is reported as what it is: each seed's ``status`` in summary.json, ``RunResult.status`` and the run table is
+one of ``fel.experiment.result.STATUSES``: ``ok`` (converged: last10/first at most 0.01 and the plan within 0.02 rad of
+its target), ``still learning``, ``stalled``, ``off target``, ``not learning``, ``drifting``, ``diverged``, ``fell``,
+``slipped``, ``lifted off`` (fel.experiment.result.seed_status); `fel run` exits with 1 for any seed that is neither
+``ok`` nor ``still learning``. The statuses are checked on constructed results, and end to end."""
 
 import json
 from pathlib import Path
@@ -11,7 +12,7 @@ import pytest
 import yaml
 
 from fel.cli import main
-from fel.experiment.result import JointRange, RunResult, SavedCycle, seed_status
+from fel.experiment.result import STATUSES, Extras, JointRange, RunResult, SavedCycle, seed_status, status_label
 from fel.runs.results import summarize
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -40,17 +41,59 @@ def result(feedback, diverged=None, q_d=None, target_error=None, learned=True) -
                      primitive_names=("shoulder", "elbow"))
 
 
-def test_a_learning_seed_is_ok():
-    status, reason = seed_status(result([np.geomspace(1.0, 0.01, 30)]), (ELBOW,))
+CONVERGING = np.geomspace(1.0, 1e-3, 30)  # the last 10 cycles' mean is 0.23 % of the first cycle's
+
+
+def test_a_converged_seed_is_ok():
+    status, reason = seed_status(result([CONVERGING]), (ELBOW,))
     assert status == ["ok"] and reason == [""]
 
 
+def test_ok_means_at_most_one_percent_of_the_first_cycle():
+    """The last 10 cycles at 1 % of the first cycle's feedback is ok; at 1.2 % it is not (still learning: too few
+    cycles to tell a stall)."""
+    at = [np.concatenate([[1.0], np.full(9, 0.5), np.full(10, last)]) for last in (0.01, 0.012)]
+    status, reason = seed_status(result(at[:1] + at[1:]))
+    assert status == ["ok", "still learning"]
+    assert "feedback is 1.2 % of the first cycle's (ok needs at most 1 %)" in reason[1]
+
+
+def test_a_seed_whose_feedback_still_falls_is_still_learning_and_one_that_does_not_is_stalled():
+    """40 cycles: falling 10 % per cycle, at last10/first 2.7 %, it reaches 1 % in about 10 more cycles, within as many
+    again as the run has (still learning); 5 % per cycle from 0.4 needs about 70 (stalled); alternating around 0.42
+    it does not fall at all (stalled, with its percentage in the table)."""
+    falling = 0.9 ** np.arange(40.0)
+    slow = np.concatenate([[1.0], 0.4 * 0.95 ** (np.arange(39) - 29)])
+    flat = np.concatenate([[1.0], np.tile([0.4, 0.44], 19), [0.4]])
+    run = result([falling, slow, flat])
+    assert run.status == ["still learning", "stalled", "stalled"]
+    assert "fell 65.1 % from the 10 before: at that rate about 10 more cycles reach it" in run.status_reason[0]
+    assert "fell 40.1 % from the 10 before: at that rate it needs more than the 40 cycles" in run.status_reason[1]
+    assert "it did not fall over the last 10 cycles" in run.status_reason[2]
+    summary = summarize(run, 1.0)
+    assert summary["status"] == run.status
+    assert status_label("stalled", summary["reduction"][2], None) == "stalled at 42 % of its first cycle"
+    short = result([np.concatenate([[1.0], np.full(18, 0.42)])])  # 19 cycles: a stall is not judged yet
+    assert short.status == ["still learning"] and "judged from 20" in short.status_reason[0]
+
+
 def test_a_stopped_seed_is_diverged_with_its_reason():
-    status, reason = seed_status(result(np.ones((2, 20)), diverged=[False, True]))
-    assert status == ["ok", "diverged"] and reason[1] == "NaN in the state at step 3"
+    status, reason = seed_status(result(np.tile(CONVERGING[:20], (2, 1)), diverged=[False, True]))
+    assert status == ["still learning", "diverged"] and reason[1] == "NaN in the state at step 3"
 
 
-@pytest.mark.parametrize("last, expected", [(2.9, "ok"), (3.1, "not learning")])
+def test_a_walkers_stopped_seeds_are_fell_slipped_or_lifted_off():
+    """The walker records how a seed stopped (summary entries ``fell``, ``contact_failure``): the status says it,
+    the table adds the cycle."""
+    run = result(np.ones((4, 12)), diverged=[True, True, True, True])
+    run.extras = Extras(summary_per_seed={"fell": [True, False, False, False],
+                                          "contact_failure": [None, "slipped", "lifted off", None]})
+    assert run.status == ["fell", "slipped", "lifted off", "diverged"]
+    assert status_label("fell", None, 0) == "fell in cycle 0"
+    assert set(run.status) < set(STATUSES)
+
+
+@pytest.mark.parametrize("last, expected", [(2.9, "stalled"), (3.1, "not learning")])
 def test_feedback_that_grew_threefold_is_not_learning(last, expected):
     """First cycle 1 N m; the last 10 cycles average ``last`` N m: more than 3 times the first is "not learning"."""
     feedback = np.concatenate([[1.0], np.full(9, 0.5), np.full(10, last)])
@@ -71,8 +114,8 @@ def test_a_forward_trajectory_out_of_its_joints_range_is_drifting():
     q_d = np.zeros((2, N, 2))
     q_d[0, 5, 1] = 1.2
     q_d[:, :, 0] = 7.0
-    status, reason = seed_status(result(np.ones((2, 12)), q_d=q_d), (ELBOW,))
-    assert status == ["drifting", "ok"]
+    status, reason = seed_status(result(np.tile(CONVERGING[:12], (2, 1)), q_d=q_d), (ELBOW,))
+    assert status == ["drifting", "still learning"]
     assert reason[0] == ("the forward trajectory of 'elbow' reached 1.2 at step 5 of cycle 11, outside its URDF range "
                          "[-1, 1]")
 
@@ -81,7 +124,7 @@ def test_a_joint_without_limits_never_drifts():
     """URDF exporters write lower == upper (0, 0) for no limits."""
     q_d = np.full((1, N, 2), 50.0)
     unlimited = JointRange(dof=1, name="elbow", lower=0.0, upper=0.0)
-    assert seed_status(result(np.ones((1, 12)), q_d=q_d), (unlimited,))[0] == ["ok"]
+    assert seed_status(result([CONVERGING], q_d=q_d), (unlimited,))[0] == ["ok"]
 
 
 def test_statuses_take_the_first_that_applies():
@@ -94,17 +137,21 @@ def test_statuses_take_the_first_that_applies():
 
 
 def test_a_plan_off_its_target_is_not_ok():
-    """Learned (feedback 1 -> 0.01), but the last forward trajectory ends 2.71 rad from its target (a turn away):
-    "off target", with the distance; 0.1 rad exactly is still ok, NaN (nothing stabilized) too."""
-    feedback = np.tile(np.geomspace(1.0, 0.01, 30), (3, 1))
-    status, reason = seed_status(result(feedback, target_error=[2.71, 0.1, np.nan]))
-    assert status == ["off target", "ok", "ok"]
+    """Converged feedback, but the last forward trajectory ends 2.71 rad from its target (a turn away): "off target",
+    with the distance; 0.05 rad too (more than 0.02 rad once the feedback has converged); 0.02 rad exactly is ok, NaN
+    (nothing stabilized) too."""
+    feedback = np.tile(CONVERGING, (4, 1))
+    status, reason = seed_status(result(feedback, target_error=[2.71, 0.05, 0.02, np.nan]))
+    assert status == ["off target", "off target", "ok", "ok"]
     assert "ends 2.71 rad from its target" in reason[0] and "more than 0.1 rad" in reason[0]
-    summary = summarize(result(feedback, target_error=[2.71, 0.1, np.nan]), 1.0)
+    assert "more than 0.02 rad counts as off target, once the feedback has converged" in reason[1]
+    summary = summarize(result(feedback, target_error=[2.71, 0.05, 0.02, np.nan]), 1.0)
     assert summary["status"] == status and summary["target_error_rad"][0] == pytest.approx(2.71)
-    short = np.tile(np.geomspace(1.0, 0.5, 9), (1, 1))  # 9 cycles: the plan is still on its way, not judged
-    assert seed_status(result(short, target_error=[2.71]))[0] == ["ok"]
+    short = np.tile(np.geomspace(1.0, 0.001, 9), (1, 1))  # 9 cycles: the plan is still on its way, not judged
+    assert seed_status(result(short, target_error=[2.71]))[0] == ["still learning"]
     assert seed_status(result(feedback[:1], target_error=[2.71], learned=False))[0] == ["ok"]  # ILC: no plan learned
+    growing = np.tile(np.geomspace(1.0, 0.5, 30), (1, 1))  # 0.1 rad is off target at any feedback
+    assert seed_status(result(growing, target_error=[0.11]))[0] == ["off target"]
 
 
 def test_run_result_reduction_is_the_summarys():
@@ -117,7 +164,7 @@ def test_run_result_reduction_is_the_summarys():
 def test_run_result_status_is_the_summarys_and_uses_its_own_joint_ranges():
     q_d = np.zeros((2, N, 2))
     q_d[1, 0, 1] = -3.0
-    run = result(np.ones((2, 12)), q_d=q_d)
+    run = result(np.tile(CONVERGING, (2, 1)), q_d=q_d)
     assert run.status == ["ok", "ok"]  # no ranges known: nothing can drift
     run.joint_ranges = (ELBOW,)
     assert run.status == ["ok", "drifting"] and "outside its URDF range" in run.status_reason[1]
@@ -130,7 +177,7 @@ def test_run_result_status_is_the_summarys_and_uses_its_own_joint_ranges():
 def test_summary_json_has_the_status_of_every_seed():
     q_d = np.zeros((2, N, 2))
     q_d[1, 0, 1] = -3.0
-    summary = summarize(result(np.ones((2, 12)), q_d=q_d), 1.0, (ELBOW,))
+    summary = summarize(result(np.tile(CONVERGING, (2, 1)), q_d=q_d), 1.0, (ELBOW,))
     assert summary["status"] == ["ok", "drifting"] and summary["status_reason"][0] == ""
     assert json.loads(json.dumps(summary))["status"] == ["ok", "drifting"]
 
@@ -164,3 +211,19 @@ def test_a_drifting_run_exits_with_1_and_says_so(tmp_path, capsys):
     import fel
 
     assert fel.run(str(config), seeds=2, cycles=3).status == summary["status"]  # the API says what the run folder says
+
+
+def test_a_short_run_still_learning_exits_0_with_a_note(tmp_path, capsys):
+    """3 cycles of the arm: the mean over all of them includes the first, so no seed can be ok (converged) yet; every
+    seed is "still learning", which exits 0 with a note (more cycles are all it needs)."""
+    out = tmp_path / "run"
+    code = main(["run", str(ROOT / "configs" / "arm.yaml"), "--out", str(out), "--seeds", "2", "--cycles", "3",
+                 "--jobs", "1", "--no-progress", "--no-viewer-html"])
+    captured = capsys.readouterr()
+    summary = json.loads((out / "summary.json").read_text())
+    assert code == 0 and summary["status"] == ["still learning"] * 2
+    assert all("too few cycles to tell whether it stalls" in r for r in summary["status_reason"])
+    assert "note: seeds [0, 1] are still learning (see status_reason in" in captured.err
+    assert "error:" not in captured.err
+    rows = [line for line in captured.out.splitlines() if line.strip().startswith(("0 ", "1 "))]
+    assert len(rows) == 2 and all(row.endswith("still learning") for row in rows)

@@ -97,7 +97,7 @@ def test_local_sweep_writes_points_csv_figure_and_resumes(root, tmp_path, capsys
         assert float(row["first_feedback"]) == plain.feedback_per_cycle[i, 0]
         assert float(row["last10_feedback"]) == plain.feedback_per_cycle[i, -10:].mean()
     assert all(r["cycles_to_5pct"] for r in mine)  # the second-order rule gets there in 12 cycles
-    assert {r["status"] for r in mine} == {"ok"}
+    assert {r["status"] for r in mine} == {"still learning"}  # not converged: the last 10 of 12 cycles are not 1 %
     assert {r["status"] for r in rows if "normalized" in r["point"]} == {"off target"}
 
     assert main(["view", str(out / "points" / "kd=8,rule=normalized"), "--html", str(tmp_path / "v.html")]) == 0
@@ -179,7 +179,9 @@ def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, 
     assert {r["point"] for r in rows_before} == set(finished)  # the csv holds the finished points already
 
     rerun = subprocess.run(argv, capture_output=True, text=True, env=env, timeout=180)
-    assert rerun.returncode == 0, rerun.stderr
+    assert rerun.returncode == 1, rerun.stderr  # the first-order rule's points stall at a few % in 100 cycles
+    errors = [line for line in rerun.stderr.splitlines() if line.startswith("error: ")]
+    assert errors and all("stalled at points" in line and "gauss_newton" not in line for line in errors), errors
     assert f"({len(finished)} done before, {4 - len(finished)} to run)" in rerun.stdout
     for name, stat in finished.items():
         again = (out / "points" / name / "summary.json").stat()

@@ -351,6 +351,6 @@ def test_seeds_that_are_not_ok_make_the_sweep_exit_1_with_a_status_column(root, 
     assert code == 1
     assert "error: seeds are drifting at points ['baseline=1.2']" in capsys.readouterr().err
     rows = {r["point"]: r["status"] for r in read_csv(out / "sweep.csv")}
-    assert rows == {"baseline=0.0": "ok", "baseline=1.2": "drifting"}
+    assert rows == {"baseline=0.0": "still learning", "baseline=1.2": "drifting"}  # a short run: not converged
     summary = json.loads((out / "points" / "baseline=1.2" / "summary.json").read_text())
     assert summary["status"] == ["drifting"]

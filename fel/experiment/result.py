@@ -115,8 +115,9 @@ class RunResult:
 
     @property
     def status(self) -> list[str]:
-        """Per seed, summary.json's ``status``: ``ok``, ``diverged``, ``drifting``, ``not learning`` or ``off target``
-        (:func:`fel.experiment.result.seed_status`)."""
+        """Per seed, summary.json's ``status``, one of ``STATUSES``: ``ok`` (converged), ``still learning``,
+        ``stalled``, ``off target``, ``not learning``, ``drifting``, ``diverged``, ``fell``, ``slipped`` or
+        ``lifted off`` (:func:`fel.experiment.result.seed_status`)."""
         return seed_status(self, self.joint_ranges)[0]
 
     @property
@@ -154,10 +155,16 @@ class RunResult:
 
 # ------------------------------------------------------------------------------------------------------ status
 
-NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
+CONVERGED_RATIO = 0.01  # "ok" needs the last 10 cycles' feedback at most this fraction of the first cycle's [1]
+TARGET_TOLERANCE_RAD = 0.02  # ... and the last cycle's forward trajectory at most this far from its target [rad]
 OFF_TARGET_RAD = 0.1  # a last cycle's forward trajectory farther than this from its target is "off target" [rad]
-OFF_TARGET_CYCLES = 10  # judged in runs of at least this many cycles (before, the plan is still on its way)
-STATUSES = ("ok", "diverged", "drifting", "not learning", "off target")  # "ok" first, then in the order decided
+OFF_TARGET_CYCLES = 10  # the target is judged in runs of at least this many cycles (before, the plan is on its way)
+NOT_LEARNING_GROWTH = 3.0  # last-10 feedback over the first cycle's above which a seed is "not learning"
+STALL_WINDOW = 10  # "stalled" compares the last this many cycles' feedback with the as many before them
+# The one vocabulary of a seed's status (summary.json, RunResult.status, every table, sweep.csv): "ok" first.
+STOPPED = ("diverged", "fell", "slipped", "lifted off")  # the seed's run was stopped (a walker falls or slips)
+STATUSES = ("ok", "still learning", "stalled", "off target", "not learning", "drifting", *STOPPED)
+PASSING = ("ok", "still learning")  # `fel run` and `fel sweep` exit 0 when every seed has one of these, 1 otherwise
 
 
 @dataclass(frozen=True)
@@ -170,50 +177,109 @@ class JointRange:
     upper: float
 
 
-def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple[list[str], list[str]]:
-    """Each seed's status and the reason, the first that applies of:
+def status_label(status: str, reduction: float | None, diverged_cycle: int | None) -> str:
+    """A status as the tables print it: the word, with its number for ``stalled`` (the last 10 cycles' feedback in
+    % of the first cycle's) and a stopped seed (its cycle)."""
+    if status == "stalled" and reduction is not None:
+        return f"stalled at {100 * reduction:.3g} % of its first cycle"
+    if status in STOPPED and diverged_cycle is not None:
+        return f"{status} in cycle {diverged_cycle}"
+    return status
 
-    ``diverged``: stopped by the divergence check (its ``divergence_reason``);
+
+def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple[list[str], list[str]]:
+    """Each seed's status (one of ``STATUSES``) and the reason, the first that applies of:
+
+    ``diverged``, ``fell``, ``slipped``, ``lifted off``: stopped (its ``divergence_reason``): by the divergence check,
+    or a walker's fall or contact failure (the walker's ``fell`` and ``contact_failure`` summary entries);
     ``drifting``: in a saved cycle (``run.save_cycles``) the forward trajectory ``q_d`` of a learning DoF left the URDF
     range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
     ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
     ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
-    ``off target``: the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` = 0.1 rad from its target
-    (``target_error_rad``): the feedback may have vanished, but on a plan that is not the physical motion (a turn
-    away, or a second zero-feedback solution); judged in runs of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for
-    seeds whose primitives learned (the ILC baseline learns a torque, not a plan);
-    ``ok``: none of these. The reason is ``""`` for ``ok``.
+    ``off target``: in a run of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for a seed whose primitives learned (the
+    ILC baseline learns a torque, not a plan), the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` =
+    0.1 rad from its target (``target_error_rad``), or more than ``TARGET_TOLERANCE_RAD`` = 0.02 rad once the feedback
+    has converged (the plan's updates are driven by the feedback: it no longer moves);
+    ``ok``: converged: the last 10 cycles' feedback at most ``CONVERGED_RATIO`` = 1 % of the first cycle's and the
+    forward trajectory within 0.02 rad of its target (NaN, nothing stabilized, or no plan learned: not judged);
+    ``stalled``: not converged, and in a run of at least 2 ``STALL_WINDOW`` = 20 cycles, at the rate the feedback fell
+    from the 10 cycles before the last 10 to the last 10 it would not reach 1 % within as many cycles again as the
+    run has (or it did not fall);
+    ``still learning``: not converged, and not stalled (or the run is too short to tell).
+    The reason is ``""`` for ``ok``.
     """
-    feedback = result.feedback_per_cycle
-    tail = min(10, result.cycles)
     statuses, reasons = [], []
     for s in range(len(result.seeds)):
-        if result.diverged[s]:
-            statuses.append("diverged")
-            reasons.append(result.divergence_reason[s])
-            continue
-        drift = _drift(result, s, ranges)
-        if drift:
-            statuses.append("drifting")
-            reasons.append(drift)
-            continue
-        first, last = float(feedback[s, 0]), float(feedback[s, -tail:].mean())
-        if last > NOT_LEARNING_GROWTH * first:
-            statuses.append("not learning")
-            reasons.append(f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} cycles "
-                           f"against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times counts as "
-                           "not learning)")
-            continue
-        off = float(result.target_error[s])
-        learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan
-        if result.cycles >= OFF_TARGET_CYCLES and learned and math.isfinite(off) and off > OFF_TARGET_RAD:
-            statuses.append("off target")
-            reasons.append(f"the forward trajectory of the last cycle ends {off:.3g} rad from its target (more than "
-                           f"{OFF_TARGET_RAD:g} rad counts as off target): the learned plan is not the physical motion")
-            continue
-        statuses.append("ok")
-        reasons.append("")
+        status, reason = _one_status(result, s, ranges)
+        statuses.append(status)
+        reasons.append(reason)
     return statuses, reasons
+
+
+def _stopped_kind(result: RunResult, seed: int) -> str:
+    """How seed number ``seed`` was stopped: a walker's contact failure or fall (its summary entries), else
+    ``diverged``."""
+    per_seed = result.extras.summary_per_seed
+    failure = per_seed.get("contact_failure", [None] * (seed + 1))[seed]
+    if failure in STOPPED:
+        return str(failure)
+    return "fell" if per_seed.get("fell", [False] * (seed + 1))[seed] else "diverged"
+
+
+def _one_status(result: RunResult, s: int, ranges: tuple[JointRange, ...]) -> tuple[str, str]:
+    """Seed number ``s``'s status and reason (:func:`seed_status`)."""
+    if result.diverged[s]:
+        return _stopped_kind(result, s), result.divergence_reason[s]
+    drift = _drift(result, s, ranges)
+    if drift:
+        return "drifting", drift
+    feedback = result.feedback_per_cycle[s]
+    tail = min(10, result.cycles)
+    first, last = float(feedback[0]), float(feedback[-tail:].mean())
+    ratio = last / first if first > 0 else 0.0
+    if last > NOT_LEARNING_GROWTH * first:
+        return "not learning", (f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} "
+                                f"cycles against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times "
+                                "counts as not learning)")
+    off = float(result.target_error[s])
+    learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan
+    judged = learned and math.isfinite(off)
+    converged = ratio <= CONVERGED_RATIO
+    if judged and result.cycles >= OFF_TARGET_CYCLES and (off > OFF_TARGET_RAD
+                                                          or (converged and off > TARGET_TOLERANCE_RAD)):
+        limit = OFF_TARGET_RAD if off > OFF_TARGET_RAD else TARGET_TOLERANCE_RAD
+        return "off target", (f"the forward trajectory of the last cycle ends {off:.3g} rad from its target (more "
+                              f"than {limit:g} rad counts as off target"
+                              + ("" if limit == OFF_TARGET_RAD else ", once the feedback has converged: the plan no "
+                                 f"longer moves; the last {tail} cycles' feedback is {100 * ratio:.3g} % of the "
+                                 "first's") + "): the learned plan is not the physical motion")
+    if converged and not (judged and off > TARGET_TOLERANCE_RAD):
+        return "ok", ""
+    return _learning_or_stalled(result, s, ratio, off if judged else math.nan)
+
+
+def _learning_or_stalled(result: RunResult, s: int, ratio: float, off: float) -> tuple[str, str]:
+    """A seed not converged (``ratio``: last 10 over first [1]; ``off`` [rad] its target error, NaN if not judged):
+    ``still learning`` or ``stalled`` (:func:`seed_status`), with the numbers."""
+    tail = min(10, result.cycles)
+    target = "" if not math.isfinite(off) or off <= TARGET_TOLERANCE_RAD else \
+        f"; its forward trajectory ends {off:.3g} rad from its target (ok needs {TARGET_TOLERANCE_RAD:g} rad)"
+    now = (f"the last {tail} cycles' feedback is {100 * ratio:.3g} % of the first cycle's (ok needs at most "
+           f"{100 * CONVERGED_RATIO:g} %){target}")
+    w = STALL_WINDOW
+    if ratio <= CONVERGED_RATIO:  # the feedback has converged, the plan not yet (a run too short to judge it)
+        return "still learning", now
+    if result.cycles < 2 * w:
+        return "still learning", f"{now}; too few cycles to tell whether it stalls (judged from {2 * w})"
+    feedback = result.feedback_per_cycle[s]
+    before, last = float(feedback[-2 * w:-w].mean()), float(feedback[-w:].mean())
+    rate = (last / before) ** (1.0 / w) if 0 < last < before else 1.0  # per cycle, over the last 2 w cycles
+    needed = math.log(CONVERGED_RATIO / ratio) / math.log(rate) if rate < 1.0 else math.inf
+    trend = (f"over the last {w} cycles it fell {100 * (1 - last / before):.3g} % from the {w} before" if rate < 1.0
+             else f"it did not fall over the last {w} cycles ({last:.4g} N m against {before:.4g} N m before)")
+    if needed <= result.cycles:
+        return "still learning", f"{now}; {trend}: at that rate about {math.ceil(needed)} more cycles reach it"
+    return "stalled", f"{now}; {trend}: at that rate it needs more than the {result.cycles} cycles run so far again"
 
 
 def _drift(result: RunResult, seed: int, ranges: tuple[JointRange, ...]) -> str:

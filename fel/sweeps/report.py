@@ -8,7 +8,7 @@ Row keys (units): ``point`` (the folder name under ``points/``), one key per gri
 with ``--set``), ``seed``, ``first_feedback`` and ``last10_feedback`` [N m] (first cycle, mean of the last 10),
 ``last10_over_first``, ``cycles_to_5pct`` and ``cycles_to_1pct`` (the first cycle, 1-based, whose feedback is below
 5 % / 1 % of the first cycle's; None if never), ``target_error_rad`` (forward-trajectory error of the last cycle),
-``diverged``, ``status`` (ok, diverged, drifting or not learning, as in summary.json), ``wall_s`` (the wall time of
+``diverged``, ``status`` (one of ``fel.experiment.result.STATUSES``, as in summary.json), ``wall_s`` (the wall time of
 the task, a batch of seeds, this seed ran in).
 """
 
