@@ -46,5 +46,5 @@ def role_problems(config: ExperimentConfig, robot: Robot) -> list[ConfigError]:
         problems.append(ConfigError(source, "joints", f"the actuated {which} no role (in {robot.urdf.name})",
                                     "give each a role under 'joints:'; to hold one still, e.g. "
                                     f"'{missing[0]}: {{role: track, kp: 10, kd: 1, init: {{constant: {{baseline: "
-                                    "0.0}}}}'"))
+                                    "0.0}}}'"))
     return problems
