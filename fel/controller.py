@@ -239,9 +239,9 @@ class Controller:
         return [dataclasses.replace(r, feedback=float(feedback[r.cycle])) for r in self._book.reports]
 
     @property
-    def diverged(self) -> str:
-        """Why the controller stopped learning (the cycle left the meaningful region), or ``""``."""
-        return self._status.reasons[0]
+    def diverged(self) -> str | None:
+        """Why the controller stopped learning (the cycle left the meaningful region), or None while it has not."""
+        return None if self._status.active[0] else self._status.reasons[0]
 
     @property
     def theta(self) -> np.ndarray:

@@ -169,3 +169,17 @@ def test_fels_mujoco_plant_driven_through_the_controller_is_fel_run_on_mujoco():
     np.testing.assert_allclose(feedback, result.feedback_per_cycle[0], rtol=1e-9, atol=0)
     model_plant = fel.run(fel.load_config(ARM), seeds=[1], cycles=cycles)  # the comparison compares something:
     assert np.abs(model_plant.feedback_per_cycle[0] / feedback - 1).max() > 0.01  # the payload shows
+
+
+def test_diverged_is_none_until_a_cycle_leaves_the_meaningful_region():
+    """``controller.diverged``: None while learning (before any cycle and after normal ones), the reason once a cycle
+    has left the meaningful region (here: the measured elbow held 2 rad past its target, beyond run.max_angle_error)."""
+    with fel.Controller(ARM, seed=0, synchronous=True) as controller:
+        assert controller.diverged is None
+        _drive(controller, 1)
+        assert controller.diverged is None
+        q, v = controller.initial_state()
+        q[1] += 2.0
+        for _ in range(controller.steps_per_cycle + 1):
+            controller.command(q, v)
+        assert isinstance(controller.diverged, str) and controller.diverged
