@@ -140,16 +140,23 @@ def test_non_physical_inertia_names_the_link(arm_copy, tmp_path, capsys, old, ne
     assert "moves no mass" not in err
 
 
-def test_a_mimic_joint_is_warned_about_and_inverted_limits_are_refused(arm_copy, tmp_path, capsys, caplog):
-    """A <mimic> joint is modelled as independent: warned (the Panda's fingers have one; its config holds them with
-    their own role). Limits with lower > upper are refused."""
+def test_a_mimic_joint_with_a_role_is_silent_and_inverted_limits_are_refused(arm_copy, tmp_path, capsys, caplog):
+    """A <mimic> joint is modelled as independent. With a role of its own (the Panda's and Baxter's fingers have
+    mimics; their configs hold them with one) nothing is said, on every command; without one, the missing role's
+    error names the mimic. Limits with lower > upper are refused."""
     urdf = arm_copy / "arm.urdf"
     text = urdf.read_text()
     assert '<joint name="elbow" type="revolute">' in text
     urdf.write_text(text.replace('<joint name="elbow" type="revolute">',
                                  '<joint name="elbow" type="revolute"><mimic joint="shoulder"/>'))
     assert main(["check", str(arm_copy / "arm.yaml")]) == 0
-    assert "joint 'elbow' mimics joint 'shoulder'" in caplog.text and "independent" in caplog.text
+    assert "mimic" not in caplog.text and "mimic" not in capsys.readouterr().err
+    config = yaml.safe_load((arm_copy / "arm.yaml").read_text())
+    config["joints"]["shoulder"]["learn"] = True
+    del config["joints"]["elbow"]
+    (arm_copy / "no_elbow.yaml").write_text(yaml.safe_dump(config))
+    assert main(["check", str(arm_copy / "no_elbow.yaml")]) == 2
+    assert "joint elbow has no role (in arm.urdf); 'elbow' mimics 'shoulder' in the URDF" in capsys.readouterr().err
     import re
 
     urdf.write_text(re.sub(r'lower="([^"]+)" upper="([^"]+)"', r'lower="3" upper="-3"', text, count=1))

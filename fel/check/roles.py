@@ -7,6 +7,7 @@ from __future__ import annotations
 from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
 from fel.model.robot import Robot
+from fel.model.urdf import mimic_joints
 
 
 def check_roles(config: ExperimentConfig, robot: Robot) -> None:
@@ -43,7 +44,11 @@ def role_problems(config: ExperimentConfig, robot: Robot) -> list[ConfigError]:
     missing = [name for name in robot.joint_names if name not in configured and name not in unactuated]
     if missing:
         which = f"joint {missing[0]} has" if len(missing) == 1 else f"joints {', '.join(missing)} have"
-        problems.append(ConfigError(source, "joints", f"the actuated {which} no role (in {robot.urdf.name})",
+        mimics = mimic_joints(robot.urdf)
+        mimic = "; ".join(f"'{name}' mimics '{mimics[name]}' in the URDF, which fel ignores (every joint is "
+                          "independent)" for name in missing if name in mimics)
+        problems.append(ConfigError(source, "joints", f"the actuated {which} no role (in {robot.urdf.name})"
+                                    + (f"; {mimic}" if mimic else ""),
                                     "give each a role under 'joints:'; to hold one still, e.g. "
                                     f"'{missing[0]}: {{role: track, kp: 10, kd: 1, init: {{constant: {{baseline: "
                                     "0.0}}}'"))

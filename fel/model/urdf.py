@@ -5,7 +5,7 @@ Pinocchio model from it.
   package directories it needs;
 - :func:`check_urdf`: what Pinocchio's parser would accept silently or explain badly, refused (or warned about) with
   the file, the link or joint, and the fix: malformed XML (with its line), a root that is not ``<robot>``, numbers
-  that are not finite numbers, a non-physical inertial, joint limits with ``lower > upper``, a ``<mimic>`` joint;
+  that are not finite numbers, a non-physical inertial, joint limits with ``lower > upper``;
 - :func:`build_model`: ``pin.buildModelFromUrdf`` with the parser's own reasons in its errors.
 
 Units: masses [kg], inertias [kg m^2] about the link's centre of mass, joint limits [rad or m].
@@ -116,16 +116,18 @@ def _check_inertial(link, path: Path) -> None:
                     "no rigid body has this inertia", path, name, low, mid, high)
 
 
+def mimic_joints(path: Path) -> dict[str, str]:
+    """The URDF's ``<mimic>`` joints, each to the joint it mimics. Pinocchio models them as independent joints (real
+    robots such as the Panda's and Baxter's fingers have them); a config holds them with a role of their own, and
+    :mod:`fel.check.roles` names the mimic when one has none."""
+    root = ElementTree.parse(path).getroot()
+    return {str(joint.get("name")): str(mimic.get("joint")) for joint in root.iter("joint")
+            if (mimic := joint.find("mimic")) is not None}
+
+
 def _check_joint(joint, path: Path) -> None:
-    """Say what Pinocchio would silently model otherwise: a ``<mimic>`` joint becomes independent (warned: real robots
-    such as the Panda's fingers have them, and a config holds them with a role of their own), and limits with
-    lower > upper (refused)."""
+    """Refuse what Pinocchio would silently model otherwise: limits with lower > upper."""
     name = joint.get("name")
-    mimic = joint.find("mimic")
-    if mimic is not None:
-        log.warning("%s: joint '%s' mimics joint '%s': fel models every joint as independent, so the mimic is "
-                    "ignored; give it a role of its own (e.g. init: {constant: ...}) or make it fixed in a copy of "
-                    "the URDF", path, name, mimic.get("joint"))
     limit = joint.find("limit")
     if limit is not None and limit.get("lower") is not None and limit.get("upper") is not None:
         lower = _urdf_number(limit, "lower", "0", f"joint '{name}' has the limit lower", path)
