@@ -7,7 +7,9 @@ from typing import Any
 from fel.config.core import ExperimentConfig
 from fel.errors import ConfigError
 from fel.experiment import ExperimentBase, FixedBaseExperiment
+from fel.experiment.base import SeedStatus
 from fel.walker.experiment import WalkerExperiment
+from fel.walker.ground import fall_reason
 
 
 def build_experiment(config: ExperimentConfig, check: bool = True, shared: Any = None) -> ExperimentBase:
@@ -22,5 +24,33 @@ def build_experiment(config: ExperimentConfig, check: bool = True, shared: Any =
                                                                      "robots only: the walker's pinned-stance model "
                                                                      "and its orbit do not take learned parameters yet",
                               "remove learning.model for a walker config")
-        return WalkerExperiment(config, shared)
+        walker = WalkerExperiment(config, shared)
+        check_start_standing(walker)
+        return walker
     return FixedBaseExperiment(config, check=check)
+
+
+def check_start_standing(experiment: WalkerExperiment) -> None:
+    """Refuse a walker that would count as fallen in its initial state (seed ``run.seed``'s, on the first stance
+    foot): ``walker.fall``'s defaults (a hip at least 0.8 m above the stance foot, a torso within pi/2 of the
+    vertical) are sized for the shipped legs, and a smaller robot would "fall" at its first control step."""
+    config, fall = experiment.config, experiment.walker.fall
+    theta, g = experiment.initial_weights(config.run.seed)
+    rollout = experiment.start_rollout(theta[None], g[None], SeedStatus([config.run.seed]), None, 1)
+    q, v, foot = rollout.q[0], rollout.v[0], rollout.foot[0]
+    reason = fall_reason(fall, q, v, foot, experiment.base_z, experiment.base_pitch)
+    if not reason:
+        return
+    height = float(q[experiment.base_z] - foot[1])
+    if height < fall.min_hip_height:
+        raise ConfigError(config.source, "walker.fall.min_hip_height",
+                          f"the walker would fall at its first control step: its hip starts {height:.3f} m above "
+                          f"the stance foot (seed {config.run.seed}'s initial state), below walker.fall."
+                          f"min_hip_height = {fall.min_hip_height:g} m (its default, 0.8 m, is sized for the shipped "
+                          "legs, whose hip starts 0.985 m up)",
+                          f"set walker.fall.min_hip_height below {height:.3f} m, e.g. 80 % of it: "
+                          f"'fall: {{min_hip_height: {0.8 * height:.2g}}}'")
+    raise ConfigError(config.source, "walker.fall.max_torso_angle",
+                      f"the walker would fall at its first control step (seed {config.run.seed}'s initial "
+                      f"state): {reason}", "start the torso nearer the vertical (joints.torso), or raise "
+                      "walker.fall.max_torso_angle")
