@@ -30,6 +30,7 @@ def test_learns_to_one_percent_in_tens_of_cycles(root, name, within):
     worst = cycles_to(result.feedback_per_cycle, 0.01).max()
     assert worst <= within, worst
     assert np.all(result.target_error <= 0.02), result.target_error.max()
+    assert result.status == ["ok"] * len(seeds), result.status_reason  # "ok" is converged: the same two thresholds
 
 
 @pytest.mark.slow
@@ -41,3 +42,4 @@ def test_paper_rule_as_written_still_runs_and_learns_some(root):
     assert not result.diverged.any()
     ratio = result.feedback_per_cycle[:, -10:].mean(axis=1) / result.feedback_per_cycle[:, 0]
     assert np.median(ratio) < 0.2
+    assert "ok" not in result.status  # not converged: at 2-4 % (stalled) or off its target
