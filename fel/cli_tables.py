@@ -87,13 +87,16 @@ def print_table(summary: dict, config: ExperimentConfig) -> None:
 
 
 def _status_text(summary: dict, i: int) -> str:
-    """Seed ``i``'s status for the table: a divergence says its cycle, a walker's contact failure what it was (the
-    foot slipped, or lifted off) and when, and a seed that stopped in cycle 0 that no cycle completed."""
-    status = summary["status"][i]
-    if status != "diverged":
-        return status
-    cycle = summary["diverged_cycle"][i]
-    kind = (summary.get("contact_failure") or [None] * (i + 1))[i]
+    """Seed ``i``'s status for the table (:func:`fel.experiment.result.status_label`: a stalled seed's level, a
+    stopped seed's cycle), with a walker's contact failure's time, and that no cycle completed for a seed stopped in
+    cycle 0."""
+    from fel.experiment.result import STOPPED, status_label
+
+    status, cycle = summary["status"][i], summary["diverged_cycle"][i]
+    text = status_label(status, summary["reduction"][i], cycle)
     time = (summary.get("contact_failure_time_s") or [None] * (i + 1))[i]
-    text = f"diverged in cycle {cycle}" if kind is None or time is None else f"diverged: {kind} at t = {time:.3f} s"
-    return text + (", no cycle completed" if cycle == 0 else "")
+    if status in STOPPED and time is not None:
+        text += f" at t = {time:.3f} s"
+    if status in STOPPED and cycle == 0:
+        text += ", no cycle completed"
+    return text

@@ -208,10 +208,10 @@ def test_a_walker_that_slips_at_once_reports_no_first_cycle(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert code == 1
     assert summary["first_cycle_feedback"] == [None] and summary["contact_failure"] == ["slipped"]
-    assert summary["status"] == ["diverged"] and summary["status_reason"][0].startswith("slipped at t = 0.000 s")
+    assert summary["status"] == ["slipped"] and summary["status_reason"][0].startswith("slipped at t = 0.000 s")
     row = next(line for line in table.splitlines() if line.strip().startswith("0 "))
-    assert "0.000" not in row.split("diverged")[0], row
-    assert "slipped at t = 0.000 s, no cycle completed" in row, row
+    assert "0.000" not in row.split("slipped")[0], row
+    assert "slipped in cycle 0 at t = 0.000 s, no cycle completed" in row, row
 
 
 # ---------------------------------------------------------------------------------------------------- write_run_folder
