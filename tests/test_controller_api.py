@@ -73,14 +73,16 @@ def test_asynchronous_updates_apply_only_at_cycle_boundaries():
 def test_arm_learns_under_the_example_loop():
     """The issue's acceptance: a loop that is not fel's (the example's own RK4 on pin.aba) makes the arm learn to
     1 % of the first cycle's feedback within 20 cycles, with asynchronous learning, paced at the control rate as a
-    robot is (20 s): the update of a cycle then lands at the next boundary but one, whatever the machine's load."""
+    robot is: the update of a cycle then lands at the next boundary but one, whatever the machine's load. It gets
+    there in cycle 9 (measured 2026-12-22), so 12 cycles (12 s paced) check the acceptance; 20 would sleep 8 s more."""
     spec = importlib.util.spec_from_file_location("real_robot_loop", ROOT / "examples" / "real_robot_loop.py")
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
-    feedback, times = example.run(ARM, cycles=20, substeps=4, realtime=True)
-    assert feedback.shape == (20,) and times.shape == (20 * 100 + 1,)
+    cycles = 12
+    feedback, times = example.run(ARM, cycles=cycles, substeps=4, realtime=True)
+    assert feedback.shape == (cycles,) and times.shape == (cycles * 100 + 1,)
     below = np.flatnonzero(feedback <= 0.01 * feedback[0])
-    assert below.size and below[0] < 20, feedback
+    assert below.size and below[0] < cycles <= 20, feedback
 
 
 def test_initial_state_is_on_the_control_law():

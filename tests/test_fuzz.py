@@ -7,9 +7,9 @@ The property (docs/errors.md): the exit code is 0, 1 or 2; no traceback is print
 1 writes one whole run folder (or sweep folder); no file of the user's is touched. The API returns or raises a
 ``FelError``, nothing else.
 
-Profiles: ``default`` (derandomized, 380 examples in all, in every pytest run) and ``ci`` (8 times as many, 3040,
-still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci`` (.ci/run sets it for README's
-test command).
+Profiles: ``default`` (derandomized, 126 examples in all, in every pytest run: a smoke test of each property, about
+35 s of CPU) and ``ci`` (3040, still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci``
+(.ci/run sets it for README's test command). Each test names its two counts: ``@examples(default, ci)``.
 """
 
 from __future__ import annotations
@@ -41,12 +41,13 @@ _COMMON = dict(deadline=None, derandomize=True, print_blob=True, database=None,
 settings.register_profile("default", **_COMMON)
 settings.register_profile("ci", **_COMMON)
 PROFILE = os.environ.get("FEL_FUZZ_PROFILE", "default")
-SCALE = {"default": 1, "ci": 8}.get(PROFILE, 1)
 settings.load_profile(PROFILE)
 
 
-def examples(n: int):
-    return settings(max_examples=n * SCALE)
+def examples(default: int, ci: int):
+    """The test's examples: ``ci`` under FEL_FUZZ_PROFILE=ci, ``default`` otherwise (derandomized, so the default's
+    examples are the same in every run)."""
+    return settings(max_examples=ci if PROFILE == "ci" else default)
 
 
 # ---------------------------------------------------------------------------------------------------------- property
@@ -164,7 +165,7 @@ def apply(data: dict, path: str, value) -> None:
 
 # ------------------------------------------------------------------------------------------------------------- tests
 
-@examples(100)
+@examples(30, ci=800)
 @given(edits=config_edits(), raw=st.booleans())
 def test_generated_configs(edits, raw):
     with tempfile.TemporaryDirectory() as folder:
@@ -180,7 +181,7 @@ override_values = st.one_of(wild.map(lambda v: yaml.safe_dump(v, default_flow_st
                             st.text(max_size=10), st.sampled_from(["{", "[1,", "null", "x: [", "'unterminated"]))
 
 
-@examples(80)
+@examples(25, ci=640)
 @given(overrides=st.lists(st.tuples(st.sampled_from(PATHS + ["", ".", "a..b", "joints"]), override_values),
                           max_size=3),
        malformed=st.booleans(), out_kind=st.sampled_from(["fresh", "user-folder", "user-file", "nested"]),
@@ -222,7 +223,7 @@ def csv_files(draw) -> bytes:
     return "\n".join(",".join(row) for row in table).encode()
 
 
-@examples(60)
+@examples(20, ci=480)
 @given(content=csv_files(), estimate=st.booleans())
 def test_demonstration_csvs(content, estimate):
     with tempfile.TemporaryDirectory() as folder:
@@ -262,7 +263,7 @@ def urdf_texts(draw) -> str:
     return text
 
 
-@examples(60)
+@examples(20, ci=480)
 @given(urdf=urdf_texts())
 def test_urdf_perturbations(urdf):
     with tempfile.TemporaryDirectory() as folder:
@@ -305,7 +306,7 @@ def sweep_grids(draw) -> list[str]:
     return argv
 
 
-@examples(20)
+@examples(8, ci=160)
 @given(grid=sweep_grids(), out_kind=st.sampled_from(["fresh", "nested", "user-folder", "user-file", "empty-folder"]),
        overwrite=st.booleans(), batch=st.sampled_from([None, "1", "0"]))
 def test_generated_sweep_grids(dask_client, grid, out_kind, overwrite, batch):
@@ -338,7 +339,7 @@ def finished_sweep(dask_client, tmp_path_factory):
     return config, out
 
 
-@examples(15)
+@examples(6, ci=120)
 @given(kinds=st.lists(st.sampled_from(fuzz_sweeps.TAMPERS), min_size=1, max_size=2, unique=True),
        fraction=st.floats(0.0, 0.99), command=st.sampled_from(["same", "overwrite", "other-grid", "other-seeds"]))
 def test_tampered_sweep_folders(finished_sweep, kinds, fraction, command):
@@ -378,7 +379,7 @@ walker_plausible = st.sampled_from([("walker.contact.solver", "proximal"), ("wal
                                     ("walker.fall.min_hip_height", 0.95), ("learning.update", "per_cycle")])
 
 
-@examples(5)
+@examples(2, ci=40)
 @given(edits=st.lists(st.one_of(walker_plausible, st.tuples(st.sampled_from(WALKER_PATHS), wild)), max_size=2))
 def test_generated_walker_configs(edits):
     with tempfile.TemporaryDirectory() as folder:
@@ -398,7 +399,7 @@ counts = st.one_of(st.sampled_from([None, 0, -1, 1, 2, 2.5, "2", True, [1.5], []
                    st.lists(st.integers(-2, 3), max_size=2), st.integers(-3, 2))
 
 
-@examples(40)
+@examples(15, ci=320)
 @given(function=st.sampled_from(["run", "load_config", "sweep", "write_run_folder"]), seeds=counts,
        cycles=counts.filter(lambda c: not isinstance(c, list)), config_kind=st.sampled_from(["path", "loaded", "none",
                                                                                             "dict", "int", "missing"]),

@@ -20,6 +20,15 @@ from fel.sweeps.report import cycles_below, read_csv
 from tests.support.signals import default_sigint
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
+# ``python -m fel`` (fel/__main__.py) with placeholder figures: for a subprocess whose figures nothing checks.
+PLACEHOLDER_FIGURES_MAIN = (
+    "import sys\n"
+    "from fel.cli import main\n"
+    "from tests.support.fuzz_sweeps import placeholder_figures\n"
+    "with placeholder_figures():\n"
+    "    code = main(sys.argv[1:])\n"
+    "sys.exit(code)\n"
+)
 
 
 def test_grid_values_split_outside_brackets_and_quotes():
@@ -149,12 +158,15 @@ def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():
 def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
     """Ctrl-C (SIGINT to the sweep's process group) once a point is written; the rerun keeps the finished points'
     folders untouched (same inode and mtime) and runs only the rest. The sweep starts with SIGINT at its default
-    (a shell's background job, as a CI harness may run the tests, starts with it ignored)."""
+    (a shell's background job, as a CI harness may run the tests, starts with it ignored). The sweep's process is
+    ``python -m fel`` but for the figures, which it writes as placeholder files (tests/support/fuzz_sweeps.py): they
+    took two thirds of its time; test_local_sweep_writes_points_csv_figure_and_resumes checks the real ones."""
     out = tmp_path / "sweep"
-    argv = [sys.executable, "-m", "fel", "sweep", str(root / "configs" / "arm.yaml"), *GRID,
+    argv = [sys.executable, "-c", PLACEHOLDER_FIGURES_MAIN, "sweep", str(root / "configs" / "arm.yaml"), *GRID,
             "--seeds", "2", "--cycles", "100", "--batch", "1", "--jobs", "1", "--out", str(out), "--no-progress",
             "--no-viewer-html"]
-    env = {**os.environ, "MPLBACKEND": "Agg"}
+    env = {**os.environ, "MPLBACKEND": "Agg",
+           "PYTHONPATH": os.pathsep.join([str(root), *filter(None, [os.environ.get("PYTHONPATH")])])}
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                                start_new_session=True, preexec_fn=default_sigint)
     try:

@@ -1,6 +1,7 @@
 """`fel sweep --scheduler tcp://...` against a real Dask cluster on localhost (`dask scheduler` and two `dask worker`
 processes, see tests/support/dask_cluster.py): the same numbers as the local sweep, and a worker killed in the middle
-of a sweep costs nothing (every point, every seed, once)."""
+of a sweep costs nothing (every point, every seed, once). The figures are placeholder files (they took half of the
+sweeps' time; tests/test_sweep.py checks the real ones)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import pytest
 from fel.cli import main
 from fel.sweeps.report import read_csv
 from tests.support.dask_cluster import dask_cluster
+from tests.support.fuzz_sweeps import placeholder_figures
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
 POINTS = {"kd=8,rule=normalized", "kd=8,rule=gauss_newton", "kd=10,rule=normalized", "kd=10,rule=gauss_newton"}
@@ -26,6 +28,12 @@ def _argv(root, out, cycles: int, scheduler: str = "local") -> list[str]:
 def _numbers(rows: list[dict]) -> list[dict]:
     """The rows without the wall time, the only column that depends on where a task ran."""
     return [{k: v for k, v in row.items() if k != "wall_s"} for row in rows]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _placeholder_figures():
+    with placeholder_figures():
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -2,8 +2,9 @@
 wrote, a point counts as done only when whole and its own, overlapping grid keys are refused, waits are bounded,
 damaged files fel reads back are refused without a traceback, and the exit codes and closing sentence are true.
 
-The sweeps here run on an in-process Dask cluster (tests/support/sweeps.py); test_sweep.py and
-test_sweep_cluster.py run the real worker processes and schedulers."""
+The sweeps here run on an in-process Dask cluster (tests/support/sweeps.py) and write placeholder figures
+(tests/support/fuzz_sweeps.py; matplotlib took most of their time); test_sweep.py and test_sweep_cluster.py run the
+real worker processes and schedulers, test_sweep.py the real figures."""
 
 from __future__ import annotations
 
@@ -20,11 +21,18 @@ from fel.cli import main
 from fel.runs.results import MARKER
 from fel.sweeps.folder import SWEEP_MARKER
 from fel.sweeps.report import read_csv
+from tests.support.fuzz_sweeps import placeholder_figures
 from tests.support.sweeps import in_process_client, use_client
 
 KD = ["--grid", "joints.elbow.kd=8,10"]
 FAST = ["--seeds", "1", "--cycles", "2", "--no-progress", "--no-viewer-html"]
 POINTS = ["kd=10", "kd=8"]
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _placeholder_figures():
+    with placeholder_figures():
+        yield
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,8 @@
 """Every shipped config makes a run folder that the viewer opens: `fel run` writes viewer.html, `fel view --html` too.
 
 Real (tiny) runs through the CLI, in process: one seed, as few cycles as the config allows. New configs in configs/
-are picked up by the glob.
+are picked up by the glob. The run folders' figures are placeholder files (tests/support/fuzz_sweeps.py): nothing here
+looks at them, and tests/test_configs.py draws the real ones for every config.
 """
 
 from __future__ import annotations
@@ -14,8 +15,15 @@ import pytest
 from fel.cli import main
 from fel.config.core import load_config
 from fel.viewer import ROOT, RobotScene, load_run
+from tests.support.fuzz_sweeps import placeholder_figures
 
 CONFIGS = sorted((Path(__file__).resolve().parent.parent / "configs").glob("*.yaml"))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _placeholder_figures():
+    with placeholder_figures():
+        yield
 
 
 def _fewest_cycles(config: Path) -> int:
