@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+import fel.plant.mujoco_plant  # noqa: F401  (imported before any test patches it: _fresh_mujoco_plant)
+
 ROOT = Path(__file__).resolve().parent.parent
 ARM = ROOT / "configs" / "arm.yaml"
 
@@ -93,6 +95,9 @@ def _fresh_mujoco_plant(monkeypatch, mujoco_module: object = "unset"):
 
     import fel.plant
 
+    # The real modules must be in sys.modules before they are patched away: monkeypatch restores only what it removed,
+    # and a first import here (under a broken import system) would leave the broken module for the tests after this one.
+    assert "fel.plant.mujoco_plant" in sys.modules and getattr(fel.plant, "mujoco_plant", None) is not None
     monkeypatch.delitem(sys.modules, "mujoco", raising=False)
     if mujoco_module != "unset":
         monkeypatch.setitem(sys.modules, "mujoco", mujoco_module)
