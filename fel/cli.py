@@ -150,8 +150,8 @@ def command_robots(args) -> int:
         print(f"{EXAMPLE_ROBOT_DATA}{robot.name}  ({count})")
         if robot.joints:
             print(f"    joints: {', '.join(robot.joints)}")
-    print(f"{len(robots)} robots; use one as robot.urdf: {EXAMPLE_ROBOT_DATA}NAME (a continuous joint has nq = 2: "
-          "fel needs revolute or prismatic joints)")
+    print(f"{len(robots)} robots; use one as robot.urdf: {EXAMPLE_ROBOT_DATA}NAME (a continuous joint's "
+          "coordinate is its angle [rad], as a revolute joint's)")
     return EXIT_OK
 
 

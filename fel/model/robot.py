@@ -4,8 +4,10 @@ dynamics the method needs.
 Pinocchio stays at the edges: this module and :mod:`fel.model.urdf`, the plant (simulation.py), the walker's contact,
 pinned and plant modules, and the viewer import it. Everything this module returns is numpy.
 
-Symbols (shapes for a robot with ``nq`` configuration and ``nv`` velocity coordinates; fel requires ``nq == nv``):
-    q   configuration [rad or m], (nq,)
+Symbols (shapes for a robot with ``nv`` velocity coordinates):
+    q   configuration [rad or m], (nv,): fel's coordinates, one per velocity coordinate; a URDF ``continuous``
+        joint's is its angle, which Pinocchio sees as ``(cos, sin)`` (:mod:`fel.model.coordinates` maps them at each
+        call into Pinocchio, so ``Robot.nq == Robot.nv`` while ``Robot.model.nq`` counts the pairs)
     v   joint velocity [rad/s or m/s], (nv,)
     a   joint acceleration [rad/s^2 or m/s^2], (nv,)
     tau joint torque/force [N m or N], (nv,)
@@ -22,6 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from fel.errors import ConfigError, did_you_mean
+from fel.model.coordinates import Coordinates, is_continuous
 from fel.model.urdf import build_model, check_urdf, resolve_urdf
 
 log = logging.getLogger(__name__)
@@ -59,14 +62,16 @@ class Robot:
         self.model = build_model(self.urdf)
         self.data = self.model.createData()
         self._pool: pin.ModelPool | None = None  # for batched RNEA, made on first use
-        if self.model.nq != self.model.nv:
-            bad = [self.model.names[i] for i in range(1, self.model.njoints)
-                   if self.model.joints[i].nq != self.model.joints[i].nv]
-            raise ConfigError(str(self.urdf), None, f"joints {bad} have more configuration than velocity "
-                                                    "coordinates (a URDF 'continuous' joint becomes cos/sin)",
-                              "make them 'revolute' with wide limits")
-        self.nq = self.model.nq
+        bad = [self.model.names[i] for i in range(1, self.model.njoints)
+               if self.model.joints[i].nq != self.model.joints[i].nv and not is_continuous(self.model.joints[i])]
+        if bad:
+            raise ConfigError(source, "robot.urdf", f"joints {bad} of {self.urdf.name} have more than one degree of "
+                                                    "freedom (a URDF 'planar' or 'floating' joint)",
+                              "describe them as separate prismatic and revolute joints (see docs/add-your-robot.md)")
+        self.coordinates = Coordinates(self.model)
+        self._pin = self.coordinates.to_pinocchio  # fel's q (..., nv) -> Pinocchio's (..., model.nq)
         self.nv = self.model.nv
+        self.nq = self.nv  # fel's configuration coordinates (a continuous joint's angle is one)
         self._check_inertia()
         log.info("loaded %s: nq=%d, joints %s", self.urdf, self.nq, self.joint_names)
 
@@ -154,18 +159,19 @@ class Robot:
     @property
     def position_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """The URDF's ``<limit lower upper>`` per configuration coordinate [rad or m] (``lower == upper``: none
-        given; exporters write zeros)."""
-        return (np.array(self.model.lowerPositionLimit, dtype=float),
-                np.array(self.model.upperPositionLimit, dtype=float))
+        given; exporters write zeros; a continuous joint has none)."""
+        return self.coordinates.limits(np.array(self.model.lowerPositionLimit, dtype=float),
+                                       np.array(self.model.upperPositionLimit, dtype=float))
 
     def neutral(self) -> np.ndarray:
-        return np.array(pin.neutral(self.model), dtype=float)
+        """Pinocchio's neutral configuration in fel's coordinates (nv,) (zero angles and lengths)."""
+        return np.array(self.coordinates.from_pinocchio(pin.neutral(self.model)), dtype=float)
 
     # ---------------------------------------------------------------- dynamics
 
     def inverse_dynamics(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """``f(q, v, a) = M(q) a + c(q, v) + g(q)`` by RNEA (paper Eq. 4 / 7) [N m]."""
-        return pin.rnea(self.model, self.data, q, v, a).copy()
+        return pin.rnea(self.model, self.data, self._pin(q), v, a).copy()
 
     def inverse_dynamics_batch(self, q: np.ndarray, v: np.ndarray, a: np.ndarray) -> np.ndarray:
         """Batched RNEA over any number of samples: q, v, a of shape (..., nv) -> torques of the same shape [N m]
@@ -174,7 +180,7 @@ class Robot:
         nv = self.nv
         if self._pool is None:
             self._pool = pin.ModelPool(self.model, 1)
-        q2 = np.ascontiguousarray(q.reshape(-1, nv))
+        q2 = np.ascontiguousarray(self._pin(q.reshape(-1, nv)))
         v2 = np.ascontiguousarray(v.reshape(-1, nv))
         a2 = np.ascontiguousarray(a.reshape(-1, nv))
         out = np.zeros((nv, q2.shape[0]), order="F")
@@ -187,6 +193,7 @@ class Robot:
         ``Y`` depends on the kinematics only, not on the parameters."""
         nv = self.nv
         flat = [np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, a)]
+        flat[0] = self._pin(flat[0])
         n_params = 10 * (self.model.njoints - 1)
         out = np.empty((flat[0].shape[0], nv, n_params))
         model, data = self.model, self.data
@@ -225,11 +232,11 @@ class Robot:
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """``M(q) = df/da`` by CRBA, full symmetric (nv, nv) [kg m^2]."""
-        return pin.crba(self.model, self.data, q).copy()
+        return pin.crba(self.model, self.data, self._pin(q)).copy()
 
     def mass_matrices(self, q: np.ndarray) -> np.ndarray:
         """``M(q)`` for a batch of configurations (..., nv) -> (..., nv, nv)."""
-        flat = q.reshape(-1, self.nv)
+        flat = self._pin(q.reshape(-1, self.nv))
         out = np.empty((flat.shape[0], self.nv, self.nv))
         model, data = self.model, self.data
         for i, qi in enumerate(flat):
@@ -254,6 +261,7 @@ class Robot:
         Pinocchio may fill only its upper triangle."""
         nv = self.nv
         fq, fv, ft = (np.asarray(x, dtype=float).reshape(-1, nv) for x in (q, v, third))
+        fq = self._pin(fq)  # the derivatives are in the tangent space: d/d(angle) for a continuous joint
         out = np.empty((3, fq.shape[0], nv, nv))
         model, data = self.model, self.data
         first, second, last = out
@@ -266,10 +274,11 @@ class Robot:
 
     def forward_dynamics(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Joint accelerations under torque ``tau`` by ABA [rad/s^2]."""
-        return pin.aba(self.model, self.data, q, v, tau)
+        return pin.aba(self.model, self.data, self._pin(q), v, tau)
 
     def energy(self, q: np.ndarray, v: np.ndarray) -> float:
         """Kinetic plus potential energy [J] (for conservation checks)."""
+        q = self._pin(q)
         return float(pin.computeKineticEnergy(self.model, self.data, q, v)
                      + pin.computePotentialEnergy(self.model, self.data, q))
 
@@ -277,7 +286,7 @@ class Robot:
 
     def frame_angle(self, frame: int, q: np.ndarray, axis: np.ndarray, reference: np.ndarray) -> float:
         """World angle [rad] of a frame about the world ``axis``: the direction of its local ``reference`` vector."""
-        pin.framesForwardKinematics(self.model, self.data, q)
+        pin.framesForwardKinematics(self.model, self.data, self._pin(q))
         rotation = self.data.oMf[frame].rotation
         axis = axis / np.linalg.norm(axis)
         start = reference - axis * (axis @ reference)
@@ -297,7 +306,7 @@ class Robot:
         axis = axis / np.linalg.norm(axis)
         reference = np.asarray(reference, dtype=float)
         q0 = self.neutral()
-        pin.computeJointJacobians(self.model, self.data, q0)
+        pin.computeJointJacobians(self.model, self.data, self._pin(q0))
         pin.updateFramePlacements(self.model, self.data)
         jacobian = pin.getFrameJacobian(self.model, self.data, frame, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
         jacobian = np.asarray(jacobian, dtype=float).reshape(6, self.nv)  # with nv = 1 Pinocchio returns a (6,) vector

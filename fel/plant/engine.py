@@ -16,7 +16,8 @@ class Engine(abc.ABC):
 
     Attributes:
         n_copies: S.
-        nv: velocity coordinates of the robot (== nq: fel's robots have 1-DoF joints).
+        nv: velocity coordinates of the robot (fel's configuration ``q`` has as many: one angle or length per
+            1-DoF joint, :mod:`fel.model.coordinates`).
     """
 
     n_copies: int

@@ -16,7 +16,8 @@ model is built with :class:`mujoco.MjSpec` from the plant's URDF text (mass scal
   ``inertiafromgeom`` is off: a link's mass and inertia are its URDF ``<inertial>``, as in Pinocchio.
 - **Gravity**: ``(0, 0, -9.81)`` m/s^2, Pinocchio's.
 - **Joint order**: MuJoCo's ``qpos``/``qvel`` addresses are mapped to fel's joint order by joint name; every joint must
-  be a 1-DoF hinge or slide.
+  be a 1-DoF hinge or slide. A URDF ``continuous`` joint is an unlimited hinge whose ``qpos`` is its angle [rad], which
+  is fel's coordinate for it (:mod:`fel.model.coordinates`): no conversion.
 
 Joint friction, as fel's engine has it, evaluated at every RK4 stage::
 
@@ -105,7 +106,7 @@ def build_model(urdf_text: str, joint_names: list[str], source: str | None = Non
     if missing or extra:
         raise ConfigError(source, "plant.engine", f"MuJoCo reads the movable joints {sorted(joints)} from the URDF, "
                                                   f"fel {joint_names} (missing {missing}, extra {extra})",
-                          "give the robot only revolute and prismatic joints (no continuous, planar or floating "
+                          "give the robot only revolute, continuous and prismatic joints (no planar or floating "
                           "ones), or set plant.engine: pinocchio")
     one_dof = (mj.mjtJoint.mjJNT_HINGE, mj.mjtJoint.mjJNT_SLIDE)
     bad = [name for name in joint_names if joints[name].type not in one_dof]

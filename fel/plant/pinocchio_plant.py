@@ -1,5 +1,9 @@
 """fel's own engine: a batch of copies of a robot integrated under zero-order-hold torques by RK4 on Pinocchio's ABA.
 
+The state is fel's: ``q`` (S, nv) one coordinate per velocity coordinate, a URDF ``continuous`` joint's being its
+angle [rad] (integrated as ``theta += h v``, exactly Pinocchio's ``integrate`` on the circle); ABA gets Pinocchio's
+``(cos theta, sin theta)`` (:mod:`fel.model.coordinates`).
+
 Each control period ``dt`` the torque ``tau`` (S, nv) [N m] is held; the rigid-body dynamics
 ``a = ABA(q, v, tau - tau_friction(v))`` are integrated with ``substeps`` classical Runge-Kutta (RK4) steps. All S
 copies (one per seed) are advanced together with one call of Pinocchio's batched ABA (``abaInParallel``) per RK4
@@ -19,11 +23,12 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+from fel.model.coordinates import Coordinates
 from fel.plant.engine import Engine, friction_coefficients
 
 
 class PinocchioEngine(Engine):
-    """S independent copies of a Pinocchio model (fixed base, ``nq == nv``) integrated by RK4.
+    """S independent copies of a Pinocchio model (fixed base, 1-DoF joints) integrated by RK4.
 
     Args:
         model: The world's robot (a Pinocchio model; the engine keeps copies of it).
@@ -39,6 +44,7 @@ class PinocchioEngine(Engine):
         self.model = model
         self.n_copies = int(n_copies)
         self.nv = model.nv
+        self._pin = Coordinates(model).to_pinocchio  # fel's q (S, nv) -> Pinocchio's (S, nq)
         self._pool = pin.ModelPool(model, self.THREADS)
         # Pinocchio's batched calls take (nv, S) column-major arrays: the transposes of C-ordered (S, nv) arrays.
         self._acc = [np.zeros((self.nv, self.n_copies), order="F") for _ in range(4)]
@@ -56,7 +62,7 @@ class PinocchioEngine(Engine):
         buffer = self._acc[out]
         if self._viscous is not None:
             tau = np.ascontiguousarray(tau - self.friction(v))
-        pin.abaInParallel(self.THREADS, self._pool, q.T, v.T, tau.T, buffer)
+        pin.abaInParallel(self.THREADS, self._pool, self._pin(q).T, v.T, tau.T, buffer)
         return buffer.T
 
     def step(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, dt: float, substeps: int) -> None:

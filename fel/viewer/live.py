@@ -208,7 +208,7 @@ class LiveView:
         return True
 
     def _checked(self, q, q_desired) -> tuple[np.ndarray, np.ndarray | None]:
-        nq = self._robot.model.nq
+        nq = self._robot.coordinates.size  # fel's configuration (a continuous joint's angle is one entry)
         q = np.asarray(q, dtype=float).reshape(-1)
         if q.shape != (nq,):
             raise ValueError(f"Expected q with {nq} elements, got {q.size}")

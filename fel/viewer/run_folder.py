@@ -44,9 +44,10 @@ class RunRollouts:
     seeds: np.ndarray  # (S,) int: the seed values that were saved
     cycles: np.ndarray  # (S, C) int: 0-based cycle indices saved for each seed
     t: np.ndarray  # (S, C, N) [s]
-    q: np.ndarray  # (S, C, N, nq) actual configuration, Pinocchio order
+    q: np.ndarray  # (S, C, N, nq) actual configuration, fel's coordinates in Pinocchio's joint order (a continuous
+    # joint's angle, not its cos/sin: fel.model.coordinates)
     q_desired: np.ndarray  # (S, C, N, nq) desired configuration (q_d in a full configuration)
-    joint_names: tuple[str, ...]  # (nq,) Pinocchio joint name of each configuration entry
+    joint_names: tuple[str, ...]  # (nq,) joint name of each configuration entry
     stance_foot: np.ndarray | None = None  # (S, C, N) int index into contact_frames; walkers only
     contact_frames: tuple[str, ...] = ()
     period_s: float | None = None

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from fel.model.coordinates import Coordinates
 from fel.viewer._meshcat import meshcat, mg
 from fel.viewer.errors import ViewerError
 from fel.viewer.run_folder import robot_files
@@ -96,6 +97,7 @@ class RobotScene:
                 f"relative mesh paths refer to"
             ) from exc
         self.data = self.model.createData()
+        self.coordinates = Coordinates(self.model)  # fel's q: a continuous joint's angle, not its (cos, sin)
         self.visual_data = pin.GeometryData(self.visual_model)
         self.geometry_names = tuple(g.name for g in self.visual_model.geometryObjects)
         self._centres, self._radii = self._bounding_spheres()
@@ -129,11 +131,9 @@ class RobotScene:
 
     @property
     def config_joint_names(self) -> tuple[str, ...]:
-        """The Pinocchio joint name of each configuration entry, as ``rollouts.npz`` stores them."""
-        names = []
-        for j in range(1, self.model.njoints):
-            names += [self.model.names[j]] * self.model.nqs[j]
-        return tuple(names)
+        """The joint name of each entry of fel's configuration (one per continuous joint's angle, Pinocchio's
+        entries otherwise), as ``rollouts.npz`` stores them."""
+        return self.coordinates.names
 
     def frame_id(self, name: str) -> int:
         if not self.model.existFrame(name):
@@ -142,11 +142,12 @@ class RobotScene:
         return self.model.getFrameId(name)
 
     def _kinematics(self, q: np.ndarray) -> None:
-        pin.forwardKinematics(self.model, self.data, q)
+        pin.forwardKinematics(self.model, self.data, self.coordinates.to_pinocchio(q))
         pin.updateGeometryPlacements(self.model, self.data, self.visual_model, self.visual_data)
 
     def placements(self, q: np.ndarray, frame_ids: Sequence[int] = ()) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World placements for configuration q (nq,).
+        """World placements for fel's configuration q (n,) (:mod:`fel.model.coordinates`: Pinocchio's, with each
+        continuous joint's angle in place of its cos/sin).
 
         Returns (G, 4, 4) homogeneous placements of the visuals, (len(frame_ids), 3) frame positions [m] and the
         (3,) position of the first joint (the base of a floating or walking robot) [m].
