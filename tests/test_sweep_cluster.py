@@ -43,17 +43,28 @@ def local_reference(tmp_path_factory):
 
     root = Path(__file__).resolve().parent.parent
     out = tmp_path_factory.mktemp("local") / "sweep"
-    assert main(_argv(root, out, 60) + ["--jobs", "2"]) == 0
-    return read_csv(out / "sweep.csv")
+    code = main(_argv(root, out, 60) + ["--jobs", "2"])
+    rows = read_csv(out / "sweep.csv")
+    assert code == _exit_code(rows)
+    return code, rows
+
+
+def _exit_code(rows: list[dict]) -> int:
+    """What fel sweep exits with for these rows (docs/errors.md): 1 when a seed's status is not a passing one (the
+    normalized rule's points stall within 60 cycles), else 0."""
+    from fel.experiment.result import PASSING
+
+    return 0 if all(row["status"] in PASSING for row in rows) else 1
 
 
 def test_a_cluster_sweep_gives_the_local_numbers(root, tmp_path, local_reference):
     with dask_cluster(tmp_path) as cluster:
         out = tmp_path / "sweep"
-        assert main(_argv(root, out, 60, cluster.address)) == 0
+        code = main(_argv(root, out, 60, cluster.address))
     rows = read_csv(out / "sweep.csv")
+    assert code == local_reference[0]
     assert len(rows) == 16 and {r["point"] for r in rows} == POINTS
-    assert _numbers(rows) == _numbers(local_reference)  # exactly: the same text, float for float
+    assert _numbers(rows) == _numbers(local_reference[1])  # exactly: the same text, float for float
     assert {p.name for p in (out / "points").iterdir()} == POINTS
 
 
@@ -82,8 +93,8 @@ def test_a_worker_killed_mid_sweep_loses_nothing(root, tmp_path, local_reference
                 cluster.kill_worker(0)
         finally:
             sweep.join(timeout=180)
-        assert not sweep.is_alive() and codes == [0]
+        assert not sweep.is_alive() and codes == [local_reference[0]]
     rows = read_csv(out / "sweep.csv")
     assert len(rows) == 16 and len({(r["point"], r["seed"]) for r in rows}) == 16
-    assert _numbers(rows) == _numbers(local_reference)
+    assert _numbers(rows) == _numbers(local_reference[1])
     assert re.search(r"Remove worker .* name: w0", (tmp_path / "scheduler.log").read_text())  # it did go

@@ -27,7 +27,7 @@ LAYERS = {
     "command": 6,
 }
 # the lower layers of fel; never experiment, walker, runner or cli
-ALLOWED_FEL = {"fel.errors", "fel.model.robot", "fel.model.urdf"}
+ALLOWED_FEL = {"fel.errors", "fel.model.robot", "fel.model.urdf", "fel.model.coordinates"}
 # Module and function sizes: tests/test_code_size.py (the whole package); the layers of fel: tests/test_layers.py.
 
 
