@@ -154,7 +154,7 @@ def test_closed_loop_jacobian_predicts_the_feedback_change(walker, orbit, lqr):
         if i > 5:
             assert np.abs(e1 - e0 - predicted).max() < 0.05 * np.abs(predicted).max() + 1e-4
             largest = max(largest, np.abs(predicted).max())
-        hips = experiment._hip_order.T @ experiment.mapping @ (delivered[i] @ delta)
+        hips = experiment.mapping @ (delivered[i] @ delta)
         x0 = step(k, x0, lqr.cycle.nominal_input[k] + lqr.hip_feedback(x0[None, :3], x0[None, 3:], k)[0])
         x1 = step(k, x1, lqr.cycle.nominal_input[k] + hips + lqr.hip_feedback(x1[None, :3], x1[None, 3:], k)[0])
     assert largest > 0.4  # [N m]: a change worth predicting

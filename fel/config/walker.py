@@ -85,7 +85,7 @@ TORSO_ACCELERATIONS = ("primitive", "zero_dynamics")  # the hip-only feedforward
 @dataclass(frozen=True)
 class StabilizerConfig:
     kind: str = "pd"  # pd: the joints' PD gains; lqr: periodic LQR on the hips about the zero-dynamics orbit
-    q: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)  # LQR state weights on (th, th_dot)
+    q: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)  # LQR state weights on (th, th_dot), 2 n of them
     r: float = 1e-2  # LQR input weight on each hip torque
     gradient: str = "quasi_static"  # the learning's model of the feedback: quasi_static (-B_theta T df/dtheta) or
     # closed_loop (through the LQR's linearized closed loop)
@@ -253,9 +253,10 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
     default = StabilizerConfig()
     weights = body.get("q", list(default.q))
-    if not isinstance(weights, (list, tuple)) or len(weights) != 6:
-        raise reader.error(f"{skey}.q", f"expected 6 state weights (stance, swing, torso angles, then their rates), "
-                                        f"got {weights!r}", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
+    if not isinstance(weights, (list, tuple)) or len(weights) < 6 or len(weights) % 4 != 2:
+        raise reader.error(f"{skey}.q", f"expected 2 n state weights, n = 2 k + 1 the angles (stance, swing, torso "
+                                        f"angles, then their rates: 6 for one-joint legs), got {weights!r}",
+                           "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
     q = tuple(reader._to_float(x, f"{skey}.q") for x in weights)
     if min(q) < 0:
         raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")

@@ -21,12 +21,12 @@ from fel.errors import ConfigError
 from fel.experiment.base import ExperimentBase
 from fel.walker.cone import ConeLimiter
 from fel.walker.feedback import WalkerFeedback
-from fel.walker.lqr import HIP_ANGLES, PeriodicLQR, closed_loop_step
+from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
 from fel.walker.replan import PlanSetting, SlopePlanner
-from fel.walker.rollout import TORSO, WalkerRollout
+from fel.walker.rollout import WalkerRollout
 
 log = logging.getLogger(__name__)
 
@@ -127,22 +127,29 @@ class WalkerActuation(ExperimentBase):
             f"{role}_{suffixes[m]}" for role in ("stance", "swing") for m in positions[self.legs[0]])
 
     def _build_lqr(self) -> None:
-        """The zero-dynamics orbit of the leg primitives' gait and the periodic LQR about it (the hips only)."""
+        """The zero-dynamics orbit of the leg primitives' gait and the periodic LQR about it, on the actuators: the
+        leg joints of an underactuated walker (n - 1 of them, one degree of underactuation at the point foot: the
+        three-angle biped's two hips, RABBIT's hips and knees), whose torques are internal (``1^T B_theta = 0``)."""
         source, cfg = self.config.source, self.walker.stabilizer
-        if self.pinned.n_angles != 3:
-            raise ConfigError(source, "walker.stabilizer.kind", "the zero-dynamics orbit and the periodic LQR are the "
-                              "three-angle hip-only walker's (fel/walker/orbit.py, lqr.py): legs of more joints are "
-                              "not implemented yet", "use 'kind: pd'")
-        hips = np.array([[float(name == "stance_hip"), float(name == "swing_hip")] for name in self.actuator_names])
-        self._hip_order = hips  # (n_act, 2): actuator i is hip j
-        if set(self.actuator_names) != {"stance_hip", "swing_hip"} or not np.allclose(self.mapping @ HIP_ANGLES, hips):
-            raise ConfigError(source, "walker.actuators", "the lqr stabilizer drives the two hips: it needs the "
-                                                          "actuators stance_hip and swing_hip with T B_theta = I",
-                              "declare 'stance_hip: [0, -1, -1]' and 'swing_hip: [0, 1, 0]' only")
+        n, n_act = self.pinned.n_angles, len(self.actuator_names)
+        if len(cfg.q) != 2 * n:
+            raise ConfigError(source, "walker.stabilizer.q", f"{len(cfg.q)} state weights for {n} angles: the LQR's "
+                              f"state is the angles and their rates ({2 * n})",
+                              f"give {2 * n} weights ({', '.join(self.angle_names)}, then their rates)")
+        internal = np.allclose(self.actuator_angles.sum(axis=0), 0.0, rtol=0, atol=1e-12)
+        if (n_act != n - 1 or not internal or "stance_ankle" in self.actuator_names
+                or not np.allclose(self.mapping @ self.actuator_angles, np.eye(n_act), rtol=0, atol=1e-12)):
+            raise ConfigError(source, "walker.actuators", f"the lqr stabilizer drives the leg joints of a walker with "
+                              f"a point foot: {n - 1} joint actuators (no stance_ankle) with T B_theta = I, got "
+                              f"{list(self.actuator_names)}",
+                              "declare 'stance_hip: [0, -1, -1]' and 'swing_hip: [0, 1, 0]' (three angles), or "
+                              "'actuators: urdf' with every leg joint actuated")
+        self._lqr_actuation = Actuation(angles=self.actuator_angles, mapping=self.mapping,
+                                        directions=dict(self._actuator_forces))
         theta, g = self.initial_weights(self.config.run.seed)
-        self._orbit_legs = theta[:2].copy()
+        self._orbit_legs = theta[:n - 1].copy()
         start = self.primitive.settle(theta[None], g[None])
-        legs = self.primitive.cycle(theta[None], g[None], start).q[0, :, :2]
+        legs = self.primitive.cycle(theta[None], g[None], start).q[0, :, :n - 1]
         if self._shared is not None and np.array_equal(self._shared[0], legs):  # found once per run, not per worker
             self.lqr = self._shared[1]
             self.orbit = self.lqr.orbit
@@ -150,9 +157,12 @@ class WalkerActuation(ExperimentBase):
             self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, LegMotion(legs, self.period),
                                              self.walker.first_stance, self.primitive.steps)
             self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
-                                   self.config.control.substeps)
+                                   self.config.control.substeps, self._lqr_actuation)
         self._shared = (legs, self.lqr)
         self.stabilizer = self.lqr
+        if cfg.identify_slope is not None and n != 3:
+            raise ConfigError(source, "walker.stabilizer.identify_slope", "the slope planner (fel/walker/replan.py) "
+                              "is the three-angle hip-only walker's", "remove identify_slope")
         if cfg.identify_slope is not None:  # per-seed plans, re-planned for the slope the walker finds
             setting = PlanSetting(self.robot.model, self._make_pinned, self._make_plant, LegMotion(legs, self.period),
                                   self.walker.first_stance, self.primitive.steps, np.array(cfg.q), cfg.r,
@@ -160,7 +170,7 @@ class WalkerActuation(ExperimentBase):
             self.stabilizer = self.planner = SlopePlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
                                                           cfg.identify_slope, self.dt)
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
-                 self.orbit.th[:, TORSO].min(), self.orbit.th[:, TORSO].max(), self.lqr.spectral_radius,
+                 self.orbit.th[:, -1].min(), self.orbit.th[:, -1].max(), self.lqr.spectral_radius,
                  self.lqr.open_loop_radius)
 
     def _make_pinned(self, model) -> PinnedStance:  # on the controller's model, the world's, or a re-plan's
@@ -170,14 +180,15 @@ class WalkerActuation(ExperimentBase):
         return WalkerPlant(model, pinned, self.feet, self.walker.solver, self.walker.impact)
 
     def _closed_loop_jacobian(self, rollout: WalkerRollout, delivered: np.ndarray, k: int) -> np.ndarray:
-        """``-de_k/dtheta`` (S, 3, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
+        """``-de_k/dtheta`` (S, n, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
         closed_loop``): ``S_k = dx_k/dtheta`` carried from step to step, ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k``
-        with ``dh_k`` the hips' share of this step's feedforward sensitivity, and ``de_k = -B_theta K_k S_k``."""
+        with ``dh_k`` the actuators' share (T) of this step's feedforward sensitivity, and
+        ``de_k = -B_theta K_k S_k``."""
         sens = rollout.state_sensitivity
         assert self.lqr is not None and sens is not None
         groups = [(self.lqr, slice(None))] if self.planner is None else [
             (plan.lqr, seeds) for plan, seeds in self.planner.groups()]
-        jac, hips = np.zeros_like(delivered), np.einsum("aj,sjb->sab", self._hip_order.T @ self.mapping, delivered)
+        jac, hips = np.zeros_like(delivered), np.einsum("aj,sjb->sab", self.mapping, delivered)
         for lqr, seeds in groups:
             jac[seeds], sens[seeds] = closed_loop_step(lqr, k, sens[seeds], hips[seeds])
         return jac

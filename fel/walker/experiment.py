@@ -213,7 +213,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         pstate = self.primitive.settle(theta, g)
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))
-        if self.orbit is not None and not np.allclose(theta[:, :2], self._orbit_legs[None], rtol=0, atol=1e-12):
+        legs = theta[:, :self.torso]
+        if self.orbit is not None and not np.allclose(legs, self._orbit_legs[None], rtol=0, atol=1e-12):
             raise ConfigError(self.config.source, "joints", "the lqr stabilizer's orbit is that of one leg gait; "
                                                             "these seeds' leg primitives differ",
                               "give the legs an 'imitate' init (the same for every seed)")
@@ -234,7 +235,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             min_normal_cycle=np.full((n_seeds, cycles), np.nan), max_friction_cycle=np.full((n_seeds, cycles), np.nan),
             max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
             u_ff=np.zeros((n_seeds, n)), d_ff=np.zeros((3, n_seeds, n)), failures=ContactFailures(n_seeds),
-            state_sensitivity=np.zeros((n_seeds, 6, self.params.n_basis)) if self.orbit is not None else None,
+            state_sensitivity=np.zeros((n_seeds, 2 * n, self.params.n_basis)) if self.orbit is not None else None,
             middle=np.zeros((n_seeds, 2 * n)), dq_log=np.zeros((n_steps, self.params.n_basis)))
 
     def begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:

@@ -47,7 +47,7 @@ def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None
         active = []
     for s in active:
         if zero_dynamics:  # the torso acceleration that leaves no stance-foot torque, 1^T u_ff = 0
-            ff[2][s, torso] = torso_acceleration(pinned[s], ff[0][s], ff[1][s], ff[2][s, :2], stance)
+            ff[2][s, torso] = torso_acceleration(pinned[s], ff[0][s], ff[1][s], ff[2][s], stance)
         inv = pinned[s].inverse_dynamics(ff[0][s], ff[1][s], ff[2][s], stance, foot[s], torso, full)
         u_ff[s], d_acc[s] = inv.torque, inv.d_acceleration
         if full:

@@ -1,4 +1,4 @@
-"""The zero-dynamics orbit of the hip-only walker: the torso motion that makes a leg gait need no stance-foot torque.
+"""The zero-dynamics orbit of an underactuated walker: the torso motion with which a leg gait needs no foot torque.
 
 A point foot transmits no torque, and the hip motors are internal: they cannot change the angular momentum about the
 stance foot. On the pinned walker (:mod:`fel.walker.pinned`) the torques on the absolute angles ``u = f(th, th_dot,
@@ -15,6 +15,12 @@ the torso rate passed through the plant's impact map) is the orbit: the only tor
 produce the leg gait. It is found by Newton's method on the torso's initial (angle, rate) (shooting over one walk
 cycle, RK4 with ``substeps`` per control period). The orbit is open-loop unstable (its Poincare map has an eigenvalue
 of magnitude > 1, :attr:`Orbit.monodromy`): a stabilizer must keep the walker on it (:mod:`fel.walker.lqr`).
+
+Legs of k joints (n = 2 k + 1 angles; RABBIT: femur and tibia, actuated at the hips and knees). The same holds for
+any actuators that are the legs' joints: a joint torque puts +1 on its child link's angle and -1 on its parent's, so
+``1^T B_theta = 0`` and ``1^T f = 0`` is again the one condition the actuators cannot meet otherwise (one degree of
+underactuation, the point foot). The legs' 2 k angles are prescribed (``LegMotion``, (N, 2 k)), the torso is the zero
+dynamics, as above; the three-angle walker is k = 1.
 
 The leg motion is given as samples over a cycle (the leg primitives' limit cycle) and evaluated between them as a
 periodic Fourier series (:class:`LegMotion`), so the ODE has smooth inputs at every RK4 stage.
@@ -33,13 +39,11 @@ from fel.walker.plant import WalkerPlant
 
 __all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "zero_dynamics_orbit"]
 
-TORSO = 2
 
 
 class LegMotion:
-    """Two leg angles over a walk cycle as periodic Fourier series, from ``samples`` (N, 2) [rad] at ``t_k = k T / N``.
-
-    Column 0 is the leg in stance during the first half cycle, column 1 the other leg.
+    """The legs' angles over a walk cycle as periodic Fourier series, from ``samples`` (N, 2 k) [rad] at ``t_k = k T /
+    N``: the k links (hip to foot) of the leg in stance during the first half cycle, then the other leg's.
     """
 
     def __init__(self, samples: np.ndarray, period: float):
@@ -53,7 +57,7 @@ class LegMotion:
         self.omega = 2.0 * np.pi * np.arange(self.coefficients.shape[0]) / self.period
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Angles, rates and accelerations of the two legs at time ``t`` [s], each (2,)."""
+        """Angles, rates and accelerations of the legs' links at time ``t`` [s], each (2 k,)."""
         phase = np.exp(1j * self.omega * t)[:, None]
         terms = self.coefficients * phase
         w = self.omega[:, None]
@@ -62,13 +66,15 @@ class LegMotion:
 
 def ankle_torque(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str) -> float:
     """``1^T f`` [N m]: the torque the ground must put on the stance foot for this motion of the pinned walker."""
-    return float(pinned.inverse_dynamics(th, th_dot, th_ddot, stance, np.zeros(2), TORSO).torque.sum())
+    return float(pinned.inverse_dynamics(th, th_dot, th_ddot, stance, np.zeros(2), pinned.torso).torque.sum())
 
 
 def torso_acceleration(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, leg_ddot: np.ndarray,
                        stance: str) -> float:
-    """The torso acceleration [rad/s^2] that makes ``1^T f = 0`` with the legs' accelerations ``leg_ddot`` (2,)."""
-    inv = pinned.inverse_dynamics(th, th_dot, np.array([leg_ddot[0], leg_ddot[1], 0.0]), stance, np.zeros(2), TORSO)
+    """The torso acceleration [rad/s^2] that makes ``1^T f = 0`` with the legs' accelerations ``leg_ddot`` (n - 1,)
+    (the angles before the torso's)."""
+    inv = pinned.inverse_dynamics(th, th_dot, np.append(leg_ddot[:pinned.torso], 0.0), stance, np.zeros(2),
+                                  pinned.torso)
     return float(-inv.torque.sum() / inv.d_acceleration.sum())
 
 
@@ -77,7 +83,7 @@ class Orbit:
     """The periodic zero-dynamics motion over one walk cycle, at the N control samples ``t_k = k dt`` and at the
     middles of the holds, in roles (stance, swing, torso) of each sample's step.
 
-    th, th_dot, th_ddot: (N, 3) at the samples; mid_th, mid_th_dot, mid_th_ddot: (N, 3) at ``t_k + dt / 2``.
+    th, th_dot, th_ddot: (N, n) at the samples; mid_th, mid_th_dot, mid_th_ddot: (N, n) at ``t_k + dt / 2``.
     stance: (N,) the stance leg of each sample. start: (2,) the torso's (angle, rate) at t = 0.
     residual: (2,) the torso's state after one cycle minus ``start`` (periodicity). monodromy: (2, 2) the cycle's
     Poincare map of the torso state (legs prescribed), by finite differences. max_ankle_torque: the largest ``|1^T f|``
@@ -117,24 +123,25 @@ class _Shooter:
         key = (t, stance_first)
         if key not in self._roles:
             q, qd, qdd = self.legs(t)
-            order = [0, 1] if stance_first else [1, 0]
+            k = self.pinned.links
+            order = list(range(2 * k)) if stance_first else list(range(k, 2 * k)) + list(range(k))
             self._roles[key] = (q[order], qd[order], qdd[order])
         return self._roles[key]
 
     def _angles(self, legs: np.ndarray, torso: np.ndarray) -> np.ndarray:
-        """(B, 3): the legs' (2,) values beside each torso value (B,)."""
-        out = np.empty((len(torso), 3))
-        out[:, :2] = legs
-        out[:, 2] = torso
+        """(B, n): the legs' (n - 1,) values beside each torso value (B,)."""
+        out = np.empty((len(torso), self.pinned.n_angles))
+        out[:, :-1] = legs
+        out[:, -1] = torso
         return out
 
     def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(d/dt of the torso states (B, 2), the full angles' (th, th_dot, th_ddot) (B, 3, 3))."""
+        """(d/dt of the torso states (B, 2), the full angles' (th, th_dot, th_ddot) (B, 3, n))."""
         stance = self.first if stance_first else self.pinned.other(self.first)
         q, qd, qdd = self.roles(t, stance_first)
         th, th_dot = self._angles(q, z[:, 0]), self._angles(qd, z[:, 1])
         torque, inertia = self.batch.torque_and_inertia(th, th_dot, self._angles(qdd, np.zeros(len(z))), stance,
-                                                        np.zeros(2), TORSO)
+                                                        np.zeros(2), self.pinned.torso)
         acc = -torque.sum(axis=1) / inertia.sum(axis=1)  # torso_acceleration's, row by row
         return np.column_stack([z[:, 1], acc]), np.stack([th, th_dot, self._angles(qdd, acc)], axis=1)
 
@@ -144,13 +151,13 @@ class _Shooter:
         landing = self.pinned.other(stance)
         angle_map = self.pinned.angle_map(landing)
         q, qd, _ = self.roles(t, stance_first)
-        out = np.empty_like(z)
+        out, torso = np.empty_like(z), self.pinned.torso
         for b, (angle, rate) in enumerate(z):
-            state = self.pinned.state(np.array([q[0], q[1], angle]), np.array([qd[0], qd[1], rate]), np.zeros(3),
+            state = self.pinned.state(np.append(q, angle), np.append(qd, rate), np.zeros(self.pinned.n_angles),
                                       stance, np.zeros(2))
             pos, vel = state.q.copy(), state.v.copy()
             self.plant.switch(pos, vel, landing)
-            out[b] = angle_map[TORSO] @ pos, angle_map[TORSO] @ vel
+            out[b] = angle_map[torso] @ pos, angle_map[torso] @ vel
         return out
 
     def cycle(self, z0: np.ndarray, record: bool = False, half: bool = False):

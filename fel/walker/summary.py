@@ -109,7 +109,7 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
     }}
     if experiment.orbit is not None:
         orbit, lqr = experiment.orbit, experiment.lqr
-        torso = orbit.th[:, 2]
+        torso = orbit.th[:, -1]
         shared["walker"]["orbit"] = {
             "torso_start_rad": float(orbit.start[0]), "torso_rate_start_rad_s": float(orbit.start[1]),
             "torso_min_rad": float(torso.min()), "torso_max_rad": float(torso.max()),
