@@ -237,7 +237,7 @@ def test_hip_only_lqr_walks_on_its_orbit(root, tmp_path):
 
 def test_lqr_stabilizer_needs_the_hips_only(root):
     config = load_config(root / BIPED, overrides=["walker.stabilizer={kind: lqr}", "learning.update=online"])
-    with pytest.raises(ConfigError, match="stance_hip and swing_hip"):
+    with pytest.raises(ConfigError, match=r"walker.actuators: the lqr stabilizer .* \(no stance_ankle\)"):
         build_experiment(config)
 
 

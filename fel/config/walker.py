@@ -79,6 +79,7 @@ class FallConfig:
 
 
 STABILIZERS = ("pd", "lqr")
+SWITCHES = ("clock", "touchdown")  # walker.contact.switch
 TORSO_ACCELERATIONS = ("primitive", "zero_dynamics")  # the hip-only feedforward's torso acceleration
 
 
@@ -134,6 +135,7 @@ class WalkerConfig:
     stabilizer: StabilizerConfig = StabilizerConfig()
     push: PushConfig | None = None
     friction: float | None = None  # Coulomb coefficient mu of the stance foot; None: not enforced (fel.walker.ground)
+    switch: str = "clock"  # the legs switch by the gait clock, or at the swing foot's touchdown (fel.walker.touchdown)
     torso_acceleration: str = "primitive"  # the feedforward's torso acceleration: the primitive's or zero_dynamics
     slope: float = 0.0  # [rad] the ground's slope at the start, positive uphill (walker.ground.slope)
     changes: tuple[GroundChange, ...] = ()  # the ground's slope changes during the run (walker.changes)
@@ -181,9 +183,13 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
     first_stance = reader.choice(body, "first_stance", key, LEGS)
 
-    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact", "friction"))
+    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact", "friction", "switch"))
     solver = reader.choice(contact, "solver", f"{key}.contact", SOLVERS)
     impact = reader.choice(contact, "impact", f"{key}.contact", IMPACTS)
+    switch = reader.choice(contact, "switch", f"{key}.contact", SWITCHES, "clock")
+    if switch == "touchdown" and impact != "plastic":
+        raise reader.error(f"{key}.contact.switch", "a touchdown lands with the plastic impact (the relabeling is "
+                                                    "the clock switch's coordinate swap)", "set 'impact: plastic'")
     friction = reader.number(contact, "friction", f"{key}.contact", None, positive=True, allow_none=True)
 
     actuators, rows = _actuators(reader, body["actuators"], f"{key}.actuators")
@@ -194,7 +200,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
     )
     return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
-                        first_stance=first_stance, solver=solver, impact=impact, friction=friction,
+                        first_stance=first_stance, solver=solver, impact=impact, friction=friction, switch=switch,
                         actuators=actuators, mapping=rows, links=links, fall=fall,
                         stabilizer=_stabilizer(reader, body.get("stabilizer"), key),
                         push=_push(reader, body.get("push"), key),

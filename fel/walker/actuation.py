@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 
 from fel.config.walker import WalkerConfig
-from fel.errors import ConfigError
+from fel.errors import ConfigError, WalkerModelError
 from fel.experiment.base import ExperimentBase
 from fel.walker.cone import ConeLimiter
 from fel.walker.feedback import WalkerFeedback
 from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
-from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
+from fel.walker.orbit import LegMotion, Orbit, touchdown_lead, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
 from fel.walker.replan import PlanSetting, SlopePlanner
@@ -154,8 +154,16 @@ class WalkerActuation(ExperimentBase):
             self.lqr = self._shared[1]
             self.orbit = self.lqr.orbit
         else:
-            self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, LegMotion(legs, self.period),
-                                             self.walker.first_stance, self.primitive.steps)
+            motion = LegMotion(legs, self.period)
+            lead = 0.0
+            if self.walker.switch == "touchdown":  # the orbit and the LQR switch at the gait's touchdown
+                try:
+                    lead = touchdown_lead(self.pinned, motion, self.walker.first_stance, self.primitive.steps)
+                except WalkerModelError as exc:
+                    raise ConfigError(source, "walker.contact.switch", str(exc), "design the leg gait to land in "
+                                      "the last control step of each step, or use 'switch: clock'") from exc
+            self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, motion, self.walker.first_stance,
+                                             self.primitive.steps, lead=lead)
             self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
                                    self.config.control.substeps, self._lqr_actuation)
         self._shared = (legs, self.lqr)

@@ -113,11 +113,13 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         self._build_actuation()
         self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
         if self.per_cycle_model and (walker.stabilizer.kind != "pd" or not self.exact_actuation or self.n_angles != 3
+                                     or walker.switch != "clock"
                                      or walker.stabilizer.identify_slope is not None
                                      or walker.stabilizer.friction_limit is not None):
             raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model (fel/walker/"
                               "cycle_model.py) is that of the three-angle walker's PD stabilizer, unscaled, with "
-                              "every torque delivered (B_theta T = I) on a known ground",
+                              "every torque delivered (B_theta T = I) on a known ground, the legs switched by the "
+                              "clock",
                               "use learning.update: online (its damped Newton step; eta 0.25 as the biped had), or "
                               "step.rule: normalized")
         self.orbit: Orbit | None = None
@@ -236,7 +238,9 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             max_actuator=np.zeros((n_seeds, len(self.actuator_names))), fell_time=np.full(n_seeds, np.nan),
             u_ff=np.zeros((n_seeds, n)), d_ff=np.zeros((3, n_seeds, n)), failures=ContactFailures(n_seeds),
             state_sensitivity=np.zeros((n_seeds, 2 * n, self.params.n_basis)) if self.orbit is not None else None,
-            middle=np.zeros((n_seeds, 2 * n)), dq_log=np.zeros((n_steps, self.params.n_basis)))
+            middle=np.zeros((n_seeds, 2 * n)), dq_log=np.zeros((n_steps, self.params.n_basis)),
+            pinned_leg=np.full(n_seeds, self.legs.index(self.walker.first_stance)), clearance=np.full(n_seeds, np.inf),
+            touchdowns=[[] for _ in range(n_seeds)])
 
     def begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
         for log_array in rollout.logs.values():
@@ -249,8 +253,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         self._ground(cycle, k)
         active, q, v = status.active, rollout.q, rollout.v
         stance = self.stance_leg(k)
-        if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0):
-            self._switch(rollout, stance)
+        if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0) and self.walker.switch == "clock":
+            self._switch(rollout, stance)  # (switch: touchdown: the plant switched each seed at its touchdown)
         # desired angles (the primitives one step at a time), relabeled into roles (stance links, swing links, torso)
         pstate = rollout.state
         at_midpoint = self.config.control.feedforward == "midpoint"

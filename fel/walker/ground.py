@@ -37,8 +37,11 @@ class ContactFailure:
     substep: int
     force: np.ndarray
     ratio: float
+    reason: str = ""  # a touchdown's failure (fel.walker.touchdown) says what happened
 
     def describe(self, mu: float | None) -> str:
+        if self.reason:
+            return f"{self.kind}: {self.reason}"
         f_t, f_n = (float(x) for x in self.force)
         if self.kind == LIFTED_OFF:
             return f"the stance foot lifted off: normal force {f_n:.1f} N <= 0 (tangential {f_t:.1f} N)"

@@ -98,13 +98,19 @@ class _StepMap:
             q[part], v[part] = self.batches(len(rows)).state(rows[:, :n], rows[:, n:], np.zeros((len(rows), n)),
                                                               stance, np.zeros(2))[:2]
         tau = u @ self.actuation.directions[stance].T  # each actuator's unit generalized force (exact: 0/1 columns)
-        moved = self.plant.step_many(q, v, tau, list(range(len(x))), stance, self.orbit.dt, self.substeps)
+        following = self.orbit.stance[(k + 1) % self.steps]
+        ends = k + 1 in (self.steps // 2, self.steps)
+        lead = self.orbit.lead if ends else 0.0  # the touchdown this long before the step's end (switch: touchdown)
+        moved = self.plant.step_many(q, v, tau, list(range(len(x))), stance, self.orbit.dt - lead, self.substeps)
         if moved.failed:
             raise next(iter(moved.failed.values()))
-        following = self.orbit.stance[(k + 1) % self.steps]
-        if k + 1 in (self.steps // 2, self.steps):
+        if ends:
             for b in range(len(x)):
                 self.plant.switch(q[b], v[b], following)
+        if lead:  # the rest of the step on the landing foot, the same generalized force held
+            moved = self.plant.step_many(q, v, tau, list(range(len(x))), following, lead, self.substeps)
+            if moved.failed:
+                raise next(iter(moved.failed.values()))
         angle_map = pinned.angle_map(following)
         return np.concatenate([q @ angle_map.T, v @ angle_map.T], axis=1)
 

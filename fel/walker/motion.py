@@ -13,8 +13,9 @@ from fel.config.walker import WalkerConfig
 from fel.experiment.base import ExperimentBase
 from fel.walker.ground import ContactFailure, contact_failures, coulomb_check, fall_reason, falls, slope_at
 from fel.walker.pinned import PinnedStance
-from fel.walker.plant import WalkerPlant
+from fel.walker.plant import StepBatch, WalkerPlant
 from fel.walker.rollout import WalkerRollout
+from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_height, touchdown_step
 
 
 class WalkerMotion(ExperimentBase):
@@ -22,6 +23,7 @@ class WalkerMotion(ExperimentBase):
     :class:`~fel.walker.experiment.WalkerExperiment` (module docstring); the attributes below are the experiment's."""
 
     walker: WalkerConfig
+    legs: tuple[str, ...]
     pinned: PinnedStance
     plant: WalkerPlant
     mapping: np.ndarray
@@ -44,8 +46,12 @@ class WalkerMotion(ExperimentBase):
     def _move(self, rollout: WalkerRollout, tau, u_act, stance, cycle, k) -> None:
         """The plant's control step for every standing seed; a seed that falls stops here."""
         logs, stats = rollout.logs, rollout.stats
-        step = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(rollout.status.active).tolist(), stance,
-                                    self.dt, self.config.control.substeps)
+        touchdowns: dict[int, ContactFailure] = {}
+        if self.walker.switch == "touchdown":
+            step, touchdowns = self._touchdown_move(rollout, tau, stance, cycle, k)
+        else:
+            step = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(rollout.status.active).tolist(),
+                                        stance, self.dt, self.config.control.substeps)
         moved = step.seeds
         logs["contact_force"][moved, k] = step.forces[:, 0]
         logs["normal"][moved, k], logs["friction"][moved, k] = step.min_normal, step.max_friction
@@ -54,9 +60,12 @@ class WalkerMotion(ExperimentBase):
         q, v, foot = rollout.q[moved], rollout.v[moved], rollout.foot[moved]
         fell = falls(self.walker.fall, q, v, foot, self.base_z, self.base_pitch)  # (n,) bool, fall_reason's test
         stopped = dict.fromkeys(step.failed, -1) | {moved[i]: i for i in np.flatnonzero(slipped | fell).tolist()}
+        stopped |= {s: -2 for s in touchdowns if s not in stopped}
         for s in sorted(stopped):  # in the order of the seeds, as one seed after another
             i = stopped[s]
-            if i < 0:
+            if i == -2:
+                self._contact_failed(rollout, s, cycle, k, touchdowns[s])
+            elif i < 0:
                 self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {step.failed[s]}")
             elif (failure := coulomb_check(step.forces[i], self.walker.friction)) is not None:
                 self._contact_failed(rollout, s, cycle, k, failure)
@@ -64,6 +73,78 @@ class WalkerMotion(ExperimentBase):
                 self._fall(rollout, s, cycle, k, self._fall_reason(q[i], v[i], foot[i]))
         fine = [s for s in moved if s not in stopped]
         rollout.max_actuator[fine] = np.maximum(rollout.max_actuator[fine], np.abs(u_act[fine]))
+
+    def _touchdown_move(self, rollout: WalkerRollout, tau, stance, cycle, k
+                        ) -> tuple[StepBatch, dict[int, ContactFailure]]:
+        """The plant's control step with the legs switched at each seed's touchdown (fel.walker.touchdown): each
+        seed's pinned foot is its own (``rollout.pinned_leg``); the stops it finds (scuff, early or late touchdown,
+        no lift-off, impact outside the cone, the landing foot's force after the impact) as contact failures."""
+        dt, substeps, legs, half = self.dt, self.config.control.substeps, self.legs, self.primitive.steps // 2
+        active = np.flatnonzero(rollout.status.active).tolist()
+        if not active:
+            return self.plant.step_many(rollout.q, rollout.v, tau, active, stance, dt, substeps), {}
+        q0, v0 = rollout.q.copy(), rollout.v.copy()
+        parts = [self.plant.step_many(rollout.q, rollout.v, tau, seeds, leg, dt, substeps) for i, leg in enumerate(legs)
+                 if (seeds := [s for s in active if rollout.pinned_leg[s] == i])]
+        order = np.argsort(np.concatenate([p.seeds for p in parts]).astype(int), kind="stable")
+        step = StepBatch(seeds=[s for p in parts for s in p.seeds], forces=np.concatenate([p.forces for p in parts]),
+                         min_normal=np.concatenate([p.min_normal for p in parts]),
+                         max_friction=np.concatenate([p.max_friction for p in parts]),
+                         failed={s: e for p in parts for s, e in p.failed.items()})
+        step = StepBatch(seeds=[step.seeds[i] for i in order], forces=step.forces[order],
+                         min_normal=step.min_normal[order], max_friction=step.max_friction[order], failed=step.failed)
+        problems: dict[int, ContactFailure] = {}
+        j, late_step = k % half, k % half < WINDOW
+        for i, s in enumerate(step.seeds):
+            leg = legs[rollout.pinned_leg[s]]
+            height = swing_height(self.plant, rollout.q[s], leg)
+            if leg != stance and j >= half // 2:  # landed before the clock's switch: the foot just lifted is the swing
+                continue
+            late = leg != stance  # the clock has switched, this foot has not landed yet
+            where = f"step {k} of cycle {cycle}, its swing foot {height * 1e3:.3f} mm above the ground"
+            if late and not late_step:
+                problems[s] = self._touchdown_failure(LATE, f"not down {WINDOW} control step(s) after the gait "
+                                                      f"clock's switch ({where})", step.forces[i])
+                continue
+            if height > 0.0:
+                if not late:
+                    rollout.clearance[s] = min(rollout.clearance[s], height)
+                continue
+            if not late and j < half // 2:
+                problems[s] = self._touchdown_failure(SCUFFED, f"the swing foot met the ground before mid-swing "
+                                                      f"({where})", step.forces[i])
+                continue
+            if not late and j < half - WINDOW:
+                problems[s] = self._touchdown_failure(EARLY, f"more than {WINDOW} control step(s) before the gait "
+                                                      f"clock's switch ({where})", step.forces[i])
+                continue
+            touchdown = touchdown_step(self.plant, rollout.q[s], rollout.v[s], q0[s], v0[s], tau[s], leg, dt,
+                                       substeps)
+            landing = self.pinned.other(leg)
+            rollout.stats.close_step(s, self.pinned.foot_position(q0[s], leg))
+            rollout.foot[s] = self.pinned.foot_position(rollout.q[s], landing)
+            rollout.stats.record_switch(s, touchdown.switch, rollout.foot[s])
+            rollout.pinned_leg[s] = legs.index(landing)
+            boundary = ((k + WINDOW) // half) * half if not late else k - j
+            rollout.touchdowns[s].append(((k - boundary) * dt + touchdown.time, float(touchdown.impulse[1]),
+                                          float(touchdown.lift_off_velocity[1]), touchdown.iterations))
+            after = np.concatenate([touchdown.forces_before, touchdown.forces_after])
+            step.forces[i] = touchdown.forces_before
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ratio = np.where(after[:, 1] > 0, np.abs(after[:, 0]) / after[:, 1], np.inf)
+            step.min_normal[i], step.max_friction[i] = np.nanmin(after[:, 1]), np.nanmax(ratio)
+            problem = impact_problem(touchdown, self.walker.friction)
+            failure = coulomb_check(touchdown.forces_after, self.walker.friction)
+            if problem is not None:
+                problems[s] = self._touchdown_failure(problem[0], problem[1], touchdown.forces_after[0])
+            elif failure is not None:
+                problems[s] = failure
+        return step, problems
+
+    @staticmethod
+    def _touchdown_failure(kind: str, reason: str, force: np.ndarray) -> ContactFailure:
+        f_t, f_n = (float(x) for x in np.asarray(force, dtype=float).reshape(-1, 2)[0])
+        return ContactFailure(kind, 0, np.array([f_t, f_n]), abs(f_t) / f_n if f_n > 0 else float("inf"), reason)
 
     def _switch(self, rollout: WalkerRollout, landing: str) -> None:
         """Every standing seed ends its step and lands on ``landing``."""

@@ -37,7 +37,7 @@ from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch
 from fel.walker.plant import WalkerPlant
 
-__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "zero_dynamics_orbit"]
+__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "touchdown_lead", "zero_dynamics_orbit"]
 
 
 
@@ -102,6 +102,7 @@ class Orbit:
     residual: np.ndarray
     monodromy: np.ndarray
     max_ankle_torque: float
+    lead: float = 0.0  # [s] the touchdown this long before the clock's switch (walker.contact.switch: touchdown)
 
 
 class _Shooter:
@@ -110,8 +111,8 @@ class _Shooter:
     evaluates them in single Pinocchio calls, bit-identical to one at a time)."""
 
     def __init__(self, pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
-                 substeps: int, copies: int = 5):
-        self.pinned, self.plant, self.legs, self.first = pinned, plant, legs, first
+                 substeps: int, copies: int = 5, lead: float = 0.0):
+        self.pinned, self.plant, self.legs, self.first, self.lead = pinned, plant, legs, first, lead
         self.steps, self.substeps = steps, substeps
         self.dt = legs.period / steps
         self.batch = PinnedBatch(pinned, copies)
@@ -160,15 +161,47 @@ class _Shooter:
             out[b] = angle_map[torso] @ pos, angle_map[torso] @ vel
         return out
 
+    def _segment(self, ta: float, tb: float, z: np.ndarray, first: bool) -> np.ndarray:
+        """RK4 of the torso states from ``ta`` to ``tb`` [s] in ``substeps`` steps, roles ``first``."""
+        h = (tb - ta) / self.substeps
+        for i in range(self.substeps):
+            t = ta + i * h
+            d1, _ = self.derivative(t, z, first)
+            d2, _ = self.derivative(t + h / 2, z + h / 2 * d1, first)
+            d3, _ = self.derivative(t + h / 2, z + h / 2 * d2, first)
+            d4, _ = self.derivative(t + h, z + h * d3, first)
+            z = z + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
+        return z
+
+    def _landing_step(self, k: int, z: np.ndarray, first: bool, samples: list, middles: list, record: bool
+                      ) -> np.ndarray:
+        """The control step k that ends a step when the foot lands ``lead`` before its end: the old roles up to the
+        touchdown, the impact there, the new roles after it. Recorded: the sample at its start and, as its middle
+        (the held torque's point), the state just before the touchdown."""
+        t0, t1 = k * self.dt, (k + 1) * self.dt
+        t_down = t1 - self.lead
+        if record:
+            samples.append(self.derivative(t0, z, first)[1][0])
+        z = self._segment(t0, t_down, z, first)
+        if record:
+            middles.append(self.derivative(t_down, z, first)[1][0])
+        z = self.switch(t_down, z, first)
+        return self._segment(t_down, t1, z, not first)
+
     def cycle(self, z0: np.ndarray, record: bool = False, half: bool = False):
         """The torso states (B, 2) after one cycle from ``z0`` (B, 2) (or after the first step, relabeled, if
-        ``half``), and (if ``record``) the first state's samples and middles."""
+        ``half``), and (if ``record``) the first state's samples and middles. With a ``lead`` > 0 the switches are
+        at the touchdowns, ``lead`` before the clock's (:meth:`_landing_step`)."""
         z, h = np.array(z0, dtype=float), self.dt / self.substeps
-        samples, middles = [], []
+        samples: list = []
+        middles: list = []
         for k in range(self.steps // 2 if half else self.steps):
-            if k == self.steps // 2:
+            if k == self.steps // 2 and not self.lead:
                 z = self.switch(k * self.dt, z, True)
             first = k < self.steps // 2
+            if self.lead and k + 1 in (self.steps // 2, self.steps):
+                z = self._landing_step(k, z, first, samples, middles, record)
+                continue
             for i in range(self.substeps):
                 t = k * self.dt + i * h
                 d1, full = self.derivative(t, z, first)
@@ -182,13 +215,14 @@ class _Shooter:
                 d3, _ = self.derivative(t + h / 2, z + h / 2 * d2, first)
                 d4, _ = self.derivative(t + h, z + h * d3, first)
                 z = z + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
-        z = self.switch(self.legs.period / 2, z, True) if half else self.switch(self.legs.period, z, False)
+        if not self.lead:
+            z = self.switch(self.legs.period / 2, z, True) if half else self.switch(self.legs.period, z, False)
         return z, np.array(samples), np.array(middles)
 
 
 def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
                         substeps: int = 4, guess: tuple[float, float] = (-0.1, 2.4), tolerance: float = 1e-10,
-                        max_iterations: int = 30) -> Orbit:
+                        max_iterations: int = 30, lead: float = 0.0) -> Orbit:
     """The periodic torso motion with zero stance-foot torque (see the module docstring).
 
     Args:
@@ -197,11 +231,13 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
         steps: control steps per cycle (even); substeps: RK4 steps per control period, even (the middles of the holds
             are RK4 stage points).
         guess: the torso's initial (angle [rad], rate [rad/s]).
+        lead: [s] the legs switch this long before the clock's switch, at the swing foot's touchdown
+            (:func:`touchdown_lead`; 0: at the clock's).
     """
     if steps % 2 or substeps % 2 and substeps != 1:
         raise WalkerModelError(f"the orbit needs an even number of control steps ({steps}) and of RK4 substeps "
                                f"({substeps}) or one substep")
-    shooter = _Shooter(pinned, plant, legs, first, steps, substeps)
+    shooter = _Shooter(pinned, plant, legs, first, steps, substeps, lead=lead)
     z0, _, _ = _newton(shooter, np.array(guess, dtype=float), True, tolerance * 1e2, max_iterations)  # one step first
     z0, jacobian, (end, samples, middles) = _newton(shooter, z0, False, tolerance, max_iterations)
     stance = tuple(first if k < steps // 2 else pinned.other(first) for k in range(steps))
@@ -209,7 +245,31 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
                for k, s in enumerate(np.concatenate([samples, middles]))]
     return Orbit(dt=shooter.dt, th=samples[:, 0], th_dot=samples[:, 1], th_ddot=samples[:, 2], mid_th=middles[:, 0],
                  mid_th_dot=middles[:, 1], mid_th_ddot=middles[:, 2], stance=stance, start=z0, residual=end - z0,
-                 monodromy=jacobian, max_ankle_torque=float(max(torques)))
+                 monodromy=jacobian, max_ankle_torque=float(max(torques)), lead=lead)
+
+
+def touchdown_lead(pinned: PinnedStance, legs: LegMotion, first: str, steps: int) -> float:
+    """How long [s] before the clock's switch at T/2 the swing foot reaches the ground on the legs' motion alone (the
+    feet's heights do not depend on the torso): the root of its height above the stance foot in the step's last
+    control step, by bisection to 1e-13 s. Raises WalkerModelError when the foot is not above the ground at the start
+    of that step and at or below it at its end."""
+    dt = legs.period / steps
+    k = pinned.links
+
+    def height(t: float) -> float:
+        angles = np.append(legs(t)[0], 0.0)
+        q = pinned.configuration(angles, first, np.zeros(2))
+        return float(pinned.foot_position(q, pinned.other(first))[1] - pinned.foot_position(q, first)[1])
+
+    lo, hi = legs.period / 2 - dt, legs.period / 2
+    if not height(lo) > 0.0 >= height(hi):
+        raise WalkerModelError(f"the leg gait's swing foot is {height(lo):.4g} m and {height(hi):.4g} m above the "
+                               f"ground at the start and end of the step's last control step: a touchdown must fall "
+                               f"inside it (the legs' {2 * k} angles of the gait)")
+    while hi - lo > 1e-13:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if height(mid) > 0.0 else (lo, mid)
+    return float(legs.period / 2 - hi)
 
 
 def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int):

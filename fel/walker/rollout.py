@@ -52,3 +52,7 @@ class WalkerRollout:
     extra_saved: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
     middle: np.ndarray | None = None  # (S, 6) the state before the mid-cycle switch, in the first step's roles
     dq_log: np.ndarray | None = None  # (N, n_basis) the primitive's dq_d/dtheta at each step
+    pinned_leg: np.ndarray | None = None  # (S,) the plant's pinned foot, index into the legs (switch: touchdown)
+    clearance: np.ndarray | None = None  # (S,) the swing foot's lowest height at a control step's end [m]
+    touchdowns: list[list[tuple[float, float, float, int]]] = field(default_factory=list)  # per seed: (offset from
+    # the clock's switch [s], landing impulse p_n [N s], old stance foot's vertical velocity after it [m/s], iterations)

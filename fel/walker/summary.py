@@ -88,6 +88,8 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         **{f"step_{name}": [[float(x) for x in row] for row in values] for name, values in steps.items()},
         **rollout.failures.summary(),
     }
+    if experiment.walker.switch == "touchdown":
+        per_seed.update(_touchdown_summary(rollout, experiment.dt))
     identify = experiment.walker.stabilizer.identify_slope
     shared = {"walker": {
         "actuators": list(experiment.actuator_names),
@@ -101,6 +103,7 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "stabilizer": experiment.walker.stabilizer.kind,
         "friction": experiment.walker.friction,
         "torso_acceleration": experiment.walker.torso_acceleration,
+        "switch": experiment.walker.switch,
         "ground": {"slope": experiment.walker.slope,
                    "changes": [{"time": c.time, "slope": c.slope} for c in experiment.walker.changes]},
         "identify_slope": None if identify is None else {"window_steps": identify.window_steps,
@@ -125,10 +128,28 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
     return per_seed, shared
 
 
+def _touchdown_summary(rollout, dt: float) -> dict[str, list[Any]]:
+    """Per seed (``walker.contact.switch: touchdown``): the touchdowns' largest offset from the gait clock's switch
+    [s] and in control steps, the smallest landing impulse p_n [N s] and lift-off velocity of the old stance foot
+    [m/s], the root search's most iterations, and the swing foot's lowest height at a control step's end [m]."""
+    rows = [np.array(t, dtype=float).reshape(-1, 4) for t in rollout.touchdowns]
+    return {
+        "touchdowns": [len(r) for r in rows],
+        "max_touchdown_offset_s": [_finite(np.abs(r[:, 0]).max()) if len(r) else None for r in rows],
+        "touchdown_offset_range_s": [[float(r[:, 0].min()), float(r[:, 0].max())] if len(r) else None for r in rows],
+        "max_touchdown_offset_steps": [_finite(np.abs(r[:, 0]).max() / dt) if len(r) else None for r in rows],
+        "min_landing_impulse_Ns": [_finite(r[:, 1].min()) if len(r) else None for r in rows],
+        "min_lift_off_speed_m_s": [_finite(r[:, 2].min()) if len(r) else None for r in rows],
+        "max_touchdown_iterations": [int(r[:, 3].max()) if len(r) else None for r in rows],
+        "min_swing_clearance_m": [_finite(x) for x in rollout.clearance],
+    }
+
+
 def walker_extras(self, rollout, feedback: np.ndarray, status, cycles: int) -> Extras:
     """The walker's results after its last cycle (``self`` the experiment): summary entries, saved extras, names."""
     for s in np.flatnonzero(status.active).tolist():  # close the last step's statistics
-        stance = self.stance_leg(self.primitive.steps - 1)
+        stance = self.stance_leg(self.primitive.steps - 1) if self.walker.switch == "clock" else \
+            self.legs[rollout.pinned_leg[s]]
         rollout.stats.close_step(s, self.pinned.foot_position(rollout.q[s], stance))
     fell = ~status.active & np.array([kind is None for kind in rollout.failures.kind])
     per_seed, shared = walker_summary(self, feedback, fell, rollout, cycles)
