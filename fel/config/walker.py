@@ -79,13 +79,14 @@ class FallConfig:
 
 
 STABILIZERS = ("pd", "lqr")
+SWITCHES = ("clock", "touchdown")  # walker.contact.switch
 TORSO_ACCELERATIONS = ("primitive", "zero_dynamics")  # the hip-only feedforward's torso acceleration
 
 
 @dataclass(frozen=True)
 class StabilizerConfig:
     kind: str = "pd"  # pd: the joints' PD gains; lqr: periodic LQR on the hips about the zero-dynamics orbit
-    q: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)  # LQR state weights on (th, th_dot)
+    q: tuple[float, ...] = (1e4, 1e4, 1e3, 10.0, 10.0, 10.0)  # LQR state weights on (th, th_dot), 2 n of them
     r: float = 1e-2  # LQR input weight on each hip torque
     gradient: str = "quasi_static"  # the learning's model of the feedback: quasi_static (-B_theta T df/dtheta) or
     # closed_loop (through the LQR's linearized closed loop)
@@ -134,6 +135,7 @@ class WalkerConfig:
     stabilizer: StabilizerConfig = StabilizerConfig()
     push: PushConfig | None = None
     friction: float | None = None  # Coulomb coefficient mu of the stance foot; None: not enforced (fel.walker.ground)
+    switch: str = "clock"  # the legs switch by the gait clock, or at the swing foot's touchdown (fel.walker.touchdown)
     torso_acceleration: str = "primitive"  # the feedforward's torso acceleration: the primitive's or zero_dynamics
     slope: float = 0.0  # [rad] the ground's slope at the start, positive uphill (walker.ground.slope)
     changes: tuple[GroundChange, ...] = ()  # the ground's slope changes during the run (walker.changes)
@@ -181,9 +183,13 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
     first_stance = reader.choice(body, "first_stance", key, LEGS)
 
-    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact", "friction"))
+    contact = reader.mapping(body["contact"], f"{key}.contact", ("solver", "impact", "friction", "switch"))
     solver = reader.choice(contact, "solver", f"{key}.contact", SOLVERS)
     impact = reader.choice(contact, "impact", f"{key}.contact", IMPACTS)
+    switch = reader.choice(contact, "switch", f"{key}.contact", SWITCHES, "clock")
+    if switch == "touchdown" and impact != "plastic":
+        raise reader.error(f"{key}.contact.switch", "a touchdown lands with the plastic impact (the relabeling is "
+                                                    "the clock switch's coordinate swap)", "set 'impact: plastic'")
     friction = reader.number(contact, "friction", f"{key}.contact", None, positive=True, allow_none=True)
 
     actuators, rows = _actuators(reader, body["actuators"], f"{key}.actuators")
@@ -194,7 +200,7 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
         max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
     )
     return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,
-                        first_stance=first_stance, solver=solver, impact=impact, friction=friction,
+                        first_stance=first_stance, solver=solver, impact=impact, friction=friction, switch=switch,
                         actuators=actuators, mapping=rows, links=links, fall=fall,
                         stabilizer=_stabilizer(reader, body.get("stabilizer"), key),
                         push=_push(reader, body.get("push"), key),
@@ -253,9 +259,10 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
     default = StabilizerConfig()
     weights = body.get("q", list(default.q))
-    if not isinstance(weights, (list, tuple)) or len(weights) != 6:
-        raise reader.error(f"{skey}.q", f"expected 6 state weights (stance, swing, torso angles, then their rates), "
-                                        f"got {weights!r}", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
+    if not isinstance(weights, (list, tuple)) or len(weights) < 6 or len(weights) % 4 != 2:
+        raise reader.error(f"{skey}.q", f"expected 2 n state weights, n = 2 k + 1 the angles (stance, swing, torso "
+                                        f"angles, then their rates: 6 for one-joint legs), got {weights!r}",
+                           "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
     q = tuple(reader._to_float(x, f"{skey}.q") for x in weights)
     if min(q) < 0:
         raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")

@@ -1,4 +1,4 @@
-"""The zero-dynamics orbit of the hip-only walker: the torso motion that makes a leg gait need no stance-foot torque.
+"""The zero-dynamics orbit of an underactuated walker: the torso motion with which a leg gait needs no foot torque.
 
 A point foot transmits no torque, and the hip motors are internal: they cannot change the angular momentum about the
 stance foot. On the pinned walker (:mod:`fel.walker.pinned`) the torques on the absolute angles ``u = f(th, th_dot,
@@ -16,6 +16,12 @@ produce the leg gait. It is found by Newton's method on the torso's initial (ang
 cycle, RK4 with ``substeps`` per control period). The orbit is open-loop unstable (its Poincare map has an eigenvalue
 of magnitude > 1, :attr:`Orbit.monodromy`): a stabilizer must keep the walker on it (:mod:`fel.walker.lqr`).
 
+Legs of k joints (n = 2 k + 1 angles; RABBIT: femur and tibia, actuated at the hips and knees). The same holds for
+any actuators that are the legs' joints: a joint torque puts +1 on its child link's angle and -1 on its parent's, so
+``1^T B_theta = 0`` and ``1^T f = 0`` is again the one condition the actuators cannot meet otherwise (one degree of
+underactuation, the point foot). The legs' 2 k angles are prescribed (``LegMotion``, (N, 2 k)), the torso is the zero
+dynamics, as above; the three-angle walker is k = 1.
+
 The leg motion is given as samples over a cycle (the leg primitives' limit cycle) and evaluated between them as a
 periodic Fourier series (:class:`LegMotion`), so the ODE has smooth inputs at every RK4 stage.
 """
@@ -31,15 +37,13 @@ from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch
 from fel.walker.plant import WalkerPlant
 
-__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "zero_dynamics_orbit"]
+__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "touchdown_lead", "zero_dynamics_orbit"]
 
-TORSO = 2
 
 
 class LegMotion:
-    """Two leg angles over a walk cycle as periodic Fourier series, from ``samples`` (N, 2) [rad] at ``t_k = k T / N``.
-
-    Column 0 is the leg in stance during the first half cycle, column 1 the other leg.
+    """The legs' angles over a walk cycle as periodic Fourier series, from ``samples`` (N, 2 k) [rad] at ``t_k = k T /
+    N``: the k links (hip to foot) of the leg in stance during the first half cycle, then the other leg's.
     """
 
     def __init__(self, samples: np.ndarray, period: float):
@@ -53,7 +57,7 @@ class LegMotion:
         self.omega = 2.0 * np.pi * np.arange(self.coefficients.shape[0]) / self.period
 
     def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Angles, rates and accelerations of the two legs at time ``t`` [s], each (2,)."""
+        """Angles, rates and accelerations of the legs' links at time ``t`` [s], each (2 k,)."""
         phase = np.exp(1j * self.omega * t)[:, None]
         terms = self.coefficients * phase
         w = self.omega[:, None]
@@ -62,13 +66,15 @@ class LegMotion:
 
 def ankle_torque(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str) -> float:
     """``1^T f`` [N m]: the torque the ground must put on the stance foot for this motion of the pinned walker."""
-    return float(pinned.inverse_dynamics(th, th_dot, th_ddot, stance, np.zeros(2), TORSO).torque.sum())
+    return float(pinned.inverse_dynamics(th, th_dot, th_ddot, stance, np.zeros(2), pinned.torso).torque.sum())
 
 
 def torso_acceleration(pinned: PinnedStance, th: np.ndarray, th_dot: np.ndarray, leg_ddot: np.ndarray,
                        stance: str) -> float:
-    """The torso acceleration [rad/s^2] that makes ``1^T f = 0`` with the legs' accelerations ``leg_ddot`` (2,)."""
-    inv = pinned.inverse_dynamics(th, th_dot, np.array([leg_ddot[0], leg_ddot[1], 0.0]), stance, np.zeros(2), TORSO)
+    """The torso acceleration [rad/s^2] that makes ``1^T f = 0`` with the legs' accelerations ``leg_ddot`` (n - 1,)
+    (the angles before the torso's)."""
+    inv = pinned.inverse_dynamics(th, th_dot, np.append(leg_ddot[:pinned.torso], 0.0), stance, np.zeros(2),
+                                  pinned.torso)
     return float(-inv.torque.sum() / inv.d_acceleration.sum())
 
 
@@ -77,7 +83,7 @@ class Orbit:
     """The periodic zero-dynamics motion over one walk cycle, at the N control samples ``t_k = k dt`` and at the
     middles of the holds, in roles (stance, swing, torso) of each sample's step.
 
-    th, th_dot, th_ddot: (N, 3) at the samples; mid_th, mid_th_dot, mid_th_ddot: (N, 3) at ``t_k + dt / 2``.
+    th, th_dot, th_ddot: (N, n) at the samples; mid_th, mid_th_dot, mid_th_ddot: (N, n) at ``t_k + dt / 2``.
     stance: (N,) the stance leg of each sample. start: (2,) the torso's (angle, rate) at t = 0.
     residual: (2,) the torso's state after one cycle minus ``start`` (periodicity). monodromy: (2, 2) the cycle's
     Poincare map of the torso state (legs prescribed), by finite differences. max_ankle_torque: the largest ``|1^T f|``
@@ -96,6 +102,7 @@ class Orbit:
     residual: np.ndarray
     monodromy: np.ndarray
     max_ankle_torque: float
+    lead: float = 0.0  # [s] the touchdown this long before the clock's switch (walker.contact.switch: touchdown)
 
 
 class _Shooter:
@@ -104,8 +111,8 @@ class _Shooter:
     evaluates them in single Pinocchio calls, bit-identical to one at a time)."""
 
     def __init__(self, pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
-                 substeps: int, copies: int = 5):
-        self.pinned, self.plant, self.legs, self.first = pinned, plant, legs, first
+                 substeps: int, copies: int = 5, lead: float = 0.0):
+        self.pinned, self.plant, self.legs, self.first, self.lead = pinned, plant, legs, first, lead
         self.steps, self.substeps = steps, substeps
         self.dt = legs.period / steps
         self.batch = PinnedBatch(pinned, copies)
@@ -117,24 +124,25 @@ class _Shooter:
         key = (t, stance_first)
         if key not in self._roles:
             q, qd, qdd = self.legs(t)
-            order = [0, 1] if stance_first else [1, 0]
+            k = self.pinned.links
+            order = list(range(2 * k)) if stance_first else list(range(k, 2 * k)) + list(range(k))
             self._roles[key] = (q[order], qd[order], qdd[order])
         return self._roles[key]
 
     def _angles(self, legs: np.ndarray, torso: np.ndarray) -> np.ndarray:
-        """(B, 3): the legs' (2,) values beside each torso value (B,)."""
-        out = np.empty((len(torso), 3))
-        out[:, :2] = legs
-        out[:, 2] = torso
+        """(B, n): the legs' (n - 1,) values beside each torso value (B,)."""
+        out = np.empty((len(torso), self.pinned.n_angles))
+        out[:, :-1] = legs
+        out[:, -1] = torso
         return out
 
     def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(d/dt of the torso states (B, 2), the full angles' (th, th_dot, th_ddot) (B, 3, 3))."""
+        """(d/dt of the torso states (B, 2), the full angles' (th, th_dot, th_ddot) (B, 3, n))."""
         stance = self.first if stance_first else self.pinned.other(self.first)
         q, qd, qdd = self.roles(t, stance_first)
         th, th_dot = self._angles(q, z[:, 0]), self._angles(qd, z[:, 1])
         torque, inertia = self.batch.torque_and_inertia(th, th_dot, self._angles(qdd, np.zeros(len(z))), stance,
-                                                        np.zeros(2), TORSO)
+                                                        np.zeros(2), self.pinned.torso)
         acc = -torque.sum(axis=1) / inertia.sum(axis=1)  # torso_acceleration's, row by row
         return np.column_stack([z[:, 1], acc]), np.stack([th, th_dot, self._angles(qdd, acc)], axis=1)
 
@@ -144,24 +152,56 @@ class _Shooter:
         landing = self.pinned.other(stance)
         angle_map = self.pinned.angle_map(landing)
         q, qd, _ = self.roles(t, stance_first)
-        out = np.empty_like(z)
+        out, torso = np.empty_like(z), self.pinned.torso
         for b, (angle, rate) in enumerate(z):
-            state = self.pinned.state(np.array([q[0], q[1], angle]), np.array([qd[0], qd[1], rate]), np.zeros(3),
+            state = self.pinned.state(np.append(q, angle), np.append(qd, rate), np.zeros(self.pinned.n_angles),
                                       stance, np.zeros(2))
             pos, vel = state.q.copy(), state.v.copy()
             self.plant.switch(pos, vel, landing)
-            out[b] = angle_map[TORSO] @ pos, angle_map[TORSO] @ vel
+            out[b] = angle_map[torso] @ pos, angle_map[torso] @ vel
         return out
+
+    def _segment(self, ta: float, tb: float, z: np.ndarray, first: bool) -> np.ndarray:
+        """RK4 of the torso states from ``ta`` to ``tb`` [s] in ``substeps`` steps, roles ``first``."""
+        h = (tb - ta) / self.substeps
+        for i in range(self.substeps):
+            t = ta + i * h
+            d1, _ = self.derivative(t, z, first)
+            d2, _ = self.derivative(t + h / 2, z + h / 2 * d1, first)
+            d3, _ = self.derivative(t + h / 2, z + h / 2 * d2, first)
+            d4, _ = self.derivative(t + h, z + h * d3, first)
+            z = z + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
+        return z
+
+    def _landing_step(self, k: int, z: np.ndarray, first: bool, samples: list, middles: list, record: bool
+                      ) -> np.ndarray:
+        """The control step k that ends a step when the foot lands ``lead`` before its end: the old roles up to the
+        touchdown, the impact there, the new roles after it. Recorded: the sample at its start and, as its middle
+        (the held torque's point), the state just before the touchdown."""
+        t0, t1 = k * self.dt, (k + 1) * self.dt
+        t_down = t1 - self.lead
+        if record:
+            samples.append(self.derivative(t0, z, first)[1][0])
+        z = self._segment(t0, t_down, z, first)
+        if record:
+            middles.append(self.derivative(t_down, z, first)[1][0])
+        z = self.switch(t_down, z, first)
+        return self._segment(t_down, t1, z, not first)
 
     def cycle(self, z0: np.ndarray, record: bool = False, half: bool = False):
         """The torso states (B, 2) after one cycle from ``z0`` (B, 2) (or after the first step, relabeled, if
-        ``half``), and (if ``record``) the first state's samples and middles."""
+        ``half``), and (if ``record``) the first state's samples and middles. With a ``lead`` > 0 the switches are
+        at the touchdowns, ``lead`` before the clock's (:meth:`_landing_step`)."""
         z, h = np.array(z0, dtype=float), self.dt / self.substeps
-        samples, middles = [], []
+        samples: list = []
+        middles: list = []
         for k in range(self.steps // 2 if half else self.steps):
-            if k == self.steps // 2:
+            if k == self.steps // 2 and not self.lead:
                 z = self.switch(k * self.dt, z, True)
             first = k < self.steps // 2
+            if self.lead and k + 1 in (self.steps // 2, self.steps):
+                z = self._landing_step(k, z, first, samples, middles, record)
+                continue
             for i in range(self.substeps):
                 t = k * self.dt + i * h
                 d1, full = self.derivative(t, z, first)
@@ -175,13 +215,14 @@ class _Shooter:
                 d3, _ = self.derivative(t + h / 2, z + h / 2 * d2, first)
                 d4, _ = self.derivative(t + h, z + h * d3, first)
                 z = z + h / 6 * (d1 + 2 * d2 + 2 * d3 + d4)
-        z = self.switch(self.legs.period / 2, z, True) if half else self.switch(self.legs.period, z, False)
+        if not self.lead:
+            z = self.switch(self.legs.period / 2, z, True) if half else self.switch(self.legs.period, z, False)
         return z, np.array(samples), np.array(middles)
 
 
 def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
                         substeps: int = 4, guess: tuple[float, float] = (-0.1, 2.4), tolerance: float = 1e-10,
-                        max_iterations: int = 30) -> Orbit:
+                        max_iterations: int = 30, lead: float = 0.0) -> Orbit:
     """The periodic torso motion with zero stance-foot torque (see the module docstring).
 
     Args:
@@ -190,11 +231,13 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
         steps: control steps per cycle (even); substeps: RK4 steps per control period, even (the middles of the holds
             are RK4 stage points).
         guess: the torso's initial (angle [rad], rate [rad/s]).
+        lead: [s] the legs switch this long before the clock's switch, at the swing foot's touchdown
+            (:func:`touchdown_lead`; 0: at the clock's).
     """
     if steps % 2 or substeps % 2 and substeps != 1:
         raise WalkerModelError(f"the orbit needs an even number of control steps ({steps}) and of RK4 substeps "
                                f"({substeps}) or one substep")
-    shooter = _Shooter(pinned, plant, legs, first, steps, substeps)
+    shooter = _Shooter(pinned, plant, legs, first, steps, substeps, lead=lead)
     z0, _, _ = _newton(shooter, np.array(guess, dtype=float), True, tolerance * 1e2, max_iterations)  # one step first
     z0, jacobian, (end, samples, middles) = _newton(shooter, z0, False, tolerance, max_iterations)
     stance = tuple(first if k < steps // 2 else pinned.other(first) for k in range(steps))
@@ -202,7 +245,31 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
                for k, s in enumerate(np.concatenate([samples, middles]))]
     return Orbit(dt=shooter.dt, th=samples[:, 0], th_dot=samples[:, 1], th_ddot=samples[:, 2], mid_th=middles[:, 0],
                  mid_th_dot=middles[:, 1], mid_th_ddot=middles[:, 2], stance=stance, start=z0, residual=end - z0,
-                 monodromy=jacobian, max_ankle_torque=float(max(torques)))
+                 monodromy=jacobian, max_ankle_torque=float(max(torques)), lead=lead)
+
+
+def touchdown_lead(pinned: PinnedStance, legs: LegMotion, first: str, steps: int) -> float:
+    """How long [s] before the clock's switch at T/2 the swing foot reaches the ground on the legs' motion alone (the
+    feet's heights do not depend on the torso): the root of its height above the stance foot in the step's last
+    control step, by bisection to 1e-13 s. Raises WalkerModelError when the foot is not above the ground at the start
+    of that step and at or below it at its end."""
+    dt = legs.period / steps
+    k = pinned.links
+
+    def height(t: float) -> float:
+        angles = np.append(legs(t)[0], 0.0)
+        q = pinned.configuration(angles, first, np.zeros(2))
+        return float(pinned.foot_position(q, pinned.other(first))[1] - pinned.foot_position(q, first)[1])
+
+    lo, hi = legs.period / 2 - dt, legs.period / 2
+    if not height(lo) > 0.0 >= height(hi):
+        raise WalkerModelError(f"the leg gait's swing foot is {height(lo):.4g} m and {height(hi):.4g} m above the "
+                               f"ground at the start and end of the step's last control step: a touchdown must fall "
+                               f"inside it (the legs' {2 * k} angles of the gait)")
+    while hi - lo > 1e-13:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if height(mid) > 0.0 else (lo, mid)
+    return float(legs.period / 2 - hi)
 
 
 def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int):
