@@ -20,7 +20,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 FIRST_ORDER = ["learning.step.rule=normalized", "learning.step.eta=0.5"]
 BIPED = ["learning.step.rule=normalized", "learning.step.eta=0.25", "joints.torso.init.random.baseline=pi/6",
-         "learning.update=online", "learning.step.rest_below=null"]  # the online first-order walker it always pinned
+         "learning.update=online", "learning.step.rest_below=null",  # the online first-order walker it always pinned
+         "walker.contact.friction=2.0", "walker.start_ramp=0", "learning.skip_cycles=1"]  # the start it had
 CASES = {  # name: (config, overrides, seeds, cycles)
     "arm": ("configs/arm.yaml", FIRST_ORDER, 6, 100),
     "arm_online": ("configs/arm.yaml", FIRST_ORDER + ["learning.update=online"], 2, 30),

@@ -42,6 +42,9 @@ RULES = {
     "online_newton": ["learning.update=online", "learning.step.eta=0.25"],  # the walker's online form, for comparison
 }
 WALKER_ONLINE = ["learning.update=online", "learning.step.rest_below=null"]  # the first-order rules are online there
+# the biped's start as these rules were measured from (configs/biped.yaml has since a start ramp, learned from cycle 0,
+# on mu = 0.8: the speeds here are counted from the unramped first cycle's feedback)
+WALKER_START = ["walker.start_ramp=0", "learning.skip_cycles=1", "walker.contact.friction=2.0"]
 
 
 def cycles_below(feedback: np.ndarray, fraction: float) -> list[int | None]:
@@ -72,6 +75,8 @@ def measure(robot: str, rule: str, seeds: int) -> dict | None:
         overrides = [o for o in overrides if not o.startswith("learning.target_weight")]
     if robot == "biped" and rule != "second_order":
         overrides = WALKER_ONLINE + overrides
+    if robot == "biped":
+        overrides = WALKER_START + overrides
     elif rule == "online_newton":
         return None  # a walker's form
     try:

@@ -10,6 +10,10 @@
 #   all three absolute angles reach the robot exactly (B_theta T = I). configs/biped_hip_only.yaml shows the hips alone.
 # - The stance foot is a point contact (Pinocchio constrained dynamics); legs switch by the gait clock every 0.5 s with
 #   a plastic impact at the landing foot (the paper's relabeling is then exact: the gait is at rest at each switch).
+# - A FLOOR OF FRICTION 0.8 AND A START RAMP. The walker starts at rest with its torso on the target; the torso's
+#   feedforward starts as that of the target held still and moves onto the random primitive over the first 8 s
+#   (walker.start_ramp) while the learning runs from the first cycle, so the random torques never shake the walker
+#   (friction ratio at most 0.75; without the ramp up to 1.67 at t = 0 and above 0.8 for 4 cycles).
 name: biped
 robot:
   urdf: ../robots/planar_biped.urdf
@@ -52,7 +56,7 @@ learning:
   gradient: full              # df/dtheta with its position and velocity terms (Eq. 10 keeps only M dqdd/dtheta)
   update: per_cycle           # Levenberg-Marquardt per cycle on the linearized hybrid cycle (fel/walker/cycle_model.py);
                               # 'online' with 'eta: 0.25' is the damped Newton step on the quasi-static model
-  skip_cycles: 1
+  skip_cycles: 0              # learn from the first cycle on: the start ramp below keeps it gentle
   step: {rule: gauss_newton, damping: 0.1, rest_below: 0.001}  # a converged seed rests (fel/learning/gauss_newton.py)
   target_weight: 1.0          # prior toward the target: w = 1.0 Kp = 1e4 N m/rad on the torso's forward trajectory
 run:
@@ -68,11 +72,13 @@ walker:
   contact:
     solver: kkt               # 2-row point contact through pin.forwardDynamics (fel/walker/contact.py)
     impact: plastic           # plastic impulse at the landing foot (or: relabel, the paper's coordinate swap)
-    friction: 2.0             # Coulomb coefficient of the point foot: a step that needs more, or a pulling normal force,
-                              # ends the walk as slipped or lifted off (fel/walker/ground.py). 2.0 is no floor's: this
-                              # walker's random start needs up to 1.67 before it has learned (0.63 from the 7th cycle
-                              # on, what the paper's motion itself needs); with 0.8, 19 of 20 seeds slip in their first
-                              # cycle (13 at t = 0), before anything is learned (docs/biped.md)
+    friction: 0.8             # Coulomb coefficient of the point foot: a step that needs more, or a pulling normal force,
+                              # ends the walk as slipped or lifted off (fel/walker/ground.py). The paper's motion itself
+                              # needs 0.63; the start ramp below keeps the learning walker under 0.8 from its first step
+  start_ramp: 8.0             # [s] the torso's feedforward moves from its target held still (where the torso starts,
+                              # at rest) onto the random primitive over the first 8 cycles, while it learns. Without it
+                              # the random primitive's torques hit the resting walker at t = 0 (friction ratio up to
+                              # 1.67) and keep it above 0.8 for 4 cycles: 19 of 20 seeds slip (docs/biped.md)
   # Actuators and T: u_act = T (u_ff + u_fb), u the torques on the absolute angles (stance, swing, torso) [N m].
   # Each actuator puts (stance, swing, torso) torques: stance_ankle (1, 0, 0), stance_hip (1, 0, -1),
   # swing_hip (0, 1, -1); so B_theta T = I: every feedback and the whole feedforward reach the robot.

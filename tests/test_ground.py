@@ -192,13 +192,15 @@ def test_bad_terrain_is_a_config_error(override, match):
 
 
 def test_batches_whose_seeds_stop_in_different_cycles_merge():
-    """biped.yaml on mu = 0.8 with its former online rule: seeds 0, 1 slip in cycle 0 and seed 2 in cycle 1
-    (measured), so the two batches of a 2-job run simulate different numbers of cycles; their saved cycles still merge
-    (NaN where never simulated). (With the per-cycle rule seed 2 walks on: nothing changes before the first update.)"""
+    """biped.yaml on mu = 0.8 with its former online rule and start (no start ramp, cycle 0 skipped): seeds 0, 1
+    slip in cycle 0 and seed 2 in cycle 1 (measured), so the two batches of a 2-job run simulate different numbers of
+    cycles; their saved cycles still merge (NaN where never simulated). (With the per-cycle rule seed 2 walks on:
+    nothing changes before the first update.)"""
     from fel.runs.runner import run_seeds
 
     config = load_config(BIPED, ["walker.contact.friction=0.8", "learning.update=online", "learning.step.eta=0.25",
-                                 "learning.step.rest_below=null"])
+                                 "learning.step.rest_below=null", "walker.start_ramp=0",  # the start of before
+                                 "learning.skip_cycles=1"])
     result = run_seeds(config, [0, 1, 2, 3], 3, jobs=2)
     summary = result.extras.summary_per_seed
     assert summary["contact_failure_cycle"][:3] == [0, 0, 1] and all(summary["slipped"])

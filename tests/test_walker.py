@@ -236,7 +236,8 @@ def test_hip_only_lqr_walks_on_its_orbit(root, tmp_path):
 
 
 def test_lqr_stabilizer_needs_the_hips_only(root):
-    config = load_config(root / BIPED, overrides=["walker.stabilizer={kind: lqr}", "learning.update=online"])
+    config = load_config(root / BIPED, overrides=["walker.stabilizer={kind: lqr}", "learning.update=online",
+                                                     "learning.skip_cycles=1", "walker.start_ramp=0"])
     with pytest.raises(ConfigError, match="stance_hip and swing_hip"):
         build_experiment(config)
 
@@ -265,13 +266,53 @@ def test_same_seed_same_walk_whatever_the_batch(root):
 
 def test_per_cycle_update_changes_theta_once_per_cycle(root):
     config = load_config(root / BIPED, ["learning.update=per_cycle", "learning.step.rule=normalized",
-                                          "walker.contact.friction=null"])
+                                          "walker.contact.friction=null", "learning.skip_cycles=1"])
     experiment = WalkerExperiment(config)
     result = experiment.run([0], 3)
     assert result.step_sizes[0, 0] == 0 and result.step_sizes[0, 1] > 0
     assert not result.diverged.any()
     changed = np.abs(result.theta_final - result.theta_initial).max(axis=2)[0]
     assert changed[2] > 0 and changed[0] == 0 and changed[1] == 0  # only the torso learns
+
+
+def _sine_feed(t: float, n_basis: int = 4):
+    """A one-step primitive state at time t [s]: column j is sin(w_j t) with its rates, the weights' sensitivities
+    cos(b t) (n_basis) with theirs (a smooth stand-in for the torso primitive's)."""
+    from fel.primitive.rhythmic import Trajectory
+
+    w, b = np.array([1.0, 2.0, 3.0]), np.arange(1.0, n_basis + 1.0)
+    col = lambda f: f[None, None, :]  # noqa: E731
+    return Trajectory(q=col(np.sin(w * t)), qd=col(w * np.cos(w * t)), qdd=col(-w**2 * np.sin(w * t)),
+                      dq_dtheta=np.cos(b * t)[None], dqd_dtheta=(-b * np.sin(b * t))[None],
+                      dqdd_dtheta=(-b**2 * np.cos(b * t))[None], end=None)
+
+
+def test_start_ramp_moves_the_torso_feedforward_from_its_target_onto_the_primitive():
+    """walker.start_ramp: at t = 0 the torso column is its target held still (angle, rate, acceleration and their
+    sensitivities), from the ramp's end on the primitive itself; in between its rate and acceleration are the time
+    derivatives of its angle (central differences), the legs' columns untouched."""
+    from fel.walker.feedforward import start_ramp
+
+    target, duration, torso = 0.5, 2.0, 2
+    start = start_ramp(_sine_feed(0.0), torso, target, 0.0, duration)
+    assert start.q[0, 0, torso] == target and start.qd[0, 0, torso] == 0.0 and start.qdd[0, 0, torso] == 0.0
+    assert not start.dq_dtheta.any() and not start.dqd_dtheta.any() and not start.dqdd_dtheta.any()
+    late = _sine_feed(duration)
+    assert start_ramp(late, torso, target, duration, duration) is late
+    t, h = 0.7, 1e-4
+    at = {dt: start_ramp(_sine_feed(t + dt), torso, target, t + dt, duration) for dt in (-h, 0.0, h)}
+    mid = at[0.0]
+    np.testing.assert_allclose(mid.qd[0, 0, torso], (at[h].q - at[-h].q)[0, 0, torso] / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(mid.qdd[0, 0, torso], (at[h].qd - at[-h].qd)[0, 0, torso] / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(mid.dqd_dtheta, (at[h].dq_dtheta - at[-h].dq_dtheta) / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(mid.dqdd_dtheta, (at[h].dqd_dtheta - at[-h].dqd_dtheta) / (2 * h), rtol=1e-6)
+    np.testing.assert_array_equal(mid.q[..., :torso], _sine_feed(t).q[..., :torso])
+    assert 0.0 < (mid.q[0, 0, torso] - target) / (np.sin(3.0 * t) - target) < 1.0
+
+
+def test_start_ramp_is_refused_for_the_lqr_walker(root):
+    with pytest.raises(ConfigError, match="walker.start_ramp"):
+        build_experiment(load_config(root / HIP_ONLY, ["walker.start_ramp=2.0"]))
 
 
 # ---------------------------------------------------------------- config errors
@@ -318,21 +359,23 @@ def test_merge_keeps_shared_arrays_once_and_joins_per_seed_ones():
 
 @pytest.mark.slow
 def test_biped_acceptance_20_seeds(root):
-    """The biped acceptances, configs/biped.yaml as shipped (torso primitive random about 0, as the paper's Fig. 6a;
-    the per-cycle second-order rule through the linearized hybrid cycle) with 20 seeds x 60 s: none falls, slips or
-    lifts off, the normal force stays positive after 3 cycles, every seed is within 5 % of its first two cycles'
-    feedback by cycle 20, the torso's forward trajectory ends within 0.02 rad of pi/6, and the last 10 cycles' summed
-    feedback is at most 40 % of the first 2 cycles' (measured: by cycle 6, worst 4.7e-4 at cycle 20, 5.5e-6 rad;
-    docs/biped.md, Result)."""
+    """The biped acceptances, configs/biped.yaml as shipped (torso primitive random about 0, as the paper's Fig. 6a,
+    its feedforward ramped in over the first 8 s; the per-cycle second-order rule through the linearized hybrid cycle)
+    with 20 seeds x 60 s on a floor of friction 0.8: none falls, slips or lifts off, from the first control step (the
+    friction ratio at most 0.8 and the normal force positive in every step), every seed is within 5 % of its first two
+    cycles' feedback by cycle 20, the torso's forward trajectory ends within 0.02 rad of pi/6, and the last 10 cycles'
+    summed feedback is at most 40 % of the first 2 cycles' (measured: ratio <= 0.751, normal force >= 697.7 N, every
+    seed within 5 % by cycle 8, worst 2.9 % at cycle 20, 5.4e-6 rad; docs/biped.md, Result)."""
     from fel.runs.runner import run_seeds
 
     config = load_config(root / BIPED)
     assert config.joints[2].init.baseline == 0.0 and config.learning.update == "per_cycle"
+    assert config.walker.friction == 0.8 and config.walker.start_ramp > 0
     result = run_seeds(config, list(range(20)), 60, jobs=2)
     summary = result.extras.summary_per_seed
     assert not any(summary["fell"]) and min(summary["steps_walked"]) >= 120
     assert summary["contact_failure"] == [None] * 20
-    assert min(summary["min_normal_force_after_3_cycles_N"]) > 0
+    assert max(summary["max_friction_ratio"]) <= 0.8 and min(summary["min_normal_force_N"]) > 0
     feedback = result.feedback_per_cycle
     assert np.all(feedback[:, 19] <= 0.05 * feedback[:, :2].mean(axis=1))
     assert np.all(result.target_error <= 0.02), result.target_error.max()

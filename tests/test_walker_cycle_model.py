@@ -19,7 +19,9 @@ from fel.walker.experiment import WalkerExperiment
 from fel.walker.pinned_batch import PinnedBatch
 from tests.support.walker_reference import pinned_derivatives, pinned_torque
 
-PER_CYCLE = ["learning.update=per_cycle"]
+# the random start unramped, as the cycle model was checked on (configs/biped.yaml ramps it in, on mu = 0.8)
+PER_CYCLE = ["learning.update=per_cycle", "walker.start_ramp=0", "learning.skip_cycles=1",
+             "walker.contact.friction=2.0"]
 
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -39,6 +39,8 @@ Keys (all required unless a default is given)::
       changes: [{time: 30.0, slope: 0.05}]   # optional: the slope changes under the walker at these times [s]
       torso_acceleration: zero_dynamics   # lqr only: the feedforward's torso acceleration from 1^T f = 0 (default:
                                           # primitive, the torso primitive's own)
+      start_ramp: 8.0          # optional, pd only: over the first 8 s [s] the torso's feedforward moves from its
+                               # target held still onto its primitive (fel.walker.feedforward.start_ramp; default 0)
 
 The learning rule's update (``online`` or ``per_cycle``) is the core's ``learning.update``.
 """
@@ -137,6 +139,7 @@ class WalkerConfig:
     torso_acceleration: str = "primitive"  # the feedforward's torso acceleration: the primitive's or zero_dynamics
     slope: float = 0.0  # [rad] the ground's slope at the start, positive uphill (walker.ground.slope)
     changes: tuple[GroundChange, ...] = ()  # the ground's slope changes during the run (walker.changes)
+    start_ramp: float = 0.0  # [s] the torso's feedforward moves from its target onto the primitive (pd walkers)
 
 
 def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
@@ -149,7 +152,8 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
     """
     key = "walker"
     body = reader.mapping(raw, key, ("base", "legs", "links", "first_stance", "contact", "actuators", "fall",
-                                     "stabilizer", "push", "torso_acceleration", "ground", "changes"))
+                                     "stabilizer", "push", "torso_acceleration", "ground", "changes",
+                                     "start_ramp"))
     for required in ("base", "legs", "first_stance", "contact", "actuators"):
         if required not in body:
             raise reader.error(f"{key}.{required}", "missing required key", _FIXES[required])
@@ -202,7 +206,8 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
                                                          "primitive"),
                         slope=_slope(reader, reader.mapping(body.get("ground"), f"{key}.ground", ("slope",)),
                                      "slope", f"{key}.ground", 0.0),
-                        changes=_changes(reader, body.get("changes"), key))
+                        changes=_changes(reader, body.get("changes"), key),
+                        start_ramp=reader.number(body, "start_ramp", key, 0.0, nonnegative=True))
 
 
 def _leg(reader, raw: Any, lkey: str, leg: str) -> LegConfig:

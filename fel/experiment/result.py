@@ -178,7 +178,8 @@ def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple
     ``drifting``: in a saved cycle (``run.save_cycles``) the forward trajectory ``q_d`` of a learning DoF left the URDF
     range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
     ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
-    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
+    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's (for a walker with ``walker.start_ramp``, which brings the
+    start's error in over its first cycles, the largest of those cycles', summary_shared ``walker.start_ramp_cycles``);
     ``off target``: the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` = 0.1 rad from its target
     (``target_error_rad``): the feedback may have vanished, but on a plan that is not the physical motion (a turn
     away, or a second zero-feedback solution); judged in runs of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for
@@ -187,6 +188,7 @@ def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple
     """
     feedback = result.feedback_per_cycle
     tail = min(10, result.cycles)
+    start = max(1, int(result.extras.summary_shared.get("walker", {}).get("start_ramp_cycles", 0)))
     statuses, reasons = [], []
     for s in range(len(result.seeds)):
         if result.diverged[s]:
@@ -198,12 +200,12 @@ def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple
             statuses.append("drifting")
             reasons.append(drift)
             continue
-        first, last = float(feedback[s, 0]), float(feedback[s, -tail:].mean())
+        first, last = float(feedback[s, :start].max()), float(feedback[s, -tail:].mean())
         if last > NOT_LEARNING_GROWTH * first:
             statuses.append("not learning")
             reasons.append(f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} cycles "
-                           f"against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times counts as "
-                           "not learning)")
+                           f"against {first:.4g} N m in the first{'' if start == 1 else f' {start} (the start ramp)'} "
+                           f"(more than {NOT_LEARNING_GROWTH:g} times counts as not learning)")
             continue
         off = float(result.target_error[s])
         learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan

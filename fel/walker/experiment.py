@@ -48,7 +48,7 @@ from fel.walker.actuation import WalkerActuation
 from fel.walker.cone import ConeLimiter
 from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
-from fel.walker.feedforward import walker_feedforward
+from fel.walker.feedforward import start_ramp, walker_feedforward
 from fel.walker.ground import ContactFailures, with_push
 from fel.walker.lqr import PeriodicLQR
 from fel.walker.motion import WalkerMotion
@@ -125,6 +125,10 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         self.planner: SlopePlanner | None = None
         self.cone = None if walker.stabilizer.friction_limit is None else ConeLimiter(walker.stabilizer.friction_limit)
         if walker.stabilizer.kind == "lqr":
+            if walker.start_ramp > 0.0:
+                raise ConfigError(source, "walker.start_ramp", "the lqr walker starts on its orbit, the torso's "
+                                                               "reference: there is no target to ramp from",
+                                  "remove the key")
             self._build_lqr()
         elif walker.torso_acceleration != "primitive":
             raise ConfigError(source, "walker.torso_acceleration", "the zero-dynamics feedforward is the hip-only "
@@ -254,6 +258,9 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         pstate = rollout.state
         at_midpoint = self.config.control.feedforward == "midpoint"
         here, feed = primitive_step(self.primitive, theta, g, pstate, k, at_midpoint, self.dt)
+        if self.walker.start_ramp > 0.0:  # the torso's feedforward from its target onto the primitive
+            t_feed = (cycle * self.primitive.steps + k + (0.5 if at_midpoint else 0.0)) * self.dt
+            feed = start_ramp(feed, self.torso, self.target, t_feed, self.walker.start_ramp)
         order = pinned.roles(stance)
         des, des_d = pstate.q[:, order], pstate.qd[:, order]
         # feedback on the measured absolute angles; feedforward and its sensitivity to the torso weights

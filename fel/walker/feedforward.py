@@ -15,15 +15,44 @@ seed at a time); otherwise (a per-seed model of the slope planner, or the mass-m
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
+from fel.primitive.rhythmic import Trajectory
 from fel.walker.orbit import torso_acceleration
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, chunks
 
-__all__ = ["walker_feedforward"]
+__all__ = ["start_ramp", "walker_feedforward"]
 
 
+def start_ramp(feed: Trajectory, torso: int, target: float, t: float, duration: float) -> Trajectory:
+    """The torso column of ``feed`` (the primitives' state where ``f`` is evaluated, at time ``t`` [s] from the run's
+    start) moved from its target held still onto the torso primitive over the first ``duration`` [s]
+    (``walker.start_ramp``), with the sensitivities to the torso's weights by the chain rule::
+
+        y = y* + s (q - y*),   y' = s qd + s' (q - y*),   y'' = s qdd + 2 s' qd + s'' (q - y*)
+        s(x) = 10 x^3 - 15 x^4 + 6 x^5,   x = t / duration    (s, s', s'' = 0 at x = 0; s = 1, s', s'' = 0 at 1)
+
+    ``y*`` the torso's target [rad]. At the start the feedforward is that of the target held still (what the torso,
+    started there at rest, does), so the random primitive's torques enter smoothly; ``feed`` itself from ``duration``
+    on (or with ``duration`` 0)."""
+    if t >= duration:
+        return feed
+    x = t / duration
+    s = x**3 * (10.0 - 15.0 * x + 6.0 * x**2)
+    s1 = 30.0 * x**2 * (1.0 - x) ** 2 / duration
+    s2 = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / duration**2
+    q, qd, qdd = feed.q.copy(), feed.qd.copy(), feed.qdd.copy()
+    offset = feed.q[..., torso] - target
+    q[..., torso] = target + s * offset
+    qd[..., torso] = s * feed.qd[..., torso] + s1 * offset
+    qdd[..., torso] = s * feed.qdd[..., torso] + 2.0 * s1 * feed.qd[..., torso] + s2 * offset
+    # the sensitivities are shared by the primitives' columns: only the torso's (the learned one) is read from them
+    return dataclasses.replace(feed, q=q, qd=qd, qdd=qdd, dq_dtheta=s * feed.dq_dtheta,
+                               dqd_dtheta=s * feed.dqd_dtheta + s1 * feed.dq_dtheta,
+                               dqdd_dtheta=s * feed.dqdd_dtheta + 2.0 * s1 * feed.dqd_dtheta + s2 * feed.dq_dtheta)
 
 def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None, feed, order: list[int],
                        stance: str, foot: np.ndarray, active: list[int], full: bool, zero_dynamics: bool,

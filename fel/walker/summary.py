@@ -10,6 +10,7 @@ T, B_theta T, impact, update, solver, angle names).
 
 from __future__ import annotations
 
+import math
 import warnings
 from typing import Any
 
@@ -101,6 +102,8 @@ def walker_summary(experiment, feedback: np.ndarray, fell: np.ndarray, rollout, 
         "stabilizer": experiment.walker.stabilizer.kind,
         "friction": experiment.walker.friction,
         "torso_acceleration": experiment.walker.torso_acceleration,
+        "start_ramp_s": experiment.walker.start_ramp,  # the cycles it spans: the "not learning" status's reference
+        "start_ramp_cycles": math.ceil(experiment.walker.start_ramp / experiment.period - 1e-9),
         "ground": {"slope": experiment.walker.slope,
                    "changes": [{"time": c.time, "slope": c.slope} for c in experiment.walker.changes]},
         "identify_slope": None if identify is None else {"window_steps": identify.window_steps,
