@@ -158,7 +158,7 @@ def test_the_straight_legged_biped_scuffs_with_touchdown_and_keeps_its_clock(tmp
     assert config.walker.switch == "clock"
     text = (ROOT / "configs" / "biped.yaml").read_text().replace("../robots/", f"{ROOT}/robots/")
     path = tmp_path / "biped_touchdown.yaml"
-    text = text.replace("update: per_cycle ", "update: online ")
+    text = text.replace("update: per_cycle ", "update: online ").replace("skip_cycles: 0", "skip_cycles: 1")
     path.write_text(text.replace("    impact: plastic", "    impact: plastic\n    switch: touchdown"))
     experiment = build_experiment(load_config(path))
     result = experiment.run(seeds=[0], cycles=1)

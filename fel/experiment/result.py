@@ -108,11 +108,19 @@ class RunResult:
     @property
     def reduction(self) -> np.ndarray:
         """Per seed (S,), summary.json's ``reduction``: the mean feedback of the last 10 cycles (all, if fewer) over
-        the first cycle's [1]; NaN for a diverged seed."""
+        the first cycle's [1] (for a walker with ``walker.start_ramp``, which brings the start's error in over its
+        first cycles, over the largest of those cycles': :attr:`reference_cycles`); NaN for a diverged seed."""
         tail = min(10, self.cycles)
         with np.errstate(invalid="ignore", divide="ignore"):
             last10 = np.where(self.diverged, np.nan, self.feedback_per_cycle[:, -tail:].mean(axis=1))
-            return last10 / self.feedback_per_cycle[:, 0]
+            return last10 / self.feedback_per_cycle[:, :self.reference_cycles].max(axis=1)
+
+    @property
+    def reference_cycles(self) -> int:
+        """How many first cycles the feedback is measured against (their largest): 1, or for a walker with
+        ``walker.start_ramp`` the cycles the ramp spans (summary_shared ``walker.start_ramp_cycles``)."""
+        ramp = self.extras.summary_shared.get("walker", {}).get("start_ramp_cycles", 0)
+        return max(1, min(int(ramp or 0), self.cycles))
 
     @property
     def status(self) -> list[str]:
@@ -196,7 +204,8 @@ def seed_status(result: RunResult, ranges: tuple[JointRange, ...] = ()) -> tuple
     ``drifting``: in a saved cycle (``run.save_cycles``) the forward trajectory ``q_d`` of a learning DoF left the URDF
     range of the joint it drives (``ranges``; a joint whose ``lower == upper`` has none);
     ``not learning``: the feedback grew: the mean over the last 10 cycles (all, if fewer) is more than
-    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's;
+    ``NOT_LEARNING_GROWTH`` = 3 times the first cycle's (here and below, for a walker with ``walker.start_ramp``, the
+    largest of the ramp's cycles': :attr:`RunResult.reference_cycles`);
     ``off target``: in a run of at least ``OFF_TARGET_CYCLES`` = 10 cycles, for a seed whose primitives learned (the
     ILC baseline learns a torque, not a plan), the last cycle's forward trajectory ends more than ``OFF_TARGET_RAD`` =
     0.1 rad from its target (``target_error_rad``), or more than ``TARGET_TOLERANCE_RAD`` = 0.02 rad once the feedback
@@ -235,12 +244,13 @@ def _one_status(result: RunResult, s: int, ranges: tuple[JointRange, ...]) -> tu
     if drift:
         return "drifting", drift
     feedback = result.feedback_per_cycle[s]
-    tail = min(10, result.cycles)
-    first, last = float(feedback[0]), float(feedback[-tail:].mean())
+    tail, start = min(10, result.cycles), result.reference_cycles
+    first, last = float(feedback[:start].max()), float(feedback[-tail:].mean())
     ratio = last / first if first > 0 else 0.0
     if last > NOT_LEARNING_GROWTH * first:
+        against = "in the first" if start == 1 else f"at most in the first {start} (the start ramp)"
         return "not learning", (f"the feedback grew {last / first:.3g} times: {last:.4g} N m over the last {tail} "
-                                f"cycles against {first:.4g} N m in the first (more than {NOT_LEARNING_GROWTH:g} times "
+                                f"cycles against {first:.4g} N m {against} (more than {NOT_LEARNING_GROWTH:g} times "
                                 "counts as not learning)")
     off = float(result.target_error[s])
     learned = not np.array_equal(result.theta_initial[s], result.theta_final[s])  # ILC learns no plan
@@ -265,7 +275,9 @@ def _learning_or_stalled(result: RunResult, s: int, ratio: float, off: float) ->
     tail = min(10, result.cycles)
     target = "" if not math.isfinite(off) or off <= TARGET_TOLERANCE_RAD else \
         f"; its forward trajectory ends {off:.3g} rad from its target (ok needs {TARGET_TOLERANCE_RAD:g} rad)"
-    now = (f"the last {tail} cycles' feedback is {100 * ratio:.3g} % of the first cycle's (ok needs at most "
+    reference = "the first cycle's" if result.reference_cycles == 1 else \
+        f"the largest of the start ramp's {result.reference_cycles} cycles'"
+    now = (f"the last {tail} cycles' feedback is {100 * ratio:.3g} % of {reference} (ok needs at most "
            f"{100 * CONVERGED_RATIO:g} %){target}")
     w = STALL_WINDOW
     if ratio <= CONVERGED_RATIO:  # the feedback has converged, the plan not yet (a run too short to judge it)
