@@ -78,6 +78,10 @@ def print_table(summary: dict, config: ExperimentConfig) -> None:
               f"{_fmt(summary['last10_feedback'][i], '13.4g')} {_fmt(summary['reduction'][i], '13.3g')} "
               f"{_fmt(summary['target_error_rad'][i], '18.3g')}"
               + ("" if mass is None else f" {_fmt(mass[i], '+17.3f')}") + f"  {status}")
+    ramp = (summary.get("walker") or {}).get("start_ramp_cycles") or 0
+    if ramp > 1:
+        print(f"last10/first: against the largest feedback of the first {ramp} cycles (walker.start_ramp brings the "
+              "start's error in over them)")
     ratios = [r for r in summary["reduction"] if r is not None]
     if ratios:
         print(f"last10/first over seeds: median {np.median(ratios):.3g}, worst {max(ratios):.3g}")

@@ -227,3 +227,20 @@ def test_a_short_run_still_learning_exits_0_with_a_note(tmp_path, capsys):
     assert "error:" not in captured.err
     rows = [line for line in captured.out.splitlines() if line.strip().startswith(("0 ", "1 "))]
     assert len(rows) == 2 and all(row.endswith("still learning") for row in rows)
+
+
+def test_a_start_ramp_measures_against_the_largest_of_its_cycles_in_status_summary_and_table():
+    """A walker with walker.start_ramp brings the start's error in over its first cycles: the status, summary.json's
+    reduction and RunResult.reduction all measure the last 10 cycles against the largest of those cycles (here 0.1 N m
+    against 35 N m: converged), not against the small first cycle (0.1 against 1.6 would be 6 %)."""
+    ramp = np.concatenate([[1.6, 15.0, 35.0, 25.0, 14.0, 5.0, 1.0, 0.2], np.full(22, 0.1)])
+    ramped = result([ramp])
+    ramped.extras.summary_shared["walker"] = {"start_ramp_cycles": 8}
+    assert ramped.reference_cycles == 8
+    summary = summarize(ramped, 0.0, (ELBOW,))
+    assert summary["status"] == ["ok"]
+    assert summary["reduction"][0] == pytest.approx(0.1 / 35.0, rel=1e-12, abs=0)
+    assert ramped.reduction[0] == pytest.approx(0.1 / 35.0, rel=1e-12, abs=0)
+    plain = result([ramp])  # the same feedback without a ramp: against the first cycle, 6 %, not ok
+    assert plain.reference_cycles == 1 and seed_status(plain, (ELBOW,))[0] != ["ok"]
+    assert summarize(plain, 0.0, (ELBOW,))["reduction"][0] == pytest.approx(0.1 / 1.6, rel=1e-12, abs=0)

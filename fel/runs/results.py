@@ -10,7 +10,8 @@ end, so an interrupted or failed run leaves nothing half-written behind. Every r
     diverged, diverged_cycle (null if not), divergence_reason, cycles_simulated (fewer than cycles when every seed
     had diverged: the run stops there; the cycles after it are null, their saved rollouts NaN),
     first_cycle_feedback (null for a seed that stopped in cycle 0: no cycle completed, e.g. a walker that slipped
-    at t = 0), last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first),
+    at t = 0), last10_feedback [N m] (mean over the last 10 cycles), reduction (last10 / first; for a walker with
+    ``walker.start_ramp``, last10 over the largest of the ramp's cycles: ``RunResult.reference_cycles``),
     target_error_rad (last cycle, the stabilized coordinates on the forward trajectory against their targets),
     status, status_reason (per seed; see :func:`fel.experiment.result.seed_status`),
     and from the command line fel_version, config_file, overrides and method (``learning.method``: fel or ilc).
@@ -58,7 +59,8 @@ def summarize(result: RunResult, wall_s: float, ranges: tuple[JointRange, ...] |
     tail = min(10, result.cycles)
     with np.errstate(invalid="ignore"):
         last10 = np.where(result.diverged, np.nan, feedback[:, -tail:].mean(axis=1))
-        reduction = last10 / first
+        reference = np.where(stopped_at_once, np.nan, feedback[:, :result.reference_cycles].max(axis=1))
+        reduction = last10 / reference  # the first cycle's, or a start ramp's largest (RunResult.reference_cycles)
     status, status_reason = seed_status(result, result.joint_ranges if ranges is None else ranges)
     return {
         "seeds": [int(s) for s in result.seeds],
