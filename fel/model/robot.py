@@ -1,8 +1,9 @@
 """The robot: a Pinocchio model loaded from a URDF (read and checked by :mod:`fel.model.urdf`), and the rigid-body
 dynamics the method needs.
 
-Pinocchio stays at the edges: this module and :mod:`fel.model.urdf`, the plant (simulation.py), the walker's contact,
-pinned and plant modules, and the viewer import it. Everything this module returns is numpy.
+Pinocchio stays at the edges: the model package (this module, :mod:`fel.model.urdf`, ``coordinates``,
+``inertial``), fel's plant (:mod:`fel.plant.pinocchio_plant`), the walker's dynamics modules (chain, contact, pinned,
+plant, cycle model, slope planner) and the viewer import it. Everything this module returns is numpy.
 
 Symbols (shapes for a robot with ``nv`` velocity coordinates):
     q   configuration [rad or m], (nv,): fel's coordinates, one per velocity coordinate; a URDF ``continuous``
