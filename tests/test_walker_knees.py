@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from fel.errors import WalkerModelError
 from fel.walker.actuation import derived_mapping
 from fel.walker.lqr import Actuation, PeriodicLQR, _StepMap
 from fel.walker.orbit import LegMotion, ankle_torque, zero_dynamics_orbit
@@ -173,8 +174,10 @@ def test_the_straight_legged_biped_scuffs_with_touchdown_and_keeps_its_clock(tmp
 def test_the_orbit_switches_at_the_gaits_touchdown(rabbit):
     """switch: touchdown: the lead of the touchdown before the clock's switch is the root of the legs' swing-foot
     height (2.9 ms by benchmarks/rabbit_gait.py's design, atol 2e-4 s); the orbit integrated with the switch there
-    is periodic (atol 1e-9, rtol 0) with 1^T f below 1e-9 N m, and the LQR's step across it is linearized (the
-    plant's step to the touchdown, the impact, the rest on the landing foot: rtol 1e-3, atol 1e-7)."""
+    is periodic (atol 1e-9, rtol 0) with 1^T f below 1e-9 N m, takes the landing step as the plant does, and the
+    LQR's step across it is linearized (the
+    plant's step to its own touchdown, located in the perturbed state, the impact, the rest on the landing foot:
+    rtol 2e-3, atol 5e-4 of the response, the remainder second order)."""
     from fel.walker.orbit import touchdown_lead
 
     pinned, plant, _ = rabbit
@@ -183,7 +186,9 @@ def test_the_orbit_switches_at_the_gaits_touchdown(rabbit):
     motion = LegMotion(np.column_stack(gait.leg(t) + gait.leg(t + gait.PERIOD / 2)), gait.PERIOD)
     lead = touchdown_lead(pinned, motion, "left", STEPS)
     np.testing.assert_allclose(lead, 0.0029, rtol=0, atol=2e-4)
-    orbit = zero_dynamics_orbit(pinned, plant, motion, "left", STEPS, guess=(0.0, 1.8), lead=lead)
+    with pytest.raises(WalkerModelError, match="both or neither"):
+        zero_dynamics_orbit(pinned, plant, motion, "left", STEPS, guess=(0.0, 1.8), lead=lead)
+    orbit = zero_dynamics_orbit(pinned, plant, motion, "left", STEPS, guess=(0.0, 1.8), lead=lead, blend=0.1)
     np.testing.assert_allclose(orbit.residual, 0.0, rtol=0, atol=1e-9)
     assert orbit.max_ankle_torque < 1e-9 and orbit.lead == lead
     angles = pinned.actuator_angles(NAMES)
@@ -191,10 +196,22 @@ def test_the_orbit_switches_at_the_gaits_touchdown(rabbit):
                           directions={leg: pinned.actuator_directions(leg, NAMES) for leg in pinned.legs})
     lqr = PeriodicLQR(pinned, plant, orbit, np.array([1e4] * 4 + [1e5] + [1e3] * 5), 1e-2, 1, actuation)
     assert lqr.spectral_radius < 0.5
+    # the orbit takes the landing step as the plant does: the plant's step from each sample under the nominal torque
+    # reaches the next sample but for the hold's own defect (2.2e-4 rad/s at most away from a landing step here;
+    # bound 5e-4), also across the touchdown (8.2e-4 measured, bound 1e-3; it missed by 0.41 rad/s with the legs on
+    # the gait right after the impact)
+    defect = np.abs(lqr.cycle.defect).max(axis=1)
+    landing = [STEPS // 2 - 1, STEPS - 1]
+    assert np.delete(defect, landing).max() < 5e-4 and defect[landing].max() < 1e-3
     step = _StepMap(pinned, plant, orbit, 1, actuation)
     rng = np.random.default_rng(2)
-    for k in (STEPS // 2 - 1, STEPS - 1):
+    for k in (STEPS // 2 - 1, STEPS - 1):  # the touchdown's time moves with the state: a Taylor remainder O(h^2)
         dx, du = rng.standard_normal(10) * 1e-4, rng.standard_normal(4) * 1e-2
         x, u = lqr.reference[k], lqr.cycle.nominal_input[k]
-        got = step(k, x + dx, u + du) - step(k, x, u)
-        np.testing.assert_allclose(lqr.cycle.transition[k] @ dx + lqr.cycle.input[k] @ du, got, rtol=1e-3, atol=1e-7)
+        remainders = []
+        for h in (1.0, 0.5):
+            got = step(k, x + h * dx, u + h * du) - step(k, x, u)
+            linear = lqr.cycle.transition[k] @ (h * dx) + lqr.cycle.input[k] @ (h * du)
+            np.testing.assert_allclose(linear, got, rtol=2e-3, atol=5e-4 * np.abs(got).max())  # 2.2e-6 of 1e-2
+            remainders.append(np.abs(linear - got).max())
+        assert remainders[1] < 0.3 * remainders[0]  # second order: a quarter at half the perturbation

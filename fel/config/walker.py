@@ -34,6 +34,8 @@ Keys (all required unless a default is given)::
         identify_slope: {window_steps: 40, tolerance: 3.0e-4, max_change: 0.05}   # optional (or true): identify
                                # the ground's slope from the measured motion, re-plan orbit and LQR (fel.walker.replan)
         friction_limit: 0.7    # optional: u_fb scaled so the predicted |f_t| <= 0.7 f_n (fel.walker.cone)
+        post_impact_blend: 0.1 # [s] switch: touchdown only (default 0.1): the orbit's legs start each step from
+                               # the impact's state and blend onto the gait over this time (fel.walker.orbit)
       push: {time: 30.0, force: 100.0, duration: 0.1}   # optional: a horizontal push on the hip [s], [N], [s]
       ground: {slope: 0.0}     # optional: the ground's slope [rad], positive uphill (the plant's gravity turns)
       changes: [{time: 30.0, slope: 0.05}]   # optional: the slope changes under the walker at these times [s]
@@ -94,6 +96,7 @@ class StabilizerConfig:
     # closed_loop (through the LQR's linearized closed loop)
     identify_slope: SlopeIdentification | None = None  # None: the controller keeps the flat ground's plan
     friction_limit: float | None = None  # the controller's mu': u_fb scaled to keep |f_t| <= mu' f_n (fel.walker.cone)
+    post_impact_blend: float | None = None  # [s] the orbit's post-impact correction (None: 0.1 with switch: touchdown)
 
 
 @dataclass(frozen=True)
@@ -260,7 +263,8 @@ def _actuators(reader, raw: Any, akey: str) -> tuple[tuple[str, ...], tuple[tupl
 
 def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
     skey = f"{key}.stabilizer"
-    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient", "identify_slope", "friction_limit"))
+    body = reader.mapping(raw, skey, ("kind", "q", "r", "gradient", "identify_slope", "friction_limit",
+                                      "post_impact_blend"))
     kind = reader.choice(body, "kind", skey, STABILIZERS, "pd")
     default = StabilizerConfig()
     weights = body.get("q", list(default.q))
@@ -273,13 +277,15 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
         raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
     r = float(reader.number(body, "r", skey, default.r, positive=True))
     gradient = reader.choice(body, "gradient", skey, ("quasi_static", "closed_loop"), "quasi_static")
-    if kind == "pd" and ("q" in body or "r" in body or "gradient" in body or "identify_slope" in body):
-        raise reader.error(skey, "q, r, gradient and identify_slope are the LQR's; the pd stabilizer uses the joints' "
-                                 "kp and kd", "set 'kind: lqr' or remove them")
+    if kind == "pd" and any(k in body for k in ("q", "r", "gradient", "identify_slope", "post_impact_blend")):
+        raise reader.error(skey, "q, r, gradient, identify_slope and post_impact_blend are the LQR's; the pd "
+                                 "stabilizer uses the joints' kp and kd", "set 'kind: lqr' or remove them")
     limit = reader.number(body, "friction_limit", skey, None, positive=True, allow_none=True)
+    blend = reader.number(body, "post_impact_blend", skey, None, positive=True, allow_none=True)
     return StabilizerConfig(kind=kind, q=q, r=r, gradient=gradient,
                             identify_slope=_identify_slope(reader, body.get("identify_slope"), skey),
-                            friction_limit=None if limit is None else float(limit))
+                            friction_limit=None if limit is None else float(limit),
+                            post_impact_blend=None if blend is None else float(blend))
 
 
 def _identify_slope(reader, raw: Any, skey: str) -> SlopeIdentification | None:

@@ -58,6 +58,9 @@ def derived_mapping(actuator_angles: np.ndarray, links: int, source: Any = None)
     return np.where(np.abs(mapping - rounded) < 1e-9, rounded, mapping)
 
 
+DEFAULT_POST_IMPACT_BLEND = 0.1  # [s] walker.stabilizer.post_impact_blend's default
+
+
 class WalkerActuation(ExperimentBase):
     """The actuation and the stabilizer of :class:`~fel.walker.experiment.WalkerExperiment` (module docstring); the
     attributes below are the experiment's."""
@@ -163,7 +166,7 @@ class WalkerActuation(ExperimentBase):
                     raise ConfigError(source, "walker.contact.switch", str(exc), "design the leg gait to land in "
                                       "the last control step of each step, or use 'switch: clock'") from exc
             self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, motion, self.walker.first_stance,
-                                             self.primitive.steps, lead=lead)
+                                             self.primitive.steps, lead=lead, blend=self._post_impact_blend())
             self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
                                    self.config.control.substeps, self._lqr_actuation)
         self._shared = (legs, self.lqr)
@@ -180,6 +183,28 @@ class WalkerActuation(ExperimentBase):
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
                  self.orbit.th[:, -1].min(), self.orbit.th[:, -1].max(), self.lqr.spectral_radius,
                  self.lqr.open_loop_radius)
+
+    def _post_impact_blend(self) -> float:
+        """[s] the orbit's post-impact correction (fel.walker.orbit.post_impact_correction): with the touchdown
+        switch ``walker.stabilizer.post_impact_blend`` (default 0.1 s), at most a step less two control periods (it
+        must be nil by the step's landing step); none with the clock's."""
+        blend = self.walker.stabilizer.post_impact_blend
+        key = "walker.stabilizer.post_impact_blend"
+        if self.walker.switch != "touchdown":
+            if blend is not None:
+                raise ConfigError(self.config.source, key, "the post-impact correction is the touchdown switch's",
+                                  "remove the key, or set 'walker.contact.switch: touchdown'")
+            return 0.0
+        if self.config.control.feedforward != "midpoint":
+            raise ConfigError(self.config.source, "control.feedforward", "the orbit's post-impact correction and "
+                              "its landing step's held torque are at the holds' middles",
+                              "use 'feedforward: midpoint' with the touchdown switch")
+        blend = DEFAULT_POST_IMPACT_BLEND if blend is None else blend
+        longest = self.period / 2 - 2 * self.dt
+        if blend > longest:
+            raise ConfigError(self.config.source, key, f"{blend} s does not end before the step's landing step "
+                              f"(a step is {self.period / 2} s)", f"give at most {longest:.4g}")
+        return blend
 
     def _make_pinned(self, model) -> PinnedStance:  # on the controller's model, the world's, or a re-plan's
         return PinnedStance(model, self._base, dict(self._hips), self.feet)

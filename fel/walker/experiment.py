@@ -48,7 +48,7 @@ from fel.walker.actuation import WalkerActuation
 from fel.walker.cone import ConeLimiter
 from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
-from fel.walker.feedforward import start_ramp, walker_feedforward
+from fel.walker.feedforward import start_ramp, walker_feedforward, with_leg_correction
 from fel.walker.ground import ContactFailures, with_push
 from fel.walker.lqr import PeriodicLQR
 from fel.walker.motion import WalkerMotion
@@ -267,6 +267,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             t_feed = (cycle * self.primitive.steps + k + (0.5 if at_midpoint else 0.0)) * self.dt
             feed = start_ramp(feed, self.torso, self.target, t_feed, self.walker.start_ramp)
         order = pinned.roles(stance)
+        if self.orbit is not None and self.orbit.correction is not None:  # the legs after a touchdown (orbit.py)
+            feed = with_leg_correction(feed, order, self.orbit.correction[k])
         des, des_d = pstate.q[:, order], pstate.qd[:, order]
         # feedback on the measured absolute angles; feedforward and its sensitivity to the torso weights
         angle_map = pinned.angle_map(stance)

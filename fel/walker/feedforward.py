@@ -24,7 +24,7 @@ from fel.walker.orbit import torso_acceleration
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch, PinnedBatches, chunks
 
-__all__ = ["start_ramp", "walker_feedforward"]
+__all__ = ["start_ramp", "walker_feedforward", "with_leg_correction"]
 
 
 def start_ramp(feed: Trajectory, torso: int, target: float, t: float, duration: float) -> Trajectory:
@@ -53,6 +53,19 @@ def start_ramp(feed: Trajectory, torso: int, target: float, t: float, duration: 
     return dataclasses.replace(feed, q=q, qd=qd, qdd=qdd, dq_dtheta=s * feed.dq_dtheta,
                                dqd_dtheta=s * feed.dqd_dtheta + s1 * feed.dq_dtheta,
                                dqdd_dtheta=s * feed.dqdd_dtheta + 2.0 * s1 * feed.dqd_dtheta + s2 * feed.dq_dtheta)
+
+def with_leg_correction(feed: Trajectory, order: list[int], correction: np.ndarray) -> Trajectory:
+    """``feed`` with the orbit's post-impact correction (3, n - 1) (angle, rate, acceleration of the legs at this
+    step's middle, in roles; :func:`fel.walker.orbit.post_impact_correction`) added to the legs' columns: the leg
+    gait the orbit follows after a touchdown. The torso's column and the sensitivities are unchanged (the correction
+    is the plan's, fixed)."""
+    columns = list(order[:correction.shape[1]])
+    q, qd, qdd = feed.q.copy(), feed.qd.copy(), feed.qdd.copy()
+    q[..., columns] += correction[0]
+    qd[..., columns] += correction[1]
+    qdd[..., columns] += correction[2]
+    return dataclasses.replace(feed, q=q, qd=qd, qdd=qdd)
+
 
 def walker_feedforward(pinned: list[PinnedStance], batches: PinnedBatches | None, feed, order: list[int],
                        stance: str, foot: np.ndarray, active: list[int], full: bool, zero_dynamics: bool,

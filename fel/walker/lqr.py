@@ -35,6 +35,7 @@ from fel.walker.orbit import Orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatches, chunks
 from fel.walker.plant import WalkerPlant
+from fel.walker.touchdown import touchdown_step
 
 __all__ = ["HIP_ANGLES", "Actuation", "LinearizedCycle", "PeriodicLQR", "closed_loop_step", "hip_actuation",
            "hip_torques", "linearize", "monodromy", "periodic_riccati"]
@@ -100,17 +101,17 @@ class _StepMap:
         tau = u @ self.actuation.directions[stance].T  # each actuator's unit generalized force (exact: 0/1 columns)
         following = self.orbit.stance[(k + 1) % self.steps]
         ends = k + 1 in (self.steps // 2, self.steps)
-        lead = self.orbit.lead if ends else 0.0  # the touchdown this long before the step's end (switch: touchdown)
-        moved = self.plant.step_many(q, v, tau, list(range(len(x))), stance, self.orbit.dt - lead, self.substeps)
-        if moved.failed:
-            raise next(iter(moved.failed.values()))
-        if ends:
+        if ends and self.orbit.lead:  # switch: touchdown: each state's own touchdown, located as the plant does
             for b in range(len(x)):
-                self.plant.switch(q[b], v[b], following)
-        if lead:  # the rest of the step on the landing foot, the same generalized force held
-            moved = self.plant.step_many(q, v, tau, list(range(len(x))), following, lead, self.substeps)
+                touchdown_step(self.plant, q[b], v[b], q[b].copy(), v[b].copy(), tau[b], stance, self.orbit.dt,
+                               self.substeps)
+        else:
+            moved = self.plant.step_many(q, v, tau, list(range(len(x))), stance, self.orbit.dt, self.substeps)
             if moved.failed:
                 raise next(iter(moved.failed.values()))
+            if ends:
+                for b in range(len(x)):
+                    self.plant.switch(q[b], v[b], following)
         angle_map = pinned.angle_map(following)
         return np.concatenate([q @ angle_map.T, v @ angle_map.T], axis=1)
 

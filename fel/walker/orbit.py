@@ -22,6 +22,16 @@ any actuators that are the legs' joints: a joint torque puts +1 on its child lin
 underactuation, the point foot). The legs' 2 k angles are prescribed (``LegMotion``, (N, 2 k)), the torso is the zero
 dynamics, as above; the three-angle walker is k = 1.
 
+Touchdown (``walker.contact.switch: touchdown``). The legs switch where the swing foot lands, ``lead`` before the
+clock's half cycle, inside a step's last control step (:func:`touchdown_lead`). That control step holds one torque
+(the controller's, computed before the touchdown), and the impact changes every rate: a walker whose legs were
+prescribed by the gait right after the impact would need rates the plant cannot have (measured on RABBIT: the
+plant's step across the touchdown missed the orbit's next sample by 0.41 rad/s, and the LQR about such an orbit
+lost the walk within two steps). So the orbit takes that control step as the plant does (:meth:`_Shooter.
+_landing_step`: zero dynamics to the touchdown, the impact, the plant under the held torque to the step's end) and
+the next step's legs start from the state reached there, returning onto the gait over ``blend`` seconds by
+:func:`post_impact_correction` (0.00082 rad/s left of the 0.41 on RABBIT at 4 substeps; the hold's own).
+
 The leg motion is given as samples over a cycle (the leg primitives' limit cycle) and evaluated between them as a
 periodic Fourier series (:class:`LegMotion`), so the ODE has smooth inputs at every RK4 stage.
 """
@@ -103,6 +113,30 @@ class Orbit:
     monodromy: np.ndarray
     max_ankle_torque: float
     lead: float = 0.0  # [s] the touchdown this long before the clock's switch (walker.contact.switch: touchdown)
+    blend: float = 0.0  # [s] the post-impact correction's duration (0: none; :func:`post_impact_correction`)
+    correction: np.ndarray | None = None  # (N, 3, n - 1) the legs' correction (angle, rate, acceleration) at the
+    # middles of the holds, in roles: what the leg gait needs added for the orbit's legs (None without a blend)
+
+
+def post_impact_correction(offset: np.ndarray, jump: np.ndarray, tau: float, duration: float
+                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The legs' correction ``tau`` [s] into a step that began with a touchdown (Morris and Grizzle, "Hybrid
+    invariant manifolds in systems with impulse effects with application to periodic locomotion in bipedal robots",
+    IEEE TAC 54(8), 2009: a correction that puts the post-impact state on the gait and decays to nil within the
+    step)::
+
+        delta(tau) = (offset (1 + 3 x) + jump tau) (1 - x)^3,   x = tau / duration   (tau in [0, duration); 0 after)
+
+    ``offset`` [rad] and ``jump`` [rad/s] (2 k,): the legs' angles and rates at the step's start less the gait's, so
+    ``delta(0) = offset``, ``delta'(0) = jump``; delta, delta' and delta'' are nil at ``duration`` (the orbit's
+    accelerations stay continuous). Returns (delta, delta', delta'')."""
+    if not 0.0 <= tau < duration:
+        zero = np.zeros_like(jump)
+        return zero, zero, zero
+    x = tau / duration
+    p, p1 = offset * (1.0 + 3.0 * x) + jump * tau, 3.0 * offset / duration + jump
+    u, u1, u2 = (1.0 - x) ** 3, -3.0 * (1.0 - x) ** 2 / duration, 6.0 * (1.0 - x) / duration**2
+    return p * u, p1 * u + p * u1, 2.0 * p1 * u1 + p * u2
 
 
 class _Shooter:
@@ -111,8 +145,9 @@ class _Shooter:
     evaluates them in single Pinocchio calls, bit-identical to one at a time)."""
 
     def __init__(self, pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
-                 substeps: int, copies: int = 5, lead: float = 0.0):
+                 substeps: int, copies: int = 5, lead: float = 0.0, blend: float = 0.0):
         self.pinned, self.plant, self.legs, self.first, self.lead = pinned, plant, legs, first, lead
+        self.blend = blend  # with a blend the shooter's states are (torso angle, rate, the legs' jump (2 k,))
         self.steps, self.substeps = steps, substeps
         self.dt = legs.period / steps
         self.batch = PinnedBatch(pinned, copies)
@@ -136,15 +171,30 @@ class _Shooter:
         out[:, -1] = torso
         return out
 
-    def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(d/dt of the torso states (B, 2), the full angles' (th, th_dot, th_ddot) (B, 3, n))."""
-        stance = self.first if stance_first else self.pinned.other(self.first)
+    def corrected(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The legs' (angles, rates, accelerations) (B, 2 k) each at ``t``: the gait's, plus each state's post-impact
+        correction with a blend (from the step's start, at 0 or ``T / 2``)."""
         q, qd, qdd = self.roles(t, stance_first)
+        if not self.blend:
+            return q, qd, qdd
+        half, links = self.legs.period / 2, 2 * self.pinned.links
+        tau = t - (0.0 if stance_first else half)  # [s] since the step's start
+        delta = [post_impact_correction(row[2:2 + links], row[2 + links:], tau, self.blend) for row in z]
+        return tuple(base + np.array([d[i] for d in delta]) for i, base in enumerate((q, qd, qdd)))
+
+    def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
+        """(d/dt of the shooter's states (B, 2) (or (B, 2 + 2 k) with a blend: the jump is constant), the full
+        angles' (th, th_dot, th_ddot) (B, 3, n))."""
+        stance = self.first if stance_first else self.pinned.other(self.first)
+        q, qd, qdd = self.corrected(t, z, stance_first)
         th, th_dot = self._angles(q, z[:, 0]), self._angles(qd, z[:, 1])
         torque, inertia = self.batch.torque_and_inertia(th, th_dot, self._angles(qdd, np.zeros(len(z))), stance,
                                                         np.zeros(2), self.pinned.torso)
         acc = -torque.sum(axis=1) / inertia.sum(axis=1)  # torso_acceleration's, row by row
-        return np.column_stack([z[:, 1], acc]), np.stack([th, th_dot, self._angles(qdd, acc)], axis=1)
+        rates = np.column_stack([z[:, 1], acc])
+        if self.blend:
+            rates = np.column_stack([rates, np.zeros((len(z), z.shape[1] - 2))])
+        return rates, np.stack([th, th_dot, self._angles(qdd, acc)], axis=1)
 
     def switch(self, t: float, z: np.ndarray, stance_first: bool) -> np.ndarray:
         """The torso states (B, 2) after the plant's impact at time ``t`` (the step that ends had ``stance_first``)."""
@@ -175,18 +225,43 @@ class _Shooter:
 
     def _landing_step(self, k: int, z: np.ndarray, first: bool, samples: list, middles: list, record: bool
                       ) -> np.ndarray:
-        """The control step k that ends a step when the foot lands ``lead`` before its end: the old roles up to the
-        touchdown, the impact there, the new roles after it. Recorded: the sample at its start and, as its middle
-        (the held torque's point), the state just before the touchdown."""
-        t0, t1 = k * self.dt, (k + 1) * self.dt
-        t_down = t1 - self.lead
+        """The control step k that ends a step when the foot lands ``lead`` before its end, as the plant takes it:
+        the torque the step holds is ``f`` at its middle on the old roles' zero dynamics (what the controller's
+        midpoint feedforward computes, the clock not yet switched); the zero dynamics up to the touchdown, the
+        impact, then the plant itself (RK4 on the landing foot) under that held torque to the step's end. The
+        shooter's state there: the torso's (angle, rate) and the legs' angles and rates less the gait's (the next
+        step's correction, :func:`post_impact_correction`). Recorded: the sample at its start and the middle."""
+        t0 = k * self.dt
         if record:
             samples.append(self.derivative(t0, z, first)[1][0])
-        z = self._segment(t0, t_down, z, first)
+        return self._held_landing_step(t0, z, first, middles, record)
+
+    def _held_landing_step(self, t0: float, z: np.ndarray, first: bool, middles: list, record: bool) -> np.ndarray:
+        """:meth:`_landing_step`'s integration from ``t0``."""
+        t1, t_down = t0 + self.dt, t0 + self.dt - self.lead
+        stance = self.first if first else self.pinned.other(self.first)
+        landing, n, torso = self.pinned.other(stance), self.pinned.n_angles, self.pinned.torso
+        middle = self.derivative(t0 + self.dt / 2, self._segment(t0, t0 + self.dt / 2, z, first), first)[1]
         if record:
-            middles.append(self.derivative(t_down, z, first)[1][0])
-        z = self.switch(t_down, z, first)
-        return self._segment(t_down, t1, z, not first)
+            middles.append(middle[0])
+        z = self._segment(t0, t_down, z, first)
+        q, qd, _ = self.corrected(t_down, z, first)
+        q, qd = np.broadcast_to(q, (len(z), n - 1)), np.broadcast_to(qd, (len(z), n - 1))
+        gait_q, gait_qd, _ = self.roles(t1, not first)
+        out, links = np.empty_like(z), 2 * self.pinned.links
+        for b, row in enumerate(z):
+            held = self.pinned.inverse_dynamics(middle[b, 0], middle[b, 1], middle[b, 2], stance, np.zeros(2),
+                                                torso).torque
+            tau = self.pinned.angle_map(stance).T @ held  # 1^T f = 0: what the actuators put on the angles
+            state = self.pinned.state(np.append(q[b], row[0]), np.append(qd[b], row[1]), np.zeros(n), stance,
+                                      np.zeros(2))
+            pos, vel = state.q.copy(), state.v.copy()
+            self.plant.switch(pos, vel, landing)
+            self.plant.step(pos, vel, tau, landing, self.lead, self.substeps)
+            th, th_dot = self.pinned.angle_map(landing) @ pos, self.pinned.angle_map(landing) @ vel
+            out[b, :2] = th[torso], th_dot[torso]
+            out[b, 2:2 + links], out[b, 2 + links:] = th[:torso] - gait_q, th_dot[:torso] - gait_qd
+        return out
 
     def cycle(self, z0: np.ndarray, record: bool = False, half: bool = False):
         """The torso states (B, 2) after one cycle from ``z0`` (B, 2) (or after the first step, relabeled, if
@@ -222,7 +297,7 @@ class _Shooter:
 
 def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
                         substeps: int = 4, guess: tuple[float, float] = (-0.1, 2.4), tolerance: float = 1e-10,
-                        max_iterations: int = 30, lead: float = 0.0) -> Orbit:
+                        max_iterations: int = 30, lead: float = 0.0, blend: float = 0.0) -> Orbit:
     """The periodic torso motion with zero stance-foot torque (see the module docstring).
 
     Args:
@@ -233,19 +308,39 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
         guess: the torso's initial (angle [rad], rate [rad/s]).
         lead: [s] the legs switch this long before the clock's switch, at the swing foot's touchdown
             (:func:`touchdown_lead`; 0: at the clock's).
+        blend: [s] with a lead (and only then), the legs' post-impact correction's duration
+            (:func:`post_impact_correction`): the orbit's legs after each landing step start from the state the plant
+            reaches through the touchdown under the step's held torque (a reference the plant can follow through the
+            impact) and the shooting state is the torso's (angle, rate) and the legs' offsets and jumps (4 k,).
     """
     if steps % 2 or substeps % 2 and substeps != 1:
         raise WalkerModelError(f"the orbit needs an even number of control steps ({steps}) and of RK4 substeps "
                                f"({substeps}) or one substep")
-    shooter = _Shooter(pinned, plant, legs, first, steps, substeps, lead=lead)
-    z0, _, _ = _newton(shooter, np.array(guess, dtype=float), True, tolerance * 1e2, max_iterations)  # one step first
+    if bool(blend) != bool(lead):
+        raise WalkerModelError(f"the touchdown's lead ({lead} s) and the post-impact blend ({blend} s) go together "
+                               "(walker.contact.switch: touchdown): both or neither")
+    start = np.array(guess, dtype=float)
+    if blend:
+        start = np.concatenate([start, np.zeros(4 * pinned.links)])
+    shooter = _Shooter(pinned, plant, legs, first, steps, substeps, copies=1 + 2 * len(start), lead=lead, blend=blend)
+    z0, _, _ = _newton(shooter, start, True, tolerance * 1e2, max_iterations)  # one step first
     z0, jacobian, (end, samples, middles) = _newton(shooter, z0, False, tolerance, max_iterations)
     stance = tuple(first if k < steps // 2 else pinned.other(first) for k in range(steps))
     torques = [abs(ankle_torque(pinned, s[0], s[1], s[2], stance[k % steps]))
                for k, s in enumerate(np.concatenate([samples, middles]))]
     return Orbit(dt=shooter.dt, th=samples[:, 0], th_dot=samples[:, 1], th_ddot=samples[:, 2], mid_th=middles[:, 0],
                  mid_th_dot=middles[:, 1], mid_th_ddot=middles[:, 2], stance=stance, start=z0, residual=end - z0,
-                 monodromy=jacobian, max_ankle_torque=float(max(torques)), lead=lead)
+                 monodromy=jacobian, max_ankle_torque=float(max(torques)), lead=lead, blend=blend,
+                 correction=_corrections(shooter, middles) if blend else None)
+
+
+def _corrections(shooter: _Shooter, middles: np.ndarray) -> np.ndarray:
+    """(N, 3, n - 1): the orbit's legs at the middles of the holds less the gait's there (the post-impact correction;
+    a landing step's middle is that of its old roles, :meth:`_Shooter._held_landing_step`)."""
+    steps, dt, out = shooter.steps, shooter.dt, np.empty((len(middles), 3, shooter.pinned.n_angles - 1))
+    for k in range(steps):
+        out[k] = middles[k][:, :-1] - np.array(shooter.roles((k + 0.5) * dt, k < steps // 2))
+    return out
 
 
 def touchdown_lead(pinned: PinnedStance, legs: LegMotion, first: str, steps: int) -> float:
@@ -277,9 +372,11 @@ def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max
     the walk cycle also the map's Jacobian there (central differences) and the fixed point's recorded cycle
     ``(end, samples, middles)`` (:meth:`_Shooter.cycle`). The step's Jacobian at its fixed point is not needed and not
     computed (None), nor is its cycle recorded. Newton steps are limited to 0.2 (rad, rad/s)."""
-    eps = 1e-6
-    residual = np.full(2, np.nan)
-    shots = np.array([[0.0, 0.0], [eps, 0.0], [-eps, 0.0], [0.0, eps], [0.0, -eps]])  # the shot, then +-eps e_i
+    eps, dim = 1e-6, len(z0)
+    residual = np.full(dim, np.nan)
+    shots = np.zeros((1 + 2 * dim, dim))  # the shot, then +-eps e_i
+    for i in range(dim):
+        shots[1 + 2 * i, i], shots[2 + 2 * i, i] = eps, -eps
     for _ in range(max_iterations):
         ends, samples, middles = shooter.cycle(z0 + shots, record=not half, half=half)
         recorded = (ends[0], samples, middles)
@@ -287,13 +384,13 @@ def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max
         converged = bool(np.isfinite(residual).all() and np.abs(residual).max() < tolerance)
         if converged and half:
             return z0, None, None
-        columns = [(ends[1 + 2 * i] - ends[2 + 2 * i]) / (2 * eps) for i in range(2)]
+        columns = [(ends[1 + 2 * i] - ends[2 + 2 * i]) / (2 * eps) for i in range(dim)]
         jacobian = np.column_stack(columns)
         if not np.isfinite(residual).all() or not np.isfinite(jacobian).all():
             break
         if converged:
             return z0, jacobian, recorded
-        change = np.linalg.solve(jacobian - np.eye(2), residual)
+        change = np.linalg.solve(jacobian - np.eye(dim), residual)
         z0 = z0 - change * min(1.0, 0.2 / np.abs(change).max())
     raise WalkerModelError(f"the zero-dynamics orbit did not converge in {max_iterations} Newton iterations from the "
                            f"torso state {z0.tolist()} (residual {residual.tolist()}); try another guess")
