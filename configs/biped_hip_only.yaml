@@ -49,7 +49,7 @@ learning:
   gradient: full
   update: online              # Eq. 10 every control step; per_cycle makes force spikes (docs/biped.md, section 7)
   skip_cycles: 1
-  step: {rule: gauss_newton, eta: 0.5, damping: 0.1}  # damped Newton (fel/gauss_newton.py) on the closed-loop J_k below
+  step: {rule: gauss_newton, eta: 0.5, damping: 0.1}  # damped Newton (fel/learning/gauss_newton.py) on the closed-loop J_k below
   target_weight: 0.1          # a weak prior toward the torso's reference (the plan's orbit). After a change of slope the
                               # primitive has to follow an orbit whose mean moved by 0.25 rad, which the feedback alone
                               # moves slowly: slope -0.05 at 30 s comes back in up to 28 cycles with 0, 10 with 0.1

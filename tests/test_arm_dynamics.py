@@ -52,9 +52,12 @@ def test_rnea_derivatives_match_finite_differences(root):
                 - two_link_closed_form(q - step, qd, qdd, 1, 1)[1]) / (2 * eps)
         fd_v = (two_link_closed_form(q, qd + step, qdd, 1, 1)[1]
                 - two_link_closed_form(q, qd - step, qdd, 1, 1)[1]) / (2 * eps)
-        assert np.allclose(dq[0][:, j], fd_q, atol=1e-6)
-        assert np.allclose(dv[0][:, j], fd_v, atol=1e-6)
-    assert np.allclose(mass[0], two_link_closed_form(q, qd, qdd, 1, 1)[0], atol=1e-12)
+        # atol for the entries that are 0 (tau_2 does not depend on qd_2): there the analytic one is round-off
+        assert np.allclose(dq[0][:, j], fd_q, rtol=1e-6, atol=1e-12)
+        assert np.allclose(dv[0][:, j], fd_v, rtol=1e-6, atol=1e-12)
+    # relative 1e-10: the URDF stores the rod inertias m l^2 / 12 with 10 significant digits (measured 1e-11; the
+    # 1e-12 absolute bound alone fails, it passed on numpy's default rtol=1e-5)
+    assert np.allclose(mass[0], two_link_closed_form(q, qd, qdd, 1, 1)[0], rtol=1e-10, atol=0)
 
 
 def test_batched_dynamics_equal_single_calls(root):
@@ -64,9 +67,9 @@ def test_batched_dynamics_equal_single_calls(root):
     q, v, a = rng.uniform(-2, 2, (3, 5, 7, 2))
     tau = robot.inverse_dynamics_batch(q, v, a)
     for s, k in [(0, 0), (4, 6), (2, 3)]:
-        assert np.allclose(tau[s, k], robot.inverse_dynamics(q[s, k], v[s, k], a[s, k]), atol=1e-12)
+        assert np.allclose(tau[s, k], robot.inverse_dynamics(q[s, k], v[s, k], a[s, k]), rtol=0, atol=1e-12)
     acc = plant.accelerations(q[:, 0].copy(), v[:, 0].copy(), tau[:, 0].copy())
-    assert np.allclose(acc, a[:, 0], atol=1e-9)
+    assert np.allclose(acc, a[:, 0], rtol=0, atol=1e-9)
 
 
 def test_passive_arm_conserves_energy_under_rk4(root):

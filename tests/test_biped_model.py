@@ -76,17 +76,17 @@ def random_pinned_states(n, seed):
 
 # ---------------------------------------------------------------- URDF facts
 def test_masses_total_and_per_link(model):
-    assert pin.computeTotalMass(model) == pytest.approx(M_TORSO + 2 * M_LEG + M_HIP, abs=1e-12)
-    assert pin.computeTotalMass(model) == pytest.approx(80.0, abs=1e-12)
+    assert pin.computeTotalMass(model) == pytest.approx(M_TORSO + 2 * M_LEG + M_HIP, rel=0, abs=1e-12)
+    assert pin.computeTotalMass(model) == pytest.approx(80.0, rel=0, abs=1e-12)
     robot = yourdfpy.URDF.load(URDF)
     masses = {name: link.inertial.mass for name, link in robot.link_map.items() if link.inertial is not None}
     assert masses == {"hip": M_HIP, "torso": M_TORSO, "left_leg": M_LEG, "right_leg": M_LEG}
     # point masses where the header says: leg mass at mid-leg, torso mass at the torso's middle, hip mass at the hip
     com = {name: robot.link_map[name].inertial.origin[:3, 3] for name in masses}
-    np.testing.assert_allclose(com["hip"], [0, 0, 0], atol=1e-12)
-    np.testing.assert_allclose(com["torso"], [0, 0, L_TORSO_COM], atol=1e-12)
-    np.testing.assert_allclose(com["left_leg"], [0, 0, -R_LEG / 2], atol=1e-12)
-    np.testing.assert_allclose(com["right_leg"], [0, 0, -R_LEG / 2], atol=1e-12)
+    np.testing.assert_allclose(com["hip"], [0, 0, 0], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(com["torso"], [0, 0, L_TORSO_COM], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(com["left_leg"], [0, 0, -R_LEG / 2], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(com["right_leg"], [0, 0, -R_LEG / 2], rtol=0, atol=1e-12)
 
 
 def test_joint_layout(model):
@@ -105,7 +105,7 @@ def test_link_lengths_one_metre(model, frame):
         q = rng.uniform(-1.0, 1.0, 5)
         pin.framesForwardKinematics(model, data, q)
         d = data.oMf[model.getFrameId(frame)].translation - data.oMf[hip].translation
-        assert np.linalg.norm(d) == pytest.approx(1.0, abs=1e-12)
+        assert np.linalg.norm(d) == pytest.approx(1.0, rel=0, abs=1e-12)
         assert abs(d[1]) < 1e-12  # stays in the x-z plane
 
 
@@ -114,19 +114,19 @@ def test_zero_configuration_pose(model):
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.zeros(5))
     pos = {f: data.oMf[model.getFrameId(f)].translation for f in ("hip", "torso_top", "left_foot", "right_foot")}
-    np.testing.assert_allclose(pos["hip"], [0, 0, 0], atol=1e-15)
-    np.testing.assert_allclose(pos["torso_top"], [0, 0, L_TORSO], atol=1e-15)
-    np.testing.assert_allclose(pos["left_foot"], [0, 0, -R_LEG], atol=1e-15)
-    np.testing.assert_allclose(pos["right_foot"], [0, 0, -R_LEG], atol=1e-15)
+    np.testing.assert_allclose(pos["hip"], [0, 0, 0], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(pos["torso_top"], [0, 0, L_TORSO], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(pos["left_foot"], [0, 0, -R_LEG], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(pos["right_foot"], [0, 0, -R_LEG], rtol=0, atol=1e-15)
 
 
 def test_positive_angles_lean_forward(model):
     """Positive pitch leans the torso toward +x; a positive leg angle puts the hip ahead of that foot."""
     data = model.createData()
     pin.framesForwardKinematics(model, data, np.array([0, 0, 0.3, 0.2, -0.6]))  # th_T 0.3, th_L 0.5, th_R -0.3
-    assert data.oMf[model.getFrameId("torso_top")].translation[0] == pytest.approx(np.sin(0.3), abs=1e-12)
-    assert data.oMf[model.getFrameId("left_foot")].translation[0] == pytest.approx(-np.sin(0.5), abs=1e-12)
-    assert data.oMf[model.getFrameId("right_foot")].translation[0] == pytest.approx(np.sin(0.3), abs=1e-12)
+    assert data.oMf[model.getFrameId("torso_top")].translation[0] == pytest.approx(np.sin(0.3), rel=0, abs=1e-12)
+    assert data.oMf[model.getFrameId("left_foot")].translation[0] == pytest.approx(-np.sin(0.5), rel=0, abs=1e-12)
+    assert data.oMf[model.getFrameId("right_foot")].translation[0] == pytest.approx(np.sin(0.3), rel=0, abs=1e-12)
 
 
 def test_aba_finite_everywhere(model):

@@ -80,7 +80,7 @@ def test_light_joints_get_kp_and_kd_lowered_together():
     wrist = experiment.law.names.index("wrist")
     assert suggestion.found and suggestion.kp[wrist] < 20 and suggestion.kd[wrist] < 10
     m, w, zeta = report.loops[wrist].inertia, suggestion.bandwidth, suggestion.damping
-    assert suggestion.kd[wrist] == pytest.approx(2 * zeta * m * w, rel=5e-3)  # rounded to 3 digits
+    assert suggestion.kd[wrist] == pytest.approx(2 * zeta * m * w, rel=5e-3, abs=0)  # rounded to 3 digits
     assert np.all(suggestion.kd < 2 * np.array([lp.inertia for lp in report.loops]) / report.coupled.dt / MARGIN)
 
 

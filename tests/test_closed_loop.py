@@ -15,7 +15,8 @@ from fel.runs.build import build_experiment
 
 
 def test_forward_dynamics_derivatives_match_finite_differences(root):
-    """da/dq, da/dv against central differences of ABA (rel. 1e-6), and M^-1 against the inverse of CRBA (1e-12)."""
+    """da/dq, da/dv against central differences of ABA (1e-6 of 1 + da/dq's largest entry), and M^-1 against the
+    inverse of CRBA (1e-12)."""
     robot = Robot(root / "robots" / "two_link_arm.urdf")
     rng = np.random.default_rng(3)
     q, v, tau = rng.uniform(-2, 2, (3, 4, 2))
@@ -27,9 +28,9 @@ def test_forward_dynamics_derivatives_match_finite_differences(root):
             fd_q = aba(q[i] + step, v[i], tau[i]) - aba(q[i] - step, v[i], tau[i])
             fd_v = aba(q[i], v[i] + step, tau[i]) - aba(q[i], v[i] - step, tau[i])
             scale = 1.0 + np.abs(da_dq[i]).max()
-            assert np.allclose(da_dq[i][:, j], fd_q / (2 * eps), atol=1e-6 * scale)
-            assert np.allclose(da_dv[i][:, j], fd_v / (2 * eps), atol=1e-6 * scale)
-        assert np.allclose(minv[i], np.linalg.inv(robot.mass_matrix(q[i])), atol=1e-12)
+            assert np.allclose(da_dq[i][:, j], fd_q / (2 * eps), rtol=0, atol=1e-6 * scale)
+            assert np.allclose(da_dv[i][:, j], fd_v / (2 * eps), rtol=0, atol=1e-6 * scale)
+        assert np.allclose(minv[i], np.linalg.inv(robot.mass_matrix(q[i])), rtol=0, atol=1e-12)
 
 
 def test_batched_expm_matches_scipy():
@@ -49,8 +50,8 @@ def test_zero_order_hold_of_a_double_integrator_is_exact():
     """m x'' = u held over dt: Phi = [[1, dt], [0, 1]], Gam = [dt^2 / (2 m), dt / m] (to 1e-12)."""
     m, dt = 2.5, 0.01
     phi, gam = zero_order_hold(np.zeros((1, 1)), np.zeros((1, 1)), np.full((1, 1), 1 / m), dt)
-    assert np.allclose(phi, [[1, dt], [0, 1]], atol=1e-12)
-    assert np.allclose(gam, [[dt**2 / (2 * m)], [dt / m]], atol=1e-12)
+    assert np.allclose(phi, [[1, dt], [0, 1]], rtol=0, atol=1e-12)
+    assert np.allclose(gam, [[dt**2 / (2 * m)], [dt / m]], rtol=0, atol=1e-12)
 
 
 def test_periodic_sensitivity_matches_a_brute_force_simulation():
@@ -75,7 +76,7 @@ def test_periodic_sensitivity_matches_a_brute_force_simulation():
             errors.append(actuation @ (mask * (base_change - gain @ x)))
             tau = w[0, k] @ dtheta + actuation @ (base_change - gain @ x)
             x = phi[0, k] @ x + gam[0, k] @ tau
-    assert np.allclose(np.array(errors), g[0] @ dtheta, atol=1e-9)
+    assert np.allclose(np.array(errors), g[0] @ dtheta, rtol=0, atol=1e-9)
 
 
 def _settled_run(experiment, theta, g0, captured, cycles=8):

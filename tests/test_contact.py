@@ -137,14 +137,15 @@ def test_foot_kinematics_match_closed_form(model, leg):
     fid = model.getFrameId(f"{leg}_foot")
     for q, v, _ in random_states(20, seed=10):
         p, vel, acc0 = foot_kinematics(q, v, np.zeros(5), leg)
-        np.testing.assert_allclose(foot_position(model, data, q, fid), p, atol=1e-12)
-        np.testing.assert_allclose(foot_velocity(model, data, q, v, fid), vel, atol=1e-12)
-        np.testing.assert_allclose(foot_jacobian(model, data, q, fid) @ v, vel, atol=1e-12)
-        np.testing.assert_allclose(foot_drift(model, data, q, v, fid), acc0, atol=1e-12)
-        np.testing.assert_allclose(foot_jacobian(model, data, q, fid), foot_jacobian_closed_form(q, leg), atol=1e-12)
+        np.testing.assert_allclose(foot_position(model, data, q, fid), p, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(foot_velocity(model, data, q, v, fid), vel, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(foot_jacobian(model, data, q, fid) @ v, vel, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(foot_drift(model, data, q, v, fid), acc0, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(foot_jacobian(model, data, q, fid), foot_jacobian_closed_form(q, leg),
+                                   rtol=0, atol=1e-12)
         J, drift = foot_jacobian_and_drift(model, data, q, v, fid)
-        np.testing.assert_allclose(J, foot_jacobian_closed_form(q, leg), atol=1e-12)
-        np.testing.assert_allclose(drift, acc0, atol=1e-12)
+        np.testing.assert_allclose(J, foot_jacobian_closed_form(q, leg), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(drift, acc0, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("stance", LEGS)
@@ -169,7 +170,7 @@ def test_absolute_angles_from_geometry(model, stance):
             from_vertical(f"{swing}_foot", "hip"),
             from_vertical("hip", "torso_top"),
         ]
-        np.testing.assert_allclose(angle_map @ q, expected, atol=1e-12)
+        np.testing.assert_allclose(angle_map @ q, expected, rtol=0, atol=1e-12)
 
 
 # ---------------------------------------------------------------- constrained dynamics
@@ -226,8 +227,8 @@ def test_standing_still_force_is_weight(model):
     contact = PointContact(model, "left_foot", solver="kkt")
     q = np.array([0.0, R, 0.0, 0.0, 0.0])
     sol = contact.dynamics(q, np.zeros(5), np.zeros(5))
-    np.testing.assert_allclose(sol.force, [0.0, 80.0 * G], atol=1e-9)
-    assert sol.friction_ratio == pytest.approx(0.0, abs=1e-12)
+    np.testing.assert_allclose(sol.force, [0.0, 80.0 * G], rtol=0, atol=1e-9)
+    assert sol.friction_ratio == pytest.approx(0.0, rel=0, abs=1e-12)
 
 
 # ---------------------------------------------------------------- impact
@@ -256,7 +257,8 @@ def test_impact_stops_landing_foot_and_conserves_angular_momentum(model, solver)
         assert np.max(np.abs(foot_vel_after)) < 1e-12
         l_before, l_after = angular_momentum(q, v, foot), angular_momentum(q, imp.v_plus, foot)
         assert abs(l_after - l_before) < 1e-10 * max(1.0, abs(l_before))
-        np.testing.assert_allclose(linear_momentum(q, imp.v_plus) - linear_momentum(q, v), imp.impulse, atol=1e-10)
+        np.testing.assert_allclose(linear_momentum(q, imp.v_plus) - linear_momentum(q, v), imp.impulse,
+                                   rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize("solver", ["kkt", "proximal"])
@@ -324,4 +326,5 @@ def test_friction_ratio_infinite_without_normal_force():
     from fel.walker.contact import ContactSolution
 
     assert ContactSolution(a=np.zeros(5), force=np.array([1.0, -2.0])).friction_ratio == float("inf")
-    assert ContactSolution(a=np.zeros(5), force=np.array([-3.0, 6.0])).friction_ratio == pytest.approx(0.5)
+    ratio = ContactSolution(a=np.zeros(5), force=np.array([-3.0, 6.0])).friction_ratio
+    assert ratio == pytest.approx(0.5, rel=0, abs=1e-15)

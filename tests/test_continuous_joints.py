@@ -82,7 +82,7 @@ def test_the_angle_is_the_coordinate_and_pinocchio_sees_cos_sin(arms):
     assert np.allclose(q[:, [0, 1]], np.stack([np.cos(x[:, 0]), np.sin(x[:, 0])], axis=1), **TOLERANCE)
     assert np.array_equal(q[:, 2], x[:, 1])
     back = coordinates.from_pinocchio(q)
-    assert np.allclose(np.angle(np.exp(1j * (back - x))), 0.0, atol=1e-12)  # angles come back modulo 2 pi
+    assert np.allclose(np.angle(np.exp(1j * (back - x))), 0.0, rtol=0, atol=1e-12)  # angles come back modulo 2 pi
     assert np.array_equal(continuous.neutral(), np.zeros(3))
     lower, upper = continuous.position_limits
     assert lower[0] == upper[0] == 0.0 and lower[2] == upper[2] == 0.0  # no limit on a continuous joint
@@ -111,7 +111,7 @@ def test_dynamics_and_derivatives_agree_with_the_revolute_arm(arms):
         assert continuous.energy(q[i], v[i]) == pytest.approx(revolute.energy(q[i], v[i]), rel=1e-12, abs=1e-12)
     angle = continuous.linear_frame_angle("end_link", [0, -1, 0], [1, 0, 0])
     expected = revolute.linear_frame_angle("end_link", [0, -1, 0], [1, 0, 0])
-    assert angle.offset == pytest.approx(expected.offset, abs=1e-12)
+    assert angle.offset == pytest.approx(expected.offset, rel=0, abs=1e-12)
     assert np.allclose(angle.gradient, expected.gradient, **TOLERANCE)
 
 

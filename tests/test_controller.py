@@ -19,14 +19,15 @@ def arm(root):
 def test_upper_link_world_angle_is_q1_plus_q2(arm):
     """The elbow stabilizes the upper link's angle from the horizontal, which is q1 + q2 by the arm's geometry."""
     _, robot, law = arm
-    assert np.allclose(law.selection, [[1, 0], [1, 1]], atol=1e-12)
-    assert np.allclose(law.offset, 0.0, atol=1e-12)
+    assert np.allclose(law.selection, [[1, 0], [1, 1]], rtol=0, atol=1e-12)
+    assert np.allclose(law.offset, 0.0, rtol=0, atol=1e-12)
     rng = np.random.default_rng(0)
     frame = robot.frame_id("upper_link")
     for q in rng.uniform(-1.5, 1.5, (10, 2)):
         tip_minus_elbow = _point(robot, "tip", q) - _point(robot, "upper_link", q)
-        assert np.isclose(np.arctan2(tip_minus_elbow[2], tip_minus_elbow[0]), q.sum(), atol=1e-12)
-        assert np.isclose(robot.frame_angle(frame, q, np.array([0, -1.0, 0]), np.array([1.0, 0, 0])), q.sum())
+        assert np.isclose(np.arctan2(tip_minus_elbow[2], tip_minus_elbow[0]), q.sum(), rtol=0, atol=1e-12)
+        angle = robot.frame_angle(frame, q, np.array([0, -1.0, 0]), np.array([1.0, 0, 0]))
+        assert np.isclose(angle, q.sum(), rtol=0, atol=1e-12)
 
 
 def _point(robot, frame, q):
@@ -47,7 +48,7 @@ def test_feedback_is_tracking_pd_and_stabilizing_pd(arm):
     gain_q, gain_v = law.gains()
     u_fb = base - gain_q @ q - gain_v @ v
     expected = [kp1 * (q_d[0] - q[0]) + kd1 * (qd_d[0] - v[0]), kp2 * (np.pi / 2 - q.sum()) - kd2 * v.sum()]
-    assert np.allclose(u_fb, expected, atol=1e-12)
+    assert np.allclose(u_fb, expected, rtol=0, atol=1e-12)
     assert np.array_equal(law.error_mask, [0.0, 1.0])  # fully actuated: only the stabilizing feedback is the error
 
 
@@ -58,7 +59,7 @@ def test_start_state_has_no_feedback(arm):
     q, v = initial_plant_state(law, q_d, qd_d, 2)
     base = law.feedback_base(q_d[:, None], qd_d[:, None])[:, 0]
     gain_q, gain_v = law.gains()
-    assert np.allclose(base - q @ gain_q.T - v @ gain_v.T, 0.0, atol=1e-12)
+    assert np.allclose(base - q @ gain_q.T - v @ gain_v.T, 0.0, rtol=0, atol=1e-12)
 
 
 def test_world_angle_about_an_axis_the_chain_does_not_turn_about_is_rejected(root):

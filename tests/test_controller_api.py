@@ -90,13 +90,13 @@ def test_initial_state_is_on_the_control_law():
     target pi/2 at rest (for the two-link arm the upper link's world angle is q_shoulder + q_elbow)."""
     with fel.Controller(ARM, seed=0) as controller:
         q, v = controller.initial_state()
-        desired = controller.experiment.primitive.cycle(controller._theta, controller._g,
-                                                        controller.experiment.primitive.settle(controller._theta,
-                                                                                               controller._g))
+        theta, g = controller.theta[None], controller._g  # noqa: SLF001 - the primitive's goal: not exposed
+        primitive = controller.experiment.primitive
+        desired = primitive.cycle(theta, g, primitive.settle(theta, g))
     assert q.shape == v.shape == (2,)
-    assert q[0] + q[1] == pytest.approx(np.pi / 2, abs=1e-12)
-    assert v[0] + v[1] == pytest.approx(0.0, abs=1e-12)
-    assert q[0] == pytest.approx(desired.q[0, 0, 0], abs=1e-9)
+    assert q[0] + q[1] == pytest.approx(np.pi / 2, rel=0, abs=1e-12)
+    assert v[0] + v[1] == pytest.approx(0.0, rel=0, abs=1e-12)
+    assert q[0] == pytest.approx(desired.q[0, 0, 0], rel=0, abs=1e-9)
 
 
 def test_walker_is_refused():
@@ -113,7 +113,7 @@ def test_command_does_not_wait_for_a_slow_update():
     """An update that takes 2 s (the learner slowed down on purpose) never holds up a command call: the controller
     runs the current weights meanwhile."""
     with fel.Controller(ARM, seed=0, cycles=6) as controller:
-        learner = controller._learner
+        learner = controller._learner  # noqa: SLF001 - slows or breaks the learner on purpose
         finish = learner.finish_cycle
 
         def slow(*args):
@@ -140,7 +140,7 @@ def test_an_error_on_the_worker_surfaces_in_command():
         def broken(*args):
             raise RuntimeError("the update failed")
 
-        controller._learner.finish_cycle = broken
+        controller._learner.finish_cycle = broken  # noqa: SLF001 - slows or breaks the learner on purpose
         with pytest.raises(RuntimeError, match="the update failed"):
             _drive(controller, 6, lambda n: _pause_before_boundary(controller, n))
 

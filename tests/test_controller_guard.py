@@ -265,7 +265,7 @@ def test_the_payload_is_learned_through_the_controller_within_20_cycles():
     with fel.Controller(fel.load_config(ARM, ["learning.model.learn=true"]), seed=0, cycles=cycles) as controller:
         _mujoco_loop(controller, fel.load_config(ARM, MUJOCO_PAYLOAD), cycles, pause=0.05)
         feedback = controller.feedback_per_cycle
-        learned = controller._model.learner.models.parameters()[0, :, 0].sum()
+        learned = controller._model.learner.models.parameters()[0, :, 0].sum()  # noqa: SLF001 - the model learner's parameters: not exposed
         urdf = controller.experiment.robot.body_parameters()[:, 0].sum()
     below = np.flatnonzero(feedback <= 0.01 * feedback[0])
     assert below.size and below[0] < cycles, feedback / feedback[0]
@@ -309,4 +309,4 @@ def test_feedback_of_the_engine_loop_is_unchanged_by_the_guards():
             engine.step(q, v, tau[None], controller.dt, config.control.substeps)
         assert all(r.saturated == 0 for r in controller.reports)
         feedback = controller.feedback_per_cycle
-    np.testing.assert_allclose(feedback, fel.run(config, seeds=[3], cycles=3).feedback_per_cycle[0], rtol=1e-12)
+    np.testing.assert_allclose(feedback, fel.run(config, seeds=[3], cycles=3).feedback_per_cycle[0], rtol=1e-12, atol=0)

@@ -43,7 +43,7 @@ class ControllerMachine(RuleBasedStateMachine):
         self.q, self.v = self.controller.initial_state()
 
     def _position(self) -> int:
-        return self.controller.cycle * self.controller.steps_per_cycle + self.controller._k
+        return self.controller.cycle * self.controller.steps_per_cycle + self.controller._k  # noqa: SLF001 - the step within the cycle: not exposed
 
     @rule(synchronous=st.booleans())
     def build_a_new_controller(self, synchronous):

@@ -56,8 +56,8 @@ def test_sampled_plant_of_a_double_integrator():
     """m qdd = u held over dt: q gains dt^2/2 u/m, v gains dt u/m (tolerance 1e-12)."""
     m, dt = 0.3, 0.01
     phi, gamma = sampled_plant(np.array([[[m]]]), np.zeros((1, 1, 1)), np.eye(1), dt)
-    assert np.allclose(phi[0], [[1, dt], [0, 1]], atol=1e-12)
-    assert np.allclose(gamma[0], [[dt**2 / (2 * m)], [dt / m]], atol=1e-12)
+    assert np.allclose(phi[0], [[1, dt], [0, 1]], rtol=0, atol=1e-12)
+    assert np.allclose(gamma[0], [[dt**2 / (2 * m)], [dt / m]], rtol=0, atol=1e-12)
 
 
 def test_sampled_plant_of_an_inverted_pendulum():
@@ -67,8 +67,8 @@ def test_sampled_plant_of_an_inverted_pendulum():
     w = np.sqrt(k / m)
     c, s = np.cosh(w * dt), np.sinh(w * dt)
     phi, gamma = sampled_plant(np.array([[[m]]]), np.array([[[-k]]]), np.eye(1), dt)
-    assert np.allclose(phi[0], [[c, s / w], [w * s, c]], atol=1e-12)
-    assert np.allclose(gamma[0], [[(c - 1) / (m * w**2)], [s / (m * w)]], atol=1e-12)
+    assert np.allclose(phi[0], [[c, s / w], [w * s, c]], rtol=0, atol=1e-12)
+    assert np.allclose(gamma[0], [[(c - 1) / (m * w**2)], [s / (m * w)]], rtol=0, atol=1e-12)
 
 
 def test_a_single_joint_reproduces_the_single_joint_bound():
@@ -82,9 +82,9 @@ def test_a_single_joint_reproduces_the_single_joint_bound():
         low, high = stable_kd_range(kp, m, dt)
         kd = np.sqrt(low * high)
         loop = loop_of(law_of(kp, kd), [[m]], dt=dt)
-        assert loop.radii()[0] == pytest.approx(spectral_radius(sampled_pd_transition(kp, kd, m, dt)), abs=1e-9)
+        assert loop.radii()[0] == pytest.approx(spectral_radius(sampled_pd_transition(kp, kd, m, dt)), rel=0, abs=1e-9)
         found = loop.gain_interval(0, "kd")
-        assert found[0] == pytest.approx(low, rel=1e-3) and found[1] == pytest.approx(high, rel=1e-6)
+        assert found[0] == pytest.approx(low, rel=1e-3, abs=0) and found[1] == pytest.approx(high, rel=1e-6, abs=0)
 
 
 def test_a_decoupled_pair_is_as_stable_as_its_worse_joint():
@@ -94,7 +94,7 @@ def test_a_decoupled_pair_is_as_stable_as_its_worse_joint():
     for kd in ([5.0, 2.0], [5.0, 9.0], [39.0, 2.0]):
         loop = loop_of(law_of(kp, kd), np.diag(m), dt=dt)
         single = max(spectral_radius(sampled_pd_transition(kp[i], kd[i], m[i], dt)) for i in range(2))
-        assert loop.radii()[0] == pytest.approx(single, abs=1e-9)
+        assert loop.radii()[0] == pytest.approx(single, rel=0, abs=1e-9)
 
 
 def test_gravity_sets_the_lowest_stiffness_that_holds():
@@ -103,7 +103,7 @@ def test_gravity_sets_the_lowest_stiffness_that_holds():
     m, k = 0.25, 4.905
     loop = loop_of(law_of(20.0, 1.0), [[m]], [[-k]], dt=0.01)
     low, high = loop.gain_interval(0, "kp")
-    assert low == pytest.approx(k, rel=5e-3) and high > 20.0
+    assert low == pytest.approx(k, rel=5e-3, abs=0) and high > 20.0
 
 
 def test_two_coaxial_joints_share_their_damping():
@@ -151,7 +151,7 @@ def test_the_arms_coupled_bound_agrees_with_the_simulation(no_check):
     its stabilizing feedback is more than 20 times the calm one's."""
     hold = held({"shoulder": np.pi / 2})
     bound = coupled_report(load_config(ARM, hold)).coupled.gain_interval(1, "kd")[1]
-    assert bound == pytest.approx(19.95, abs=0.01)
+    assert bound == pytest.approx(19.95, rel=0, abs=0.01)
     calm = last_feedback(ARM, hold + [f"joints.elbow.kd={0.97 * bound}"])
     assert last_feedback(ARM, hold + [f"joints.elbow.kd={1.03 * bound}"]) > 20 * calm
 

@@ -6,8 +6,8 @@
 """
 
 import ast
+import inspect
 import re
-import sys
 from pathlib import Path
 
 import pytest
@@ -171,7 +171,7 @@ def schema_keys(tmp_path: Path, monkeypatch) -> set[str]:
     reached: set[tuple[Path, int]] = set()
 
     def recording(self, value, key, allowed):
-        caller = sys._getframe(1)
+        caller = inspect.currentframe().f_back
         reached.add((Path(caller.f_code.co_filename).resolve(), caller.f_lineno))
         recorded.add((key, tuple(allowed)))
         return original(self, value, key, allowed)

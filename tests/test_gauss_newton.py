@@ -46,7 +46,7 @@ def test_an_exactly_linear_problem_is_solved_in_one_step():
     rule.finish_cycle(theta, outcome(theta), np.ones(1, bool))
     flat = g.reshape(-1, g.shape[-1])
     best = np.linalg.lstsq(flat, -e0.reshape(-1), rcond=None)[0]
-    assert np.allclose(theta[0, 1], best, atol=1e-6)
+    assert np.allclose(theta[0, 1], best, rtol=0, atol=1e-6)
     assert np.all(theta[0, 0] == 0)  # only the learning DoF moves
 
 
@@ -73,7 +73,7 @@ def test_a_step_that_raised_the_cost_grows_the_damping():
     worse.closed_loop = lambda: Model(outcome(theta).closed_loop().sensitivity, worse.error)
     mu = rule.mu.copy()
     rule.finish_cycle(theta, worse, np.ones(1, bool))
-    assert rule.mu[0] == pytest.approx(4 * mu[0])
+    assert rule.mu[0] == pytest.approx(4 * mu[0], rel=1e-12, abs=0)
 
 
 def test_the_arm_learns_to_one_percent_in_a_few_cycles(root):
@@ -87,7 +87,7 @@ def test_the_arm_learns_to_one_percent_in_a_few_cycles(root):
 
 
 def test_the_sign_flipped_step_does_not_learn(root, monkeypatch):
-    original = GaussNewtonLearner._damped_step
+    original = GaussNewtonLearner._damped_step  # noqa: SLF001 - flips the rule's own step on purpose
     monkeypatch.setattr(GaussNewtonLearner, "_damped_step", staticmethod(lambda *a: -original(*a)))
     result = FixedBaseExperiment(load_config(root / "configs" / "arm.yaml")).run([0], 12)
     feedback = result.feedback_per_cycle[0]
@@ -125,8 +125,8 @@ def test_target_residual_jacobian_matches_finite_differences(root):
     def residual(weights, start=None):
         start = primitive.settle(theta, g) if start is None else start
         traj = primitive.cycle(weights, g, start)
-        q_des = experiment._full_configuration(traj)[0]
-        return experiment._target_residual(q_des, traj)
+        q_des = experiment._full_configuration(traj)[0]  # noqa: SLF001 - the prior's residual, an internal of the experiment
+        return experiment._target_residual(q_des, traj)  # noqa: SLF001 - the prior's residual, an internal of the experiment
 
     _, jac = residual(theta)
     direction = np.zeros_like(theta)

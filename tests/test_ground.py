@@ -25,7 +25,7 @@ def test_coulomb_check_names_the_first_substep_out_of_the_cone():
     assert coulomb_check(np.array([[100.0, 800.0], [500.0, 800.0]]), None) is None  # not enforced
     assert coulomb_check(np.array([[100.0, 800.0], [-640.0, 800.0]]), 0.8) is None  # on the cone's edge: holds
     slip = coulomb_check(np.array([[100.0, 800.0], [-641.0, 800.0], [0.0, -1.0]]), 0.8)
-    assert slip.kind == SLIPPED and slip.substep == 1 and slip.ratio == pytest.approx(641.0 / 800.0, abs=1e-15)
+    assert slip.kind == SLIPPED and slip.substep == 1 and slip.ratio == pytest.approx(641.0 / 800.0, rel=0, abs=1e-15)
     lift = coulomb_check(np.array([[0.0, 0.0]]), 0.8)
     assert lift.kind == LIFTED_OFF and lift.ratio == np.inf and "lifted off" in lift.describe(0.8)
     assert coulomb_check(np.array([[0.0, np.nan]]), 0.8).kind == LIFTED_OFF
@@ -50,7 +50,7 @@ def test_the_consistent_motion_slips_below_the_friction_it_needs(tmp_path):
     assert summary["fell"] == [False] and summary["diverged"] == [True]
     f_t, f_n = summary["contact_failure_force_N"][0]
     assert f_n > 0 and abs(f_t) / f_n > 0.60
-    assert summary["contact_failure_friction_ratio"][0] == pytest.approx(abs(f_t) / f_n, rel=1e-12)
+    assert summary["contact_failure_friction_ratio"][0] == pytest.approx(abs(f_t) / f_n, rel=1e-12, abs=0)
     assert "slipped at t =" in summary["fall_reason"][0] and summary["contact_failure_cycle"] == [0]
     t = summary["contact_failure_time_s"][0]
     assert 0.0 <= t < 1.0
@@ -103,7 +103,7 @@ def test_zero_dynamics_feedforward_leaves_no_stance_foot_torque_and_its_jacobian
         feed = SimpleNamespace(q=q + dq * shift, qd=qd + dqd * shift, qdd=qdd.copy(),
                                dq_dtheta=np.array([[1.0, 0.0]]), dqd_dtheta=np.array([[0.0, 1.0]]),
                                dqdd_dtheta=np.array([[0.0, 0.0]]))
-        jac = hip_only._feedforward(rollout, feed, [0, 1, 2], stance)
+        jac = hip_only._feedforward(rollout, feed, [0, 1, 2], stance)  # noqa: SLF001 - the feedforward's Jacobian alone
         return rollout.u_ff, jac
 
     u_ff, jac = feedforward()
@@ -159,7 +159,8 @@ def test_on_a_slope_the_contact_force_balances_the_turned_gravity(hip_only, slop
             np.testing.assert_allclose(solution.force, mass * (data.acom[0][[0, 2]] - gravity), rtol=0, atol=1e-7)
     finally:
         plant.set_slope(0.0)
-    assert np.allclose(hip_only.robot.model.gravity.linear, [0.0, 0.0, -9.81])  # the controller is not told
+    # the controller is not told
+    assert np.allclose(hip_only.robot.model.gravity.linear, [0.0, 0.0, -9.81], rtol=0, atol=1e-12)
 
 
 def test_the_slope_changes_at_the_configured_times():
@@ -168,11 +169,12 @@ def test_the_slope_changes_at_the_configured_times():
                                                          "{time: 1.25, slope: -0.05}]"]))
     seen = {}
     for cycle, k in ((0, 0), (0, 99), (0, 100), (1, 49), (1, 50), (2, 0)):
-        experiment._ground(cycle, k)
+        experiment._ground(cycle, k)  # noqa: SLF001 - the ground's schedule alone, without a run
         seen[(cycle, k)] = experiment.plant.slope
     assert seen == {(0, 0): 0.02, (0, 99): 0.02, (0, 100): 0.05, (1, 49): 0.05, (1, 50): -0.05, (2, 0): -0.05}
     g = experiment.plant.model.gravity.linear
-    assert g[0] == pytest.approx(9.81 * np.sin(0.05), abs=1e-12) and g[2] == pytest.approx(-9.81 * np.cos(0.05))
+    assert g[0] == pytest.approx(9.81 * np.sin(0.05), rel=0, abs=1e-12)
+    assert g[2] == pytest.approx(-9.81 * np.cos(0.05), rel=0, abs=1e-12)
 
 
 @pytest.mark.parametrize("override, match", [

@@ -45,13 +45,13 @@ def test_update_law_by_hand():
     learner.finish_cycle(None, CycleOutcome(feedback=np.ones(1), error=eps, jacobian=None,
                                             cycle_model=lambda: scalar_model(a, b, c, 2)), np.ones(1, bool))
     expected = np.array([a * 1.5 + 0.5, a * -0.5 - 1.5]) / (c * b)
-    assert np.allclose(learner.feedforward_offset()[0, :, 0], expected, rtol=1e-10)
+    assert np.allclose(learner.feedforward_offset()[0, :, 0], expected, rtol=1e-10, atol=0)
 
     classic = IlcLearner(IlcConfig(model="identity", gain=0.5, lead=1, cutoff_hz=None), np.eye(1), 1.0, 0, 1, 3)
     classic.start_cycle(0)
     eps3 = np.array([[[1.0], [2.0], [3.0]]])
     classic.finish_cycle(None, CycleOutcome(feedback=np.ones(1), error=eps3, jacobian=None), np.ones(1, bool))
-    assert np.allclose(classic.feedforward_offset()[0, :, 0], [1.0, 1.5, 0.5])
+    assert np.allclose(classic.feedforward_offset()[0, :, 0], [1.0, 1.5, 0.5], rtol=0, atol=1e-12)
 
 
 def test_exact_model_cancels_a_periodic_disturbance_of_a_linear_plant():
@@ -94,7 +94,7 @@ def test_lowpass_keeps_the_harmonics_below_the_cutoff_and_removes_the_others():
     t = np.arange(100) / 100.0  # one 1 s period
     slow, fast = np.sin(2 * np.pi * 3 * t), 0.4 * np.cos(2 * np.pi * 30 * t)
     signal = (1.0 + slow + fast)[None, :, None]
-    assert np.allclose(lowpass(signal, 1.0, 20.0)[0, :, 0], 1.0 + slow, atol=1e-12)
+    assert np.allclose(lowpass(signal, 1.0, 20.0)[0, :, 0], 1.0 + slow, rtol=0, atol=1e-12)
     assert lowpass(signal, 1.0, None) is signal
 
 

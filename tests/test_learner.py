@@ -18,7 +18,7 @@ def test_update_is_step_times_sum_of_jt_e():
     learner = FeedbackErrorLearner(StepConfig(rule="constant", alpha=0.1), np.array([1]), np.eye(3))
     learner.update(theta, jac, error, np.array([True, False]))
     expected = 0.1 * sum(jac[0, k].reshape(3, 4).T @ error[0, k] for k in range(7))
-    assert np.allclose(theta[0, 1], expected, atol=1e-12)
+    assert np.allclose(theta[0, 1], expected, rtol=0, atol=1e-12)
     assert np.all(theta[0, 0] == 0) and np.all(theta[1] == 0)  # other DoF and the inactive seed untouched
 
 
@@ -31,8 +31,8 @@ def test_normalized_step_makes_eta_the_step_on_the_stiffest_direction():
     alpha = learner.step_size(jac)[0]
     flat = jac[0].reshape(5, 2, 3)
     curvature = sum(flat[k].T @ projection @ flat[k] for k in range(5))
-    assert np.isclose(alpha, 0.5 / np.linalg.eigvalsh(curvature)[-1], rtol=1e-12)
-    assert np.isclose(learner.step_size(10 * jac)[0], alpha / 100, rtol=1e-12)
+    assert np.isclose(alpha, 0.5 / np.linalg.eigvalsh(curvature)[-1], rtol=1e-12, atol=0)
+    assert np.isclose(learner.step_size(10 * jac)[0], alpha / 100, rtol=1e-12, atol=0)
 
 
 @pytest.mark.parametrize("gradient", ["mass_matrix", "full"])
@@ -51,15 +51,15 @@ def test_torque_sensitivity_matches_finite_differences_of_rnea(root, gradient):
 
     def torques(weights):  # the primitive settled on its limit cycle for these weights, as in a run
         cycle = primitive.cycle(weights, g, primitive.settle(weights, g))
-        q, v, a = experiment._full_configuration(cycle)
+        q, v, a = experiment._full_configuration(cycle)  # noqa: SLF001 - the feedforward's torque sensitivity, an internal
         return np.array([experiment.robot.inverse_dynamics(q[0, k], v[0, k], a[0, k]) for k in range(q.shape[1])])
 
     eps = 1e-3
     numeric = (torques(theta + eps * direction) - torques(theta - eps * direction)) / (2 * eps)
     cycle = primitive.cycle(theta, g, primitive.settle(theta, g))
-    q, v, a = experiment._full_configuration(cycle)
+    q, v, a = experiment._full_configuration(cycle)  # noqa: SLF001 - the feedforward's torque sensitivity, an internal
     joints = experiment.law.joints[experiment.learn_dofs]
-    jac = experiment._torque_sensitivity(experiment.robot, (q, v, a, cycle), joints)
+    jac = experiment._torque_sensitivity(experiment.robot, (q, v, a, cycle), joints)  # noqa: SLF001 - the feedforward's torque sensitivity, an internal
     predicted = np.einsum("nrlb,lb->nr", jac[0], direction[0, experiment.learn_dofs])
     relative = np.abs(predicted - numeric).max() / np.abs(numeric).max()
     if gradient == "full":

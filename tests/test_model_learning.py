@@ -150,8 +150,8 @@ def test_the_identified_bodies_are_in_the_summary(root, monkeypatch, tmp_path):
 
     summary = json.loads((folder / "summary.json").read_text())
     upper = summary["model"][0]["upper_link"]
-    assert upper["before"]["mass"] == pytest.approx(1.0)
-    assert upper["after"]["mass"] - upper["before"]["mass"] == pytest.approx(upper["mass_change"])
+    assert upper["before"]["mass"] == pytest.approx(1.0, rel=0, abs=1e-12)
+    assert upper["after"]["mass"] - upper["before"]["mass"] == pytest.approx(upper["mass_change"], rel=0, abs=1e-12)
     assert summary["largest_mass_change_kg"][0] >= abs(upper["mass_change"])
     assert np.load(folder / "rollouts.npz")["model_mass"].shape == (1, 4, 2)
 

@@ -51,7 +51,7 @@ def test_mujocos_model_has_pinocchios_mass_and_mass_matrix(name, perturbed, tmp_
     reference = pin.buildModelFromXML(text)
     moving = model.body_weldid != 0  # bodies not welded to the world
     pin_mass = sum(reference.inertias[i].mass for i in range(1, reference.njoints))
-    assert model.body_mass[moving].sum() == pytest.approx(pin_mass, rel=1e-12)
+    assert model.body_mass[moving].sum() == pytest.approx(pin_mass, rel=1e-12, abs=0)
     if perturbed:  # the perturbation is in the text both read
         assert pin_mass > sum(Robot(ROBOTS[name]).model.inertias[i].mass for i in range(1, reference.njoints)) + 0.4
     data, rng = mujoco.MjData(model), np.random.default_rng(1)
@@ -115,7 +115,7 @@ def test_the_friction_callback_is_the_engines_own_and_is_restored():
     calls = []
 
     def previous(model, data):
-        calls.append(model._address)
+        calls.append(mujoco_plant.model_address(model))
 
     mujoco.set_mjcb_passive(previous)
     try:
@@ -123,11 +123,11 @@ def test_the_friction_callback_is_the_engines_own_and_is_restored():
         assert mujoco.get_mjcb_passive() is previous and not calls
         own, theirs = mujoco.MjData(engine.model), mujoco.MjData(other)
         own.qvel[:] = theirs.qvel[:] = 1.0
-        with mujoco_plant._friction_callback(engine.model._address, engine._friction):
+        with mujoco_plant._friction_callback(mujoco_plant.model_address(engine.model), engine._friction):  # noqa: SLF001 - the callback is the point
             mujoco.mj_forward(other, theirs)
             mujoco.mj_forward(engine.model, own)
-        assert calls == [other._address] and not theirs.qfrc_passive.any()
-        np.testing.assert_allclose(own.qfrc_passive, -0.5 - 0.5 * np.tanh(1.0 / 0.05), rtol=1e-15)
+        assert calls == [mujoco_plant.model_address(other)] and not theirs.qfrc_passive.any()
+        np.testing.assert_allclose(own.qfrc_passive, -0.5 - 0.5 * np.tanh(1.0 / 0.05), rtol=1e-15, atol=0)
         assert mujoco.get_mjcb_passive() is previous
     finally:
         mujoco.set_mjcb_passive(None)

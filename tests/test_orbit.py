@@ -37,12 +37,12 @@ def orbit(walker, legs):
 def test_leg_motion_interpolates_its_samples(walker, legs):
     t = np.linspace(0.0, 1.0, 200, endpoint=False)
     values = np.array([legs(x)[0] for x in t])
-    np.testing.assert_allclose(values[:, 0], -np.pi / 18 * np.cos(2 * np.pi * t), atol=1e-5)
+    np.testing.assert_allclose(values[:, 0], -np.pi / 18 * np.cos(2 * np.pi * t), rtol=0, atol=1e-5)
     h = 1e-5  # the derivatives are those of the series
     for x in (0.1, 0.37, 0.8):
         q0, qd0, qdd0 = legs(x)
-        np.testing.assert_allclose(qd0, (legs(x + h)[0] - legs(x - h)[0]) / (2 * h), atol=1e-5)
-        np.testing.assert_allclose(qdd0, (legs(x + h)[1] - legs(x - h)[1]) / (2 * h), atol=1e-4)
+        np.testing.assert_allclose(qd0, (legs(x + h)[0] - legs(x - h)[0]) / (2 * h), rtol=0, atol=1e-5)
+        np.testing.assert_allclose(qdd0, (legs(x + h)[1] - legs(x - h)[1]) / (2 * h), rtol=0, atol=1e-4)
 
 
 def test_orbit_is_periodic_upright_and_unstable(orbit):
@@ -68,7 +68,7 @@ def test_orbit_needs_no_stance_foot_torque(walker, orbit):
         tau[pinned.hips[stance]] = -(u[1] + u[2])  # stance hip: (1, 0, -1) on the angles
         tau[pinned.hips[swing]] = u[1]  # swing hip: (0, 1, -1)
         a = contacts[stance].dynamics(state.q, state.v, tau).a
-        np.testing.assert_allclose(pinned.angle_map(stance) @ a, thdd, atol=1e-8)
+        np.testing.assert_allclose(pinned.angle_map(stance) @ a, thdd, rtol=0, atol=1e-8)
 
 
 def test_paper_torso_needs_the_stance_foot_torque(walker):
@@ -81,7 +81,8 @@ def test_paper_torso_needs_the_stance_foot_torque(walker):
         thd = np.array([amp * w * s, -amp * w * s, 0.0])
         thdd = np.array([amp * w**2 * c, -amp * w**2 * c, 0.0])
         torques.append(ankle_torque(walker.pinned, th, thd, thdd, "left"))
-    assert max(torques) == pytest.approx(591.6, abs=0.5) and min(torques) == pytest.approx(-811.7, abs=0.5)
+    assert max(torques) == pytest.approx(591.6, rel=0, abs=0.5)
+    assert min(torques) == pytest.approx(-811.7, rel=0, abs=0.5)
 
 
 # ---------------------------------------------------------------- the periodic LQR about the orbit
@@ -147,7 +148,7 @@ def test_closed_loop_jacobian_predicts_the_feedback_change(walker, orbit, lqr):
     largest = 0.0
     for i in range(steps):
         k = (start + i) % 200
-        jac = experiment._closed_loop_jacobian(rollout, delivered[i][None], k)[0]
+        jac = experiment._closed_loop_jacobian(rollout, delivered[i][None], k)[0]  # noqa: SLF001 - the LQR closed loop's Jacobian, an internal
         e0 = lqr.feedback(x0[None, :3], x0[None, 3:], None, None, orbit.stance[k], k)[0]
         e1 = lqr.feedback(x1[None, :3], x1[None, 3:], None, None, orbit.stance[k], k)[0]
         predicted = -jac @ delta

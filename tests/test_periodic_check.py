@@ -40,8 +40,8 @@ def test_at_rest_the_monodromy_is_the_frozen_loop_to_the_power_n():
     from fel.check.sampled_loop import sampled_loop
 
     frozen = sampled_loop(experiment.law, experiment.robot, q[:1], experiment.dt, ("rest",)).radii()[0]
-    assert periodic.radius == pytest.approx(frozen ** periodic.steps, rel=1e-6)
-    assert periodic.per_step == pytest.approx(frozen, rel=1e-8)
+    assert periodic.radius == pytest.approx(frozen ** periodic.steps, rel=1e-6, abs=0)
+    assert periodic.per_step == pytest.approx(frozen, rel=1e-8, abs=0)
 
 
 def test_the_transitions_match_finite_differences_of_the_plant():

@@ -80,8 +80,8 @@ def test_a_payload_at_the_tip_matches_the_closed_form(tip_mass):
     payload = Payload(frame="upper_link", mass=tip_mass, com=(L2, 0.0, 0.0)) if tip_mass else None
     model = arm_model(Perturbation(payload=payload))
     data = model.createData()
-    assert np.linalg.norm(model.gravity.linear) == pytest.approx(G, abs=1e-15)
-    assert sum(inertia.mass for inertia in model.inertias) == pytest.approx(M1 + M2 + tip_mass, abs=1e-12)
+    assert np.linalg.norm(model.gravity.linear) == pytest.approx(G, rel=0, abs=1e-15)
+    assert sum(inertia.mass for inertia in model.inertias) == pytest.approx(M1 + M2 + tip_mass, rel=0, abs=1e-12)
     for q in CONFIGURATIONS:
         gravity, mass = closed_form(q, tip_mass)
         np.testing.assert_allclose(pin.computeGeneralizedGravity(model, data, q), gravity, rtol=0, atol=1e-12)
@@ -97,7 +97,8 @@ def test_a_payloads_com_is_in_its_links_frame():
     for q in CONFIGURATIONS:
         added = (pin.computeGeneralizedGravity(loaded, loaded.createData(), q)
                  - pin.computeGeneralizedGravity(bare, bare.createData(), q))
-        np.testing.assert_allclose(added, [mass * G * (0.3 * np.cos(q[0]) - 0.2 * np.sin(q[0])), 0.0], atol=1e-12)
+        np.testing.assert_allclose(added, [mass * G * (0.3 * np.cos(q[0]) - 0.2 * np.sin(q[0])), 0.0],
+                                   rtol=0, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------------- mass_scale
@@ -110,9 +111,9 @@ def test_mass_scale_scales_masses_and_inertias_with_a_default_and_a_named_link()
     scaled = arm_model(Perturbation(mass_scale=(("*", 2.0), ("upper_link", 3.0))))
     for joint, factor in ((1, 2.0), (2, 3.0)):
         before, after = bare.inertias[joint], scaled.inertias[joint]
-        assert after.mass == pytest.approx(factor * before.mass, abs=1e-12)
-        np.testing.assert_allclose(after.inertia, factor * before.inertia, atol=1e-12)
-        np.testing.assert_allclose(after.lever, before.lever, atol=1e-12)
+        assert after.mass == pytest.approx(factor * before.mass, rel=0, abs=1e-12)
+        np.testing.assert_allclose(after.inertia, factor * before.inertia, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(after.lever, before.lever, rtol=0, atol=1e-12)
 
 
 def test_an_unknown_link_in_mass_scale_names_the_key_with_a_suggestion():
@@ -290,8 +291,8 @@ def test_the_noise_has_the_configured_std_and_does_not_reach_the_true_state():
     rad and v_std = 1e-2 rad/s; the engine is given the true (zero) state throughout."""
     engine = FakeEngine()
     noise = measurements(noisy_world([0], engine=engine), 5, 2000)[:, 0]
-    np.testing.assert_allclose(noise[:, :2].std(axis=0), 1e-3, rtol=0.05)
-    np.testing.assert_allclose(noise[:, 2:].std(axis=0), 1e-2, rtol=0.05)
+    np.testing.assert_allclose(noise[:, :2].std(axis=0), 1e-3, rtol=0.05, atol=0)
+    np.testing.assert_allclose(noise[:, 2:].std(axis=0), 1e-2, rtol=0.05, atol=0)
     assert np.all(np.array(engine.states) == 0.0)
 
 
@@ -321,7 +322,7 @@ def test_a_payload_picked_up_at_cycle_3_changes_the_engine_from_cycle_3_on(tmp_p
         engines.append(world.engine)
         tip = 0.8 if cycle >= 3 else 0.0
         np.testing.assert_allclose(pin.computeGeneralizedGravity(model, model.createData(), q), closed_form(q, tip)[0],
-                                   atol=1e-12)
+                                   rtol=0, atol=1e-12)
     assert len({id(e) for e in engines}) == 2 and engines[2] is not engines[3]
 
 
@@ -361,7 +362,7 @@ def test_a_plant_urdf_from_example_robot_data_resolves(tmp_path):
     ur10 = pin.buildModelFromUrdf(str(example_robot_data_urdfs()["ur10_robot"]))
     q = np.linspace(-1.0, 1.0, model.nv)
     gravity = pin.computeGeneralizedGravity(engine.model, engine.model.createData(), q)
-    np.testing.assert_allclose(gravity, pin.computeGeneralizedGravity(ur10, ur10.createData(), q), atol=1e-12)
+    np.testing.assert_allclose(gravity, pin.computeGeneralizedGravity(ur10, ur10.createData(), q), rtol=0, atol=1e-12)
     assert np.abs(gravity - model.inverse_dynamics(q, np.zeros(model.nv), np.zeros(model.nv))).max() > 1.0
     config = load_config(arm_config(tmp_path, "{urdf: 'example-robot-data:double_pendulum'}"))
     with pytest.raises(ConfigError, match="double_pendulum.urdf has the movable joints") as caught:
@@ -381,7 +382,7 @@ def test_a_plant_urdf_of_the_same_robot_is_integrated(tmp_path):
     expected = pin.buildModelFromUrdf(str(heavy))
     q = CONFIGURATIONS[1]
     np.testing.assert_allclose(pin.computeGeneralizedGravity(engine.model, engine.model.createData(), q),
-                               pin.computeGeneralizedGravity(expected, expected.createData(), q), atol=1e-12)
+                               pin.computeGeneralizedGravity(expected, expected.createData(), q), rtol=0, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------------- the CLI
@@ -519,9 +520,9 @@ def test_a_walkers_world_integrates_the_plants_urdf_and_its_model_stays():
                                                  "plant.payload={frame: torso, mass: 2.0, com: [0, 0, 0.1]}"]))
     total = [sum(i.mass for i in e.plant.model.inertias) for e in (plain, heavy)]
     torso = 40.0  # [kg] the URDF's torso link (merged with the 10 kg hip into one body)
-    assert total[1] - total[0] == pytest.approx(0.1 * torso + 2.0, abs=1e-12)
+    assert total[1] - total[0] == pytest.approx(0.1 * torso + 2.0, rel=0, abs=1e-12)
     model_mass = sum(i.mass for i in heavy.robot.model.inertias)  # the model's plant (orbit, LQR) keeps the URDF's
-    assert sum(i.mass for i in heavy.model_plant.model.inertias) == pytest.approx(model_mass, abs=1e-12)
+    assert sum(i.mass for i in heavy.model_plant.model.inertias) == pytest.approx(model_mass, rel=0, abs=1e-12)
     assert heavy.pinned.model is heavy.robot.model
     assert plain.plant is plain.model_plant
 

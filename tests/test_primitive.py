@@ -15,11 +15,11 @@ DT = 0.01
 def test_basis_is_normalized_with_distinct_centres_on_the_circle():
     phase = np.linspace(0, 2 * np.pi, 1001)
     basis = von_mises_basis(phase, 10, 2.5)
-    assert np.allclose(basis.sum(axis=1), 1.0, atol=1e-14)
+    assert np.allclose(basis.sum(axis=1), 1.0, rtol=0, atol=1e-14)
     assert np.all(basis > 0)
-    assert np.allclose(basis[0], basis[-1], atol=1e-14)  # periodic: phase 0 and 2 pi are the same point
+    assert np.allclose(basis[0], basis[-1], rtol=0, atol=1e-14)  # periodic: phase 0 and 2 pi are the same point
     peaks = phase[np.argmax(basis, axis=0)]  # each kernel peaks at its own centre 2 pi b / n
-    assert np.allclose(peaks, 2 * np.pi * np.arange(10) / 10, atol=2 * np.pi / 1000)
+    assert np.allclose(peaks, 2 * np.pi * np.arange(10) / 10, rtol=0, atol=2 * np.pi / 1000)
 
 
 def _continuous_rollout(params, theta, g, t_end, start):
@@ -132,9 +132,11 @@ def test_stepping_one_step_at_a_time_equals_the_cycle():
     cycle = primitive.cycle(theta, g, state)
     for k in range(primitive.steps):
         qdd, dqdd = primitive.sample(theta, g, state, k)
-        assert np.allclose(state.q, cycle.q[:, k], atol=1e-12) and np.allclose(state.qd, cycle.qd[:, k], atol=1e-11)
-        assert np.allclose(qdd, cycle.qdd[:, k], atol=1e-9) and np.allclose(dqdd, cycle.dqdd_dtheta[k], atol=1e-10)
-        assert np.allclose(state.dq_dtheta, cycle.dq_dtheta[k], atol=1e-14)
+        assert np.allclose(state.q, cycle.q[:, k], rtol=0, atol=1e-12)
+        assert np.allclose(state.qd, cycle.qd[:, k], rtol=0, atol=1e-11)
+        assert np.allclose(qdd, cycle.qdd[:, k], rtol=0, atol=1e-9)
+        assert np.allclose(dqdd, cycle.dqdd_dtheta[k], rtol=0, atol=1e-10)
+        assert np.allclose(state.dq_dtheta, cycle.dq_dtheta[k], rtol=0, atol=1e-14)
         state = primitive.advance(theta, g, state, k)
-    assert np.allclose(state.q, cycle.end.q, atol=1e-12)
-    assert np.allclose(state.dqd_dtheta, cycle.end.dqd_dtheta, atol=1e-12)
+    assert np.allclose(state.q, cycle.end.q, rtol=0, atol=1e-12)
+    assert np.allclose(state.dqd_dtheta, cycle.end.dqd_dtheta, rtol=0, atol=1e-12)

@@ -15,7 +15,7 @@ from fel.cli import main
 from fel.config.core import load_config
 from fel.runs.build import build_experiment
 from fel.walker.cone import feedback_scale
-from fel.walker.lqr import HIP_ANGLES
+from fel.walker.lqr import HIP_TORQUE_MAP
 
 ROOT = Path(__file__).resolve().parent.parent
 HIP_ONLY = ROOT / "configs" / "biped_hip_only.yaml"
@@ -52,11 +52,11 @@ def test_the_slope_is_identified_from_the_measured_motion(identifying, slope):
             angle_map = pinned.angle_map(stance)
             start = (angle_map @ q, angle_map @ v)
             plant.step(q, v, tau, stance, experiment.dt, 1)
-            planner.observe(0, start, (angle_map @ q, angle_map @ v), HIP_ANGLES @ hips, stance, np.zeros(2),
+            planner.observe(0, start, (angle_map @ q, angle_map @ v), HIP_TORQUE_MAP @ hips, stance, np.zeros(2),
                             (k + 1) * experiment.dt)
     finally:
         plant.set_slope(0.0)
-    assert planner.estimate[0] == pytest.approx(slope, abs=2e-5 + 0.05 * slope**2)
+    assert planner.estimate[0] == pytest.approx(slope, rel=0, abs=2e-5 + 0.05 * slope**2)
     assert planner.history == [[]]  # the tolerance of 1 rad: no re-plan
 
 
@@ -81,7 +81,7 @@ def test_observe_many_measures_as_observe_and_records_in_the_order_of_the_seeds(
     planner.observe_many(list(range(n)), start, end, torque, orbit.stance[3], foot, 0.1)
     assert [s for s, _, _ in recorded] == list(range(n))
     for s, c, r in recorded:
-        want = planner._measure(planner.of_seed[s], (start[0][s], start[1][s]), (end[0][s], end[1][s]), torque[s],
+        want = planner._measure(planner.of_seed[s], (start[0][s], start[1][s]), (end[0][s], end[1][s]), torque[s],  # noqa: SLF001 - the planner's own measurement, compared with its batch
                                 orbit.stance[3], foot[s])
         assert np.array_equal(c, want[0]) and np.array_equal(r, want[1])
     assert pinned is planner.initial.pinned
@@ -120,7 +120,7 @@ def test_the_feedback_scale_puts_the_predicted_force_on_the_cone(identifying, mu
             continue
         found = True
         f_t, f_n = contact.dynamics(state.q, state.v, tau_ff + scale * (tau - tau_ff)).force
-        assert abs(f_t) == pytest.approx(mu * f_n, rel=1e-9)
+        assert abs(f_t) == pytest.approx(mu * f_n, rel=1e-9, abs=0)
         f_t, f_n = contact.dynamics(state.q, state.v, tau_ff + (scale + 1e-3) * (tau - tau_ff)).force
         assert abs(f_t) > mu * f_n
     assert found  # at least one of the feedbacks leaves the cone, so the scaling was exercised
@@ -138,8 +138,8 @@ def test_the_walker_replans_for_a_slope_change_and_its_feedback_comes_back(tmp_p
     feedback = np.array(summary["feedback_per_cycle"][0])
     assert summary["contact_failure"] == [None] and summary["fell"] == [False], summary["fall_reason"]
     (time, planned), = summary["slope_replans"][0]
-    assert 10.0 < time < 10.5 and planned == pytest.approx(slope, abs=3e-4)
-    assert summary["identified_slope_end_rad"][0] == pytest.approx(slope, abs=1e-4)
+    assert 10.0 < time < 10.5 and planned == pytest.approx(slope, rel=0, abs=3e-4)
+    assert summary["identified_slope_end_rad"][0] == pytest.approx(slope, rel=0, abs=1e-4)
     assert feedback[-1] < feedback[9] and code in (0, 1)
 
 

@@ -88,7 +88,7 @@ def test_a_resting_seed_wakes_when_its_error_changes_and_learns_again():
     g = rows.standard_normal((2, 20, 2, 1, 4))
     e0 = rows.standard_normal((2, 20, 2)) + offset
     best = np.linalg.lstsq(g[1].reshape(-1, 4), -e0[1].reshape(-1), rcond=None)[0]
-    assert np.allclose(theta[1, 1], best, atol=1e-6)
+    assert np.allclose(theta[1, 1], best, rtol=0, atol=1e-6)
 
 
 def test_a_resting_seed_judges_its_error_without_the_start_up_transient():
@@ -125,12 +125,12 @@ def test_a_resting_seed_judges_its_error_without_the_start_up_transient():
     drift = np.full((1, 4), 0.7)
     assert rests_after(np.zeros((1, 4)))
     assert rests_after(drift)  # the transient is taken out: nothing to gain
-    plain = GaussNewtonLearner._rest_error
+    plain = GaussNewtonLearner._rest_error  # noqa: SLF001 - replaces the rest rule's error on purpose
     try:
-        GaussNewtonLearner._rest_error = lambda self, o, r: np.where(r[:, None], o.error.reshape(len(r), -1), 0.0)
+        GaussNewtonLearner._rest_error = lambda self, o, r: np.where(r[:, None], o.error.reshape(len(r), -1), 0.0)  # noqa: SLF001 - replaces the rest rule's error on purpose
         assert not rests_after(drift)  # judged on the raw error, the seed would wake
     finally:
-        GaussNewtonLearner._rest_error = plain
+        GaussNewtonLearner._rest_error = plain  # noqa: SLF001 - replaces the rest rule's error on purpose
 
 
 def test_without_the_key_every_cycle_is_linearized():

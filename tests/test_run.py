@@ -28,7 +28,7 @@ def test_short_run_writes_a_complete_run_folder(root, tmp_path, capsys):
     rollouts = np.load(out / "rollouts.npz")
     assert rollouts["q"].shape == (2, 2, 100, 2)  # seeds, saved cycles (first, last), steps, nq
     assert rollouts["cycles"].tolist() == [[0, 3], [0, 3]]
-    assert np.allclose(rollouts["t"][0, 1, 0], 3.0)
+    assert np.allclose(rollouts["t"][0, 1, 0], 3.0, rtol=0, atol=1e-12)
     assert list(rollouts["joint_names"]) == ["shoulder", "elbow"]
     assert list(rollouts["primitive_names"]) == ["shoulder", "elbow"]
     assert np.array_equal(rollouts["q_d"], rollouts["q_desired"])  # the arm's primitives drive its joints
@@ -110,7 +110,7 @@ def test_period_is_estimated_from_a_csv_demonstration(root, tmp_path):
     config = load_config(root / "configs" / "arm.yaml", [
         "primitive.period=null", f"joints.shoulder.init={{imitate: {{csv: {{path: {csv}, column: shoulder}}}}}}"])
     experiment = FixedBaseExperiment(config)
-    assert experiment.period == pytest.approx(0.8, abs=1e-12)
+    assert experiment.period == pytest.approx(0.8, rel=0, abs=1e-12)
     theta, g = experiment.initial_weights(0)
     state = experiment.primitive.settle(theta[None], g[None])
     cycle = experiment.primitive.cycle(theta[None], g[None], state)

@@ -146,7 +146,7 @@ def test_a_plan_off_its_target_is_not_ok():
     assert "ends 2.71 rad from its target" in reason[0] and "more than 0.1 rad" in reason[0]
     assert "more than 0.02 rad counts as off target, once the feedback has converged" in reason[1]
     summary = summarize(result(feedback, target_error=[2.71, 0.05, 0.02, np.nan]), 1.0)
-    assert summary["status"] == status and summary["target_error_rad"][0] == pytest.approx(2.71)
+    assert summary["status"] == status and summary["target_error_rad"][0] == pytest.approx(2.71, rel=0, abs=1e-12)
     short = np.tile(np.geomspace(1.0, 0.001, 9), (1, 1))  # 9 cycles: the plan is still on its way, not judged
     assert seed_status(result(short, target_error=[2.71]))[0] == ["still learning"]
     assert seed_status(result(feedback[:1], target_error=[2.71], learned=False))[0] == ["ok"]  # ILC: no plan learned
@@ -157,8 +157,8 @@ def test_a_plan_off_its_target_is_not_ok():
 def test_run_result_reduction_is_the_summarys():
     feedback = np.array([[2.0] + [1.0] * 14 + [0.5] * 10, [1.0] * 25])
     run = result(feedback, diverged=[False, True])
-    assert run.reduction[0] == pytest.approx(0.25) and np.isnan(run.reduction[1])
-    assert summarize(run, 1.0)["reduction"] == [pytest.approx(0.25), None]
+    assert run.reduction[0] == pytest.approx(0.25, rel=1e-12, abs=0) and np.isnan(run.reduction[1])
+    assert summarize(run, 1.0)["reduction"] == [pytest.approx(0.25, rel=1e-12, abs=0), None]
 
 
 def test_run_result_status_is_the_summarys_and_uses_its_own_joint_ranges():

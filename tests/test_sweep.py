@@ -130,7 +130,7 @@ def test_python_sweep_returns_the_table(root, tmp_path):
                       out=tmp_path / "s", jobs=1, viewer_html=False, overwrite=True)  # another sweep, same folder
     assert [(r["point"], r["seed"]) for r in again] == [("kd=8.0", 0)]
     assert sorted(p.name for p in (tmp_path / "s" / "points").iterdir()) == ["kd=8.0"]
-    assert again[0]["last10_over_first"] == pytest.approx(rows[0]["last10_over_first"], rel=1e-12)
+    assert again[0]["last10_over_first"] == pytest.approx(rows[0]["last10_over_first"], rel=1e-12, abs=0)
 
 
 def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():

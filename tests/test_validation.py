@@ -219,11 +219,11 @@ def test_effective_inertias_of_the_arm_match_the_closed_form():
     experiment = FixedBaseExperiment(load_config(ARM))
     _, baselines = experiment.initial_weights(0)
     q = nominal_configuration(experiment.law, baselines, 2)
-    assert np.allclose(q, [np.pi / 2, 0.0], atol=1e-12)
+    assert np.allclose(q, [np.pi / 2, 0.0], rtol=0, atol=1e-12)
     loops = estimate_loops(experiment.law, experiment.robot.mass_matrix(q), experiment.dt)
     assert [loop.name for loop in loops] == ["shoulder", "elbow"]
-    assert loops[0].inertia == pytest.approx(7 / 12, rel=1e-9)
-    assert loops[1].inertia == pytest.approx(7 / 66, rel=1e-9)
+    assert loops[0].inertia == pytest.approx(7 / 12, rel=1e-9, abs=0)
+    assert loops[1].inertia == pytest.approx(7 / 66, rel=1e-9, abs=0)
 
 
 def test_the_gain_check_agrees_with_the_simulation(monkeypatch):

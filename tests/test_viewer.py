@@ -82,9 +82,9 @@ def _arm_link_centres(q):
 def _server_transforms(live, scene_commands) -> tuple[dict, list]:
     """The transforms (path -> 4x4) the live view's server holds once it answered every command sent, and its scene."""
     deadline = time.monotonic() + 10
-    while live._pipe.collect() and time.monotonic() < deadline:
+    while live._pipe.collect() and time.monotonic() < deadline:  # noqa: SLF001 - the live view's internals are the point
         time.sleep(0.01)
-    commands = scene_commands(live._server.visualizer().static_html())
+    commands = scene_commands(live._server.visualizer().static_html())  # noqa: SLF001 - the live view's internals are the point
     transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
     return transforms, commands
 
@@ -191,7 +191,8 @@ def test_scene_holds_the_geometry_and_one_frame_per_saved_sample(arm_run, scene_
     n_samples = run.t.shape[1] * run.t.shape[2]  # first and last cycle of the first seed
     assert len(animation["animations"]) == 4
     for item in animation["animations"]:
-        assert item["clip"]["fps"] == pytest.approx(50)  # real time: the arm run saves a sample every 0.02 s
+        # real time: the arm run saves a sample every 0.02 s
+        assert item["clip"]["fps"] == pytest.approx(50, rel=1e-6, abs=0)
         for track in item["clip"]["tracks"]:
             assert [k["time"] for k in track["keys"]] == list(range(n_samples))
 
@@ -309,9 +310,10 @@ def test_real_server_holds_the_scene_and_the_animation(arm_run, scene_commands):
     server, playback, run, selection = viewer.serve_run(arm_run, seed=3, cycles=["first", "last"])
     try:
         assert server.web_url.startswith("http://127.0.0.1:") and server.alive
-        assert playback.n_frames == 200 and playback.fps == pytest.approx(50)
+        assert playback.n_frames == 200 and playback.fps == pytest.approx(50, rel=1e-6, abs=0)
         assert [label for label, _, _ in playback.segments] == ["cycle 0 (first)", "cycle 9 (last)"]
-        assert [t for _, start, end in playback.segments for t in (start, end)] == pytest.approx([0.0, 2.0, 2.0, 4.0])
+        bounds = [t for _, start, end in playback.segments for t in (start, end)]
+        assert bounds == pytest.approx([0.0, 2.0, 2.0, 4.0], rel=0, abs=1e-12)
         with urllib.request.urlopen(server.web_url, timeout=10) as page:  # the viewer page a browser would load
             assert b"MeshCat" in page.read() or page.status == 200
         commands = scene_commands(server.visualizer().static_html())  # asks the server for its scene
@@ -419,8 +421,8 @@ def test_transform_pipe_packs_as_meshcat_does():
 
     matrix = np.random.default_rng(0).normal(size=(4, 4))
     pipe = _TransformPipe.__new__(_TransformPipe)
-    pipe._prefixes = {}
-    _, head = pipe._prefix("/meshcat/fel/actual/x")
+    pipe._prefixes = {}  # noqa: SLF001 - the live view's internals are the point
+    _, head = pipe._prefix("/meshcat/fel/actual/x")  # noqa: SLF001 - the live view's internals are the point
     expected = umsgpack.packb(SetTransform(matrix, MeshcatPath(("meshcat", "fel", "actual", "x"))).lower())
     assert _TransformPipe.pack(head, matrix) == expected
 
@@ -449,7 +451,7 @@ def test_live_view_draws_throttled_and_the_server_gets_the_pose(scene_commands, 
         assert np.abs(transforms[f"{viewer.ROOT}/actual/lower_link_0"][:3, 3] - lower).max() < POSITION_TOL_M
         assert np.abs(transforms[f"{viewer.ROOT}/actual/upper_link_0"][:3, 3] - upper).max() < POSITION_TOL_M
         assert np.abs(transforms[f"{viewer.ROOT}/desired/lower_link_0"][:3, 3] - lower_d).max() < POSITION_TOL_M
-        server = live._server
+        server = live._server  # noqa: SLF001 - the live view's internals are the point
     assert not server.alive  # the LiveView started it, the LiveView stopped it
 
 
@@ -466,7 +468,7 @@ def test_throttled_show_is_only_a_clock_read(root):
         assert live.frames_drawn == 1
         assert per_call < 3e-6  # ~0.2-0.3 us measured on the 2-core development machine
         with pytest.raises(ValueError, match="Expected q with 2 elements, got 3"):
-            live._draw(np.zeros(3), None, None)
+            live._draw(np.zeros(3), None, None)  # noqa: SLF001 - the live view's internals are the point
 
 
 def test_live_view_of_a_walker_marks_the_stance_foot_and_follows_the_base(walker_run, scene_commands):
@@ -485,14 +487,14 @@ def test_live_view_of_a_walker_marks_the_stance_foot_and_follows_the_base(walker
         assert np.abs(transforms[marker][:3, 3] - foot(q, 3)).max() < POSITION_TOL_M  # on the left foot
 
         q[0] = 3.5
-        live._next_s = 0.0  # past the throttle (the first frame's cost / max_overhead)
+        live._next_s = 0.0  # past the throttle (the first frame's cost / max_overhead)  # noqa: SLF001 - the live view's internals are the point
         assert live.show(q, q, stance_foot=1)
         transforms, _ = _server_transforms(live, scene_commands)
         assert np.abs(transforms[marker][:3, 3] - foot(q, 4)).max() < POSITION_TOL_M  # moved to the right foot
         # The view follows the base: the whole content moved back by the 0.5 m the base went forward.
-        assert transforms[viewer.ROOT][0, 3] == pytest.approx(live._shift[0] - 3.5, abs=1e-12)
+        assert transforms[viewer.ROOT][0, 3] == pytest.approx(live._shift[0] - 3.5, rel=0, abs=1e-12)  # noqa: SLF001 - the live view's internals are the point
 
-        live._next_s = 0.0
+        live._next_s = 0.0  # noqa: SLF001 - the live view's internals are the point
         assert live.show(q, q)  # no stance foot (in flight): the marker goes out of sight below the floor
         transforms, _ = _server_transforms(live, scene_commands)
         assert transforms[marker][2, 3] < -10
@@ -503,12 +505,12 @@ def test_live_view_stops_quietly_when_the_server_dies(caplog, root):
     with viewer.LiveView(urdf, min_interval_s=0.0) as live:
         q = np.zeros(2)
         assert live.show(q, q)
-        live._pipe._stale_s = 0.2
-        live._server.process.kill()
-        live._server.process.wait()
+        live._pipe._stale_s = 0.2  # noqa: SLF001 - the live view's internals are the point
+        live._server.process.kill()  # noqa: SLF001 - the live view's internals are the point
+        live._server.process.wait()  # noqa: SLF001 - the live view's internals are the point
         deadline = time.monotonic() + 20
-        while live._next_s != float("inf") and time.monotonic() < deadline:
+        while live._next_s != float("inf") and time.monotonic() < deadline:  # noqa: SLF001 - the live view's internals are the point
             live.show(q, q)
             time.sleep(0.01)
-        assert live._next_s == float("inf") and not live.show(q, q)
+        assert live._next_s == float("inf") and not live.show(q, q)  # noqa: SLF001 - the live view's internals are the point
     assert "live view stopped" in caplog.text

@@ -32,7 +32,7 @@ def test_clustering_moves_no_vertex_more_than_a_cell():
     cell = 2.0 / 16
     assert distance.max() <= np.sqrt(3) * cell
     area = trimesh.Trimesh(vertices, faces, process=False).area
-    assert area == pytest.approx(4 * np.pi, rel=0.05)
+    assert area == pytest.approx(4 * np.pi, rel=0.05, abs=0)
     assert CLUSTER_CELLS >= 128  # the viewer's grid is finer than this test's
 
 

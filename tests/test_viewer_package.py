@@ -78,7 +78,7 @@ def test_type_checkers_see_the_lazy_names():
         for alias in node.names:
             assert alias.asname == alias.name, f"{alias.name}: re-export it as '{alias.name} as {alias.name}'"
             declared[alias.name] = node.module.removeprefix("fel.viewer.")
-    assert declared == fel.viewer._EXPORTS
+    assert declared == fel.viewer._EXPORTS  # noqa: SLF001 - the lazy export table is the point
 
 
 def test_errors_are_fel_errors():

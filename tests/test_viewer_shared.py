@@ -41,7 +41,7 @@ def test_the_shared_page_runs_the_same_commands_as_the_self_contained_one(arm_ru
     page = viewer.write_viewer_html(arm_run, tmp_path / "point" / "viewer.html", shared_assets=tmp_path / "assets")
     assert commands(page) == commands(whole) and len(commands(whole)) > 10
     library = (tmp_path / "assets").glob("*.js")
-    assert [p.stat().st_size for p in library] == [pytest.approx(852_987, rel=0.5)]  # meshcat's main.min.js
+    assert [p.stat().st_size for p in library] == [pytest.approx(852_987, rel=0.5, abs=0)]  # meshcat's main.min.js
     assert SOURCE.findall(page.read_text()) == [f"../assets/{p.name}" for p in (tmp_path / "assets").glob("*.js")]
     assert "class Viewer{" not in page.read_text() and "class Viewer{" in whole.read_text()  # the library is shared
     assert page.stat().st_size < whole.stat().st_size - 800_000

@@ -59,14 +59,14 @@ def test_pinned_state_keeps_the_foot_and_gives_the_angles(pinned, stance):
         foot = rng.uniform(-2.0, 2.0, 2)
         s = pinned.state(th, thd, thdd, stance, foot)
         A = pinned.angle_map(stance)
-        np.testing.assert_allclose(A @ s.q, th, atol=1e-12)
-        np.testing.assert_allclose(A @ s.v, thd, atol=1e-12)
-        np.testing.assert_allclose(A @ s.a, thdd, atol=1e-12)
-        np.testing.assert_allclose(pinned.foot_position(s.q, stance), foot, atol=1e-12)
-        np.testing.assert_allclose(foot_velocity(model, data, s.q, s.v, foot_id), 0.0, atol=1e-12)
+        np.testing.assert_allclose(A @ s.q, th, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(A @ s.v, thd, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(A @ s.a, thdd, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(pinned.foot_position(s.q, stance), foot, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(foot_velocity(model, data, s.q, s.v, foot_id), 0.0, rtol=0, atol=1e-12)
         pin.forwardKinematics(model, data, s.q, s.v, s.a)
         acc = pin.getFrameClassicalAcceleration(model, data, foot_id, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-        np.testing.assert_allclose(acc.linear[[0, 2]], 0.0, atol=1e-10)
+        np.testing.assert_allclose(acc.linear[[0, 2]], 0.0, rtol=0, atol=1e-10)
 
 
 @pytest.mark.parametrize("stance", LEGS)
@@ -78,8 +78,8 @@ def test_feedforward_is_the_closed_form_pinned_walker(pinned, stance):
         np.testing.assert_allclose(inv.torque, expected, rtol=0, atol=1e-8)
         q, _, phi, _ = floating_state(th, thd, stance)
         s = pinned.state(th, thd, thdd, stance, np.zeros(2))
-        np.testing.assert_allclose(s.q, q, atol=1e-12)
-        np.testing.assert_allclose(s.phi, phi, atol=1e-12)
+        np.testing.assert_allclose(s.q, q, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(s.phi, phi, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("stance", LEGS)
@@ -121,19 +121,19 @@ def test_stance_column_is_refused(pinned):
 def test_actuator_directions_deliver_the_declared_angle_torques(experiment, stance):
     """Phi^T B_q (what each actuator's generalized force does to the angles) is the ACTUATORS table, everywhere."""
     pinned = experiment.pinned
-    forces = experiment._actuator_forces[stance]
+    forces = pinned.actuator_directions(stance, experiment.actuator_names)
     table = np.array([ACTUATORS[name] for name in experiment.actuator_names]).T
     for th, _, _, _ in random_angles(5, seed=5):
         phi, _ = pinned.velocity_map(pinned.configuration(th, stance, np.zeros(2)), stance)
-        np.testing.assert_allclose(phi.T @ forces, table, atol=1e-12)
+        np.testing.assert_allclose(phi.T @ forces, table, rtol=0, atol=1e-12)
 
 
 def test_biped_config_delivers_every_feedback_and_hip_only_cannot(root, experiment):
     assert experiment.exact_actuation
-    np.testing.assert_allclose(experiment.delivered, np.eye(3), atol=1e-12)
+    np.testing.assert_allclose(experiment.delivered, np.eye(3), rtol=0, atol=1e-12)
     hip_only = build_experiment(load_config(root / HIP_ONLY))
     assert not hip_only.exact_actuation
-    np.testing.assert_allclose(hip_only.delivered, [[0, -1, -1], [0, 1, 0], [0, 0, 1]], atol=1e-12)
+    np.testing.assert_allclose(hip_only.delivered, [[0, -1, -1], [0, 1, 0], [0, 0, 1]], rtol=0, atol=1e-12)
 
 
 # ---------------------------------------------------------------- switching
@@ -149,11 +149,12 @@ def test_switch_leaves_the_landing_foot_at_rest(experiment, impact):
         q, v = s.q.copy(), s.v.copy()
         record = plant.switch(q, v, "right")
         np.testing.assert_allclose(foot_velocity(pinned.model, data, q, v, pinned.foot_ids["right"]), 0.0,
-                                   atol=1e-10)
+                                   rtol=0, atol=1e-10)
         if impact == "relabel":  # the paper's swap keeps the absolute angle rates
-            np.testing.assert_allclose(pinned.angle_map("right") @ v, pinned.angle_map("right") @ s.v, atol=1e-12)
+            np.testing.assert_allclose(pinned.angle_map("right") @ v, pinned.angle_map("right") @ s.v,
+                                       rtol=0, atol=1e-12)
         expected_height = pinned.foot_position(q, "right")[1] - pinned.foot_position(q, "left")[1]
-        assert record.landing_height == pytest.approx(expected_height, abs=1e-12)
+        assert record.landing_height == pytest.approx(expected_height, rel=0, abs=1e-12)
 
 
 def test_switch_at_rest_changes_nothing(experiment):
@@ -168,7 +169,7 @@ def test_switch_at_rest_changes_nothing(experiment):
         v = s.v.copy()
         record = plant.switch(s.q.copy(), v, "right")
         assert np.abs(v).max() < 1e-14 and record.hip_velocity_jump < 1e-14
-        assert record.landing_height == pytest.approx(0.0, abs=1e-12)  # symmetric straight legs: both feet down
+        assert record.landing_height == pytest.approx(0.0, rel=0, abs=1e-12)  # symmetric straight legs: both feet down
 
 
 # ---------------------------------------------------------------- runs
@@ -302,10 +303,10 @@ def test_start_ramp_moves_the_torso_feedforward_from_its_target_onto_the_primiti
     t, h = 0.7, 1e-4
     at = {dt: start_ramp(_sine_feed(t + dt), torso, target, t + dt, duration) for dt in (-h, 0.0, h)}
     mid = at[0.0]
-    np.testing.assert_allclose(mid.qd[0, 0, torso], (at[h].q - at[-h].q)[0, 0, torso] / (2 * h), rtol=1e-6)
-    np.testing.assert_allclose(mid.qdd[0, 0, torso], (at[h].qd - at[-h].qd)[0, 0, torso] / (2 * h), rtol=1e-6)
-    np.testing.assert_allclose(mid.dqd_dtheta, (at[h].dq_dtheta - at[-h].dq_dtheta) / (2 * h), rtol=1e-6)
-    np.testing.assert_allclose(mid.dqdd_dtheta, (at[h].dqd_dtheta - at[-h].dqd_dtheta) / (2 * h), rtol=1e-6)
+    np.testing.assert_allclose(mid.qd[0, 0, torso], (at[h].q - at[-h].q)[0, 0, torso] / (2 * h), rtol=1e-6, atol=0)
+    np.testing.assert_allclose(mid.qdd[0, 0, torso], (at[h].qd - at[-h].qd)[0, 0, torso] / (2 * h), rtol=1e-6, atol=0)
+    np.testing.assert_allclose(mid.dqd_dtheta, (at[h].dq_dtheta - at[-h].dq_dtheta) / (2 * h), rtol=1e-6, atol=0)
+    np.testing.assert_allclose(mid.dqdd_dtheta, (at[h].dqd_dtheta - at[-h].dqd_dtheta) / (2 * h), rtol=1e-6, atol=0)
     np.testing.assert_array_equal(mid.q[..., :torso], _sine_feed(t).q[..., :torso])
     assert 0.0 < (mid.q[0, 0, torso] - target) / (np.sin(3.0 * t) - target) < 1.0
 

@@ -151,9 +151,9 @@ def test_actuators_on_the_angles_by_virtual_work(rabbit):
     the joint's row of the closed form's Q (hip = femur - torso, knee = tibia - femur). Exact (integers)."""
     names = ("stance_hip", "stance_knee", "swing_hip", "swing_knee")
     want = np.array([[1, -1, 0, 0], [0, 1, 0, 0], [0, 0, 1, -1], [0, 0, 0, 1], [-1, 0, -1, 0]], dtype=float)
-    got = rabbit.actuator_angles(names)
+    got = rabbit.actuator_torque_map(names)
     assert np.array_equal(got, want)
-    assert np.array_equal(rabbit.actuator_angles(("stance_ankle",))[:, 0], np.eye(5)[STANCE_TIBIA])
+    assert np.array_equal(rabbit.actuator_torque_map(("stance_ankle",))[:, 0], np.eye(5)[STANCE_TIBIA])
     mapping = derived_mapping(got, rabbit.links)
     assert np.array_equal(mapping @ got, np.eye(4))  # every actuator's torque is its own
     delivered = got @ mapping
@@ -196,7 +196,7 @@ def test_the_new_form_gives_the_shipped_actuation(tmp_path, source, actuators):
     new = build_experiment(load_config(_biped_new_form(tmp_path, source, actuators)))
     assert new.actuator_names == old.actuator_names
     assert np.array_equal(new.mapping, old.mapping)
-    assert np.array_equal(new.actuator_angles, old.actuator_angles)
+    assert np.array_equal(new.actuator_torque_map, old.actuator_torque_map)
     assert new.angle_names == old.angle_names == ("stance", "swing", "torso")
 
 

@@ -69,7 +69,8 @@ def test_the_switch_relabels_the_angles_and_stops_the_landing_foot(biped):
     velocity = pin.computeFrameJacobian(pinned.model, pinned.data, q, landing, LWA)[PLANE, :] @ v
     assert np.abs(velocity).max() < 1e-12
     jump = switch_jacobian(pinned, plant, x, "left")
-    assert np.allclose(jump[:3, :3], np.eye(3)[[1, 0, 2]], atol=1e-9) and np.allclose(jump[:3, 3:], 0, atol=1e-9)
+    assert np.allclose(jump[:3, :3], np.eye(3)[[1, 0, 2]], rtol=0, atol=1e-9)
+    assert np.allclose(jump[:3, 3:], 0, rtol=0, atol=1e-9)
     # the impact is linear in the velocity: its rate block maps the rates before it onto those after it
     assert np.allclose(jump[3:, 3:] @ x[3:], after[3:], rtol=0, atol=1e-8)
 

@@ -60,7 +60,7 @@ def test_the_knee_lqr_linearization_predicts_the_plant(rabbit):
     """A_k dx + B_k du against the plant's step (switch included at k = 99) for dx ~ 1e-4, du ~ 1e-2 N m: atol 1e-7
     (the second-order remainder ~ |dx|^2), rtol 1e-3; the gains make the linearized cycle stable."""
     pinned, plant, orbit = rabbit
-    angles = pinned.actuator_angles(NAMES)
+    angles = pinned.actuator_torque_map(NAMES)
     actuation = Actuation(angles=angles, mapping=derived_mapping(angles, pinned.links),
                           directions={leg: pinned.actuator_directions(leg, NAMES) for leg in pinned.legs})
     assert np.array_equal(angles.sum(axis=0), np.zeros(4))  # joint torques are internal: 1^T B_theta = 0
@@ -83,7 +83,7 @@ def _landing_step(rabbit):
     """The orbit's state at the start of the first step's last control step, and its nominal torques."""
     pinned, plant, orbit = rabbit
     k = STEPS // 2 - 1
-    angles = pinned.actuator_angles(NAMES)
+    angles = pinned.actuator_torque_map(NAMES)
     mapping = derived_mapping(angles, pinned.links)
     state = pinned.state(orbit.th[k], orbit.th_dot[k], np.zeros(5), "left", np.zeros(2))
     torque = pinned.inverse_dynamics(orbit.mid_th[k], orbit.mid_th_dot[k], orbit.mid_th_ddot[k], "left",
@@ -186,7 +186,7 @@ def test_the_orbit_switches_at_the_gaits_touchdown(rabbit):
     orbit = zero_dynamics_orbit(pinned, plant, motion, "left", STEPS, guess=(0.0, 1.8), lead=lead)
     np.testing.assert_allclose(orbit.residual, 0.0, rtol=0, atol=1e-9)
     assert orbit.max_ankle_torque < 1e-9 and orbit.lead == lead
-    angles = pinned.actuator_angles(NAMES)
+    angles = pinned.actuator_torque_map(NAMES)
     actuation = Actuation(angles=angles, mapping=derived_mapping(angles, pinned.links),
                           directions={leg: pinned.actuator_directions(leg, NAMES) for leg in pinned.legs})
     lqr = PeriodicLQR(pinned, plant, orbit, np.array([1e4] * 4 + [1e5] + [1e3] * 5), 1e-2, 1, actuation)

@@ -88,7 +88,7 @@ class Reader:
             return raw
         if raw is None and allow_none:
             return None
-        value = self._to_float(raw, path)
+        value = self.to_float(raw, path)
         if not math.isfinite(value):
             raise self.error(path, f"must be finite, got {raw!r}")
         if positive and value <= 0:
@@ -97,7 +97,9 @@ class Reader:
             raise self.error(path, f"must be >= 0, got {raw!r}", "give a non-negative value")
         return value
 
-    def _to_float(self, raw: Any, path: str) -> float:
+    def to_float(self, raw: Any, path: str) -> float:
+        """``raw`` (a number, or a string of arithmetic such as ``'pi / 2'``) as a float; anything else, or a bool,
+        is an error at ``path``."""
         if isinstance(raw, bool):
             raise self.error(path, f"expected a number, got {raw!r}")
         if isinstance(raw, (int, float)):
@@ -161,7 +163,7 @@ class Reader:
         raw = mapping.get(name, default)
         if not isinstance(raw, (list, tuple)) or len(raw) != 3:
             raise self.error(path, f"expected a list of 3 numbers, got {raw!r}", f"write e.g. '{name}: [0, 1, 0]'")
-        values = tuple(self._to_float(v, path) for v in raw)
+        values = tuple(self.to_float(v, path) for v in raw)
         if not all(math.isfinite(v) for v in values):
             raise self.error(path, f"must be three finite numbers, got {raw!r}", f"write e.g. '{name}: [0, 0, 0.1]'")
         if nonzero and math.hypot(*values) < 1e-9:

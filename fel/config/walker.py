@@ -76,8 +76,8 @@ class LegConfig:
 
 @dataclass(frozen=True)
 class FallConfig:
-    min_hip_height: float = 0.8  # [m] the hip below this height above the ground (z = 0) is a fall
-    max_torso_angle: float = math.pi / 2  # [rad] the torso farther than this from the vertical is a fall
+    min_hip_height: float = 0.8  # [m] the hip below this height above the stance foot is a fall
+    max_torso_angle: float = math.pi / 2  # [rad] the torso farther than this from the ground's normal is a fall
 
 
 STABILIZERS = ("pd", "lqr")
@@ -252,7 +252,7 @@ def _actuators(reader, raw: Any, akey: str) -> tuple[tuple[str, ...], tuple[tupl
             raise reader.error(f"{akey}.{name}", f"expected the actuator's row of T, 3 numbers (weights of the "
                                                  f"stance, swing and torso torques), got {row!r}",
                                f"write e.g. '{name}: [0, 1, 0]'")
-        rows.append(tuple(reader._to_float(x, f"{akey}.{name}") for x in row))
+        rows.append(tuple(reader.to_float(x, f"{akey}.{name}") for x in row))
     if all(abs(x) < 1e-12 for row in rows for x in row):
         raise reader.error(akey, "every row of T is zero: no torque would reach the robot", _FIXES["actuators"])
     return tuple(actuators_raw), tuple(rows)
@@ -268,7 +268,7 @@ def _stabilizer(reader, raw: Any, key: str) -> StabilizerConfig:
         raise reader.error(f"{skey}.q", f"expected 2 n state weights, n = 2 k + 1 the angles (stance, swing, torso "
                                         f"angles, then their rates: 6 for one-joint legs), got {weights!r}",
                            "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
-    q = tuple(reader._to_float(x, f"{skey}.q") for x in weights)
+    q = tuple(reader.to_float(x, f"{skey}.q") for x in weights)
     if min(q) < 0:
         raise reader.error(f"{skey}.q", "the state weights must be >= 0", "write e.g. 'q: [1e4, 1e4, 1e3, 10, 10, 10]'")
     r = float(reader.number(body, "r", skey, default.r, positive=True))

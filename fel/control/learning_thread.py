@@ -44,9 +44,7 @@ def with_own_robot_data(experiment: Any) -> Any:
     RNEA at a cycle boundary and the worker's linearization must not write into the same ``Data``. The model and
     everything else (read-only) are shared."""
     twin = copy.copy(experiment)
-    twin.robot = copy.copy(experiment.robot)
-    twin.robot.data = twin.robot.model.createData()
-    twin.robot._pool = None
+    twin.robot = experiment.robot.with_own_data()
     return twin
 
 

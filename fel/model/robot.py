@@ -17,6 +17,7 @@ Symbols (shapes for a robot with ``nv`` velocity coordinates):
 
 from __future__ import annotations
 
+import copy
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -211,7 +212,7 @@ class Robot:
         """Make the model's bodies those of ``parameters`` (n_bodies, 10) (every later dynamics call uses them)."""
         for i, p in enumerate(np.asarray(parameters, dtype=float), start=1):
             self.model.inertias[i] = pin.Inertia.FromDynamicParameters(p)
-        self._pool = None
+        self.release_pool()
 
     @property
     def body_links(self) -> list[str]:
@@ -222,13 +223,26 @@ class Robot:
             names.append(bodies[0] if bodies else self.model.names[j])
         return names
 
+    def release_pool(self) -> None:
+        """Drop the batched-RNEA pool (:meth:`inverse_dynamics_batch` makes a new one on its next call): a pool copies
+        the model when it is made, so it is stale once the model's parameters change, and a copy must not share it."""
+        self._pool = None
+
     def copy(self) -> Robot:
         """A copy with a model of its own (its parameters can change without touching this one)."""
         twin = Robot.__new__(Robot)
         twin.__dict__.update(self.__dict__)
         twin.model = self.model.copy()
         twin.data = twin.model.createData()
-        twin._pool = None
+        twin.release_pool()
+        return twin
+
+    def with_own_data(self) -> Robot:
+        """A copy sharing this one's model, with a Pinocchio ``Data`` (and RNEA pool) of its own: for another thread,
+        whose dynamics calls must not write into this one's ``Data``."""
+        twin = copy.copy(self)
+        twin.data = twin.model.createData()
+        twin.release_pool()
         return twin
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:

@@ -147,6 +147,12 @@ def build_model(urdf_text: str, joint_names: list[str], source: str | None = Non
 _CALLBACK_LOCK = threading.RLock()
 
 
+def model_address(model) -> int:
+    """The address of an ``MjModel``'s C struct: the one way to recognize a model in MuJoCo's passive callback, which
+    is handed a fresh Python wrapper of it (the bindings expose the pointer only as the private ``_address``)."""
+    return model._address  # noqa: SLF001 - MuJoCo's bindings have no public name for it
+
+
 @contextmanager
 def _friction_callback(address: int, friction: Callable) -> Iterator[None]:
     """Install, for the block, a passive callback that applies ``friction(data)`` to the model at ``address`` and
@@ -155,7 +161,7 @@ def _friction_callback(address: int, friction: Callable) -> Iterator[None]:
         previous = mujoco.get_mjcb_passive()
 
         def passive(model, data) -> None:
-            if model._address == address:
+            if model_address(model) == address:
                 friction(data)
             elif previous is not None:
                 previous(model, data)
@@ -197,7 +203,7 @@ class MujocoEngine(Engine):
         self._inverse_smoothing = 1.0 / self._smoothing
         self._coefficients = [] if self._viscous is None else list(zip(self._viscous.tolist(), self._coulomb.tolist()))
         self._qpos, self._dofs = _as_slice(self._qadr), _as_slice(self._vadr)  # a slice reads and writes faster
-        self._address = self.model._address
+        self._address = model_address(self.model)
 
     def _friction(self, data) -> None:
         """``qfrc_passive -= tau_friction(qvel)`` [N m] (the passive callback, on this engine's model)."""

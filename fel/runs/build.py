@@ -79,5 +79,5 @@ def check_start_standing(experiment: WalkerExperiment) -> None:
                           f"'fall: {{min_hip_height: {0.8 * height:.2g}}}'")
     raise ConfigError(config.source, "walker.fall.max_torso_angle",
                       f"the walker would fall at its first control step (seed {config.run.seed}'s initial "
-                      f"state): {reason}", "start the torso nearer the vertical (joints.torso), or raise "
+                      f"state): {reason}", "start the torso nearer the ground's normal (joints.torso), or raise "
                       "walker.fall.max_torso_angle")

@@ -34,7 +34,7 @@ _NEW_FORM = ("write 'actuators: urdf' (the legs' joints with URDF <limit effort>
              "joints, e.g. 'actuators: [left_hip, left_knee, right_hip, right_knee]' (and 'stance_ankle')")
 
 
-def derived_mapping(actuator_angles: np.ndarray, links: int, source: Any = None) -> np.ndarray:
+def derived_mapping(actuator_torque_map: np.ndarray, links: int, source: Any = None) -> np.ndarray:
     """T (n_act, n) from B_theta (n, n_act): every actuator's torque chosen so that the angles D get exactly the
     torques asked of them, ``(B_theta T)[D] = I[D]``, ``T = [B_theta[D]^-1 on D, 0 elsewhere]``. D is all the
     angles when the walker is fully actuated (n_act = n: ``T = B_theta^-1``); with n - n_act missing actuators it
@@ -42,13 +42,13 @@ def derived_mapping(actuator_angles: np.ndarray, links: int, source: Any = None)
     paper's hip-only biped: its stance leg, as configs/biped_hip_only.yaml writes T). Entries within 1e-9 of an
     integer are that integer (B_theta is integer for the URDF chains of fel.walker.chain, and so is T when
     ``B_theta[D]`` is unimodular)."""
-    n, n_act = actuator_angles.shape
+    n, n_act = actuator_torque_map.shape
     missing = n - n_act
     if missing < 0 or missing > links:
         raise ConfigError(source, "walker.actuators", f"{n_act} actuators for {n} angles: at most {n} and at least "
                           f"{n - links}", _NEW_FORM)
     rows = [i for i in range(n) if not links - missing <= i < links]
-    block = actuator_angles[rows]
+    block = actuator_torque_map[rows]
     if np.linalg.matrix_rank(block) < n_act:
         raise ConfigError(source, "walker.actuators", "these actuators cannot move the angles other than the stance "
                           "leg's lowest links independently", _NEW_FORM)
@@ -87,10 +87,10 @@ class WalkerActuation(ExperimentBase):
                                   "three-angle walker (stance, swing, torso)", _NEW_FORM)
         else:
             self.actuator_names = self._actuators_in_roles()
-        self.actuator_angles = self.pinned.actuator_angles(self.actuator_names)
+        self.actuator_torque_map = self.pinned.actuator_torque_map(self.actuator_names)
         if walker.mapping is None:
-            self.mapping = derived_mapping(self.actuator_angles, self.pinned.links, self.config.source)
-        self.delivered = self.actuator_angles @ self.mapping  # B_theta T (n, n)
+            self.mapping = derived_mapping(self.actuator_torque_map, self.pinned.links, self.config.source)
+        self.delivered = self.actuator_torque_map @ self.mapping  # B_theta T (n, n)
         self.exact_actuation = bool(np.allclose(self.delivered, np.eye(len(self.delivered)), atol=1e-12))
         self._actuator_forces = {leg: self.pinned.actuator_directions(leg, self.actuator_names) for leg in self.legs}
         if not self.exact_actuation:
@@ -136,15 +136,15 @@ class WalkerActuation(ExperimentBase):
             raise ConfigError(source, "walker.stabilizer.q", f"{len(cfg.q)} state weights for {n} angles: the LQR's "
                               f"state is the angles and their rates ({2 * n})",
                               f"give {2 * n} weights ({', '.join(self.angle_names)}, then their rates)")
-        internal = np.allclose(self.actuator_angles.sum(axis=0), 0.0, rtol=0, atol=1e-12)
+        internal = np.allclose(self.actuator_torque_map.sum(axis=0), 0.0, rtol=0, atol=1e-12)
         if (n_act != n - 1 or not internal or "stance_ankle" in self.actuator_names
-                or not np.allclose(self.mapping @ self.actuator_angles, np.eye(n_act), rtol=0, atol=1e-12)):
+                or not np.allclose(self.mapping @ self.actuator_torque_map, np.eye(n_act), rtol=0, atol=1e-12)):
             raise ConfigError(source, "walker.actuators", f"the lqr stabilizer drives the leg joints of a walker with "
                               f"a point foot: {n - 1} joint actuators (no stance_ankle) with T B_theta = I, got "
                               f"{list(self.actuator_names)}",
                               "declare 'stance_hip: [0, -1, -1]' and 'swing_hip: [0, 1, 0]' (three angles), or "
                               "'actuators: urdf' with every leg joint actuated")
-        self._lqr_actuation = Actuation(angles=self.actuator_angles, mapping=self.mapping,
+        self._lqr_actuation = Actuation(angles=self.actuator_torque_map, mapping=self.mapping,
                                         directions=dict(self._actuator_forces))
         theta, g = self.initial_weights(self.config.run.seed)
         self._orbit_legs = theta[:n - 1].copy()

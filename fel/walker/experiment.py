@@ -291,7 +291,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         tau = with_push(self.walker, u_act @ forces.T, (cycle * self.primitive.steps + k) * self.dt, self.pinned.base_x)
         self._move(rollout, tau, u_act, stance, cycle, k)
         if self.planner is not None:  # identify the ground's slope from the step just taken
-            torque, time = u_act @ self.actuator_angles.T, (cycle * self.primitive.steps + k + 1) * self.dt
+            torque, time = u_act @ self.actuator_torque_map.T, (cycle * self.primitive.steps + k + 1) * self.dt
             self.planner.observe_many(np.flatnonzero(status.active).tolist(), (th, th_d),
                                       (q @ angle_map.T, v @ angle_map.T), torque, stance, rollout.foot, time)
         # learning signal (the primitives' state moves on with the weights held over this step)

@@ -108,7 +108,8 @@ def fall_reason(fall: FallConfig, q: np.ndarray, v: np.ndarray, foot: np.ndarray
                 ) -> str:
     """Why the walker at ``q``, ``v`` (nv,) has fallen ('' if it has not): the hip (velocity index ``base_z``) lower
     than ``fall.min_hip_height`` [m] above the stance foot ``foot`` (x, z), or the torso (``base_pitch``) farther
-    than ``fall.max_torso_angle`` [rad] from the ground's normal."""
+    than ``fall.max_torso_angle`` [rad] from the ground's normal (its pitch in the ground's frame; the vertical on
+    level ground)."""
     if not (np.isfinite(q).all() and np.isfinite(v).all()):
         return "the state became NaN/inf"
     height = q[base_z] - foot[1]
@@ -116,7 +117,7 @@ def fall_reason(fall: FallConfig, q: np.ndarray, v: np.ndarray, foot: np.ndarray
         return (f"hip {height:.3f} m above the stance foot, below walker.fall.min_hip_height = "
                 f"{fall.min_hip_height} m")
     if abs(q[base_pitch]) > fall.max_torso_angle:
-        return (f"torso at {math.degrees(q[base_pitch]):.1f} deg from the vertical, past "
+        return (f"torso at {math.degrees(q[base_pitch]):.1f} deg from the ground's normal, past "
                 f"walker.fall.max_torso_angle = {math.degrees(fall.max_torso_angle):.1f} deg")
     return ""
 

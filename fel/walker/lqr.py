@@ -36,10 +36,10 @@ from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatches, chunks
 from fel.walker.plant import WalkerPlant
 
-__all__ = ["HIP_ANGLES", "Actuation", "LinearizedCycle", "PeriodicLQR", "closed_loop_step", "hip_actuation",
+__all__ = ["HIP_TORQUE_MAP", "Actuation", "LinearizedCycle", "PeriodicLQR", "closed_loop_step", "hip_actuation",
            "hip_torques", "linearize", "monodromy", "periodic_riccati"]
 
-HIP_ANGLES = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])  # B_theta: (stance_hip, swing_hip) -> the angles
+HIP_TORQUE_MAP = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, -1.0]])  # B_theta: stance_hip, swing_hip -> angles' torques
 
 
 def hip_torques(u: np.ndarray) -> np.ndarray:
@@ -60,7 +60,7 @@ class Actuation:
 
 def hip_actuation(pinned: PinnedStance) -> Actuation:
     """The hip-only three-angle walker's (stance_hip, swing_hip)."""
-    return Actuation(angles=HIP_ANGLES, mapping=np.array([[0.0, -1.0, -1.0], [0.0, 1.0, 0.0]]),
+    return Actuation(angles=HIP_TORQUE_MAP, mapping=np.array([[0.0, -1.0, -1.0], [0.0, 1.0, 0.0]]),
                      directions={leg: pinned.actuator_directions(leg, ("stance_hip", "swing_hip"))
                                  for leg in pinned.legs})
 
@@ -183,10 +183,10 @@ class PeriodicLQR(WalkerFeedback):
     def __init__(self, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, q: np.ndarray, r: float,
                  substeps: int, actuation: Actuation | None = None):
         self.orbit = orbit
-        self.actuator_angles = HIP_ANGLES if actuation is None else actuation.angles  # B_theta (n, m)
+        self.actuator_torque_map = HIP_TORQUE_MAP if actuation is None else actuation.angles  # B_theta (n, m)
         self.reference = np.concatenate([orbit.th, orbit.th_dot], axis=1)  # (N, 2 n)
         self.cycle = linearize(pinned, plant, orbit, substeps, actuation=actuation)
-        m = self.actuator_angles.shape[1]
+        m = self.actuator_torque_map.shape[1]
         self.gains, _ = periodic_riccati(self.cycle.transition, self.cycle.input, np.diag(q), r * np.eye(m))
         closed = monodromy(self.cycle.transition, self.cycle.input, self.gains)
         self.spectral_radius = float(np.abs(np.linalg.eigvals(closed)).max())
@@ -201,7 +201,7 @@ class PeriodicLQR(WalkerFeedback):
     def feedback(self, th, th_dot, desired, desired_dot, stance, k) -> np.ndarray:
         if stance != self.orbit.stance[k]:
             raise WalkerModelError(f"step {k}: the orbit has {self.orbit.stance[k]} in stance, the walker {stance}")
-        return self.hip_feedback(th, th_dot, k) @ self.actuator_angles.T
+        return self.hip_feedback(th, th_dot, k) @ self.actuator_torque_map.T
 
 
 def closed_loop_step(lqr: PeriodicLQR, k: int, sensitivity: np.ndarray, hips: np.ndarray
@@ -210,5 +210,5 @@ def closed_loop_step(lqr: PeriodicLQR, k: int, sensitivity: np.ndarray, hips: np
     (S, 2 n, n_basis) and the actuators' share ``dh_k`` (S, m, n_basis) of the step's feedforward sensitivity,
     ``(-de_k/dtheta = B_theta K_k S_k`` (S, n, n_basis), ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k)``."""
     gain, a, b = lqr.gains[k], lqr.cycle.transition[k], lqr.cycle.input[k]
-    jacobian = np.einsum("ij,jk,skb->sib", lqr.actuator_angles, gain, sensitivity)
+    jacobian = np.einsum("ij,jk,skb->sib", lqr.actuator_torque_map, gain, sensitivity)
     return jacobian, np.einsum("ij,sjb->sib", a - b @ gain, sensitivity) + np.einsum("ij,sjb->sib", b, hips)

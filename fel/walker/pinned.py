@@ -24,7 +24,7 @@ because a generalized force ``tau = A^T u + J^T lambda`` (torques ``u`` on the a
 ``Phi^T tau = u`` (``A Phi = I``, ``J Phi = 0``). ``f`` is the feedforward ``u_ff`` of the walker (Eq. 7) in the
 space of the n feedbacks, so the feedback error learning of Eq. 10 pairs ``J_k = df/dtheta`` with the feedbacks.
 A joint actuator's unit torque puts ``Phi^T e_joint`` = a row of ``A_r^-1`` on the angles (``B_theta``,
-:meth:`PinnedStance.actuator_angles`).
+:meth:`PinnedStance.actuator_torque_map`).
 
 Jacobian. For a non-stance angle ``j`` (a swing link or the torso) the column ``Phi[:, j]`` is constant (the rows
 of ``Q`` other than the base's are linear in ``th``, and the foot's offset from the hip depends on the stance leg's
@@ -122,6 +122,34 @@ class PinnedStance:
                 raise WalkerModelError("the base x and z joints must be prismatic along the world x and z axes "
                                  f"(foot Jacobian columns {jac[:, self._base_xz].tolist()})")
 
+    @property
+    def base_xz(self) -> np.ndarray:
+        """The velocity indices (2,) of the base's x and z joints (the rows of ``Phi`` that move with the stance
+        angles: ``Phi[x, z] = -J_r A_r^-1``)."""
+        return self._base_xz
+
+    @property
+    def rest(self) -> np.ndarray:
+        """The velocity indices r of the other coordinates (pitch, leg joints), those the angles fix: ``q_r = A_r^-1
+        th`` (:mod:`fel.walker.chain`)."""
+        return self._rest
+
+    @property
+    def rest_inverse(self) -> dict[str, np.ndarray]:
+        """``A_r^-1`` (len(r), n) by stance leg: integer entries, so ``q_r = A_r^-1 th`` is exact."""
+        return self._rest_inverse
+
+    @property
+    def phi_rest(self) -> dict[str, np.ndarray]:
+        """``Phi``'s constant part (nv, n) by stance leg: rows r are ``A_r^-1``, the base (x, z) rows zero."""
+        return self._phi_rest
+
+    @property
+    def lower(self) -> tuple[np.ndarray, np.ndarray]:
+        """The (row, column) indices of the strict lower triangle of an (nv, nv) matrix (to fill a mass matrix of
+        which Pinocchio filled the upper triangle only)."""
+        return self._lower
+
     def stance_columns(self) -> range:
         """The indices of the stance leg's links among the angles (0 .. k-1)."""
         return range(self.links)
@@ -216,7 +244,7 @@ class PinnedStance:
                                          d_position=phi_t @ (data.dtau_dq @ direction),
                                          d_velocity=phi_t @ (data.dtau_dv @ direction))
         torque = phi_t @ pin.rnea(model, data, s.q, s.v, s.a)
-        mass = pin.crba(model, data, s.q)  # full symmetric from Python (see PINOCCHIO_NOTES)
+        mass = pin.crba(model, data, s.q)  # full symmetric: Pinocchio's Python crba fills the lower triangle too
         return PinnedInverseDynamics(torque=torque, d_acceleration=phi_t @ (mass @ direction), d_position=None,
                                      d_velocity=None)
 
@@ -258,7 +286,7 @@ class PinnedStance:
             out[self.chains.chains[leg][suffixes.index(suffix)], i] = 1.0
         return out
 
-    def actuator_angles(self, names: tuple[str, ...]) -> np.ndarray:
+    def actuator_torque_map(self, names: tuple[str, ...]) -> np.ndarray:
         """B_theta (n, n_act): the torques on the angles (in roles) of each actuator's unit torque, ``Phi^T B_q``
         (the same for either stance leg; ``Phi``'s rows that B_q touches are the constant A_r^-1)."""
         stance = self.legs[0]

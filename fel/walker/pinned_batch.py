@@ -107,7 +107,7 @@ class PinnedBatch:
         self._check(th)
         p = self.pinned
         q = np.zeros((self.copies, self.nv))
-        q[:, p._rest] = th @ p._rest_inverse[stance].T  # noqa: SLF001 - exact: integer A_r^-1 (fel.walker.chain)
+        q[:, p.rest] = th @ p.rest_inverse[stance].T  # exact: integer A_r^-1 (fel.walker.chain)
         pin.framesForwardKinematics(self.model, self.data, q.ravel())
         offset = np.array([self.data.oMf[f].translation[PLANE] for f in self.foot_ids[stance]])
         q[:, p.base_x] = foot[..., 0] - offset[:, 0]  # one foot (2,) for all, or each row's (B, 2)
@@ -121,17 +121,17 @@ class PinnedBatch:
         q = self.configuration(th, stance, foot)
         flat = q.ravel()
         pin.computeJointJacobians(model, data, flat)
-        rest = p._rest  # noqa: SLF001 - the pinned model's own index sets, shared on purpose
+        rest = p.rest
         jac = np.array([pin.getFrameJacobian(model, data, f, LWA)[PLANE, block][:, rest]
                         for f, block in zip(self.foot_ids[stance], self._blocks)])
-        phi = np.repeat(p._phi_rest[stance][None], self.copies, axis=0)  # noqa: SLF001
-        phi[:, p._base_xz] = -jac @ p._rest_inverse[stance]  # noqa: SLF001
+        phi = np.repeat(p.phi_rest[stance][None], self.copies, axis=0)
+        phi[:, p.base_xz] = -jac @ p.rest_inverse[stance]
         v = matvec(phi, th_dot)
         pin.forwardKinematics(model, data, flat, v.ravel(), np.zeros(model.nv))
         drift = np.array([pin.getFrameClassicalAcceleration(model, data, f, LWA).linear[PLANE]
                           for f in self.foot_ids[stance]])
         a = matvec(phi, th_ddot)
-        a[:, p._base_xz] -= drift  # noqa: SLF001
+        a[:, p.base_xz] -= drift
         return q, v, a, phi
 
     def torque_and_inertia(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
@@ -146,7 +146,7 @@ class PinnedBatch:
         phi_t = np.swapaxes(phi, 1, 2)
         tau = pin.rnea(self.model, self.data, flat, v.ravel(), a.ravel()).reshape(self.copies, self.nv)
         torque = matvec(phi_t, tau)
-        mass = self.blocks_of(pin.crba(self.model, self.data, flat))  # full symmetric from Python (PINOCCHIO_NOTES)
+        mass = self.blocks_of(pin.crba(self.model, self.data, flat))  # full symmetric (Pinocchio's Python crba)
         d_acceleration = matvec(phi_t, matvec(mass, phi[:, :, column]))
         return torque, d_acceleration
 
@@ -164,7 +164,7 @@ class PinnedBatch:
         direction = phi[:, :, column]
         torque = matvec(phi_t, data.tau.reshape(self.copies, self.nv))
         mass = self.blocks_of(data.M)
-        lower = self.pinned._lower  # noqa: SLF001 - Pinocchio fills the upper triangle only
+        lower = self.pinned.lower  # Pinocchio fills the upper triangle only
         mass[:, lower[0], lower[1]] = np.swapaxes(mass, 1, 2)[:, lower[0], lower[1]]
         return (torque, matvec(phi_t, matvec(mass, direction)),
                 matvec(phi_t, matvec(self.blocks_of(data.dtau_dq), direction)),

@@ -148,15 +148,16 @@ def _touchdown_summary(rollout, dt: float) -> dict[str, list[Any]]:
     }
 
 
-def walker_extras(self, rollout, feedback: np.ndarray, status, cycles: int) -> Extras:
-    """The walker's results after its last cycle (``self`` the experiment): summary entries, saved extras, names."""
+def walker_extras(experiment, rollout, feedback: np.ndarray, status, cycles: int) -> Extras:
+    """The walker's results after its last cycle (``experiment`` the :class:`~fel.walker.experiment.WalkerExperiment`):
+    summary entries, saved extras, names."""
     for s in np.flatnonzero(status.active).tolist():  # close the last step's statistics
-        stance = self.stance_leg(self.primitive.steps - 1) if self.walker.switch == "clock" else \
-            self.legs[rollout.pinned_leg[s]]
-        rollout.stats.close_step(s, self.pinned.foot_position(rollout.q[s], stance))
+        stance = experiment.stance_leg(experiment.primitive.steps - 1) if experiment.walker.switch == "clock" \
+            else experiment.legs[rollout.pinned_leg[s]]
+        rollout.stats.close_step(s, experiment.pinned.foot_position(rollout.q[s], stance))
     fell = ~status.active & np.array([kind is None for kind in rollout.failures.kind])
-    per_seed, shared = walker_summary(self, feedback, fell, rollout, cycles)
-    template, save = rollout.extra_saved[max(rollout.extra_saved)], self.cycles_to_save(cycles)
+    per_seed, shared = walker_summary(experiment, feedback, fell, rollout, cycles)
+    template, save = rollout.extra_saved[max(rollout.extra_saved)], experiment.cycles_to_save(cycles)
     for cycle in save - set(rollout.extra_saved):  # never simulated: every seed had stopped
         rollout.extra_saved[cycle] = {name: np.full_like(x, -1 if x.dtype.kind == "i" else np.nan)
                                       for name, x in template.items()}
@@ -165,14 +166,14 @@ def walker_extras(self, rollout, feedback: np.ndarray, status, cycles: int) -> E
               for name in rollout.extra_saved[ordered[0]]}
     arrays.update(min_normal_force_per_cycle=rollout.min_normal_cycle,
                   max_friction_per_cycle=rollout.max_friction_cycle)
-    names = dict(contact_frames=np.array(self.contact_frames, dtype=str),
-                 angle_names=np.array(self.angle_names, dtype=str),
-                 actuator_names=np.array(self.actuator_names, dtype=str))
-    for extra in (self.planner, self.cone):
+    names = dict(contact_frames=np.array(experiment.contact_frames, dtype=str),
+                 angle_names=np.array(experiment.angle_names, dtype=str),
+                 actuator_names=np.array(experiment.actuator_names, dtype=str))
+    for extra in (experiment.planner, experiment.cone):
         if extra is not None:
             per_seed.update(extra.summary())
-    if self.orbit is not None and self.lqr is not None:  # the torso's reference, found by fel
-        names.update(orbit_angles=self.orbit.th, orbit_rates=self.orbit.th_dot, lqr_gains=self.lqr.gains,
-                     orbit_hip_torque=self.lqr.cycle.nominal_input)
+    if experiment.orbit is not None and experiment.lqr is not None:  # the torso's reference, found by fel
+        names.update(orbit_angles=experiment.orbit.th, orbit_rates=experiment.orbit.th_dot,
+                     lqr_gains=experiment.lqr.gains, orbit_hip_torque=experiment.lqr.cycle.nominal_input)
     return Extras(summary_per_seed=per_seed, summary_shared=shared, rollouts_per_seed=arrays,
                   rollouts_shared=names)
