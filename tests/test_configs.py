@@ -15,7 +15,13 @@ def test_there_are_configs():
     assert len(CONFIGS) >= 3
 
 
-@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+# fel check builds a walker's orbit and LQR as fel run does: RABBIT's (13-16 s) is checked here in the slow run only,
+# its orbit built in the default run by test_config_runs_a_few_cycles below.
+SLOW_TO_CHECK = {"rabbit"}
+
+
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_TO_CHECK else p
+                                  for p in CONFIGS], ids=lambda p: p.stem)
 def test_config_checks(path, capsys):
     assert main(["check", str(path)]) == 0
     assert "ok" in capsys.readouterr().out

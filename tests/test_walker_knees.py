@@ -178,7 +178,7 @@ def test_the_orbit_switches_at_the_gaits_touchdown(rabbit):
     LQR's step across it is linearized (the
     plant's step to its own touchdown, located in the perturbed state, the impact, the rest on the landing foot:
     rtol 2e-3, atol 5e-4 of the response, the remainder second order)."""
-    from fel.walker.orbit import touchdown_lead
+    from fel.walker.landing import touchdown_lead
 
     pinned, plant, _ = rabbit
     gait = _gait()

@@ -21,8 +21,9 @@ from fel.errors import ConfigError, WalkerModelError
 from fel.experiment.base import ExperimentBase
 from fel.walker.cone import ConeLimiter
 from fel.walker.feedback import WalkerFeedback
+from fel.walker.landing import touchdown_lead
 from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
-from fel.walker.orbit import LegMotion, Orbit, touchdown_lead, zero_dynamics_orbit
+from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
 from fel.walker.replan import PlanSetting, SlopePlanner
@@ -185,7 +186,7 @@ class WalkerActuation(ExperimentBase):
                  self.lqr.open_loop_radius)
 
     def _post_impact_blend(self) -> float:
-        """[s] the orbit's post-impact correction (fel.walker.orbit.post_impact_correction): with the touchdown
+        """[s] the orbit's post-impact correction (fel.walker.landing.post_impact_correction): with the touchdown
         switch ``walker.stabilizer.post_impact_blend`` (default 0.1 s), at most a step less two control periods (it
         must be nil by the step's landing step); none with the clock's."""
         blend = self.walker.stabilizer.post_impact_blend

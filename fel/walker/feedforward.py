@@ -56,7 +56,7 @@ def start_ramp(feed: Trajectory, torso: int, target: float, t: float, duration: 
 
 def with_leg_correction(feed: Trajectory, order: list[int], correction: np.ndarray) -> Trajectory:
     """``feed`` with the orbit's post-impact correction (3, n - 1) (angle, rate, acceleration of the legs at this
-    step's middle, in roles; :func:`fel.walker.orbit.post_impact_correction`) added to the legs' columns: the leg
+    step's middle, in roles; :func:`fel.walker.landing.post_impact_correction`) added to the legs' columns: the leg
     gait the orbit follows after a touchdown. The torso's column and the sensitivities are unchanged (the correction
     is the plan's, fixed)."""
     columns = list(order[:correction.shape[1]])

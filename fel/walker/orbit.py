@@ -43,11 +43,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from fel.errors import WalkerModelError
+from fel.walker.landing import post_impact_correction
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch
 from fel.walker.plant import WalkerPlant
 
-__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "touchdown_lead", "zero_dynamics_orbit"]
+__all__ = ["LegMotion", "Orbit", "ankle_torque", "torso_acceleration", "zero_dynamics_orbit"]
 
 
 
@@ -118,27 +119,6 @@ class Orbit:
     # middles of the holds, in roles: what the leg gait needs added for the orbit's legs (None without a blend)
 
 
-def post_impact_correction(offset: np.ndarray, jump: np.ndarray, tau: float, duration: float
-                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The legs' correction ``tau`` [s] into a step that began with a touchdown (Morris and Grizzle, "Hybrid
-    invariant manifolds in systems with impulse effects with application to periodic locomotion in bipedal robots",
-    IEEE TAC 54(8), 2009: a correction that puts the post-impact state on the gait and decays to nil within the
-    step)::
-
-        delta(tau) = (offset (1 + 3 x) + jump tau) (1 - x)^3,   x = tau / duration   (tau in [0, duration); 0 after)
-
-    ``offset`` [rad] and ``jump`` [rad/s] (2 k,): the legs' angles and rates at the step's start less the gait's, so
-    ``delta(0) = offset``, ``delta'(0) = jump``; delta, delta' and delta'' are nil at ``duration`` (the orbit's
-    accelerations stay continuous). Returns (delta, delta', delta'')."""
-    if not 0.0 <= tau < duration:
-        zero = np.zeros_like(jump)
-        return zero, zero, zero
-    x = tau / duration
-    p, p1 = offset * (1.0 + 3.0 * x) + jump * tau, 3.0 * offset / duration + jump
-    u, u1, u2 = (1.0 - x) ** 3, -3.0 * (1.0 - x) ** 2 / duration, 6.0 * (1.0 - x) / duration**2
-    return p * u, p1 * u + p * u1, 2.0 * p1 * u1 + p * u2
-
-
 class _Shooter:
     """Integrates the torso's zero dynamics over a walk cycle with the legs prescribed, for B torso states at once
     (the Newton search's shot and its four finite-difference neighbours: :class:`~fel.walker.pinned_batch.PinnedBatch`
@@ -179,8 +159,8 @@ class _Shooter:
             return q, qd, qdd
         half, links = self.legs.period / 2, 2 * self.pinned.links
         tau = t - (0.0 if stance_first else half)  # [s] since the step's start
-        delta = [post_impact_correction(row[2:2 + links], row[2 + links:], tau, self.blend) for row in z]
-        return tuple(base + np.array([d[i] for d in delta]) for i, base in enumerate((q, qd, qdd)))
+        delta = post_impact_correction(z[:, 2:2 + links], z[:, 2 + links:], tau, self.blend)  # each row's
+        return q + delta[0], qd + delta[1], qdd + delta[2]
 
     def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
         """(d/dt of the shooter's states (B, 2) (or (B, 2 + 2 k) with a blend: the jump is constant), the full
@@ -323,6 +303,9 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
     if blend:
         start = np.concatenate([start, np.zeros(4 * pinned.links)])
     shooter = _Shooter(pinned, plant, legs, first, steps, substeps, copies=1 + 2 * len(start), lead=lead, blend=blend)
+    if blend:  # Newton on the torso alone first (the legs' offsets and jumps iterated), on a shooter of 5 copies
+        torso_only = _Shooter(pinned, plant, legs, first, steps, substeps, lead=lead, blend=blend)
+        start, _, _ = _newton(torso_only, start, True, 1e-3, max_iterations, free=2)
     z0, _, _ = _newton(shooter, start, True, tolerance * 1e2, max_iterations)  # one step first
     z0, jacobian, (end, samples, middles) = _newton(shooter, z0, False, tolerance, max_iterations)
     stance = tuple(first if k < steps // 2 else pinned.other(first) for k in range(steps))
@@ -343,38 +326,16 @@ def _corrections(shooter: _Shooter, middles: np.ndarray) -> np.ndarray:
     return out
 
 
-def touchdown_lead(pinned: PinnedStance, legs: LegMotion, first: str, steps: int) -> float:
-    """How long [s] before the clock's switch at T/2 the swing foot reaches the ground on the legs' motion alone (the
-    feet's heights do not depend on the torso): the root of its height above the stance foot in the step's last
-    control step, by bisection to 1e-13 s. Raises WalkerModelError when the foot is not above the ground at the start
-    of that step and at or below it at its end."""
-    dt = legs.period / steps
-    k = pinned.links
-
-    def height(t: float) -> float:
-        angles = np.append(legs(t)[0], 0.0)
-        q = pinned.configuration(angles, first, np.zeros(2))
-        return float(pinned.foot_position(q, pinned.other(first))[1] - pinned.foot_position(q, first)[1])
-
-    lo, hi = legs.period / 2 - dt, legs.period / 2
-    if not height(lo) > 0.0 >= height(hi):
-        raise WalkerModelError(f"the leg gait's swing foot is {height(lo):.4g} m and {height(hi):.4g} m above the "
-                               f"ground at the start and end of the step's last control step: a touchdown must fall "
-                               f"inside it (the legs' {2 * k} angles of the gait)")
-    while hi - lo > 1e-13:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if height(mid) > 0.0 else (lo, mid)
-    return float(legs.period / 2 - hi)
-
-
-def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int):
+def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max_iterations: int,
+            free: int | None = None):
     """A fixed point of the torso's return map (one step relabeled if ``half``, else a walk cycle) near ``z0``; for
     the walk cycle also the map's Jacobian there (central differences) and the fixed point's recorded cycle
     ``(end, samples, middles)`` (:meth:`_Shooter.cycle`). The step's Jacobian at its fixed point is not needed and not
-    computed (None), nor is its cycle recorded. Newton steps are limited to 0.2 (rad, rad/s)."""
-    eps, dim = 1e-6, len(z0)
+    computed (None), nor is its cycle recorded. Newton steps are limited to 0.2 (rad, rad/s). With ``free`` only the
+    state's first ``free`` entries take Newton steps (on their residual), the others the map's values."""
+    eps, dim = 1e-6, len(z0) if free is None else free
     residual = np.full(dim, np.nan)
-    shots = np.zeros((1 + 2 * dim, dim))  # the shot, then +-eps e_i
+    shots = np.zeros((1 + 2 * dim, len(z0)))  # the shot, then +-eps e_i
     for i in range(dim):
         shots[1 + 2 * i, i], shots[2 + 2 * i, i] = eps, -eps
     for _ in range(max_iterations):
@@ -382,15 +343,18 @@ def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max
         recorded = (ends[0], samples, middles)
         residual = ends[0] - z0
         converged = bool(np.isfinite(residual).all() and np.abs(residual).max() < tolerance)
+        residual = residual[:dim]
         if converged and half:
             return z0, None, None
-        columns = [(ends[1 + 2 * i] - ends[2 + 2 * i]) / (2 * eps) for i in range(dim)]
+        columns = [(ends[1 + 2 * i] - ends[2 + 2 * i])[:dim] / (2 * eps) for i in range(dim)]
         jacobian = np.column_stack(columns)
         if not np.isfinite(residual).all() or not np.isfinite(jacobian).all():
             break
         if converged:
             return z0, jacobian, recorded
         change = np.linalg.solve(jacobian - np.eye(dim), residual)
-        z0 = z0 - change * min(1.0, 0.2 / np.abs(change).max())
+        held = ends[0][dim:]  # the held entries take the map's values (a fixed-point iteration on them)
+        z0 = z0 - np.append(change * min(1.0, 0.2 / np.abs(change).max()), np.zeros(len(z0) - dim))
+        z0[dim:] = held
     raise WalkerModelError(f"the zero-dynamics orbit did not converge in {max_iterations} Newton iterations from the "
                            f"torso state {z0.tolist()} (residual {residual.tolist()}); try another guess")
