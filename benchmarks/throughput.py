@@ -34,9 +34,10 @@ from fel.plant.world import engine_factory  # noqa: E402
 from fel.runs.build import build_experiment  # noqa: E402
 from fel.runs.output import write_run_folder  # noqa: E402
 
-CONFIGS = ("arm", "arm_heavy", "arm_paper", "arm_ilc", "ur5", "three_link_arm", "panda", "biped", "biped_hip_only")
+CONFIGS = ("arm", "arm_heavy", "arm_paper", "arm_ilc", "ur5", "three_link_arm", "panda", "biped", "biped_hip_only",
+           "rabbit")
 DEFAULT_CYCLES = {"arm": 100, "arm_heavy": 100, "arm_paper": 100, "arm_ilc": 100, "ur5": 40, "three_link_arm": 30,
-                  "panda": 3, "biped": 60, "biped_hip_only": 60}
+                  "panda": 3, "biped": 60, "biped_hip_only": 60, "rabbit": 60}
 
 
 def plant_cost(config, robot, copies: int, steps: int = 200) -> float:

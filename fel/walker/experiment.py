@@ -52,9 +52,10 @@ from fel.walker.feedforward import start_ramp, walker_feedforward, with_leg_corr
 from fel.walker.ground import ContactFailures, with_push
 from fel.walker.lqr import PeriodicLQR
 from fel.walker.motion import WalkerMotion
+from fel.walker.mujoco_ground import MujocoGround
 from fel.walker.orbit import Orbit
 from fel.walker.pinned_batch import PinnedBatches
-from fel.walker.plant import world_model
+from fel.walker.plant import world_model, world_urdf_text
 from fel.walker.replan import SlopePlanner
 from fel.walker.rollout import LOGS, SAVED_EXTRAS, WalkerRollout
 from fel.walker.stats import StepStats
@@ -92,6 +93,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
         self.model_plant = self._make_plant(robot.model, self.pinned)
         world = world_model(config, robot)
+        self.ground: MujocoGround | None = None  # MuJoCo's ground (plant.engine: mujoco), made for each run's seeds
+        self._world_urdf_text = world_urdf_text(config, robot) if config.plant.engine == "mujoco" else ""
         self.plant = (self.model_plant if world is robot.model
                       else self._make_plant(world, self._make_pinned(world)))
         self.base_z, self.base_pitch = base[1], base[2]
@@ -232,6 +235,16 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
                 angles, rates = self.orbit.th[0], self.orbit.th_dot[0]
             state = self.pinned.state(angles, rates, np.zeros(n), self.walker.first_stance, foot[s])
             q[s], v[s] = state.q, state.v
+        pending = None
+        if self.config.plant.engine == "mujoco":  # the walkers on MuJoCo's ground, at the states above
+            self.ground = MujocoGround(self._world_urdf_text, self.robot.joint_names, self.feet, self.walker.friction,
+                                       n_seeds, source=self.config.source)
+            self.ground.set_slope(self.plant.slope)
+            for s in range(n_seeds):
+                self.ground.reset(s, q[s], v[s])
+            if self.walker.switch == "clock":  # the straight-legged swing foot grazes: it collides from its landing
+                self.ground.set_swing(self.pinned.other(self.walker.first_stance))
+            pending = np.zeros(n_seeds, dtype=int)  # the start's swing foot may touch: it must lift by step 1
         sizes = {"nv": (nv,), "n_act": (len(self.actuator_names),), "n": (n,), None: (), 2: (2,)}
         logs = {name: np.full((n_seeds, n_steps) + sizes[size], np.nan) for name, size in LOGS}
         return WalkerRollout(
@@ -244,7 +257,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             state_sensitivity=np.zeros((n_seeds, 2 * n, self.params.n_basis)) if self.orbit is not None else None,
             middle=np.zeros((n_seeds, 2 * n)), dq_log=np.zeros((n_steps, self.params.n_basis)),
             pinned_leg=np.full(n_seeds, self.legs.index(self.walker.first_stance)), clearance=np.full(n_seeds, np.inf),
-            touchdowns=[[] for _ in range(n_seeds)])
+            touchdowns=[[] for _ in range(n_seeds)], lift_off_pending=pending,
+            airborne=None if pending is None else np.zeros(n_seeds, dtype=int))
 
     def begin_cycle(self, rollout: WalkerRollout, theta, g, cycle) -> None:
         for log_array in rollout.logs.values():
@@ -258,7 +272,10 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         active, q, v = status.active, rollout.q, rollout.v
         stance = self.stance_leg(k)
         if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0) and self.walker.switch == "clock":
-            self._switch(rollout, stance)  # (switch: touchdown: the plant switched each seed at its touchdown)
+            if self.ground is not None:  # (switch: touchdown: the plant switched each seed at its touchdown)
+                self._measured_switch(rollout, stance)
+            else:
+                self._switch(rollout, stance)
         # desired angles (the primitives one step at a time), relabeled into roles (stance links, swing links, torso)
         pstate = rollout.state
         at_midpoint = self.config.control.feedforward == "midpoint"

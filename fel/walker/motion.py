@@ -10,15 +10,15 @@ from __future__ import annotations
 import numpy as np
 
 from fel.config.walker import WalkerConfig
-from fel.experiment.base import ExperimentBase
 from fel.walker.ground import ContactFailure, contact_failures, coulomb_check, fall_reason, falls, slope_at
+from fel.walker.measured_motion import MeasuredMotion
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import StepBatch, WalkerPlant
 from fel.walker.rollout import WalkerRollout
 from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_height, touchdown_step
 
 
-class WalkerMotion(ExperimentBase):
+class WalkerMotion(MeasuredMotion):
     """The logging, the plant's motion and the contact/fall handling of
     :class:`~fel.walker.experiment.WalkerExperiment` (module docstring); the attributes below are the experiment's."""
 
@@ -47,7 +47,9 @@ class WalkerMotion(ExperimentBase):
         """The plant's control step for every standing seed; a seed that falls stops here."""
         logs, stats = rollout.logs, rollout.stats
         touchdowns: dict[int, ContactFailure] = {}
-        if self.walker.switch == "touchdown":
+        if self.ground is not None:  # MuJoCo's ground: touchdowns and stops measured (fel.walker.measured_motion)
+            step, touchdowns = self._measured_move(rollout, tau, stance, cycle, k)
+        elif self.walker.switch == "touchdown":
             step, touchdowns = self._touchdown_move(rollout, tau, stance, cycle, k)
         else:
             step = self.plant.step_many(rollout.q, rollout.v, tau, np.flatnonzero(rollout.status.active).tolist(),
@@ -56,7 +58,8 @@ class WalkerMotion(ExperimentBase):
         logs["contact_force"][moved, k] = step.forces[:, 0]
         logs["normal"][moved, k], logs["friction"][moved, k] = step.min_normal, step.max_friction
         stats.record_contacts(moved, step.min_normal, step.max_friction)
-        slipped = contact_failures(step.forces, self.walker.friction)  # (n,) bool, the cone's test of coulomb_check
+        slipped = (contact_failures(step.forces, self.walker.friction) if self.ground is None  # (n,) bool, the
+                   else np.zeros(len(moved), dtype=bool))  # cone's test of coulomb_check; measured: in touchdowns
         q, v, foot = rollout.q[moved], rollout.v[moved], rollout.foot[moved]
         fell = falls(self.walker.fall, q, v, foot, self.base_z, self.base_pitch)  # (n,) bool, fall_reason's test
         stopped = dict.fromkeys(step.failed, -1) | {moved[i]: i for i in np.flatnonzero(slipped | fell).tolist()}
@@ -67,7 +70,7 @@ class WalkerMotion(ExperimentBase):
                 self._contact_failed(rollout, s, cycle, k, touchdowns[s])
             elif i < 0:
                 self._fall(rollout, s, cycle, k, f"the contact dynamics failed: {step.failed[s]}")
-            elif (failure := coulomb_check(step.forces[i], self.walker.friction)) is not None:
+            elif self.ground is None and (failure := coulomb_check(step.forces[i], self.walker.friction)) is not None:
                 self._contact_failed(rollout, s, cycle, k, failure)
             else:
                 self._fall(rollout, s, cycle, k, self._fall_reason(q[i], v[i], foot[i]))
@@ -179,3 +182,5 @@ class WalkerMotion(ExperimentBase):
         slope = slope_at(self.walker, (cycle * self.primitive.steps + k) * self.dt)
         if slope != self.plant.slope:
             self.plant.set_slope(slope)
+            if self.ground is not None:
+                self.ground.set_slope(slope)

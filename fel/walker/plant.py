@@ -38,12 +38,13 @@ from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import MAX_COPIES, chunks
 
-__all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "gravity_on_slope"]
+__all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "world_urdf_text",
+           "gravity_on_slope"]
 
 # the plant: keys a walker's world does not support yet, and why
 WALKER_UNSUPPORTED = (("latency_steps", "a latency of the torque"), ("noise", "measurement noise"),
                       ("friction", "joint friction"), ("changes", "changes during a run"),
-                      ("engine", "an engine other than fel's RK4 with the pinned stance foot"))
+                      ("engine", "an engine other than fel's RK4 with the pinned stance foot or MuJoCo"))
 
 
 @dataclass(frozen=True)
@@ -246,14 +247,24 @@ def world_model(config: ExperimentConfig, model: Robot) -> pin.Model:
     plant = config.plant
     given = {"latency_steps": plant.latency_steps > 0, "noise": plant.q_std > 0 or plant.v_std > 0,
              "friction": bool(plant.initial.friction), "changes": bool(plant.changes),
-             "engine": plant.engine != "pinocchio"}
+             "engine": plant.engine not in ("pinocchio", "mujoco")}
     for key, what in WALKER_UNSUPPORTED:
         if given[key]:
             raise ConfigError(config.source, f"plant.{key}", f"{what} is not supported for walkers yet (only "
-                                                             "plant.urdf, plant.mass_scale and plant.payload are)",
+                                                             "plant.engine, plant.urdf, plant.mass_scale and "
+                                                             "plant.payload are)",
                               f"remove plant.{key} from this walker config")
     initial = plant.initial
     if plant.urdf is None and not initial.mass_scale and initial.payload is None:
         return model.model
     robot, _ = plant_robot(config, initial, model, "plant")
     return robot.model
+
+
+def world_urdf_text(config: ExperimentConfig, model: Robot) -> str:
+    """The world's walker as URDF text (``plant.engine: mujoco`` builds it from this): ``model``'s own URDF, or the
+    plant's with ``plant.mass_scale`` and ``plant.payload`` written in, as :func:`world_model` reads it."""
+    plant = config.plant
+    if plant.urdf is None and not plant.initial.mass_scale and plant.initial.payload is None:
+        return model.urdf.read_text()
+    return plant_robot(config, plant.initial, model, "plant")[1]

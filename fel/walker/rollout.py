@@ -54,5 +54,8 @@ class WalkerRollout:
     dq_log: np.ndarray | None = None  # (N, n_basis) the primitive's dq_d/dtheta at each step
     pinned_leg: np.ndarray | None = None  # (S,) the plant's pinned foot, index into the legs (switch: touchdown)
     clearance: np.ndarray | None = None  # (S,) the swing foot's lowest height at a control step's end [m]
+    airborne: np.ndarray | None = None
+    lift_off_pending: np.ndarray | None = None  # (S,) MuJoCo's ground: the control step of a touchdown whose old
+    # stance foot has not lifted off yet (-1: none); airborne: (S,) its control steps in a row with neither foot down
     touchdowns: list[list[tuple[float, float, float, int]]] = field(default_factory=list)  # per seed: (offset from
     # the clock's switch [s], landing impulse p_n [N s], old stance foot's vertical velocity after it [m/s], iterations)
