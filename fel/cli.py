@@ -124,8 +124,8 @@ def command_check(args) -> int:
         print(f"{args.config}: ok ({joint_list(config)})")
         return EXIT_OK
     assert isinstance(experiment, FixedBaseExperiment)
-    report = inspect(config, experiment.law, experiment.robot, experiment.primitive,
-                     *experiment.initial_weights(config.run.seed))
+    weights = experiment.initial_weights(config.run.seed)
+    report = inspect(config, experiment.law, experiment.robot, experiment.primitive, *weights)
     verdict = f"REFUSED ({len(report.refusals)} problems, below)" if report.refused else "ok"
     print(f"{args.config}: {verdict} ({joint_list(config)})")
     print_gain_report(report, config)
@@ -133,8 +133,12 @@ def command_check(args) -> int:
         print(f"error: {error}", file=sys.stderr)
     if args.suggest_gains:
         from fel.check.gains import patch_text, suggest_gains
+        from fel.check.periodic import cycle_motion, cycle_plant
 
-        suggestion = suggest_gains(report.coupled, report.loops)
+        law, robot = experiment.law, experiment.robot
+        plant = None if config.plant.latency_steps else cycle_plant(
+            law, robot, *cycle_motion(law, experiment.primitive, *weights, robot.nv), report.coupled.dt)
+        suggestion = suggest_gains(report.coupled, report.loops, plant)
         print(patch_text(suggestion, config.control.rate_hz, len(report.coupled.labels)))
     return EXIT_BAD_INPUT if report.refused else EXIT_OK
 

@@ -62,6 +62,22 @@ def print_gain_report(report, config: ExperimentConfig) -> None:
     print(f"all roles together: spectral radius {gain.radius:.4f} (the largest, at {gain.where}); "
           f"gain margin {gain.gain_margin:.3g}{low_margin}: every kp and kd may grow {gain.gain_margin:.3g} "
           f"times before the loop is unstable (warned below {MARGIN_WARNING:g})")
+    print_mass_range(coupled)
+
+
+def print_mass_range(coupled) -> None:
+    """The frozen loop's mass range (:meth:`fel.check.sampled_loop.SampledLoop.mass_range`) beside the one
+    ``--suggest-gains`` asks for (:mod:`fel.check.gains`)."""
+    from fel.check.gains import MASS_MARGIN, MASS_RANGE, mass_margin
+
+    low, high = coupled.mass_range()
+    margin = mass_margin((low, high))
+    asked = f"x{MASS_RANGE[0]:g} to x{MASS_RANGE[1]:g}"
+    flag = (f"{margin:.3g} beyond {asked}; --suggest-gains asks {MASS_MARGIN:g}" if margin >= 1 else
+            f"LOW: it does not hold {asked}; fel check --suggest-gains sizes gains that do, with a margin of "
+            f"{MASS_MARGIN:g}")
+    print(f"mass margin: stable for masses x{low:.3g} to x{high:.3g} of the URDF's (every link's mass and inertia "
+          f"together; {flag})")
 
 
 def _fmt(value, spec: str) -> str:

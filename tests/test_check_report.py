@@ -1,5 +1,6 @@
 """`fel check` reports every problem at once and prints its table even when it refuses; `--suggest-gains` prints a
-YAML patch of kp, kd per role, sized from the sampled loop, that passes the check with a gain margin of at least 2."""
+YAML patch of kp, kd per role, sized from the sampled loop, that passes the check and keeps the loop stable for masses
+x0.7 to x1.3 of the URDF's with a margin of 1.2 (x0.583 to x1.56)."""
 
 from pathlib import Path
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 import yaml
 
-from fel.check.gains import MARGIN, suggest_gains
+from fel.check.gains import MARGIN, required_masses, suggest_gains
 from fel.check.report import inspect
 from fel.cli import main
 from fel.config.core import load_config
@@ -52,21 +53,25 @@ def _patch(text: str) -> list[str]:
     return [f"joints.{name}.{k}={v}" for name, gains in patch["joints"].items() for k, v in gains.items()]
 
 
-def test_suggested_gains_pass_the_check_with_margin_2(capsys):
+def test_suggested_gains_pass_the_check_and_hold_the_masses(capsys):
     assert main(["check", str(THREE_LINK), *_sets(UNSTABLE), "--suggest-gains"]) == 2
     out = capsys.readouterr().out
     patch = _patch(out)
     assert len(patch) == 6 and out.count("kp = m (w^2") == 3  # one line of reasoning per joint
+    assert "stay stable at the 17 checked configurations for masses x0.391 to x2.62 of the URDF's" in out
     assert main(["check", str(THREE_LINK), *_sets(UNSTABLE + patch)]) == 0
     checked = capsys.readouterr()
     assert "WARNING" not in checked.err
-    # independently of the suggestion's own search: the check's margin (its bisection) is at least 2, and the
-    # patched gains doubled are still stable at every checked configuration
+    assert "mass margin: stable for masses x0.391 to x2.62 of the URDF's" in checked.out  # fel check states it
+    # independently of the suggestion's own search: the check's gain margin (its bisection) reaches the lightest
+    # masses asked, and the patched gains divided by the heaviest (a plant that much heavier) are still stable
     config = load_config(THREE_LINK, UNSTABLE + patch)
     experiment = build_experiment(config)
     assert experiment.gain_report.gain_margin >= MARGIN
     coupled = experiment.gain_report.coupled
-    assert coupled.stable(2 * coupled.law.kp, 2 * coupled.law.kd)
+    low, high = required_masses()
+    assert coupled.stable(coupled.law.kp / low, coupled.law.kd / low)
+    assert coupled.stable(coupled.law.kp / high, coupled.law.kd / high)
 
 
 def test_light_joints_get_kp_and_kd_lowered_together():
@@ -87,8 +92,8 @@ def test_light_joints_get_kp_and_kd_lowered_together():
 @pytest.mark.slow
 def test_the_suggested_patch_learns(capsys):
     """The acceptance: with the patch for the three unstable joints, 20 seeds learn, every one below 1 % of its first
-    cycle's feedback within 20 cycles, none diverged, every plan within 0.02 rad of its target (measured: 9 cycles
-    at worst, 0.0122 rad)."""
+    cycle's feedback within 20 cycles, none diverged, every plan within 0.02 rad of its target (measured: 8 cycles
+    at worst, 0.0082 rad)."""
     from fel.runs.runner import run_seeds
 
     main(["check", str(THREE_LINK), *_sets(UNSTABLE), "--suggest-gains"])

@@ -119,15 +119,55 @@ def closed_loop_transitions(law: FeedbackLaw, robot: Robot, q: np.ndarray, v: np
     return phi - gam @ (law.actuation @ np.hstack(law.gains()))
 
 
+@dataclass(frozen=True)
+class CyclePlant:
+    """The open loop along one cycle, ``Phi_k``, ``Gam_k`` (N, 2 nv, 2 nv), (N, 2 nv, nv) (None: a motion that is
+    not finite), to close with any gains: :meth:`loop`. Scaling every link's mass and inertia by ``s`` scales ``M``,
+    ``C``, ``g`` and the torque of the motion by ``s``, which leaves ``Phi_k`` and divides ``Gam_k`` by ``s``: the
+    loop of gains ``kp, kd`` on that plant is the loop of ``kp / s, kd / s`` on this one."""
+
+    law: FeedbackLaw
+    phi: np.ndarray | None
+    gam: np.ndarray | None
+    steps: int
+
+    def loop(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None) -> PeriodicLoop:
+        """The periodic loop closed by gains ``kp``, ``kd`` (n_roles,) (the law's by default)."""
+        if self.phi is None or self.gam is None:
+            return PeriodicLoop(radius=np.nan, per_step=np.nan, steps=self.steps)  # not checked (see ``stable``)
+        law = self.law
+        kp = law.kp if kp is None else kp
+        kd = law.kd if kd is None else kd
+        with np.errstate(all="ignore"):
+            closed = self.phi - self.gam @ (law.actuation @ np.hstack([kp[:, None] * law.selection,
+                                                                       kd[:, None] * law.selection]))
+        return monodromy(closed)
+
+
+def cycle_plant(law: FeedbackLaw, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float
+                ) -> CyclePlant:
+    """The plant linearized along the motion ``q, v, a`` (N, nv) and held over ``dt`` [s] (module docstring)."""
+    steps = len(q)
+    if not (np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(a).all()):
+        return CyclePlant(law, None, None, steps)
+    with np.errstate(all="ignore"):
+        tau = robot.inverse_dynamics_batch(q[None], v[None], a[None])[0]
+        phi, gam = zero_order_hold(*robot.forward_dynamics_derivatives(q, v, tau), dt)
+    if not (np.isfinite(phi).all() and np.isfinite(gam).all()):  # a motion too large for the dynamics: not checked
+        return CyclePlant(law, None, None, steps)
+    return CyclePlant(law, phi, gam, steps)
+
+
 def periodic_loop(law: FeedbackLaw, robot: Robot, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float
                   ) -> PeriodicLoop:
     """The monodromy of the sampled loop along the motion ``q, v, a`` (N, nv) (module docstring)."""
-    steps = len(q)
-    if not (np.isfinite(q).all() and np.isfinite(v).all() and np.isfinite(a).all()):
-        return PeriodicLoop(radius=np.nan, per_step=np.nan, steps=steps)  # not checked (see ``stable``)
-    with np.errstate(all="ignore"):
-        closed = closed_loop_transitions(law, robot, q, v, robot.inverse_dynamics_batch(q[None], v[None], a[None])[0],
-                                         dt)
+    return cycle_plant(law, robot, q, v, a, dt).loop()
+
+
+def monodromy(closed: np.ndarray) -> PeriodicLoop:
+    """The periodic loop of the transitions ``A_k`` (N, n, n) (module docstring); a non-finite ``A_k``: not
+    checked."""
+    steps = len(closed)
     if not np.isfinite(closed).all():  # a motion too large for the dynamics: that seed's divergence, not checked
         return PeriodicLoop(radius=np.nan, per_step=np.nan, steps=steps)
     product, log_scale = np.eye(closed.shape[-1]), 0.0

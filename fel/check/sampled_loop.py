@@ -29,6 +29,13 @@ state is augmented with the L torques already sent and not yet applied, ``z_k = 
 delayed loop (the per-role estimate and its closed-form kd range are without latency). The latency is counted in
 control steps, so a higher rate also shortens it in seconds.
 
+**Mass error.** Every link's mass and inertia scaled by ``s`` (a plant ``s`` times as heavy as the model, its
+centres of mass where they were) scales ``M`` and ``G`` by ``s``: ``s M dqdd + s G dq = B du`` is the loop of the
+gains ``Kp / s``, ``Kd / s`` on the model, exactly (the periodic loop of :mod:`fel.check.periodic` too). The mass range
+of a loop, :meth:`SampledLoop.mass_range`, is the interval of ``s`` over which it stays stable at every checked
+configuration: ``1 / s`` is a gain factor, so heavier links need the gains' *lower* margin (an inverted, gravity-
+unstable coordinate needs ``Kp`` above gravity's stiffness), lighter ones their upper margin (the gain margin below).
+
 **Gain margin.** The margin reported and warned about is the factor ``gamma`` by which every ``Kp`` and ``Kd``
 together may be multiplied before the sampled closed loop has an eigenvalue on the unit circle at one of the checked
 configurations (1 = at the edge). A factor means the same at every control rate, where the spectral radius does not:
@@ -265,6 +272,34 @@ class SampledLoop:
                 return _edge(is_stable, 1.1 * factor, factor)
             factor *= 1.1
         return np.inf
+
+    def mass_range(self, kp: np.ndarray | None = None, kd: np.ndarray | None = None, limit: float = 10.0
+                   ) -> tuple[float, float]:
+        """The scales ``(low, high)`` [1] of every link's mass and inertia together, of the model's, between which
+        the loop with gains ``kp``, ``kd`` (the law's by default) is stable at every configuration (module
+        docstring, Mass error), searched in steps of 1.05 from 1 to ``limit`` each way, then bisected; ``1 / limit``
+        or ``limit`` where it stays stable that far; ``(nan, nan)`` if it is unstable at the model's masses."""
+        kp = self.law.kp if kp is None else kp
+        kd = self.law.kd if kd is None else kd
+        if not self.stable(kp, kd):
+            return np.nan, np.nan
+
+        def is_stable(scale: float) -> bool:  # masses times ``scale``: gains divided by it
+            return self.stable(kp / scale, kd / scale)
+
+        ends = []
+        for step in (1.0 / 1.05, 1.05):  # lighter (the gains' upper margin), then heavier (their lower one)
+            scale = 1.0
+            while True:
+                following = scale * step
+                if not 1.0 / limit <= following <= limit:
+                    ends.append(1.0 / limit if step < 1.0 else limit)
+                    break
+                if not is_stable(following):
+                    ends.append(_edge(is_stable, following, scale))
+                    break
+                scale = following
+        return ends[0], ends[1]
 
     def rate_needed(self, rate_hz: float, limit: float = 100.0, margin: float | None = None) -> float | None:
         """The lowest control rate above ``rate_hz`` [Hz] (searched in steps of 1.25, then bisected; up to ``limit``
