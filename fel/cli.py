@@ -121,7 +121,11 @@ def command_check(args) -> int:
     if config.walker is not None:
         if args.suggest_gains:
             raise FelError("--suggest-gains sizes a fixed-base robot's PD roles; a walker's gains come from its LQR")
+        from fel.walker.sizing import check_summary
+
         print(f"{args.config}: ok ({joint_list(config)})")
+        for line in check_summary(experiment):
+            print(f"  {line}")
         return EXIT_OK
     assert isinstance(experiment, FixedBaseExperiment)
     report = inspect(config, experiment.law, experiment.robot, experiment.primitive,

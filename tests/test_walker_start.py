@@ -1,7 +1,9 @@
-"""A walker that would count as fallen in its initial state is refused when built (``fel check`` and ``fel run``),
-naming the key of ``walker.fall`` and the fix: a user's biped with legs shorter than the shipped ones starts with its
-hip below the default ``walker.fall.min_hip_height`` (0.8 m) and would "fall" at its first control step."""
+"""A walker that would count as fallen at once is refused when built (``fel check`` and ``fel run``), naming the key of
+``walker.fall`` and the fix: a user's biped with legs shorter than the shipped ones, given the shipped legs'
+``walker.fall.min_hip_height`` (0.8 m), could never hold its hip that high (fel.walker.sizing); a fall height above
+the gait's hip, or above the initial state's, is refused as well (tests/test_walker_checks.py has the knee'd cases)."""
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -11,7 +13,7 @@ import yaml
 from fel.cli import main
 from fel.config.core import load_config
 from fel.errors import ConfigError
-from fel.runs.build import build_experiment
+from fel.runs.build import build_experiment, check_start_standing
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,21 +32,29 @@ def short_legged_biped(folder: Path, leg: float = 0.6) -> Path:
     return path
 
 
-def test_a_biped_whose_hip_starts_below_min_hip_height_is_refused_naming_the_key(tmp_path, capsys):
+def test_a_short_legged_biped_given_the_shipped_fall_height_is_refused_naming_the_key(tmp_path, capsys):
     path = short_legged_biped(tmp_path)
     assert main(["check", str(path)]) == 2
     err = capsys.readouterr().err
-    assert "walker.fall.min_hip_height: the walker would fall at its first control step: its hip starts 0.59" in err
-    assert "below walker.fall.min_hip_height = 0.8 m" in err
+    assert "walker.fall.min_hip_height: 0.8 m is at or above the hip's height on straight legs, 0.6 m" in err
+    assert "every seed would fall at once" in err
     fix = re.search(r"'(fall: \{min_hip_height: [^']+\})'", err)
     assert fix, err
     height = yaml.safe_load(fix.group(1))["fall"]["min_hip_height"]
-    assert 0.4 < height < 0.5  # 80 % of the start's height
+    assert height == 0.48  # 80 % of the straight legs
     assert main(["check", str(path), "--set", f"walker.fall.min_hip_height={height}"]) == 0  # the fix passes
 
 
 def test_the_shipped_bipeds_start_standing(root):
     for name in ("biped", "biped_hip_only"):
         build_experiment(load_config(root / "configs" / f"{name}.yaml"))
+    biped = root / "configs" / "biped.yaml"
+    with pytest.raises(ConfigError, match="1 m is at or above the hip's height on straight legs, 1 m"):
+        build_experiment(load_config(biped, ["walker.fall.min_hip_height=1.0"]))
+    with pytest.raises(ConfigError, match="the leg gait lowers the hip to 0.985 m above the stance foot at t = 0 s"):
+        build_experiment(load_config(biped, ["walker.fall.min_hip_height=0.99"]))
+    walker = build_experiment(load_config(biped))  # the start's own check, behind the gait's
+    walker.walker = dataclasses.replace(walker.walker, fall=dataclasses.replace(walker.walker.fall,
+                                                                                 min_hip_height=0.99))
     with pytest.raises(ConfigError, match="hip starts 0.985 m above the stance foot"):
-        build_experiment(load_config(root / "configs" / "biped.yaml", ["walker.fall.min_hip_height=1.0"]))
+        check_start_standing(walker)

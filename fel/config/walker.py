@@ -26,7 +26,9 @@ Keys (all required unless a default is given)::
                                # or the explicit form name: its row of T, u_act = T u with u = u_ff + u_fb on the
                                # angles (stance, swing, torso): {stance_ankle: [1, 1, 1], stance_hip: [0, -1, -1],
                                # swing_hip: [0, 1, 0]} (names from ACTUATORS)
-      fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]
+      fall: {min_hip_height: 0.8, max_torso_angle: pi/2}   # [m], [rad]; min_hip_height's default: 0.8 of the
+                               # legs' straight height, the foot frame's depth below the hip at q = 0 (the URDF's;
+                               # fel.walker.sizing), 0.8 m for the shipped 1 m legs
       stabilizer:              # optional; default pd: the joints' PD gains (Eq. 3)
         kind: lqr              # pd | lqr: periodic LQR on the two hips about the zero-dynamics orbit (fel.walker.lqr)
         q: [1e4, 1e4, 1e3, 10, 10, 10]   # LQR state weights on (th, th_dot) (stance, swing, torso)
@@ -78,10 +80,12 @@ class LegConfig:
 
 @dataclass(frozen=True)
 class FallConfig:
-    min_hip_height: float = 0.8  # [m] the hip below this height above the stance foot is a fall
+    min_hip_height: float | None = None  # [m] the hip below this height above the stance foot is a fall; None: not
+    # given, DEFAULT_FALL_FRACTION of the legs' straight height (resolved when the walker is built, fel.walker.sizing)
     max_torso_angle: float = math.pi / 2  # [rad] the torso farther than this from the ground's normal is a fall
 
 
+DEFAULT_FALL_FRACTION = 0.8  # walker.fall.min_hip_height's default, of the legs' straight height [1]
 STABILIZERS = ("pd", "lqr")
 SWITCHES = ("clock", "touchdown")  # walker.contact.switch
 TORSO_ACCELERATIONS = ("primitive", "zero_dynamics")  # the hip-only feedforward's torso acceleration
@@ -203,7 +207,8 @@ def parse_walker(reader, raw: Any, base_dir: Path) -> WalkerConfig:
 
     fall_raw = reader.mapping(body.get("fall"), f"{key}.fall", ("min_hip_height", "max_torso_angle"))
     fall = FallConfig(
-        min_hip_height=reader.number(fall_raw, "min_hip_height", f"{key}.fall", 0.8, positive=True),
+        min_hip_height=reader.number(fall_raw, "min_hip_height", f"{key}.fall", None, positive=True,
+                                     allow_none=True),
         max_torso_angle=reader.number(fall_raw, "max_torso_angle", f"{key}.fall", math.pi / 2, positive=True),
     )
     return WalkerConfig(base_x=names["x"], base_z=names["z"], base_pitch=names["pitch"], legs=legs,

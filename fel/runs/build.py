@@ -59,8 +59,8 @@ def config_sha256(config: ExperimentConfig) -> str:
 
 def check_start_standing(experiment: WalkerExperiment) -> None:
     """Refuse a walker that would count as fallen in its initial state (seed ``run.seed``'s, on the first stance
-    foot): ``walker.fall``'s defaults (a hip at least 0.8 m above the stance foot, a torso within pi/2 of the
-    vertical) are sized for the shipped legs, and a smaller robot would "fall" at its first control step."""
+    foot) at its first control step: the hip below ``walker.fall.min_hip_height`` (sized to the legs,
+    :mod:`fel.walker.sizing`, which also checks the leg gait's cycle) or the torso beyond ``max_torso_angle``."""
     config, fall = experiment.config, experiment.walker.fall
     theta, g = experiment.initial_weights(config.run.seed)
     rollout = experiment.start_rollout(theta[None], g[None], SeedStatus([config.run.seed]), None, 1)
@@ -73,8 +73,7 @@ def check_start_standing(experiment: WalkerExperiment) -> None:
         raise ConfigError(config.source, "walker.fall.min_hip_height",
                           f"the walker would fall at its first control step: its hip starts {height:.3f} m above "
                           f"the stance foot (seed {config.run.seed}'s initial state), below walker.fall."
-                          f"min_hip_height = {fall.min_hip_height:g} m (its default, 0.8 m, is sized for the shipped "
-                          "legs, whose hip starts 0.985 m up)",
+                          f"min_hip_height = {fall.min_hip_height:.3g} m",
                           f"set walker.fall.min_hip_height below {height:.3f} m, e.g. 80 % of it: "
                           f"'fall: {{min_hip_height: {0.8 * height:.2g}}}'")
     raise ConfigError(config.source, "walker.fall.max_torso_angle",

@@ -23,6 +23,7 @@ from fel.walker.cone import ConeLimiter
 from fel.walker.feedback import WalkerFeedback
 from fel.walker.landing import touchdown_lead
 from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
+from fel.walker.lqr_checks import checked_lqr, found_orbit
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
@@ -120,6 +121,14 @@ class WalkerActuation(ExperimentBase):
                     raise ConfigError(source, "walker.actuators", f"'{name}' is not a joint of a leg (the legs' "
                                       f"joints: {', '.join(sorted(on_legs))})", _NEW_FORM)
         positions = {leg: [m for m, name in enumerate(chains[leg]) if name in given] for leg in self.legs}
+        bare = [leg for leg in self.legs if not positions[leg]]
+        if len(bare) == 1:
+            source_of = "URDF <limit effort> 0 on" if walker.actuators == ("urdf",) else "none listed of"
+            raise ConfigError(source, "walker.actuators", f"leg {bare[0]} has no actuated joint ({source_of} "
+                              f"{', '.join(chains[bare[0]])}): the roles pass from leg to leg at every step",
+                              f"actuate the same joints of both legs (the other leg's: {', '.join(given)}); "
+                              + ("give them <limit effort> > 0 in the URDF" if walker.actuators == ("urdf",)
+                                 else "list them in walker.actuators"))
         if positions[self.legs[0]] != positions[self.legs[1]]:
             raise ConfigError(source, "walker.actuators", f"the legs' actuated joints differ ({given}): the roles "
                               "pass from leg to leg at every step", "actuate the same joints of both legs")
@@ -166,10 +175,13 @@ class WalkerActuation(ExperimentBase):
                 except WalkerModelError as exc:
                     raise ConfigError(source, "walker.contact.switch", str(exc), "design the leg gait to land in "
                                       "the last control step of each step, or use 'switch: clock'") from exc
-            self.orbit = zero_dynamics_orbit(self.pinned, self.model_plant, motion, self.walker.first_stance,
-                                             self.primitive.steps, lead=lead, blend=self._post_impact_blend())
-            self.lqr = PeriodicLQR(self.pinned, self.model_plant, self.orbit, np.array(cfg.q), cfg.r,
-                                   self.config.control.substeps, self._lqr_actuation)
+            blend = self._post_impact_blend()
+            self.orbit = orbit = found_orbit(source, lambda: zero_dynamics_orbit(
+                self.pinned, self.model_plant, motion, self.walker.first_stance, self.primitive.steps, lead=lead,
+                blend=blend))
+            self.lqr = checked_lqr(source, lambda: PeriodicLQR(self.pinned, self.model_plant, orbit, np.array(cfg.q),
+                                                               cfg.r, self.config.control.substeps,
+                                                               self._lqr_actuation))
         self._shared = (legs, self.lqr)
         self.stabilizer = self.lqr
         if cfg.identify_slope is not None and n != 3:

@@ -57,6 +57,7 @@ from fel.walker.pinned_batch import PinnedBatches
 from fel.walker.plant import world_model
 from fel.walker.replan import SlopePlanner
 from fel.walker.rollout import LOGS, SAVED_EXTRAS, WalkerRollout
+from fel.walker.sizing import check_gait_height, sized_walker
 from fel.walker.stats import StepStats
 from fel.walker.summary import quiet, walker_extras
 
@@ -87,6 +88,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         self.feet = {leg: cfg.foot for leg, cfg in walker.legs.items()}
         self.contact_frames = tuple(self.feet[leg] for leg in self.legs)  # indexed by rollouts' stance_foot
         self._base, self._hips = (base[0], base[1], base[2]), chains
+        self.walker = walker = sized_walker(source, robot.model, walker)  # feet on their legs, walker.fall sized
         self._build_chains(chains)
         self.pinned_batches = PinnedBatches(self.pinned)  # the feedforward of all standing seeds in single calls
         # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
@@ -122,6 +124,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
                               "clock",
                               "use learning.update: online (its damped Newton step; eta 0.25 as the biped had), or "
                               "step.rule: normalized")
+        check_gait_height(self)  # the gait's hip above walker.fall.min_hip_height (fel.walker.sizing), before the orbit
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
         self.planner: SlopePlanner | None = None

@@ -357,4 +357,4 @@ def _newton(shooter: _Shooter, z0: np.ndarray, half: bool, tolerance: float, max
         z0 = z0 - np.append(change * min(1.0, 0.2 / np.abs(change).max()), np.zeros(len(z0) - dim))
         z0[dim:] = held
     raise WalkerModelError(f"the zero-dynamics orbit did not converge in {max_iterations} Newton iterations from the "
-                           f"torso state {z0.tolist()} (residual {residual.tolist()}); try another guess")
+                           f"torso state {z0.tolist()} (residual {residual.tolist()})")
