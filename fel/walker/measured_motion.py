@@ -15,8 +15,9 @@ measured ``q, v`` and, at every MuJoCo step, each foot's contact force and switc
   stance foot stops colliding (the grazing swing foot of a straight-legged walker) and the new one starts.
 - In every control step: a foot must touch at the step's end (else, for more than
   :data:`~fel.walker.touchdown.WINDOW` steps in a row, ``lifted off``), and the stance foot slide at most
-  :data:`SLIP_DISTANCE` [m] from where it landed (else ``slipped``; MuJoCo's elliptic cone holds ``|f_t| <= mu f_n``,
-  so a foot at the cone slides instead; a landing foot slides a little while its soft impact lasts). The friction ratio and normal force recorded are the measured stance foot's.
+  :data:`SLIP_DISTANCE` [m] from where it landed (else ``slipped``; MuJoCo's elliptic cone holds ``|f_t| <= mu
+  f_n``, so a foot at the cone slides instead; a landing foot slides a little while its soft impact lasts). The
+  friction ratio and normal force recorded are the measured stance foot's.
 """
 
 from __future__ import annotations
@@ -129,7 +130,7 @@ class MeasuredMotion(ExperimentBase):
 
     def _stance_problems(self, rollout: WalkerRollout, s: int, measured, leg: int) -> dict[int, ContactFailure]:
         """The measured stance foot's lift-off (its switch off at the step's end, the other's too) or slip."""
-        q, v = rollout.q[s], rollout.v[s]
+        q = rollout.q[s]
         force = measured.forces[-1, leg]
         airborne = rollout.airborne
         assert airborne is not None

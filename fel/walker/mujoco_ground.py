@@ -80,7 +80,7 @@ class MujocoGround:
         spec = torque_driven_spec(urdf_text, source)
         spec.option.disableflags = int(mj.mjtDisableBit.mjDSBL_LIMIT | mj.mjtDisableBit.mjDSBL_EQUALITY
                                        | mj.mjtDisableBit.mjDSBL_FRICTIONLOSS | mj.mjtDisableBit.mjDSBL_AUTORESET)
-        spec.option.integrator = getattr(mj.mjtIntegrator, SETTINGS.get("integrator", "mjINT_IMPLICITFAST"))
+        spec.option.integrator = mj.mjtIntegrator.mjINT_IMPLICITFAST
         spec.option.cone = mj.mjtCone.mjCONE_ELLIPTIC
         spec.option.timestep = SETTINGS["timestep"]
         jointed = {joint.parent.name for joint in spec.joints}
