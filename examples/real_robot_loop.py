@@ -6,6 +6,7 @@ on ``pin.aba`` at a finer step than the controller's (``--substeps`` per control
 
     python examples/real_robot_loop.py                       # configs/arm.yaml, 20 cycles
     python examples/real_robot_loop.py --cycles 30 --realtime  # paced at the control rate, as a robot would be
+    python examples/real_robot_loop.py --lockstep            # unpaced, the worker waited for at each boundary
 
 Prints the feedback of each cycle [N m] and the command's per-call time.
 """
@@ -53,9 +54,12 @@ class Robot:
             self.v = v + h / 6.0 * (k1v + 2 * k2v + 2 * k3v + k4v)
 
 
-def run(config_path: Path, cycles: int, substeps: int, realtime: bool, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def run(config_path: Path, cycles: int, substeps: int, realtime: bool, seed: int = 0,
+        lockstep: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Drive the controller for ``cycles`` cycles; returns its ``feedback_per_cycle`` (cycles,) [N m] and the
-    per-call times of ``command`` [s]."""
+    per-call times of ``command`` [s]. ``lockstep``: before each call that starts a cycle, wait for the controller's
+    worker (``Controller.wait_for_worker``), as a paced loop leaves it the time to finish: the updates land as they
+    would on a robot, and the run is the same whatever the machine's load."""
     config = fel.load_config(config_path)
     with fel.Controller(config, seed=seed, cycles=cycles) as controller:
         robot = Robot(config.robot.urdf, *controller.initial_state(), substeps)
@@ -64,6 +68,8 @@ def run(config_path: Path, cycles: int, substeps: int, realtime: bool, seed: int
         tick = time.perf_counter()
         for n in range(calls):
             q, v = robot.measure()
+            if lockstep and n and n % controller.steps_per_cycle == 0:
+                controller.wait_for_worker()
             start = time.perf_counter()
             tau = controller.command(q, v)
             times[n] = time.perf_counter() - start
@@ -80,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--cycles", type=int, default=20)
     parser.add_argument("--substeps", type=int, default=4, help="RK4 steps of the stand-in robot per control period")
     parser.add_argument("--realtime", action="store_true", help="pace the loop at the control rate")
+    parser.add_argument("--lockstep", action="store_true", help="wait for the learning worker at each boundary")
     args = parser.parse_args(argv)
-    feedback, times = run(args.config, args.cycles, args.substeps, args.realtime)
+    feedback, times = run(args.config, args.cycles, args.substeps, args.realtime, lockstep=args.lockstep)
     for cycle, value in enumerate(feedback):
         print(f"cycle {cycle:3d}: feedback {value:.6f} N m ({value / feedback[0]:.2e} of the first)")
     below = np.flatnonzero(feedback <= 0.01 * feedback[0])

@@ -31,7 +31,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import logging
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from pathlib import Path
 
 import numpy as np
@@ -247,6 +247,16 @@ class Controller:
     def theta(self) -> np.ndarray:
         """The weights in use, (n_dof, n_basis) (a copy)."""
         return self._theta[0].copy()
+
+    def wait_for_worker(self, timeout: float | None = None) -> bool:
+        """Block until the worker has finished every job handed to it so far (each ended cycle's closing and update,
+        the next cycle's plan), at most ``timeout`` [s]; True if it has. What a loop paced at the control rate gives
+        the worker between two boundaries, without the wall clock: a simulation or test that calls it before each
+        call that starts a cycle sees every update land at the next boundary but one, the same numbers every run.
+        Errors of the jobs still surface in ``command``; synchronous, there is no worker (True at once). Never call
+        it from a robot's control path."""
+        jobs = [f for f in (*self._closing, self._pending, self._plan) if f is not None]
+        return not wait(jobs, timeout).not_done
 
     def close(self) -> None:
         """End the controller's life: later ``command`` calls raise :class:`~fel.errors.ControllerError`. Waits (at

@@ -4,7 +4,7 @@ boundaries off the control path by default, driven by a loop that is not fel's (
 from __future__ import annotations
 
 import importlib.util
-import time
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -50,8 +50,9 @@ def test_synchronous_controller_matches_fel_run(name, overrides):
 
 def test_asynchronous_updates_apply_only_at_cycle_boundaries():
     """The default: the weights change only in a call that starts a cycle, never within one. This loop runs a cycle
-    in milliseconds, a robot in a period; it waits 0.3 s before each cycle's last call, so that the update (tens of
-    milliseconds) has time to land, as it has on a robot (unpaced, none landed once in CI, on a loaded machine)."""
+    in milliseconds, a robot in a period; before each call that starts a cycle it waits for the worker
+    (``Controller.wait_for_worker``), as a paced loop leaves the worker the time, so updates land whatever the
+    machine's load."""
     config = fel.load_config(ARM)
     cycles = 10
     with fel.Controller(config, seed=0, cycles=cycles) as controller:
@@ -60,29 +61,35 @@ def test_asynchronous_updates_apply_only_at_cycle_boundaries():
 
         def record(n):
             seen.append((n, controller.theta))
-            if (n + 2) % n_steps == 0:  # the next call closes the cycle and applies what has landed
-                time.sleep(0.3)
+            if (n + 1) % n_steps == 0:  # the next call closes the cycle and applies what has landed
+                assert controller.wait_for_worker(timeout=60)
 
         _drive(controller, cycles, record)
         changes = [n for (n, a), (_, b) in zip(seen, seen[1:]) if not np.array_equal(a, b)]
         assert changes, "the weights never changed"
         assert all((n + 1) % n_steps == 0 for n in changes), changes  # call n + 1 starts a cycle
-        assert controller.updates >= 1
+        # every update lands at the next boundary but one: cycle 1 (after skip_cycles) learned from, its update
+        # applied as cycle 3 starts; cycle 2 ran while it was computed (measured only); then cycles 3, 5, 7
+        assert changes == [3 * n_steps - 1, 5 * n_steps - 1, 7 * n_steps - 1, 9 * n_steps - 1], changes
+        assert controller.updates == 4
 
 
 def test_arm_learns_under_the_example_loop():
     """The issue's acceptance: a loop that is not fel's (the example's own RK4 on pin.aba) makes the arm learn to
-    1 % of the first cycle's feedback within 20 cycles, with asynchronous learning, paced at the control rate as a
-    robot is: the update of a cycle then lands at the next boundary but one, whatever the machine's load. It gets
-    there in cycle 9 (measured 2026-12-22), so 12 cycles (12 s paced) check the acceptance; 20 would sleep 8 s more."""
+    1 % of the first cycle's feedback within 20 cycles, with asynchronous learning. The loop waits for the worker
+    before each cycle boundary (the example's ``lockstep``), as a robot paced at the control rate leaves it the time:
+    the update of a cycle lands at the next boundary but one, and the run is the same whatever the machine's load
+    (twice the same here). It gets there in cycle 9."""
     spec = importlib.util.spec_from_file_location("real_robot_loop", ROOT / "examples" / "real_robot_loop.py")
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
-    cycles = 12
-    feedback, times = example.run(ARM, cycles=cycles, substeps=4, realtime=True)
+    cycles = 20
+    feedback, times = example.run(ARM, cycles=cycles, substeps=4, realtime=False, lockstep=True)
     assert feedback.shape == (cycles,) and times.shape == (cycles * 100 + 1,)
     below = np.flatnonzero(feedback <= 0.01 * feedback[0])
-    assert below.size and below[0] < cycles <= 20, feedback
+    assert below.size and below[0] < cycles, feedback / feedback[0]
+    again, _ = example.run(ARM, cycles=cycles, substeps=4, realtime=False, lockstep=True)
+    assert np.array_equal(feedback, again)
 
 
 def test_initial_state_is_on_the_control_law():
@@ -110,29 +117,31 @@ def test_command_checks_the_state_shape():
 
 
 def test_command_does_not_wait_for_a_slow_update():
-    """An update that takes 2 s (the learner slowed down on purpose) never holds up a command call: the controller
-    runs the current weights meanwhile."""
+    """An update that cannot finish (the learner held on purpose until the loop is over) never holds up a command
+    call: once the worker is inside the first update, the loop's remaining 5 cycles all run, on the current weights,
+    while it is still computing."""
     with fel.Controller(ARM, seed=0, cycles=6) as controller:
         learner = controller._learner
         finish = learner.finish_cycle
+        started, release, returned = threading.Event(), threading.Event(), []
 
-        def slow(*args):
-            time.sleep(2.0)
+        def held(*args):
+            started.set()
+            returned.append(release.wait(timeout=60))  # False: the loop waited for it (command blocked)
             finish(*args)
 
-        learner.finish_cycle = slow
-        times = []
+        def first_update_begun(n):
+            if n == controller.steps_per_cycle:  # the call that handed cycle 0 to the worker
+                assert started.wait(timeout=60)  # the rest of the loop runs while that update is held
 
-        def record(n):
-            times.append(time.perf_counter())
-
-        start = time.perf_counter()
-        _drive(controller, 6, record)
-        calls = np.diff([start, *times])
-        assert calls.max() < 0.25, calls.max()  # every call (and its engine step) far below the 2 s update
-        assert times[-1] - start < 2.0  # so no update can have landed, and none did
-        assert controller.updates == 0
-        assert np.isfinite(controller.feedback_per_cycle).all()
+        learner.finish_cycle = held
+        try:
+            _drive(controller, 6, first_update_begun)
+            assert not returned  # no update had returned when the loop ended: no call waited for one
+            assert controller.updates == 0
+        finally:
+            release.set()
+        assert np.isfinite(controller.feedback_per_cycle).all() and returned == [True]
 
 
 def test_an_error_on_the_worker_surfaces_in_command():
@@ -142,13 +151,13 @@ def test_an_error_on_the_worker_surfaces_in_command():
 
         controller._learner.finish_cycle = broken
         with pytest.raises(RuntimeError, match="the update failed"):
-            _drive(controller, 6, lambda n: _pause_before_boundary(controller, n))
+            _drive(controller, 6, lambda n: _wait_before_boundary(controller, n))
 
 
-def _pause_before_boundary(controller: fel.Controller, n: int) -> None:
-    """Give the worker time to finish before each boundary (so the failed job is done when the next one starts)."""
+def _wait_before_boundary(controller: fel.Controller, n: int) -> None:
+    """Let the worker finish before each boundary (so the failed job is done when the next one starts)."""
     if (n + 1) % controller.steps_per_cycle == 0:
-        time.sleep(0.05)
+        assert controller.wait_for_worker(timeout=60)
 
 
 def test_fels_mujoco_plant_driven_through_the_controller_is_fel_run_on_mujoco():

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import importlib.util
 import threading
-import time
 from pathlib import Path
 
 import numpy as np
@@ -59,11 +58,12 @@ BAD_SAMPLES = [
 ]
 
 
-def _loop(controller: fel.Controller, cycles: int, bad_every: int = 0, pause: float = 0.0, t0: float | None = None,
-          on_bad=None) -> tuple[list[np.ndarray], int]:
+def _loop(controller: fel.Controller, cycles: int, bad_every: int = 0, lockstep: bool = False,
+          t0: float | None = None, on_call=None) -> tuple[list[np.ndarray], int]:
     """The example's own robot (RK4 on pin.aba, 4 substeps) around the controller; every ``bad_every``-th tick a
-    bad sample comes first (a failed sensor read), is refused, and the read is repeated. Returns the torques and the
-    number of refusals."""
+    bad sample comes first (a failed sensor read), is refused, and the read is repeated. ``lockstep``: wait for the
+    worker before each boundary (as a paced loop leaves it the time); ``on_call(n)`` after call n. Returns the
+    torques and the number of refusals."""
     robot = EXAMPLE.Robot(controller.config.robot.urdf, *controller.initial_state(), substeps=4)
     torques, refused = [], 0
     for n in range(cycles * controller.steps_per_cycle + 1):
@@ -78,8 +78,10 @@ def _loop(controller: fel.Controller, cycles: int, bad_every: int = 0, pause: fl
         assert np.isfinite(tau).all()
         torques.append(tau.copy())
         robot.hold(tau, controller.dt)
-        if pause and (n + 2) % controller.steps_per_cycle == 0:
-            time.sleep(pause)  # as a paced loop: the update lands at the next boundary
+        if on_call is not None:
+            on_call(n)
+        if lockstep and (n + 1) % controller.steps_per_cycle == 0:
+            assert controller.wait_for_worker(timeout=60)  # as a paced loop: the update lands at the next boundary
     return torques, refused
 
 
@@ -141,14 +143,15 @@ def test_use_after_close_and_a_second_with_block_raise_at_once():
 
 def test_a_second_thread_is_refused_at_once_and_the_owner_goes_on():
     """The thread of the first command owns the controller; another thread's call raises ControllerError (before
-    and during the owner's calls) and changes nothing: the owner's run is the run without the intruder."""
+    and during the owner's calls: the owner waits for a refusal before its loop and again mid-loop) and changes
+    nothing: the owner's run is the run without the intruder."""
     runs = []
     for intrude in (False, True):
         with fel.Controller(ARM, seed=1, cycles=3, synchronous=True) as controller:
             q, v = controller.initial_state()
             controller.command(q, v)
             errors: list[BaseException] = []
-            stop = threading.Event()
+            stop, refused = threading.Event(), threading.Event()
 
             def intruder():
                 while not stop.is_set():
@@ -156,16 +159,23 @@ def test_a_second_thread_is_refused_at_once_and_the_owner_goes_on():
                         controller.command(q, v)
                     except fel.ControllerError as exc:
                         errors.append(exc)
-                    time.sleep(1e-4)
+                        refused.set()
+                    stop.wait(1e-4)  # not a hot spin: leave the owner the interpreter
+
+            def mid_loop(n):
+                if intrude and n == controller.steps_per_cycle:
+                    refused.clear()
+                    assert refused.wait(timeout=60)  # refused while the owner is in its loop
 
             thread = threading.Thread(target=intruder)
             if intrude:
                 thread.start()
-            torques, _ = _loop(controller, 3)
+                assert refused.wait(timeout=60)  # refused before the owner's loop
+            torques, _ = _loop(controller, 3, on_call=mid_loop)
             stop.set()
             if intrude:
                 thread.join()
-                assert errors and all("thread" in str(e) for e in errors)
+                assert len(errors) >= 2 and all("thread" in str(e) for e in errors)
             runs.append(np.array(torques))
     assert np.array_equal(runs[0], runs[1])
 
@@ -228,8 +238,9 @@ def test_without_time_stamps_the_ticks_are_unknown():
 MUJOCO_PAYLOAD = ["plant.engine=mujoco", "plant.payload={frame: tip, mass: 0.3}"]
 
 
-def _mujoco_loop(controller: fel.Controller, plant: fel.ExperimentConfig, cycles: int, pause: float = 0.0) -> None:
-    """fel's MuJoCo engine (MuJoCo's own model, built from the URDF with the payload) as the robot, outside fel."""
+def _mujoco_loop(controller: fel.Controller, plant: fel.ExperimentConfig, cycles: int, lockstep: bool = False) -> None:
+    """fel's MuJoCo engine (MuJoCo's own model, built from the URDF with the payload) as the robot, outside fel;
+    ``lockstep``: wait for the worker before each boundary, as a paced loop leaves it the time."""
     from fel.plant.world import engine_factory
 
     engine = engine_factory(plant, controller.experiment.robot, 1)(plant.plant.initial)
@@ -237,8 +248,8 @@ def _mujoco_loop(controller: fel.Controller, plant: fel.ExperimentConfig, cycles
     for n in range(cycles * controller.steps_per_cycle + 1):
         tau = controller.command(q[0].copy(), v[0].copy())
         engine.step(q, v, tau[None], controller.dt, plant.control.substeps)
-        if pause and (n + 2) % controller.steps_per_cycle == 0:
-            time.sleep(pause)
+        if lockstep and (n + 1) % controller.steps_per_cycle == 0:
+            assert controller.wait_for_worker(timeout=60)
 
 
 def test_synchronous_model_learning_is_fel_run_with_model_learning():
@@ -257,13 +268,13 @@ def test_synchronous_model_learning_is_fel_run_with_model_learning():
 
 def test_the_payload_is_learned_through_the_controller_within_20_cycles():
     """The acceptance: the arm with 0.3 kg at its tip that the model does not know, driven by an outside MuJoCo loop
-    through fel.Controller with learning.model.learn (asynchronous, the default; the loop pauses before each
-    boundary as a paced loop would leave the worker time): 1 % of the first cycle's feedback within 20 cycles, and
+    through fel.Controller with learning.model.learn (asynchronous, the default; the loop waits for the worker
+    before each boundary, as a paced loop leaves it the time): 1 % of the first cycle's feedback within 20 cycles, and
     the model's tip body gained mass. Latency: benchmarks/controller_latency.py (not timed here)."""
     pytest.importorskip("mujoco")
     cycles = 20
     with fel.Controller(fel.load_config(ARM, ["learning.model.learn=true"]), seed=0, cycles=cycles) as controller:
-        _mujoco_loop(controller, fel.load_config(ARM, MUJOCO_PAYLOAD), cycles, pause=0.05)
+        _mujoco_loop(controller, fel.load_config(ARM, MUJOCO_PAYLOAD), cycles, lockstep=True)
         feedback = controller.feedback_per_cycle
         learned = controller._model.learner.models.parameters()[0, :, 0].sum()
         urdf = controller.experiment.robot.body_parameters()[:, 0].sum()
@@ -275,17 +286,19 @@ def test_the_payload_is_learned_through_the_controller_within_20_cycles():
 # ---------------------------------------------------------------------------------------------------- soak
 
 def _soak(cycles: int, clean_cycles: int) -> None:
-    """1 % of the samples bad (NaN, inf, wrong shapes), each refused with a FelError; no non-finite torque; 1 % of
-    the first cycle's feedback within 2 cycles of the same loop without bad samples (asynchronous learning)."""
+    """1 % of the samples bad (NaN, inf, wrong shapes), each refused with a FelError; no non-finite torque; the
+    feedback of the same loop without bad samples, bit for bit, over its ``clean_cycles`` (asynchronous learning, the
+    loop waiting for the worker before each boundary, so that both runs are the same whatever the machine's load),
+    which reaches 1 % of its first cycle's feedback."""
     results = []
     for bad_every, n in ((0, clean_cycles), (100, cycles)):
         with fel.Controller(ARM, seed=0, cycles=cycles) as controller:
-            torques, refused = _loop(controller, n, bad_every, pause=0.02)
+            torques, refused = _loop(controller, n, bad_every, lockstep=True)
             results.append((controller.feedback_per_cycle, refused, len(torques)))
     (clean, _, _), (soak, refused, calls) = results
     assert refused == calls // 100 and soak.shape == (cycles,) and np.isfinite(soak).all()
-    first = [int(np.flatnonzero(f <= 0.01 * f[0])[0]) for f in (clean, soak)]
-    assert first[1] <= first[0] + 2, (first, clean / clean[0], soak[:clean_cycles] / soak[0])
+    assert np.array_equal(soak[:clean_cycles], clean)
+    assert (clean <= 0.01 * clean[0]).any(), clean / clean[0]
 
 
 def test_soak_30_cycles_with_bad_samples():
