@@ -116,32 +116,102 @@ def test_a_sign_flipped_model_update_does_not_learn(root, monkeypatch):
     assert not ((ratio[:, :11].min(axis=1) < 0.01) & ~result.diverged).any()
 
 
+def _captured_learners(monkeypatch) -> list[ModelLearner]:
+    """Every ModelLearner built from here on (the run's own, to read what it learned)."""
+    built: list[ModelLearner] = []
+    original = ModelLearner.__init__
+
+    def init(self, *args, **kwargs):
+        original(self, *args, **kwargs)
+        built.append(self)
+
+    monkeypatch.setattr(ModelLearner, "__init__", init)
+    return built
+
+
+def _rigid_body(pi: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """From a body's 10 parameters (Pinocchio's order, about the joint frame), written out here rather than taken
+    from fel.model.inertial: its mass, the eigenvalues of its inertia about the centre of mass (ascending) and of its
+    4x4 pseudo-inertia ``[[tr(I_O)/2 1 - I_O, m c], [m c^T, m]]``."""
+    m, h = pi[0], pi[1:4]
+    i_o = np.array([[pi[4], pi[5], pi[7]], [pi[5], pi[6], pi[8]], [pi[7], pi[8], pi[9]]])
+    c = h / m
+    i_c = i_o - m * (c @ c * np.eye(3) - np.outer(c, c))
+    pseudo = np.block([[0.5 * np.trace(i_o) * np.eye(3) - i_o, h[:, None]], [h[None, :], np.array([[m]])]])
+    return float(m), np.linalg.eigvalsh(i_c), np.linalg.eigvalsh(pseudo)
+
+
+def _assert_physical(pi: np.ndarray) -> None:
+    """Positive mass, a positive definite pseudo-inertia, principal moments about the centre of mass positive and
+    meeting the triangle inequality (each at most the sum of the other two)."""
+    mass, moments, pseudo = _rigid_body(pi)
+    assert mass > 0 and pseudo.min() > 0 and moments.min() > 0, (mass, moments, pseudo)
+    assert moments[2] <= moments[0] + moments[1], moments
+
+
 def test_learned_friction_is_compensated_and_the_plan_stays_physical(root, monkeypatch):
-    """A plant with joint friction: the inertial model alone leaves the plan off vertical (0.039 rad measured);
-    with learning.model.friction the friction is identified (coefficients near the plant's) and the plan is within
-    0.005 rad."""
+    """A plant with joint friction (viscous 0.2 N m s/rad, Coulomb 0.2 N m on both joints, the model's URDF
+    otherwise): the inertial model alone leaves the plan off vertical (0.039 rad measured); with
+    learning.model.friction the friction is identified near the plant's coefficients, the inertial parameters stay the
+    plant's, every learned body is a physical rigid body, and the plan is within 0.005 rad (0.0009 measured).
+
+    Measured after 20 cycles: viscous 0.213, Coulomb 0.1655 on each joint (the two trade off against each other at
+    the motion's speeds); every inertial parameter within 1.5e-4 of the plant's (inertia alone, with no friction
+    term to take the friction: 5.4e-3). Asserted: friction within 0.07 of 0.2, parameters within 1e-3."""
     monkeypatch.chdir(root)
     friction = ["plant.friction={'*': {viscous: 0.2, coulomb: 0.2}}", "plant.friction_smoothing=0.1",
                 "learning.model.friction_smoothing=0.1", "learning.model.learn=true", "run.cycles=20"]
     inertial = fel.run(fel.load_config("configs/arm.yaml", friction), seeds=1)
     assert inertial.target_error[0] > 0.02
+    learners = _captured_learners(monkeypatch)
     config = fel.load_config("configs/arm.yaml", friction + ["learning.model.friction=true"])
     experiment = __import__("fel.runs.build", fromlist=["build_experiment"]).build_experiment(config)
     result = experiment.run([0], 20)
     assert result.target_error[0] < 0.005
     ratio = result.feedback_per_cycle[0] / result.feedback_per_cycle[0, 0]
     assert ratio.min() < 0.01
+    (learner,) = learners
+    viscous, coulomb, smoothing = learner.models.friction[0]
+    assert smoothing == 0.1
+    assert np.abs(viscous - 0.2).max() < 0.07 and np.abs(coulomb - 0.2).max() < 0.07, (viscous, coulomb)
+    plant = Robot(root / "robots" / "two_link_arm.urdf").body_parameters()  # the plant's bodies: the URDF's
+    learned = learner.models.copies[0].body_parameters()
+    assert np.abs(learned - plant).max() < 1e-3, learned - plant
+    for body in learned:
+        _assert_physical(body)
 
 
-def test_model_learning_off_is_bit_identical(root, monkeypatch):
+def test_model_learning_off_is_bit_identical_and_never_builds_the_model_learner(root, monkeypatch):
+    """With learning.model absent (configs/arm.yaml has none) or ``learn: false`` with every other model-learning
+    setting changed, no model-learning machinery runs: ModelLearner and the per-seed models (SeedModels) are made to
+    raise if built or used, and both runs go through on the shared model, to the same numbers bit for bit. (The same
+    runs against each other alone would not tell a leak of model learning into the default path: both would take it.)
+    """
     monkeypatch.chdir(root)
+
+    def absent(*args, **kwargs):
+        raise AssertionError("model learning's machinery was used in a run without model learning")
+
+    monkeypatch.setattr(ModelLearner, "__init__", absent)
+    monkeypatch.setattr(ModelLearner, "observe_cycle", absent)
+    monkeypatch.setattr(SeedModels, "__init__", absent)
     default = fel.run(fel.load_config("configs/arm.yaml", ["run.cycles=8"]), seeds=2)
-    off = fel.run(fel.load_config("configs/arm.yaml", ["run.cycles=8", "learning.model.learn=false"]), seeds=2)
+    assert "model" not in default.extras.summary_per_seed and "model_mass" not in default.extras.rollouts_per_seed
+    settings = ["learning.model={learn: false, bodies: [upper_link], forgetting: 0.1, prior: 5.0, harmonics: null, "
+                "friction: true, friction_smoothing: 1.0}"]
+    off = fel.run(fel.load_config("configs/arm.yaml", ["run.cycles=8"] + settings), seeds=2)
+    assert default.feedback_per_cycle[:, -1].max() < 0.1 * default.feedback_per_cycle[:, 0].min()  # it learned
     assert np.array_equal(default.feedback_per_cycle, off.feedback_per_cycle)
     assert np.array_equal(default.theta_final, off.theta_final)
 
 
 def test_the_identified_bodies_are_in_the_summary(root, monkeypatch, tmp_path):
+    """summary.json's ``model``: ``before`` is the model's URDF (mass, centre of mass, inertia about it, read from
+    Pinocchio's model), ``after`` the learned body, which after 4 cycles on the heavier plant is near the plant's
+    (robots/two_link_arm_plant_heavy.urdf): the upper link 1.287 kg for the plant's 1.3 kg, its first moment m c_x
+    0.58497 kg m for 0.585, the lower link's m c_x + m_upper l 1.943 for 1.96 (the lower link's mass alone is not
+    seen by a planar arm's torques: 1.12 for 1.2). ``mass_change`` is against the URDF, ``largest_mass_change_kg`` the
+    largest; the rollouts' ``model_mass`` ends at the summary's masses."""
     monkeypatch.chdir(root)
     config = fel.load_config("configs/arm.yaml", ["run.cycles=4", "learning.model.learn=true"] + HEAVY_PLANT)
     result = fel.run(config, seeds=1)
@@ -149,11 +219,32 @@ def test_the_identified_bodies_are_in_the_summary(root, monkeypatch, tmp_path):
     import json
 
     summary = json.loads((folder / "summary.json").read_text())
-    upper = summary["model"][0]["upper_link"]
-    assert upper["before"]["mass"] == pytest.approx(1.0)
-    assert upper["after"]["mass"] - upper["before"]["mass"] == pytest.approx(upper["mass_change"])
-    assert summary["largest_mass_change_kg"][0] >= abs(upper["mass_change"])
-    assert np.load(folder / "rollouts.npz")["model_mass"].shape == (1, 4, 2)
+    model = Robot(root / "robots" / "two_link_arm.urdf").model
+    plant = Robot(root / "robots" / "two_link_arm_plant_heavy.urdf").model
+    bodies = summary["model"][0]
+    assert list(bodies) == ["lower_link", "upper_link"]
+    for joint, name in enumerate(bodies, start=1):
+        truth = model.inertias[joint]
+        before = bodies[name]["before"]
+        assert before["mass"] == pytest.approx(truth.mass, abs=1e-12)
+        assert np.allclose(before["com"], truth.lever, atol=1e-12)
+        assert np.allclose(before["inertia"], truth.inertia, atol=1e-12)
+        change = bodies[name]["after"]["mass"] - truth.mass
+        assert bodies[name]["mass_change"] == pytest.approx(change, abs=1e-12)
+    upper, lower = bodies["upper_link"]["after"], bodies["lower_link"]["after"]
+    assert upper["mass"] == pytest.approx(plant.inertias[2].mass, rel=0.03)
+    first_moment = upper["mass"] * upper["com"][0]
+    assert first_moment == pytest.approx(plant.inertias[2].mass * plant.inertias[2].lever[0], rel=2e-3)
+    length = 1.0  # the elbow 1 m along the lower link (both URDFs)
+    seen = lower["mass"] * lower["com"][0] + upper["mass"] * length
+    assert seen == pytest.approx(plant.inertias[1].mass * plant.inertias[1].lever[0] + plant.inertias[2].mass * length,
+                                 rel=0.03)
+    largest = max(abs(b["after"]["mass"] - model.inertias[j].mass) for j, b in enumerate(bodies.values(), start=1))
+    assert summary["largest_mass_change_kg"][0] == pytest.approx(largest, abs=1e-12)
+    assert summary["largest_mass_change_kg"][0] == pytest.approx(0.3, abs=0.04)  # the plant's +0.3 kg upper link
+    masses = np.load(folder / "rollouts.npz")["model_mass"]
+    assert masses.shape == (1, 4, 2)
+    assert np.allclose(masses[0, -1], [lower["mass"], upper["mass"]], atol=1e-12)
 
 
 def test_unknown_bodies_and_walkers_are_refused(root):
