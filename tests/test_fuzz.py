@@ -5,7 +5,9 @@ in-process Dask cluster (tests/support/sweeps.py).
 
 The property (docs/errors.md): the exit code is 0, 1 or 2; no traceback is printed; exit 2 writes nothing; exit 0 or
 1 writes one whole run folder (or sweep folder); no file of the user's is touched. The API returns or raises a
-``FelError``, nothing else.
+``FelError``, nothing else. The generated configs and --set overrides are classified as they are drawn (valid, or
+invalid with the key they break: ``INVALID``, ``UNKNOWN``), and each must exit with its own code: 2 with the message
+naming the key, or, valid, 0 or 1 as the run folder's statuses say.
 
 Profiles: ``default`` (derandomized, 126 examples in all, in every pytest run: a smoke test of each property, about
 35 s of CPU) and ``ci`` (3040, still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci``
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import json
 import os
 import re
 import shutil
@@ -28,6 +31,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fel.cli import main
+from fel.experiment.result import PASSING
 from tests.support import fuzz_sweeps
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -56,8 +60,10 @@ def _snapshot(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def run_cli(work: Path, config: Path, extra: list[str], out: Path | None = None) -> int:
-    """Run ``fel run CONFIG`` in-process and check the property; returns the exit code."""
+def run_cli(work: Path, config: Path, extra: list[str], out: Path | None = None,
+            errors: list[str] | None = None) -> int:
+    """Run ``fel run CONFIG`` in-process and check the property; returns the exit code (and appends what it wrote
+    on stderr to ``errors``)."""
     user = work / "user"
     user.mkdir(exist_ok=True)
     (user / "notes.txt").write_text("the user's own file")
@@ -68,8 +74,13 @@ def run_cli(work: Path, config: Path, extra: list[str], out: Path | None = None)
     argv = ["run", str(config), "--seeds", "1", "--cycles", "2", "--jobs", "1", "--no-progress",
             "--no-viewer-html", "--out", str(out), *extra]
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
-        code = main(argv)
+        try:
+            code = main(argv)
+        except SystemExit as exit_:  # argparse's own refusal (an argument that looks like an option): exit 2
+            code = exit_.code
     err = stderr.getvalue()
+    if errors is not None:
+        errors.append(err)
     assert code in (0, 1, 2), f"exit {code}: {err}"
     assert "Traceback" not in err and "internal error" not in err, err
     after = _snapshot(work)
@@ -121,7 +132,7 @@ PATHS = ["name", "primitive.period", "primitive.n_basis", "primitive.alpha_z", "
          "joints.shoulder.init.imitate.sine.noise_std", "joints.shoulder.role", "robot.urdf", "bogus", "joints.nope"]
 
 plausible = {
-    "primitive.period": st.sampled_from([0.5, 1.0, None, 0.2]),
+    "primitive.period": st.sampled_from([0.5, 1.0, 0.2]),  # null: the sine demonstration has no period
     "primitive.n_basis": st.integers(2, 12),
     "primitive.width": st.one_of(st.none(), st.floats(0.01, 1e6)),
     "control.feedforward": st.sampled_from(["sample", "midpoint"]),
@@ -129,28 +140,78 @@ plausible = {
     "learning.gradient": st.sampled_from(["mass_matrix", "full"]),
     "learning.skip_cycles": st.integers(0, 1),
     "learning.method": st.sampled_from(["fel", "ilc"]),
-    "learning.step.rule": st.sampled_from(["gauss_newton", "normalized", "constant"]),
+    "learning.step.rule": st.sampled_from(["gauss_newton", "normalized"]),  # constant needs an alpha > 0
     "learning.step.alpha": st.floats(0.0, 1.0),
     "learning.ilc.model": st.sampled_from(["lifted", "identity"]),
     "run.seed": st.integers(0, 2 ** 32 - 1),
     "run.save_cycles": st.sampled_from([["first", "last"], ["last"], [0, 1], [1]]),
-    "joints.elbow.kp": st.floats(1.0, 80.0),
+    "joints.elbow.kp": st.floats(5.0, 80.0),  # the sampled loop at 40 Hz is stable for kp > 4.91
     "joints.elbow.target.angle": st.floats(-3.0, 3.0),
     "joints.shoulder.init.imitate.sine.amplitude": st.one_of(st.floats(-1.0, 1.0), st.floats(-1e300, 1e300)),
 }
 
 
+# Each generated edit of the tiny arm is classified as it is drawn: a valid value (``plausible``) or an invalid one,
+# with the key it breaks (``INVALID``: values no reading of the key accepts; ``UNKNOWN``: keys fel does not have, any
+# value). A config with an invalid edit exits 2 and its message names the key broken (one of them, if several); one
+# without runs, and exits 0 or 1 as summary.json's statuses say (docs/errors.md).
+INVALID = {
+    "primitive.period": [-1.0, 0.0, "abc", [1, 2], True, "1/0", float("inf")],
+    "primitive.n_basis": [0, -3, 2.5, "x", [1], True],
+    "primitive.alpha_z": [-1.0, "x", [1]],
+    "primitive.width": [-1.0, "x", 0.0],
+    "control.rate_hz": [0, -40, "fast", [1], float("nan")],
+    "control.substeps": [0, -1, 1.5, "x"],
+    "control.feedforward": ["bogus", 3, True],
+    "learning.error": ["everything", 1],
+    "learning.update": ["sometimes", 2],
+    "learning.gradient": ["steepest", [1]],
+    "learning.skip_cycles": [-1, 0.5, "x"],
+    "learning.target_weight": [-1.0, "x", float("nan")],
+    "learning.method": ["magic", 7],
+    "learning.step.rule": ["magic", 1],
+    "learning.step.max_change": [-0.2, "x"],
+    "run.seed": [-1, 2 ** 70, 1.5, "x"],
+    "run.max_angle_error": [-1.0, "x"],
+    "joints.elbow.kp": [-1.0, "x", [1], float("nan"), float("inf")],
+    "joints.elbow.kd": [-1.0, "x", float("nan")],
+    "joints.elbow.target.axis": [[0, 0, 0], [1, 2], "x"],
+    "joints.shoulder.role": ["dance", 1],
+    "robot.urdf": ["nowhere.urdf", 3],
+}
+UNKNOWN = ["bogus", "primitive.bogus", "control.nope", "learning.step.nope", "run.colour", "joints.nope"]
+
+
 @st.composite
 def config_edits(draw):
-    """Edits of the tiny arm: mostly plausible values (a real run), some wild ones (refused)."""
-    edits = []
+    """0-2 edits of the tiny arm on distinct keys, each ``(key, value, broken)``: ``broken`` is the key the edit
+    breaks, or None for a valid one (mostly valid: a real run)."""
+    edits: list[tuple[str, object, str | None]] = []
     for _ in range(draw(st.integers(0, 2))):
-        if draw(st.booleans()):
-            edits.append((draw(st.sampled_from(PATHS)), draw(wild)))
-        else:
+        kind = draw(st.sampled_from(["valid", "valid", "invalid", "unknown"]))
+        if kind == "valid":
             key = draw(st.sampled_from(sorted(plausible)))
-            edits.append((key, draw(plausible[key])))
+            value, broken = draw(plausible[key]), None
+        elif kind == "invalid":
+            key = draw(st.sampled_from(sorted(INVALID)))
+            value, broken = draw(st.sampled_from(INVALID[key])), key
+        else:
+            key = draw(st.sampled_from(UNKNOWN))
+            value, broken = draw(wild), key
+        if all(key != k for k, _, _ in edits):
+            edits.append((key, value, broken))
     return edits
+
+
+def expect_exit(out: Path, code: int, err: str, broken: list[str]) -> None:
+    """The exit code the classification says: 2 naming a broken key, else the run's own (0 when every seed's
+    status passes, 1 otherwise, from the run folder ``out``'s summary.json)."""
+    if broken:
+        assert code == 2, f"expected exit 2 for {broken}, got {code}: {err}"
+        assert any(key.split(".")[-1] in err for key in broken), f"the message names none of {broken}: {err}"
+        return
+    statuses = json.loads((out / "summary.json").read_text())["status"]
+    assert code == (0 if all(s in PASSING for s in statuses) else 1), f"exit {code} for {statuses}: {err}"
 
 
 def apply(data: dict, path: str, value) -> None:
@@ -171,10 +232,12 @@ def test_generated_configs(edits, raw):
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         data = tiny_arm()
-        for path, value in edits:
+        for path, value, _ in edits:
             apply(data, path, value)
         text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
-        run_cli(work, write_config(work, text if raw else data), [])
+        errors: list[str] = []
+        code = run_cli(work, write_config(work, text if raw else data), [], errors=errors)
+        expect_exit(work / "out", code, errors[0], [broken for _, _, broken in edits if broken])
 
 
 override_values = st.one_of(wild.map(lambda v: yaml.safe_dump(v, default_flow_style=True).strip()),
@@ -182,22 +245,29 @@ override_values = st.one_of(wild.map(lambda v: yaml.safe_dump(v, default_flow_st
 
 
 @examples(25, ci=640)
-@given(overrides=st.lists(st.tuples(st.sampled_from(PATHS + ["", ".", "a..b", "joints"]), override_values),
-                          max_size=3),
+@given(edits=config_edits(), bad_key=st.one_of(st.none(), st.tuples(st.sampled_from(["", ".", "a..b"]),
+                                                                   override_values)),
        malformed=st.booleans(), out_kind=st.sampled_from(["fresh", "user-folder", "user-file", "nested"]),
        overwrite=st.booleans())
-def test_overrides_and_destinations(overrides, malformed, out_kind, overwrite):
+def test_overrides_and_destinations(edits, bad_key, malformed, out_kind, overwrite):
+    """The classified edits as --set (plus, perhaps, one that is no key path): a destination of the user's, a --set
+    without '=', or a key that is no path exit 2; otherwise as ``expect_exit``."""
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         config = write_config(work, tiny_arm())
-        extra = [item for key, value in overrides for item in ("--set", key + ("" if malformed else "=") + value)]
+        sets = [(key, yaml.safe_dump(value, default_flow_style=True).strip()) for key, value, _ in edits]
+        sets += [bad_key] if bad_key else []
+        extra = [item for key, value in sets for item in ("--set", key + ("" if malformed else "=") + value)]
         (work / "user").mkdir()
         (work / "user" / "data.bin").write_bytes(b"\x00keep")
         out = {"fresh": work / "out", "user-folder": work / "user", "user-file": work / "user" / "data.bin",
                "nested": work / "a" / "b" / "out"}[out_kind]
-        code = run_cli(work, config, extra + (["--overwrite"] if overwrite else []), out=out)
-        if out_kind in ("user-folder", "user-file"):
-            assert code == 2
+        errors: list[str] = []
+        code = run_cli(work, config, extra + (["--overwrite"] if overwrite else []), out=out, errors=errors)
+        if out_kind in ("user-folder", "user-file") or (malformed and sets) or bad_key:
+            assert code == 2, errors[0]
+        else:
+            expect_exit(out, code, errors[0], [broken for _, _, broken in edits if broken])
 
 
 def csv_cells(draw, rows: int) -> list[list[str]]:
