@@ -28,6 +28,7 @@ with the actuation ``I``, so its periodic solve gives ``G = de/dtheta`` and the 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -193,3 +194,22 @@ def walker_closed_loop(pinned: PinnedStance, plant: WalkerPlant, cycle: Measured
         if model.transient_map is not None:
             transient[live] = model.transient_map
     return ClosedLoopModel(sensitivity=sensitivity, steady_error=steady, transient_map=transient)
+
+
+def lqr_closed_loop(jac_log: np.ndarray, error_log: np.ndarray, n_angles: int) -> Callable[..., ClosedLoopModel]:
+    """The per-cycle second-order rule's model of an LQR walker's cycle (``learning.update: per_cycle`` with
+    ``walker.stabilizer: {kind: lqr, gradient: closed_loop}``): ``G = de/dtheta`` (S, N, n, P) from the sensitivity
+    the cycle carried through the LQR's linearized closed loop step by step (``jac_log``, (S, N, n, 1, P):
+    :func:`fel.walker.lqr.closed_loop_step`'s ``-de_k/dtheta = B_theta K_k S_k``, ``S`` carried over from the
+    cycles before, where the weights were held: the periodic sensitivity once the closed loop's transient has
+    decayed), about the error the cycle measured (``error_log`` (S, N, n)). ``closed_loop(seeds)`` for the seeds at
+    those batch positions, or all."""
+    n_seeds, n_steps = error_log.shape[:2]
+    sensitivity = -jac_log.reshape(n_seeds, n_steps, n_angles, -1)
+    error = np.nan_to_num(error_log)
+
+    def closed_loop(seeds=None) -> ClosedLoopModel:
+        picked = slice(None) if seeds is None else np.asarray(seeds)
+        return ClosedLoopModel(sensitivity=sensitivity[picked], steady_error=error[picked])
+
+    return closed_loop

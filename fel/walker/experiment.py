@@ -46,7 +46,7 @@ from fel.experiment.result import Extras, SavedCycle
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
 from fel.walker.actuation import WalkerActuation
 from fel.walker.cone import ConeLimiter
-from fel.walker.cycle_model import cycle_drift, measured_cycle, walker_closed_loop
+from fel.walker.cycle_model import cycle_drift, lqr_closed_loop, measured_cycle, walker_closed_loop
 from fel.walker.feedback import PDFeedback, WalkerFeedback
 from fel.walker.feedforward import start_ramp, walker_feedforward, with_leg_correction
 from fel.walker.ground import ContactFailures, with_push
@@ -117,14 +117,18 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         self.learn_dofs = np.array([torso])
         self._build_actuation()
         self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
-        if self.per_cycle_model and (walker.stabilizer.kind != "pd" or not self.exact_actuation or self.n_angles != 3
+        stabilizer = walker.stabilizer
+        self.per_cycle_lqr = (self.per_cycle_model and stabilizer.kind == "lqr" and stabilizer.gradient == "closed_loop"
+                              and stabilizer.identify_slope is None and stabilizer.friction_limit is None)
+        if self.per_cycle_model and not self.per_cycle_lqr and (
+                walker.stabilizer.kind != "pd" or not self.exact_actuation or self.n_angles != 3
                                      or walker.switch != "clock"
                                      or walker.stabilizer.identify_slope is not None
                                      or walker.stabilizer.friction_limit is not None):
             raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model (fel/walker/"
                               "cycle_model.py) is that of the three-angle walker's PD stabilizer, unscaled, with "
                               "every torque delivered (B_theta T = I) on a known ground, the legs switched by the "
-                              "clock",
+                              "clock; an LQR walker's is its closed loop's (stabilizer.gradient: closed_loop)",
                               "use learning.update: online (its damped Newton step; eta 0.25 as the biped had), or "
                               "step.rule: normalized")
         check_gait_height(self)  # the gait's hip above walker.fall.min_hip_height (fel.walker.sizing), before the orbit
@@ -346,20 +350,23 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             rollout.max_friction_cycle[:, cycle] = np.nanmax(logs["friction"], axis=1)
         if not self.per_cycle_model:
             return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log)
+        n_seeds, n_steps = rollout.error_log.shape[:2]
+        residual = logs["q_d"][:, :, self.torso] - np.array([self.torso_reference(k) for k in range(n_steps)])
+        residual_jac = np.broadcast_to(rollout.dq_log[None, :, None], (n_seeds, n_steps, 1, rollout.dq_log.shape[1]))
+        common = dict(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log,
+                      target_residual=lambda: (np.nan_to_num(residual), residual_jac), dq_dtheta=rollout.dq_log.copy())
+        if self.per_cycle_lqr:  # through the LQR's closed loop (fel.walker.cycle_model.lqr_closed_loop)
+            return CycleOutcome(closed_loop=lqr_closed_loop(rollout.jac_log, rollout.error_log, self.n_angles),
+                                **common)
         first = self.walker.first_stance
         cycle_log = measured_cycle(self.pinned, logs, (first, self.pinned.other(first)), rollout.middle, rollout.q,
                                    rollout.v)
-        n_seeds, n_steps = rollout.error_log.shape[:2]
         closed_loop = functools.partial(walker_closed_loop, self.pinned, self.model_plant, cycle_log,
                                         self._gains, self.error_mask,
                                         rollout.jac_log.reshape(n_seeds, n_steps, self.n_angles, -1), rollout.error_log,
                                         self.dt,
                                         rollout.status.active.copy(), batches=self.pinned_batches)
-        residual = logs["q_d"][:, :, self.torso] - np.array([self.torso_reference(k) for k in range(n_steps)])
-        residual_jac = np.broadcast_to(rollout.dq_log[None, :, None], (n_seeds, n_steps, 1, rollout.dq_log.shape[1]))
-        return CycleOutcome(feedback=feedback, error=rollout.error_log, jacobian=lambda: rollout.jac_log,
-                            closed_loop=closed_loop, target_residual=lambda: (np.nan_to_num(residual), residual_jac),
-                            dq_dtheta=rollout.dq_log.copy(),
+        return CycleOutcome(closed_loop=closed_loop, **common,
                             state_drift=cycle_drift(self.pinned, self.model_plant, cycle_log, rollout.status.active))
 
     def _save_cycle(self, rollout: WalkerRollout, cycle) -> SavedCycle:

@@ -49,7 +49,7 @@ __all__ = ["FOOT_RADIUS", "SETTINGS", "SWITCH_THRESHOLD_N", "GroundStep", "Mujoc
 
 DUMMY_MASS = 1e-6  # [kg] on each massless link that carries a base joint
 DUMMY_INERTIA = 1e-9  # [kg m^2]
-FOOT_RADIUS = 0.002  # [m] a point foot, nearly: 1 cm rolled 4 mm per step and left 1.4x the feedback (RABBIT)
+FOOT_RADIUS = 0.001  # [m] a point foot, nearly (RABBIT: 1 cm left 1.4x, 2 mm 1.2x the feedback of 1 mm)
 SWITCH_THRESHOLD_N = 5.0  # [N] a foot touches when its normal force is above this
 SETTINGS = {"timestep": 2.5e-4, "solref": (0.002, 3.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)}
 
