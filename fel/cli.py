@@ -52,7 +52,8 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("config")
     check.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE")
     check.add_argument("--suggest-gains", action="store_true",
-                       help="print a YAML patch of kp, kd per role sized from the sampled loop (gain margin >= 2)")
+                       help="print a YAML patch of kp, kd per role sized from the sampled loop (a fixed base) or the "
+                            "linearized hybrid walk cycle (a PD walker), holding masses x0.7-x1.3 with a margin")
 
     _add_sweep_parser(commands)
     robots = commands.add_parser("robots", help="list the robots of example-robot-data by name, with their joints")
@@ -119,14 +120,7 @@ def command_check(args) -> int:
     if meshes is not None:
         print(f"warning: {args.config}: {meshes}", file=sys.stderr)
     if config.walker is not None:
-        if args.suggest_gains:
-            raise FelError("--suggest-gains sizes a fixed-base robot's PD roles; a walker's gains come from its LQR")
-        from fel.walker.sizing import check_summary
-
-        print(f"{args.config}: ok ({joint_list(config)})")
-        for line in check_summary(experiment):
-            print(f"  {line}")
-        return EXIT_OK
+        return _check_walker(args, config, experiment)
     assert isinstance(experiment, FixedBaseExperiment)
     weights = experiment.initial_weights(config.run.seed)
     report = inspect(config, experiment.law, experiment.robot, experiment.primitive, *weights)
@@ -145,6 +139,34 @@ def command_check(args) -> int:
         suggestion = suggest_gains(report.coupled, report.loops, plant)
         print(patch_text(suggestion, config.control.rate_hz, len(report.coupled.labels)))
     return EXIT_BAD_INPUT if report.refused else EXIT_OK
+
+
+def _check_walker(args, config, experiment) -> int:
+    """``fel check`` of a walker: its sizes, actuators and stabilizer, a PD's hybrid cycle judged (refused when
+    unstable) and with ``--suggest-gains`` its gains sized (fel.walker.pd_gains)."""
+    from fel.errors import ConfigError
+    from fel.walker import pd_gains
+    from fel.walker.sizing import check_summary
+
+    problem = pd_gains.scope_problem(experiment)
+    if args.suggest_gains and problem:
+        raise FelError(f"--suggest-gains sizes a fixed-base robot's PD roles or a PD walker's; not this walker: "
+                       f"{problem}")
+    lines, cycle = pd_gains.pd_cycle_lines(experiment)
+    error = None
+    if cycle is not None:
+        try:
+            pd_gains.check_pd_cycle(experiment, cycle)
+        except ConfigError as exc:
+            error = exc
+    print(f"{args.config}: {'REFUSED (1 problem, below)' if error else 'ok'} ({joint_list(config)})")
+    for line in check_summary(experiment) + lines:
+        print(f"  {line}")
+    if error is not None:
+        print(f"error: {error}", file=sys.stderr)
+    if args.suggest_gains and cycle is not None:
+        print(pd_gains.walker_patch_text(pd_gains.suggest_walker_gains(cycle), config.control.rate_hz))
+    return EXIT_BAD_INPUT if error else EXIT_OK
 
 
 def command_robots(args) -> int:

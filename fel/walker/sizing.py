@@ -133,8 +133,7 @@ def check_summary(experiment: Any) -> list[str]:
              f"({'every angle driven' if experiment.exact_actuation else 'underactuated: B_theta T != I'})"]
     lqr = experiment.lqr
     if lqr is None:
-        lines.append("stabilizer: pd (the joints' kp and kd; its hybrid cycle's stability is not checked: a run shows "
-                     f"it); switch: {walker.switch}")
+        lines.append(f"stabilizer: pd (the joints' kp and kd); switch: {walker.switch}")
     else:
         orbit = lqr.orbit
         lead = f", touchdown {1e3 * orbit.lead:.3g} ms before the clock's switch" if orbit.lead else ""
