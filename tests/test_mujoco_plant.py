@@ -193,7 +193,9 @@ def test_a_missing_mujoco_is_a_config_error_naming_the_fix(monkeypatch):
         fel.run(config, seeds=1)
 
 
-def test_a_walker_refuses_the_mujoco_engine():
+def test_a_walker_builds_on_the_mujoco_engine():
+    """A walker with plant.engine: mujoco is built on MuJoCo's ground (tests/test_walker_mujoco.py tests the walks)."""
     config = fel.load_config(ROOT / "configs" / "biped.yaml", ["plant.engine=mujoco"])
-    with pytest.raises(ConfigError, match=r"plant\.engine.*not supported for walkers"):
-        build_experiment(config)
+    experiment = build_experiment(config)
+    experiment.run(seeds=[0], cycles=1)
+    assert experiment.ground is not None and experiment.ground.model.ngeom == 3  # two feet and the floor

@@ -504,8 +504,7 @@ def test_walkers_refuse_what_their_world_does_not_support(capsys, tmp_path):
     for override, key in (("plant.latency_steps=1", "plant.latency_steps"), ("plant.noise={q_std: 1e-3}",
                                                                              "plant.noise"),
                           ("plant.friction={\"*\": {viscous: 0.1}}", "plant.friction"),
-                          ("plant.changes=[{cycle: 1, payload: {frame: torso, mass: 1}}]", "plant.changes"),
-                          ("plant.engine=mujoco", "plant.engine")):
+                          ("plant.changes=[{cycle: 1, payload: {frame: torso, mass: 1}}]", "plant.changes")):
         fails_cleanly(capsys, tmp_path, ["run", str(biped), "--set", override], key, "not supported for walkers yet")
 
 

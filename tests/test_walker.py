@@ -201,6 +201,24 @@ def test_short_biped_run_walks_and_writes_a_run_folder(root, tmp_path, capsys):
     assert np.abs(rollouts["angles_desired"][..., :2]).max() < np.pi / 18 * 1.02
 
 
+def test_short_biped_acceptance(root):
+    """The biped acceptance, short (the default run's; tests/test_walker.py's 20-seed one is slow): configs/biped.yaml
+    as shipped, 3 seeds x 10 cycles on friction 0.8: none falls, slips or lifts off from the first control step (the
+    friction ratio at most 0.8, the normal force positive), every seed within 5 % of its first two cycles' feedback by
+    cycle 10 (measured 20 seeds: within 5 % by cycle 8), the torso's forward trajectory within 0.02 rad of pi/6."""
+    from fel.runs.runner import run_seeds
+
+    config = load_config(root / BIPED)
+    assert config.walker.friction == 0.8
+    result = run_seeds(config, [0, 1, 2], 10, jobs=1)
+    summary = result.extras.summary_per_seed
+    assert not any(result.diverged) and summary["contact_failure"] == [None] * 3
+    assert max(summary["max_friction_ratio"]) <= 0.8 and min(summary["min_normal_force_N"]) > 0
+    feedback = result.feedback_per_cycle
+    assert np.all(feedback[:, 9] <= 0.05 * feedback[:, :2].mean(axis=1))
+    assert np.all(result.target_error <= 0.02)
+
+
 def test_hip_only_runs_to_the_end_and_records_falls(root, tmp_path):
     """The hips alone with the PD stabilizer and the paper's torso at pi/6: every seed falls (docs/biped.md)."""
     out = tmp_path / "hips"
