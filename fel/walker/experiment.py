@@ -116,21 +116,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
                               "choose period * control.rate_hz even")
         self.learn_dofs = np.array([torso])
         self._build_actuation()
-        self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
-        stabilizer = walker.stabilizer
-        self.per_cycle_lqr = (self.per_cycle_model and stabilizer.kind == "lqr" and stabilizer.gradient == "closed_loop"
-                              and stabilizer.identify_slope is None and stabilizer.friction_limit is None)
-        if self.per_cycle_model and not self.per_cycle_lqr and (
-                walker.stabilizer.kind != "pd" or not self.exact_actuation or self.n_angles != 3
-                                     or walker.switch != "clock"
-                                     or walker.stabilizer.identify_slope is not None
-                                     or walker.stabilizer.friction_limit is not None):
-            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model (fel/walker/"
-                              "cycle_model.py) is that of the three-angle walker's PD stabilizer, unscaled, with "
-                              "every torque delivered (B_theta T = I) on a known ground, the legs switched by the "
-                              "clock; an LQR walker's is its closed loop's (stabilizer.gradient: closed_loop)",
-                              "use learning.update: online (its damped Newton step; eta 0.25 as the biped had), or "
-                              "step.rule: normalized")
+        self._check_per_cycle()
         check_gait_height(self)  # the gait's hip above walker.fall.min_hip_height (fel.walker.sizing), before the orbit
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
@@ -149,6 +135,24 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         if walker.torso_acceleration == "zero_dynamics" and config.learning.gradient != "full":
             raise ConfigError(source, "learning.gradient", "the zero-dynamics feedforward's Jacobian is through the "
                                                            "torso's angle and rate only", "use 'gradient: full'")
+
+    def _check_per_cycle(self) -> None:
+        """``learning.update: per_cycle`` with the gauss_newton rule needs a model of the cycle: the three-angle PD
+        walker's (fel/walker/cycle_model.py) or an LQR walker's closed loop (``lqr_closed_loop``)."""
+        config, walker, source = self.config, self.walker, self.config.source
+        self.per_cycle_model = config.learning.step.rule == "gauss_newton" and config.learning.update == "per_cycle"
+        stabilizer = walker.stabilizer
+        self.per_cycle_lqr = (self.per_cycle_model and stabilizer.kind == "lqr" and stabilizer.gradient == "closed_loop"
+                              and stabilizer.identify_slope is None and stabilizer.friction_limit is None)
+        pd_model = (stabilizer.kind == "pd" and self.exact_actuation and self.n_angles == 3 and walker.switch == "clock"
+                    and stabilizer.identify_slope is None and stabilizer.friction_limit is None)
+        if self.per_cycle_model and not self.per_cycle_lqr and not pd_model:
+            raise ConfigError(source, "learning.update", "the per-cycle gauss_newton rule's cycle model (fel/walker/"
+                              "cycle_model.py) is that of the three-angle walker's PD stabilizer, unscaled, with "
+                              "every torque delivered (B_theta T = I) on a known ground, the legs switched by the "
+                              "clock; an LQR walker's is its closed loop's (stabilizer.gradient: closed_loop)",
+                              "use learning.update: online (its damped Newton step; eta 0.25 as the biped had), or "
+                              "step.rule: normalized")
 
     def _build_chains(self, chains: dict[str, tuple[int, ...]]) -> None:
         """The pinned model on the URDF's leg chains, the angles' and primitives' names."""
