@@ -127,7 +127,7 @@ class _Shooter:
     def __init__(self, pinned: PinnedStance, plant: WalkerPlant, legs: LegMotion, first: str, steps: int,
                  substeps: int, copies: int = 5, lead: float = 0.0, blend: float = 0.0):
         self.pinned, self.plant, self.legs, self.first, self.lead = pinned, plant, legs, first, lead
-        self.blend = blend  # with a blend the shooter's states are (torso angle, rate, the legs' jump (2 k,))
+        self.blend = blend  # with a blend the shooter's states are (torso angle, rate, the legs' offsets and jumps)
         self.steps, self.substeps = steps, substeps
         self.dt = legs.period / steps
         self.batch = PinnedBatch(pinned, copies)
@@ -163,8 +163,8 @@ class _Shooter:
         return q + delta[0], qd + delta[1], qdd + delta[2]
 
     def derivative(self, t: float, z: np.ndarray, stance_first: bool) -> tuple[np.ndarray, np.ndarray]:
-        """(d/dt of the shooter's states (B, 2) (or (B, 2 + 2 k) with a blend: the jump is constant), the full
-        angles' (th, th_dot, th_ddot) (B, 3, n))."""
+        """(d/dt of the shooter's states (B, 2) (or (B, 2 + 4 k) with a blend: the offsets and jumps are constant),
+        the full angles' (th, th_dot, th_ddot) (B, 3, n))."""
         stance = self.first if stance_first else self.pinned.other(self.first)
         q, qd, qdd = self.corrected(t, z, stance_first)
         th, th_dot = self._angles(q, z[:, 0]), self._angles(qd, z[:, 1])
@@ -214,10 +214,6 @@ class _Shooter:
         t0 = k * self.dt
         if record:
             samples.append(self.derivative(t0, z, first)[1][0])
-        return self._held_landing_step(t0, z, first, middles, record)
-
-    def _held_landing_step(self, t0: float, z: np.ndarray, first: bool, middles: list, record: bool) -> np.ndarray:
-        """:meth:`_landing_step`'s integration from ``t0``."""
         t1, t_down = t0 + self.dt, t0 + self.dt - self.lead
         stance = self.first if first else self.pinned.other(self.first)
         landing, n, torso = self.pinned.other(stance), self.pinned.n_angles, self.pinned.torso
@@ -319,7 +315,7 @@ def zero_dynamics_orbit(pinned: PinnedStance, plant: WalkerPlant, legs: LegMotio
 
 def _corrections(shooter: _Shooter, middles: np.ndarray) -> np.ndarray:
     """(N, 3, n - 1): the orbit's legs at the middles of the holds less the gait's there (the post-impact correction;
-    a landing step's middle is that of its old roles, :meth:`_Shooter._held_landing_step`)."""
+    a landing step's middle is that of its old roles, :meth:`_Shooter._landing_step`)."""
     steps, dt, out = shooter.steps, shooter.dt, np.empty((len(middles), 3, shooter.pinned.n_angles - 1))
     for k in range(steps):
         out[k] = middles[k][:, :-1] - np.array(shooter.roles((k + 0.5) * dt, k < steps // 2))
