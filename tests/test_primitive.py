@@ -140,3 +140,70 @@ def test_stepping_one_step_at_a_time_equals_the_cycle():
         state = primitive.advance(theta, g, state, k)
     assert np.allclose(state.q, cycle.end.q, rtol=0, atol=1e-12)
     assert np.allclose(state.dqd_dtheta, cycle.end.dqd_dtheta, rtol=0, atol=1e-12)
+
+
+def test_basis_stays_finite_for_a_narrow_kernel():
+    """The ``- 1`` in ``exp(h (cos - 1))`` keeps the exponent <= 0: at h = 400 (exp(800) overflows, exp(-800)
+    underflows) every row is still finite, sums to 1 and peaks at its centre."""
+    basis = von_mises_basis(np.array([0.0, np.pi]), 10, 400.0)
+    assert np.all(np.isfinite(basis))
+    np.testing.assert_allclose(basis.sum(axis=1), 1.0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(basis[0, 0], 1.0, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(basis[1, 5], 1.0, rtol=0, atol=1e-14)
+
+
+@pytest.mark.parametrize("n_basis", [6, 10, 25])
+def test_default_width_spread_equals_centre_spacing(n_basis):
+    """``1/sqrt(h)`` equals the spacing ``2 pi / n_basis`` (the default when ``width`` is None)."""
+    h = PrimitiveParameters(period=1.0, n_basis=n_basis).h
+    np.testing.assert_allclose(1.0 / np.sqrt(h), 2 * np.pi / n_basis, rtol=1e-14, atol=0)
+    assert PrimitiveParameters(period=1.0, n_basis=n_basis, width=3.0).h == 3.0
+
+
+def test_phase_is_two_pi_t_over_the_period_mod_two_pi():
+    params = PrimitiveParameters(period=2.0, n_basis=10)
+    np.testing.assert_allclose(params.phase([0.5, 1.0, 2.5, 4.0]), [np.pi / 2, np.pi, np.pi / 2, 0.0],
+                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(params.tau, 1.0 / np.pi, rtol=1e-15, atol=0)
+
+
+def test_period_of_four_steps_is_the_shortest_accepted():
+    assert RhythmicPrimitive(PrimitiveParameters(period=4 * DT, n_basis=10), DT).steps == 4
+    with pytest.raises(ValueError, match=r"whole number \(>= 4\)"):
+        RhythmicPrimitive(PrimitiveParameters(period=3 * DT, n_basis=10), DT)
+    with pytest.raises(ValueError, match="forcing_intervals >= 1, got 0"):
+        RhythmicPrimitive(PARAMS, DT, 0)
+
+
+def test_defaults_are_ten_forcing_intervals_and_twenty_settling_cycles():
+    """The documented defaults: 10 sub-intervals of first-order hold; settle() runs 20 cycles from rest."""
+    primitive = RhythmicPrimitive(PARAMS, DT)
+    assert primitive.forcing_intervals == 10
+    rng = np.random.default_rng(3)
+    theta, g = 30 * rng.standard_normal((1, 1, 10)), np.array([[0.3]])
+    state = primitive.resting_state(g)
+    for _ in range(20):
+        state = primitive.cycle(theta, g, state).end
+    settled = primitive.settle(theta, g)
+    assert np.array_equal(settled.q, state.q) and np.array_equal(settled.dqd_dtheta, state.dqd_dtheta)
+
+
+def test_resting_state_is_float_at_rest():
+    state = RhythmicPrimitive(PARAMS, DT).resting_state(np.array([[1, 2]]))
+    assert state.q.dtype == float and state.qd.dtype == float
+    assert np.array_equal(state.q, [[1.0, 2.0]]) and np.array_equal(state.qd, [[0.0, 0.0]])
+    assert np.array_equal(state.dq_dtheta, np.zeros(10)) and np.array_equal(state.dqd_dtheta, np.zeros(10))
+
+
+def test_cycle_refuses_mismatched_shapes_with_their_shapes():
+    primitive = RhythmicPrimitive(PARAMS, DT)
+    g = np.zeros((2, 3))
+    start = primitive.resting_state(g)
+    with pytest.raises(ValueError, match=r"theta of shape \(n_seeds, n_dof, 10\), got \(2, 3, 9\)"):
+        primitive.cycle(np.zeros((2, 3, 9)), g, start)
+    with pytest.raises(ValueError, match=r"theta of shape \(n_seeds, n_dof, 10\), got \(3, 10\)"):
+        primitive.cycle(np.zeros((3, 10)), g, start)
+    with pytest.raises(ValueError, match=r"g and start.q of shape \(2, 3\), got \(2, 3\) and \(1, 3\)"):
+        primitive.cycle(np.zeros((2, 3, 10)), g, primitive.resting_state(np.zeros((1, 3))))
+    with pytest.raises(ValueError, match=r"g and start.q of shape \(2, 3\), got \(2, 2\) and \(2, 3\)"):
+        primitive.cycle(np.zeros((2, 3, 10)), np.zeros((2, 2)), start)

@@ -156,7 +156,7 @@ class RhythmicPrimitive:
         # Over step k: s_{k+1} = A^M s_k + sum_{l<M} A^(M-1-l) (c0 w_{kM+l} + c1 w_{kM+l+1}) = A^M s_k + G w_window
         local = np.arange(m)
         gather = np.zeros((m + 1, 2))
-        gather[:m] += np.einsum("lab,b->la", fine_powers[m - 1 - local], c0)
+        gather[:m] = np.einsum("lab,b->la", fine_powers[m - 1 - local], c0)
         gather[1:] += np.einsum("lab,b->la", fine_powers[m - 1 - local], c1)
         basis_fine = params.basis(params.phase(np.arange(nodes + 1) * fine))  # Psi at the fine nodes (node NM = 0)
         self.basis = basis_fine[:nodes:m]  # Psi at the steps, (N, n_basis)
