@@ -32,14 +32,18 @@ MODULES = {
     "fel/primitive/rhythmic.py": ["tests/test_primitive.py"],
     "fel/learning/learner.py": ["tests/test_learner.py", "tests/test_gauss_newton.py", "tests/test_closed_loop.py"],
     "fel/walker/contact.py": ["tests/test_contact.py"],
-    "fel/learning/gauss_newton.py": ["tests/test_gauss_newton.py"],
+    "fel/model/inertial.py": ["tests/test_model_learning.py"],
+    "fel/control/feedback.py": ["tests/test_controller.py"],
+    # (the deselected test failed on this branch's base, 97d6785, and is fixed on main by 8d4d730; mutmut needs a
+    # clean run that passes)
+    "fel/plant/pinocchio_plant.py": ["tests/test_plant.py",
+                                     "--deselect=tests/test_plant.py::test_walkers_refuse_what_their_world_does_not_support"],
+    "fel/learning/closed_loop.py": ["tests/test_closed_loop.py"],
+    "fel/walker/pinned_batch.py": ["tests/test_pinned_batch.py"],
     "fel/learning/model.py": ["tests/test_model_learning.py"],
     "fel/learning/ilc.py": ["tests/test_ilc.py"],
-    "fel/model/inertial.py": ["tests/test_model_learning.py", "tests/test_mass_margin.py"],
-    "fel/walker/pinned.py": ["tests/test_walker.py", "tests/test_walker_cycle_model.py"],
-    "fel/walker/plant.py": ["tests/test_walker.py"],
-    "fel/plant/pinocchio_plant.py": ["tests/test_plant.py"],
-    "fel/control/periodic.py": ["tests/test_periodic_check.py"],
+    "fel/learning/gauss_newton.py": ["tests/test_gauss_newton.py"],
+    "fel/walker/pinned.py": ["tests/test_walker_chain.py"],
 }
 ACCEPTANCE = ["fel/primitive/rhythmic.py", "fel/learning/learner.py", "fel/walker/contact.py"]
 # mutmut.stats.status_by_exit_code: killed (a test failed, pytest errored, timeout, segfault), survived, no tests

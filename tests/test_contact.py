@@ -328,3 +328,78 @@ def test_friction_ratio_infinite_without_normal_force():
     assert ContactSolution(a=np.zeros(5), force=np.array([1.0, -2.0])).friction_ratio == float("inf")
     ratio = ContactSolution(a=np.zeros(5), force=np.array([-3.0, 6.0])).friction_ratio
     assert ratio == pytest.approx(0.5, rel=0, abs=1e-15)
+
+
+def test_each_wrong_shape_names_its_argument(model):
+    """Every entry point checks q and v and names the one of the wrong shape."""
+    data = model.createData()
+    contact = PointContact(model, "left_foot", solver="kkt")
+    good, bad = np.zeros(5), np.zeros(4)
+    calls = {
+        "q": [lambda: foot_position(model, data, bad, 0), lambda: foot_velocity(model, data, bad, good, 0),
+              lambda: foot_jacobian(model, data, bad, 0), lambda: foot_drift(model, data, bad, good, 0),
+              lambda: contact.dynamics(bad, good, good), lambda: contact.impact(bad, good)],
+        "v": [lambda: foot_velocity(model, data, good, bad, 0), lambda: foot_drift(model, data, good, bad, 0),
+              lambda: contact.dynamics(good, bad, good), lambda: contact.impact(good, bad)],
+    }
+    for name, makers in calls.items():
+        for call in makers:
+            with pytest.raises(ValueError, match=rf"^Expected {name} with shape \(5,\), got shape \(4,\)$"):
+                call()
+
+
+def test_frame_and_solver_errors_hint_only_when_something_is_close(model):
+    """Up to 3 close frame names, none (and no hint) when nothing is close; an unknown solver likewise."""
+    names = [f.name for f in model.frames]
+    with pytest.raises(ValueError, match=r"Did you mean \['right_foot', 'right_leg', 'right_hip'\]\? Valid"):
+        PointContact(model, "right_fo", solver="kkt")  # 'right_foot_joint' is the 4th closest
+    with pytest.raises(ValueError) as error:
+        PointContact(model, "qqq", solver="kkt")
+    assert str(error.value) == f"Frame 'qqq' not in model {model.name!r}. Valid frames: {names}"
+    with pytest.raises(ValueError) as error:
+        PointContact(model, "left_foot", solver="zzz")
+    assert str(error.value) == "Unknown contact solver 'zzz'. Valid solvers: ['kkt', 'proximal']"
+
+
+def test_point_contact_refuses_a_model_with_nq_not_nv(model):
+    free = pin.buildModelFromUrdf(URDF, pin.JointModelFreeFlyer())
+    with pytest.raises(ValueError, match=r"^PointContact needs nq == nv, got nq=12, nv=11: build the floating base "
+                                         r"from prismatic and revolute joints \(no 'continuous' or 'planar'\)$"):
+        PointContact(free, "left_foot", solver="kkt")
+    contact = PointContact(model, "right_foot", solver="proximal")
+    assert contact.foot == "right_foot" and contact.solver == "proximal"
+    assert contact.foot_id == model.getFrameId("right_foot")
+
+
+def test_jacobian_and_drift_ignore_an_acceleration_left_in_data(model):
+    """foot_jacobian_and_drift sets a = 0 itself: a stale data.a from an earlier call does not leak into the drift
+    (closed form: the foot's acceleration at a = 0)."""
+    data = model.createData()
+    for q, v, _ in random_states(3, 11):
+        pin.forwardKinematics(model, data, q, v, np.full(5, 7.0))  # leaves data.a nonzero
+        J, drift = foot_jacobian_and_drift(model, data, q, v, model.getFrameId("left_foot"))
+        _, _, expected = foot_kinematics(q, v, np.zeros(5), "left")
+        np.testing.assert_allclose(drift, expected, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(J, foot_jacobian_closed_form(q, "left"), rtol=0, atol=1e-12)
+
+
+def test_non_finite_dynamics_raise_with_the_state(model):
+    contact = PointContact(model, "left_foot", solver="kkt")
+    with pytest.raises(FloatingPointError, match=r"^kkt contact dynamics returned \[nan"):
+        contact.dynamics(np.array([0.0, 1.0, 0.1, 0.2, -0.2]), np.zeros(5), np.full(5, np.nan))
+
+
+def test_proximal_solver_warns_when_it_runs_out_of_iterations(model, monkeypatch, caplog):
+    """With one proximal iteration allowed (it needs ~4) the solver logs that it did not converge, with the count and
+    the state; with the shipped 50 it does not."""
+    import fel.walker.contact as contact_module
+
+    q, v, tau = next(random_states(1, 5))
+    with caplog.at_level("WARNING", logger="fel.walker.contact"):
+        PointContact(model, "left_foot", solver="proximal").dynamics(q, v, tau)
+    assert not caplog.records
+    monkeypatch.setattr(contact_module, "PROXIMAL_MAX_ITER", 1)
+    with caplog.at_level("WARNING", logger="fel.walker.contact"):
+        PointContact(model, "left_foot", solver="proximal").dynamics(q, v, tau)
+    assert [r.getMessage() for r in caplog.records] == [
+        f"constraintDynamics did not converge in 1 iterations at q={q}"]

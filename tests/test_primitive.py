@@ -143,9 +143,9 @@ def test_stepping_one_step_at_a_time_equals_the_cycle():
 
 
 def test_basis_stays_finite_for_a_narrow_kernel():
-    """The ``- 1`` in ``exp(h (cos - 1))`` keeps the exponent <= 0: at h = 400 (exp(800) overflows, exp(-800)
-    underflows) every row is still finite, sums to 1 and peaks at its centre."""
-    basis = von_mises_basis(np.array([0.0, np.pi]), 10, 400.0)
+    """The ``- 1`` in ``exp(h (cos - 1))`` keeps the largest kernel at exp(0) = 1: at h = 800 (exp(1600) overflows,
+    exp(-800) underflows) every row is still finite, sums to 1 and peaks at its centre."""
+    basis = von_mises_basis(np.array([0.0, np.pi]), 10, 800.0)
     assert np.all(np.isfinite(basis))
     np.testing.assert_allclose(basis.sum(axis=1), 1.0, rtol=0, atol=1e-14)
     np.testing.assert_allclose(basis[0, 0], 1.0, rtol=0, atol=1e-14)
