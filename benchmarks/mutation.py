@@ -34,10 +34,7 @@ MODULES = {
     "fel/walker/contact.py": ["tests/test_contact.py"],
     "fel/model/inertial.py": ["tests/test_model_learning.py"],
     "fel/control/feedback.py": ["tests/test_controller.py"],
-    # (the deselected test failed on this branch's base, 97d6785, and is fixed on main by 8d4d730; mutmut needs a
-    # clean run that passes)
-    "fel/plant/pinocchio_plant.py": ["tests/test_plant.py",
-                                     "--deselect=tests/test_plant.py::test_walkers_refuse_what_their_world_does_not_support"],
+    "fel/plant/pinocchio_plant.py": ["tests/test_plant.py"],
     "fel/learning/closed_loop.py": ["tests/test_closed_loop.py"],
     "fel/walker/pinned_batch.py": ["tests/test_pinned_batch.py"],
     "fel/learning/model.py": ["tests/test_model_learning.py"],
