@@ -8,7 +8,6 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -18,6 +17,7 @@ from fel.errors import FelError
 from fel.sweeps.grid import parse_grid, point_names, split_values
 from fel.sweeps.report import cycles_below, read_csv
 from tests.support.signals import default_sigint
+from tests.support.waiting import wait_until
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
 # ``python -m fel`` (fel/__main__.py) with placeholder figures: for a subprocess whose figures nothing checks.
@@ -170,14 +170,12 @@ def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, 
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
                                start_new_session=True, preexec_fn=default_sigint)
     try:
-        deadline = time.monotonic() + 90
-        done: list = []
-        while time.monotonic() < deadline and process.poll() is None:
+        def finished_or_ended():
             done = [p for p in (out / "points").glob("*") if not p.name.startswith(".")] if out.exists() else []
-            if done:
-                break
-            time.sleep(0.05)
-        assert done and process.poll() is None, "no point finished before the sweep ended"
+            return done or process.poll() is not None
+
+        wait_until(finished_or_ended, 90, "a finished point", interval_s=0.05)
+        assert process.poll() is None, "no point finished before the sweep ended"
         os.killpg(process.pid, signal.SIGINT)
         _, err = process.communicate(timeout=60)
     finally:

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import re
 import threading
-import time
 
 import pytest
 
@@ -15,6 +14,7 @@ from fel.cli import main
 from fel.sweeps.report import read_csv
 from tests.support.dask_cluster import dask_cluster
 from tests.support.fuzz_sweeps import placeholder_figures
+from tests.support.waiting import wait_until
 
 GRID = ["--grid", "joints.elbow.kd=8,10", "--grid", "learning.step.rule=normalized,gauss_newton"]
 POINTS = {"kd=8,rule=normalized", "kd=8,rule=gauss_newton", "kd=10,rule=normalized", "kd=10,rule=gauss_newton"}
@@ -81,13 +81,14 @@ def test_a_worker_killed_mid_sweep_loses_nothing(root, tmp_path, local_reference
         try:
             with Client(cluster.address, timeout="30s") as client:
                 victim = next(a for a, w in client.scheduler_info()["workers"].items() if w["name"] == "w0")
-                deadline = time.monotonic() + 120
                 running: tuple = ()
-                while time.monotonic() < deadline and sweep.is_alive():
+
+                def past_the_first_point_or_ended() -> bool:
+                    nonlocal running
                     running = client.processing(workers=[victim]).get(victim, ())
-                    if any(int(key.split("-")[-2]) >= 1 for key in running):  # past the first point, mid-task
-                        break
-                    time.sleep(0.02)
+                    return any(int(key.split("-")[-2]) >= 1 for key in running) or not sweep.is_alive()  # mid-task
+
+                wait_until(past_the_first_point_or_ended, 120, "w0 to hold a task past the first point")
                 written = [p for p in (out / "points").glob("*") if not p.name.startswith(".")]
                 assert sweep.is_alive() and running and len(written) < 4, "the sweep ended before the kill"
                 cluster.kill_worker(0)

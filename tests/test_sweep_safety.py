@@ -13,7 +13,6 @@ import os
 import shutil
 import socket
 import threading
-import time
 
 import pytest
 
@@ -23,6 +22,7 @@ from fel.sweeps.folder import SWEEP_MARKER
 from fel.sweeps.report import read_csv
 from tests.support.fuzz_sweeps import placeholder_figures
 from tests.support.sweeps import in_process_client, use_client
+from tests.support.waiting import promised_within
 
 KD = ["--grid", "joints.elbow.kd=8,10"]
 FAST = ["--seeds", "1", "--cycles", "2", "--no-progress", "--no-viewer-html"]
@@ -213,9 +213,8 @@ def test_a_silent_or_foreign_scheduler_is_refused_within_the_timeout(sweep, tmp_
     monkeypatch.setattr("fel.sweeps.cluster.CONNECT_TIMEOUT", "1s")
     server, address = _server(banner)
     try:
-        start = time.monotonic()
-        assert sweep(tmp_path / "s", "--scheduler", address) == 2
-        assert time.monotonic() - start < 20
+        with promised_within(20, "refused within the 1 s connection timeout"):  # the behaviour named: kept
+            assert sweep(tmp_path / "s", "--scheduler", address) == 2
     finally:
         server.close()
     err = capsys.readouterr().err
@@ -239,11 +238,20 @@ def test_a_scheduler_without_workers_is_refused(sweep, tmp_path, capsys, monkeyp
                                   ["--grid", f"joints.elbow.kd={','.join(str(i) for i in range(2000))}",
                                    "--grid", f"joints.shoulder.kd={','.join(str(i) for i in range(2000))}",
                                    "--grid", f"joints.elbow.kp={','.join(str(i) for i in range(175))}"]])
-def test_a_huge_grid_is_refused_before_any_point_is_made(sweep, tmp_path, capsys, grid):
-    start = time.monotonic()
+def test_a_huge_grid_is_refused_before_any_point_is_made(sweep, tmp_path, capsys, monkeypatch, grid):
+    """Counted, not listed: the grid's product is never formed (1e6 and 7e8 points), and nothing is written."""
+    import types
+
+    import fel.sweeps.sweep
+
+    def product(*lists):
+        raise AssertionError(f"the points of a grid of {' x '.join(str(len(v)) for v in lists)} were listed")
+
+    monkeypatch.setattr(fel.sweeps.sweep, "itertools", types.SimpleNamespace(product=product))
     assert sweep(tmp_path / "s", grid=grid) == 2
-    assert time.monotonic() - start < 10
-    assert "more than the 10,000 a sweep runs" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "more than the 10,000 a sweep runs" in err and "were listed" not in err, err
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_sweep_too_big_for_memory_is_refused_with_the_figure(sweep, tmp_path, capsys):

@@ -12,7 +12,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 import urllib.request
 from pathlib import Path
 
@@ -28,8 +27,25 @@ from fel.viewer.html import offline_visualizer
 from fel.viewer.live import _TransformPipe
 from fel.viewer.scene import draw_robot
 from tests.support.signals import default_sigint
+from tests.support.waiting import read_until, wait_until
 
 POSITION_TOL_M = 1e-9  # closed form vs keyframes (float64 all the way)
+
+
+class _Clock:
+    """The live view's clock (fel.viewer.live._clock) replaced by one the test advances: throttling is then a function
+    of the calls, not of the machine's speed. ``reads`` counts the reads."""
+
+    def __init__(self, monkeypatch):
+        import fel.viewer.live
+
+        self.t = 0.0  # [s]
+        self.reads = 0
+        monkeypatch.setattr(fel.viewer.live, "_clock", self)
+
+    def __call__(self) -> float:
+        self.reads += 1
+        return self.t
 
 
 def _erd_share() -> Path:
@@ -81,9 +97,7 @@ def _arm_link_centres(q):
 
 def _server_transforms(live, scene_commands) -> tuple[dict, list]:
     """The transforms (path -> 4x4) the live view's server holds once it answered every command sent, and its scene."""
-    deadline = time.monotonic() + 10
-    while live._pipe.collect() and time.monotonic() < deadline:  # noqa: SLF001 - the live view's internals are the point
-        time.sleep(0.01)
+    wait_until(lambda: not live._pipe.collect(), 10, "the server's answers")  # noqa: SLF001 - the live view's internals are the point
     commands = scene_commands(live._server.visualizer().static_html())  # noqa: SLF001 - the live view's internals are the point
     transforms = {c["path"]: np.array(c["matrix"]).reshape(4, 4).T for c in commands if c["type"] == "set_transform"}
     return transforms, commands
@@ -394,11 +408,10 @@ def test_view_command_serves_until_ctrl_c(arm_run, root):
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=root, preexec_fn=default_sigint,
     )
     try:
-        first = process.stdout.readline()
-        assert f"open http://127.0.0.1:{port}/static/" in first, first + process.stderr.read()
+        printed = read_until(process.stdout, "press Ctrl-C to stop", 60, "the command's ready line")
+        assert f"open http://127.0.0.1:{port}/static/" in printed, printed
         with urllib.request.urlopen(f"http://127.0.0.1:{port}/static/", timeout=10) as page:
             assert page.status == 200
-        time.sleep(0.5)
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=20)
     finally:
@@ -427,46 +440,70 @@ def test_transform_pipe_packs_as_meshcat_does():
     assert _TransformPipe.pack(head, matrix) == expected
 
 
-def test_live_view_draws_throttled_and_the_server_gets_the_pose(scene_commands, root):
+def test_live_view_draws_throttled_and_the_server_gets_the_pose(scene_commands, root, monkeypatch):
+    """On the live view's clock (a test clock, advanced 2**-10 s a control step; binary fractions, so the schedule is
+    exact): free frames are drawn every min_interval_s (32 steps) and no more often; a frame that costs c (the clock
+    advances while it sends) holds the next back to c / max_overhead, so drawing takes at most max_overhead of the
+    run's time. Speed on a real clock: benchmarks/live_view.py."""
+    clock = _Clock(monkeypatch)
+    step, interval = 2.0 ** -10, 2.0 ** -5
     urdf = root / "robots" / "two_link_arm.urdf"
-    with viewer.LiveView(urdf, [], None, min_interval_s=0.05) as live:
+    with viewer.LiveView(urdf, [], None, min_interval_s=interval, max_overhead=2.0 ** -4) as live:
         assert live.url.startswith("http://127.0.0.1:")
         q = np.array([0.3, 1.0])
         q_d = np.array([0.5, 0.8])
-        started = time.perf_counter()
-        calls = 0
-        while time.perf_counter() - started < 0.6:  # a 0.6 s "simulation" with ~20 us steps
-            spin = time.perf_counter() + 20e-6
-            while time.perf_counter() < spin:
-                pass
-            live.show(q, q_d)
-            calls += 1
-        elapsed = time.perf_counter() - started
-        assert 1 <= live.frames_drawn <= elapsed / 0.05 + 2  # at most one frame per min_interval_s
-        assert live.draw_time_s / elapsed < 0.10  # the viewer's share of the wall time
-        assert calls > 10 * live.frames_drawn
+        drawn = []
+        for i in range(640):
+            if live.show(q, q_d):
+                drawn.append(i)
+                wait_until(lambda: not live._pipe.collect(), 10, "the server's answers")  # noqa: SLF001 - never behind: no frame dropped for it
+            clock.t += step
+        assert drawn == list(range(0, 640, 32)) and live.frames_drawn == 20  # one frame per min_interval_s
         transforms, _ = _server_transforms(live, scene_commands)
         lower, upper = _arm_link_centres(q)
         lower_d, _ = _arm_link_centres(q_d)
         assert np.abs(transforms[f"{viewer.ROOT}/actual/lower_link_0"][:3, 3] - lower).max() < POSITION_TOL_M
         assert np.abs(transforms[f"{viewer.ROOT}/actual/upper_link_0"][:3, 3] - upper).max() < POSITION_TOL_M
         assert np.abs(transforms[f"{viewer.ROOT}/desired/lower_link_0"][:3, 3] - lower_d).max() < POSITION_TOL_M
+
+        send = live._pipe.send  # noqa: SLF001 - the live view's internals are the point
+        cost = 2.0 ** -8  # a frame's four transforms
+
+        def costly_send(path, matrix):
+            clock.t += cost / 4
+            send(path, matrix)
+
+        monkeypatch.setattr(live._pipe, "send", costly_send)  # noqa: SLF001 - the live view's internals are the point
+        live._next_s = 0.0  # noqa: SLF001 - the next call draws
+        starts, drawn_before = [], live.draw_time_s
+        for _ in range(640):
+            t = clock.t
+            if live.show(q, q_d):
+                starts.append(t)
+                wait_until(lambda: not live._pipe.collect(), 10, "the server's answers")  # noqa: SLF001
+            clock.t += step
+        hold = cost / live.max_overhead  # 2**-4 s, more than min_interval_s
+        assert live.last_frame_cost_s == cost and len(starts) >= 10
+        assert all(hold <= b - a < hold + step for a, b in zip(starts, starts[1:])), np.diff(starts) / step
+        spent = live.draw_time_s - drawn_before - cost  # [s] drawing from the first frame to the last one's start
+        assert spent / (starts[-1] - starts[0]) <= live.max_overhead  # its share of the time
         server = live._server  # noqa: SLF001 - the live view's internals are the point
     assert not server.alive  # the LiveView started it, the LiveView stopped it
 
 
-def test_throttled_show_is_only_a_clock_read(root):
+def test_throttled_show_is_only_a_clock_read(root, monkeypatch):
+    """A throttled call reads the clock once and sends nothing (its cost, measured: benchmarks/live_view.py)."""
+    clock = _Clock(monkeypatch)
     urdf = root / "robots" / "two_link_arm.urdf"
     with viewer.LiveView(urdf, min_interval_s=1000.0) as live:
         q = np.zeros(2)
         assert live.show(q, q)  # the first call draws
-        n = 100_000
-        started = time.perf_counter()
-        for _ in range(n):
-            live.show(q, q)
-        per_call = (time.perf_counter() - started) / n
-        assert live.frames_drawn == 1
-        assert per_call < 3e-6  # ~0.2-0.3 us measured on the 2-core development machine
+        sent = []
+        monkeypatch.setattr(live._pipe, "send", lambda path, matrix: sent.append(path))  # noqa: SLF001 - the live view's internals are the point
+        reads, n = clock.reads, 1000
+        clock.t = 999.0
+        assert not any(live.show(q, q) for _ in range(n))
+        assert clock.reads - reads == n and not sent and live.frames_drawn == 1
         with pytest.raises(ValueError, match="Expected q with 2 elements, got 3"):
             live._draw(np.zeros(3), None, None)  # noqa: SLF001 - the live view's internals are the point
 
@@ -500,17 +537,21 @@ def test_live_view_of_a_walker_marks_the_stance_foot_and_follows_the_base(walker
         assert transforms[marker][2, 3] < -10
 
 
-def test_live_view_stops_quietly_when_the_server_dies(caplog, root):
+def test_live_view_stops_quietly_when_the_server_dies(caplog, root, monkeypatch):
     urdf = root / "robots" / "two_link_arm.urdf"
+    clock = _Clock(monkeypatch)
     with viewer.LiveView(urdf, min_interval_s=0.0) as live:
         q = np.zeros(2)
         assert live.show(q, q)
         live._pipe._stale_s = 0.2  # noqa: SLF001 - the live view's internals are the point
         live._server.process.kill()  # noqa: SLF001 - the live view's internals are the point
         live._server.process.wait()  # noqa: SLF001 - the live view's internals are the point
-        deadline = time.monotonic() + 20
-        while live._next_s != float("inf") and time.monotonic() < deadline:  # noqa: SLF001 - the live view's internals are the point
+
+        def stopped() -> bool:
+            clock.t += 0.1  # past the 0.2 s without an answer, on the live view's clock, in 3 calls
             live.show(q, q)
-            time.sleep(0.01)
-        assert live._next_s == float("inf") and not live.show(q, q)  # noqa: SLF001 - the live view's internals are the point
+            return live._next_s == float("inf")  # noqa: SLF001 - the live view's internals are the point
+
+        wait_until(stopped, 20, "the live view to stop")
+        assert not live.show(q, q)
     assert "live view stopped" in caplog.text

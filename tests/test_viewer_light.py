@@ -5,7 +5,6 @@ it must stay at most 15 MB and render in headless Chromium within 60 s."""
 from __future__ import annotations
 
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -69,11 +68,10 @@ def test_the_z1_viewer_is_light_and_renders(tmp_path, capsys):
 
     chromium = _chromium()  # skips here without Chromium (CI installs it: .ci/install_browser.sh)
     png = tmp_path / "z1.png"
-    started = time.perf_counter()
     subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", f"--user-data-dir={tmp_path / 'p'}",
                     "--window-size=800,600", "--virtual-time-budget=3000", f"--screenshot={png}", html.as_uri()],
-                   capture_output=True, timeout=60, stdin=subprocess.DEVNULL)
-    assert png.is_file() and time.perf_counter() - started < 60
+                   capture_output=True, timeout=60, stdin=subprocess.DEVNULL)  # renders within 60 s, or TimeoutExpired
+    assert png.is_file()
     from PIL import Image
 
     with Image.open(png) as image:

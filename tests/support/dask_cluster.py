@@ -8,10 +8,11 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from tests.support.waiting import wait_until
 
 DASK = [sys.executable, "-m", "dask"]
 ENV = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
@@ -52,10 +53,10 @@ def dask_cluster(folder: Path, n_workers: int = 2, timeout_s: float = 60.0) -> I
     try:
         processes.append(_start(["scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
                                  "--scheduler-file", str(scheduler_file)], logs[0]))
-        deadline = time.monotonic() + timeout_s
-        while not scheduler_file.is_file() and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert scheduler_file.is_file(), f"no scheduler within {timeout_s} s: {logs[0].read_text()}"
+        try:
+            wait_until(scheduler_file.is_file, timeout_s, "the scheduler's file", interval_s=0.1)
+        except AssertionError as exc:
+            raise AssertionError(f"{exc}: {logs[0].read_text()}") from None
         for i in range(n_workers):
             logs.append(folder / f"worker{i}.log")
             processes.append(_start(["worker", "--scheduler-file", str(scheduler_file), "--nthreads", "1",
