@@ -61,9 +61,11 @@ def walker_plant_cost(config, experiment, copies: int, steps: int = 200) -> floa
     pinned, stance = experiment.pinned, experiment.walker.first_stance
     rng = np.random.default_rng(0)
     q, v = np.empty((copies, pinned.nv)), np.empty((copies, pinned.nv))
+    n = experiment.n_angles  # the LQR walkers about their orbit's first sample, the PD biped about its start
+    start = experiment.orbit.th[0] if experiment.orbit is not None else np.array([-0.17, 0.17, 0.5])
     for i in range(copies):
-        state = pinned.state(rng.uniform(-0.05, 0.05, 3) + [-0.17, 0.17, 0.5], rng.uniform(-0.1, 0.1, 3),
-                             np.zeros(3), stance, np.zeros(2))
+        state = pinned.state(rng.uniform(-0.05, 0.05, n) + start, rng.uniform(-0.1, 0.1, n), np.zeros(n), stance,
+                             np.zeros(2))
         q[i], v[i] = state.q, state.v
     tau = np.zeros_like(q)
     dt, substeps, seeds = 1.0 / config.control.rate_hz, config.control.substeps, list(range(copies))
