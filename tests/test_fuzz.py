@@ -5,9 +5,18 @@ in-process Dask cluster (tests/support/sweeps.py).
 
 The property (docs/errors.md): the exit code is 0, 1 or 2; no traceback is printed; exit 2 writes nothing; exit 0 or
 1 writes one whole run folder (or sweep folder); no file of the user's is touched. The API returns or raises a
-``FelError``, nothing else. The generated configs and --set overrides are classified as they are drawn (valid, or
-invalid with the key they break: ``INVALID``, ``UNKNOWN``), and each must exit with its own code: 2 with the message
-naming the key, or, valid, 0 or 1 as the run folder's statuses say.
+``FelError``, nothing else. Each case is classified as it is drawn and must exit with its own code: invalid, 2 with
+the message naming what it breaks; valid, 0 or 1 as the run folder's statuses say. Classified: the generated configs
+and --set overrides (the key broken: ``INVALID``, ``UNKNOWN``); the demonstration CSVs (invalid: not UTF-8 text, no
+'t'/'joint' column, a ragged row, a cell that is no finite number, fewer than 8 uniformly spaced samples: 2 naming
+the CSV; tests/support/fuzz_inputs.csv_problem); the URDF perturbations (malformed XML, a mass or inertia that is no
+finite number, not > 0 or not positive semi-definite, limits with lower > upper, a negative or unreadable effort, an
+unknown joint type: 2 naming robot.urdf; a fixed joint, an effort 0, a prismatic elbow: 2 naming the joint's config
+key; fuzz_inputs.urdf_expect); the walker configs (each ``wild`` value on WALKER_PATHS by fel/config/walker.py's
+rules, None the default where it is one: fuzz_inputs.walker_expect). Not decided up front, and so allowed besides
+the run's code, only with their own message: the gain check's refusal of a valid URDF's or walker's changed dynamics,
+a mass matrix singular in floating point, and the Fourier estimate of a period from a valid CSV (2 naming its key).
+The sweep grids and tampered sweep folders are not classified yet (any of 0, 1, 2, with the property).
 
 Profiles: ``default`` (derandomized, 126 examples in all, in every pytest run: a smoke test of each property, about
 35 s of CPU) and ``ci`` (3040, still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci``
@@ -18,9 +27,7 @@ from __future__ import annotations
 
 import contextlib
 import io
-import json
 import os
-import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -31,12 +38,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fel.cli import main
-from fel.experiment.result import PASSING
-from tests.support import fuzz_sweeps
+from tests.support import fuzz_inputs, fuzz_sweeps
+from tests.support.fuzz_inputs import expect_exit
 
 ROOT = Path(__file__).resolve().parent.parent
 ARM = yaml.safe_load((ROOT / "configs" / "arm.yaml").read_text())
-ARM_URDF = (ROOT / "robots" / "two_link_arm.urdf").read_text()
 RUN_FILES = {".fel-run", "config.yaml", "summary.json", "rollouts.npz", "fig3_forward_trajectory.png",
              "fig4_feedback.png"}
 
@@ -205,17 +211,6 @@ def config_edits(draw):
     return edits
 
 
-def expect_exit(out: Path, code: int, err: str, broken: list[str]) -> None:
-    """The exit code the classification says: 2 naming a broken key, else the run's own (0 when every seed's
-    status passes, 1 otherwise, from the run folder ``out``'s summary.json)."""
-    if broken:
-        assert code == 2, f"expected exit 2 for {broken}, got {code}: {err}"
-        assert any(key.split(".")[-1] in err for key in broken), f"the message names none of {broken}: {err}"
-        return
-    statuses = json.loads((out / "summary.json").read_text())["status"]
-    assert code == (0 if all(s in PASSING for s in statuses) else 1), f"exit {code} for {statuses}: {err}"
-
-
 def apply(data: dict, path: str, value) -> None:
     node = data
     parts = path.split(".")
@@ -272,32 +267,12 @@ def test_overrides_and_destinations(edits, bad_key, malformed, out_kind, overwri
             expect_exit(out, code, errors[0], [broken for _, _, broken in edits if broken])
 
 
-def csv_cells(draw, rows: int) -> list[list[str]]:
-    table = [["t", "joint"]] + [[f"{k * 0.05:.6f}", f"{0.3 * __import__('math').sin(k * 0.5):.6f}"]
-                                for k in range(rows)]
-    for _ in range(draw(st.integers(0, 2))):
-        r = draw(st.integers(0, len(table) - 1))
-        c = draw(st.integers(0, 1))
-        table[r][c] = draw(st.sampled_from(["nan", "inf", "-inf", "", "abc", "1e400", "0x10", " 1 ", "1,5", '"2"']))
-    if draw(st.booleans()) and len(table) > 2:
-        table[draw(st.integers(1, len(table) - 1))].append("9")
-    return table
-
-
-@st.composite
-def csv_files(draw) -> bytes:
-    kind = draw(st.integers(0, 5))
-    if kind == 0:
-        return draw(st.binary(max_size=64))
-    if kind == 1:
-        return draw(st.text(max_size=60)).encode("utf-8", "surrogatepass")
-    table = csv_cells(draw, draw(st.integers(0, 90)))
-    return "\n".join(",".join(row) for row in table).encode()
-
-
 @examples(20, ci=480)
-@given(content=csv_files(), estimate=st.booleans())
-def test_demonstration_csvs(content, estimate):
+@given(case=fuzz_inputs.csv_files(), estimate=st.booleans())
+def test_demonstration_csvs(case, estimate):
+    """A demonstration CSV as the shoulder's imitation: invalid, exit 2 naming the file; valid, the run's code (or,
+    with the period estimated from the demonstration, a refusal naming the estimate's key)."""
+    content, expect = case
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         (work / "demo.csv").write_bytes(content)
@@ -306,42 +281,24 @@ def test_demonstration_csvs(content, estimate):
                                                           "baseline": 1.5}}
         if estimate:
             data["primitive"]["period"] = None
-        run_cli(work, write_config(work, data), [])
-
-
-URDF_EDITS = [
-    (r'<mass value="1.0"/>', lambda v: f'<mass value="{v}"/>'),
-    (r'ixx="0.0002"', lambda v: f'ixx="{v}"'),
-    (r'iyy="0.08333333333"', lambda v: f'iyy="{v}"'),
-    (r'ixy="0"', lambda v: f'ixy="{v}"'),
-    (r'lower="[^"]*"', lambda v: f'lower="{v}"'),
-    (r'upper="[^"]*"', lambda v: f'upper="{v}"'),
-    (r'effort="[^"]*"', lambda v: f'effort="{v}"'),
-    (r'type="revolute"', lambda v: 'type="revolute"><mimic joint="shoulder"/' if v == "mimic" else f'type="{v}"'),
-]
-
-
-@st.composite
-def urdf_texts(draw) -> str:
-    text = ARM_URDF
-    for _ in range(draw(st.integers(1, 3))):
-        pattern, make = draw(st.sampled_from(URDF_EDITS))
-        value = draw(st.one_of(st.sampled_from(["nan", "inf", "-1", "0", "1e308", "abc", "", "mimic", "fixed",
-                                                "prismatic", "continuous", "0.5", "-0.5", "3", "-3"]),
-                               st.floats(-1e3, 1e3).map(repr)))
-        text = re.sub(pattern, lambda _: make(value), text, count=1)
-    if draw(st.integers(0, 5)) == 0:
-        text = text[: draw(st.integers(0, len(text)))]
-    return text
+            if not expect.names:  # the estimate is Fourier analysis of the samples: not decided up front
+                expect = fuzz_inputs.Expect(dynamics=("joints.shoulder.init.imitate", "control.rate_hz"),
+                                            why=expect.why + ", period estimated")
+        errors: list[str] = []
+        code = run_cli(work, write_config(work, data), [], errors=errors)
+        fuzz_inputs.check_exit(work / "out", code, errors[0], expect)
 
 
 @examples(20, ci=480)
-@given(urdf=urdf_texts())
-def test_urdf_perturbations(urdf):
+@given(case=fuzz_inputs.urdf_texts())
+def test_urdf_perturbations(case):
+    urdf, expect = case
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         (work / "robot.urdf").write_text(urdf)
-        run_cli(work, write_config(work, tiny_arm("robot.urdf")), [])
+        errors: list[str] = []
+        code = run_cli(work, write_config(work, tiny_arm("robot.urdf")), [], errors=errors)
+        fuzz_inputs.check_exit(work / "out", code, errors[0], expect)
 
 
 # ---------------------------------------------------------------------------------------------------------- sweeps
@@ -443,25 +400,30 @@ WALKER_PATHS = ["walker.base.x", "walker.legs.left.foot", "walker.legs.right.hip
                 "walker.push", "walker.push.time", "walker.push.force", "walker.push.duration", "walker.stabilizer",
                 "walker.stabilizer.kind", "walker", "walker.bogus", "joints.torso.role", "joints.stance.kp",
                 "learning.method", "learning.update", "robot.root_joint"]
+# valid edits (an actuator row such as stance_ankle [0, 1, 1] is not one: biped.yaml's per-cycle rule needs
+# B_theta T = I and refuses it naming learning.update; fuzz_inputs.walker_expect classifies the rows drawn from wild)
 walker_plausible = st.sampled_from([("walker.contact.solver", "proximal"), ("walker.contact.impact", "relabel"),
                                     ("walker.first_stance", "right"), ("walker.push", {"time": 0.5, "force": 50.0,
                                                                                        "duration": 0.1}),
                                     ("walker.push", {"time": 9.0, "force": 50.0, "duration": 0.1}),
-                                    ("walker.actuators.stance_ankle", [0, 1, 1]),
                                     ("walker.fall.min_hip_height", 0.95), ("learning.update", "per_cycle")])
 
 
 @examples(2, ci=40)
-@given(edits=st.lists(st.one_of(walker_plausible, st.tuples(st.sampled_from(WALKER_PATHS), wild)), max_size=2))
+@given(edits=fuzz_inputs.walker_edits(WALKER_PATHS, walker_plausible, wild))
 def test_generated_walker_configs(edits):
+    """The biped with 0-2 edits, each classified (fuzz_inputs.walker_expect): invalid, exit 2 naming the key;
+    valid, the run's own code."""
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         data = yaml.safe_load(yaml.safe_dump(BIPED))
         data["robot"]["urdf"] = str(ROOT / "robots" / "planar_biped.urdf")
         data["run"] = {"cycles": 2, "seeds": 1}
-        for path, value in edits:
+        for path, value, _ in edits:
             apply(data, path, value)
-        run_cli(work, write_config(work, data), [])
+        errors: list[str] = []
+        code = run_cli(work, write_config(work, data), [], errors=errors)
+        fuzz_inputs.check_exit(work / "out", code, errors[0], fuzz_inputs.combine([e for _, _, e in edits]))
 
 
 # ------------------------------------------------------------------------------------------------------------- API

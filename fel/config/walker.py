@@ -71,6 +71,7 @@ SOLVERS = ("kkt", "proximal")  # = fel.walker.contact.SOLVERS (not imported: par
 class LegConfig:
     joints: tuple[str, ...]  # URDF joints of the leg's chain, from the hip (torso to leg) to the foot's link
     foot: str  # URDF frame at the leg's point foot
+    chain_key: str = "joints"  # the config's key of the chain: joints, or hip (the one-joint form), for errors
 
     @property
     def hip(self) -> str:
@@ -231,14 +232,13 @@ def _leg(reader, raw: Any, lkey: str, leg: str) -> LegConfig:
         raise reader.error(lkey, "give the leg's chain as 'joints' (or the one-joint 'hip'), not both or neither",
                            f"write e.g. '{leg}: {{joints: [{leg}_hip, {leg}_knee], foot: {leg}_foot}}'")
     if "hip" in body:
-        joints: tuple[str, ...] = (reader.string(body, "hip", lkey),)
-    else:
-        chain = body["joints"]
-        if not isinstance(chain, list) or not chain or not all(isinstance(x, str) and x for x in chain):
-            raise reader.error(f"{lkey}.joints", f"expected a list of URDF joint names, hip to foot, got {chain!r}",
-                               f"write e.g. 'joints: [{leg}_hip, {leg}_knee]'")
-        joints = tuple(chain)
-    return LegConfig(joints=joints, foot=reader.string(body, "foot", lkey))
+        return LegConfig(joints=(reader.string(body, "hip", lkey),), foot=reader.string(body, "foot", lkey),
+                         chain_key="hip")
+    chain = body["joints"]
+    if not isinstance(chain, list) or not chain or not all(isinstance(x, str) and x for x in chain):
+        raise reader.error(f"{lkey}.joints", f"expected a list of URDF joint names, hip to foot, got {chain!r}",
+                           f"write e.g. 'joints: [{leg}_hip, {leg}_knee]'")
+    return LegConfig(joints=tuple(chain), foot=reader.string(body, "foot", lkey))
 
 
 def _actuators(reader, raw: Any, akey: str) -> tuple[tuple[str, ...], tuple[tuple[float, ...], ...] | None]:

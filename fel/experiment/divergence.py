@@ -58,7 +58,8 @@ class DivergenceCheck:
     def effort_excess(self, torque: np.ndarray) -> np.ndarray:
         """``|tau| - EFFORT_OVERSHOOT * effort`` (..., nv) [N m]; unactuated (effort 0) joints never count."""
         effort = self.robot.effort_limit
-        return np.where(effort > 0, np.abs(torque) - EFFORT_OVERSHOOT * effort, -np.inf)
+        with np.errstate(over="ignore"):  # an effort near 1e308 overflows to inf: never exceeded, no warning
+            return np.where(effort > 0, np.abs(torque) - EFFORT_OVERSHOOT * effort, -np.inf)
 
     def reason(self, q_log: np.ndarray, torque: np.ndarray | None = None) -> str:
         """Why one seed's cycle (q_log (N, nq), torque (N, nv)) was judged diverged."""

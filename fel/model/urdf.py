@@ -99,10 +99,11 @@ def _check_inertial(link, path: Path) -> None:
     i = {k: _urdf_number(inertia_element, k, "0", f"link '{name}' has the inertia {k}", path)
          for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
     matrix = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]], [i["ixz"], i["iyz"], i["izz"]]])
-    moments = np.linalg.eigvalsh(matrix)
-    scale = max(float(np.abs(moments).max()), 1e-300)
-    if moments.min() < -1e-9 * scale:
+    with np.errstate(over="ignore", invalid="ignore"):  # inertias near 1e308: no overflow warning on stderr
+        moments = np.linalg.eigvalsh(matrix)
+        scale = max(float(np.abs(moments).max()), 1e-300)
         principal = np.round(moments, 6).tolist()
+    if moments.min() < -1e-9 * scale:
         raise ConfigError(str(path), None, f"link '{name}' has a non-physical inertia: a negative principal moment "
                                            f"{moments.min():.4g} kg m^2 (principal moments {principal})",
                           "give the link a positive definite <inertia> (ixx, iyy, izz > 0 and the matrix positive "

@@ -75,8 +75,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         source, robot = config.source, self.robot
         base = tuple(robot.joint_index(name, f"walker.base.{axis}", source)
                      for axis, name in (("x", walker.base_x), ("z", walker.base_z), ("pitch", walker.base_pitch)))
-        chains = {leg: tuple(robot.joint_index(name, f"walker.legs.{leg}.joints", source) for name in cfg.joints)
-                  for leg, cfg in walker.legs.items()}
+        chains = {leg: tuple(robot.joint_index(name, f"walker.legs.{leg}.{cfg.chain_key}", source)
+                             for name in cfg.joints) for leg, cfg in walker.legs.items()}
         for leg, cfg in walker.legs.items():
             robot.frame_id(cfg.foot, f"walker.legs.{leg}.foot", source)
         used = list(base) + [i for chain in chains.values() for i in chain]
