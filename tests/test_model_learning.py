@@ -247,14 +247,15 @@ def test_the_identified_bodies_are_in_the_summary(root, monkeypatch, tmp_path):
     assert np.allclose(masses[0, -1], [lower["mass"], upper["mass"]], rtol=0, atol=1e-12)
 
 
-def test_unknown_bodies_and_walkers_are_refused(root):
+def test_unknown_bodies_and_the_pd_walker_are_refused(root):
+    """(The LQR walkers learn their model: tests/test_walker_model_learning.py.)"""
     robot = Robot(root / "robots" / "two_link_arm.urdf")
     with pytest.raises(ConfigError, match="learning.model.bodies.*upper_lnk.*upper_link"):
         learned_bodies(ModelLearningConfig(learn=True, bodies=("upper_lnk",)), robot, "arm.yaml")
     from fel.runs.build import build_experiment
 
     walker = fel.load_config(root / "configs" / "biped.yaml", ["learning.model.learn=true"])
-    with pytest.raises(ConfigError, match="learning.model.learn.*fixed-base"):
+    with pytest.raises(ConfigError, match="learning.model.learn.*PD walker has neither"):
         build_experiment(walker)
 
 

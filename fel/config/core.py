@@ -175,7 +175,7 @@ def parse_config(data: Any, source: str, base_dir: Path) -> ExperimentConfig:
         raise reader.error("joints", "no joint has 'learn: true', so nothing would be learned",
                            "set 'learn: true' on the joint(s) whose primitive should adapt")
     control = _parse_control(reader, top.get("control"))
-    learning = _parse_learning(reader, top.get("learning"))
+    learning = _parse_learning(reader, top.get("learning"), walker=top.get("walker") is not None)
     run = _parse_run(reader, top.get("run"))
     if learning.update == "online" and learning.skip_cycles < 1:
         raise reader.error("learning.skip_cycles", "online updates need at least 1 skipped cycle: its steps measure "
@@ -263,7 +263,7 @@ def _parse_control(reader: Reader, raw: Any) -> ControlConfig:
                                                    "midpoint"))
 
 
-def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
+def _parse_learning(reader: Reader, raw: Any, walker: bool = False) -> LearningConfig:
     learn_raw = reader.mapping(raw, "learning", ("error", "update", "gradient", "skip_cycles", "step",
                                                  "target_weight", "target_weight_start",
                                                  "target_weight_halflife", "method", "ilc", "model"))
@@ -303,7 +303,7 @@ def _parse_learning(reader: Reader, raw: Any) -> LearningConfig:
         target_weight_halflife=reader.number(learn_raw, "target_weight_halflife", "learning", 2.0, positive=True),
         method=method,
         ilc=parse_ilc(reader, learn_raw.get("ilc")),
-        model=parse_model(reader, learn_raw.get("model")),
+        model=parse_model(reader, learn_raw.get("model"), walker),
     )
 
 

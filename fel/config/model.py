@@ -22,8 +22,15 @@ class ModelLearningConfig:
     friction_smoothing: float = 0.01  # [rad/s] the model's Coulomb term: coulomb * tanh(v / friction_smoothing)
 
 
-def parse_model(reader: Reader, raw: Any) -> ModelLearningConfig:
-    """The validated ``learning.model`` section (``raw`` None: the model does not learn)."""
+WALKER_PRIOR = 1e-6  # a walker's default prior: see parse_model
+
+
+def parse_model(reader: Reader, raw: Any, walker: bool = False) -> ModelLearningConfig:
+    """The validated ``learning.model`` section (``raw`` None: the model does not learn). A walker's defaults differ:
+    ``harmonics`` null (its velocities jump at each touchdown) and ``prior`` :data:`WALKER_PRIOR` (at the arms' 0.01
+    the hip-only walker's torso, carrying 5 kg more, was learned 2.7 kg too heavy: the prior's weight is relative to
+    the mean curvature of the first cycle's data over all the body's coordinates, which the walker's barely moving
+    torso spreads over decades; at 1e-6 it is learned to 0.003 kg, tests/test_walker_model_learning.py)."""
     key = "learning.model"
     body = reader.mapping(raw, key, ("learn", "bodies", "forgetting", "prior", "harmonics", "friction",
                                      "friction_smoothing"))
@@ -38,8 +45,10 @@ def parse_model(reader: Reader, raw: Any) -> ModelLearningConfig:
                                                 "ones", "choose a value in (0, 1] (1: remember every cycle)")
     return ModelLearningConfig(learn=reader.boolean(body, "learn", key, False),
                                bodies=None if bodies is None else tuple(bodies), forgetting=forgetting,
-                               prior=reader.number(body, "prior", key, 0.01, positive=True),
-                               harmonics=None if "harmonics" in body and body["harmonics"] is None
+                               prior=reader.number(body, "prior", key, WALKER_PRIOR if walker else 0.01,
+                                                   positive=True),
+                               harmonics=None if ("harmonics" in body and body["harmonics"] is None)
+                               or (walker and "harmonics" not in body)
                                else reader.integer(body, "harmonics", key, 10, minimum=1),
                                friction=reader.boolean(body, "friction", key, False),
                                friction_smoothing=reader.number(body, "friction_smoothing", key, 0.01, positive=True))

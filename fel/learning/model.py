@@ -109,8 +109,14 @@ class ModelLearner:
             eye = np.eye(velocity.shape[-1])
             learned = np.concatenate([learned, velocity[..., None, :] * eye,
                                       np.tanh(velocity / self.config.friction_smoothing)[..., None, :] * eye], axis=-1)
-        target = torque - known
-        lam = np.full(len(q), self.config.forgetting)
+        self.update(cycle, learned, torque - known, active)
+
+    def update(self, cycle: int, learned: np.ndarray, target: np.ndarray, active: np.ndarray) -> None:
+        """Fold cycle ``cycle``'s regressor over the learned columns ``learned`` (S, N, m, P) and the torques they
+        must explain ``target`` (S, N, m) [N m] (the commanded less the fixed bodies' share; rows of zeros add
+        nothing) into the normal equations, and update the active seeds' models. The arms' m is nv; a walker's
+        rows are its pinned model's angles (:mod:`fel.walker.model_plans`)."""
+        lam = np.full(len(learned), self.config.forgetting)
         before = np.stack([self._parameters(eta)[0] for eta in self.eta])
         self.residual[:, cycle] = np.sqrt(np.mean((np.einsum("snjp,sp->snj", learned, before) - target) ** 2,
                                                   axis=(1, 2)))

@@ -211,7 +211,8 @@ class Robot:
     def set_body_parameters(self, parameters: np.ndarray) -> None:
         """Make the model's bodies those of ``parameters`` (n_bodies, 10) (every later dynamics call uses them)."""
         for i, p in enumerate(np.asarray(parameters, dtype=float), start=1):
-            self.model.inertias[i] = pin.Inertia.FromDynamicParameters(p)
+            # a massless body (a walker's planar base links) stays one: from its parameters its lever would be 0 / 0
+            self.model.inertias[i] = pin.Inertia.Zero() if not p.any() else pin.Inertia.FromDynamicParameters(p)
         self.release_pool()
 
     @property

@@ -22,11 +22,6 @@ def build_experiment(config: ExperimentConfig, check: bool = True, shared: Any =
     a fixed base's roles and gains are left to :func:`fel.check.report.inspect`). ``shared``: the
     :meth:`~fel.experiment.ExperimentBase.shared_state` of an experiment of the same config (a walker's orbit)."""
     if config.walker is not None:
-        if config.learning.model.learn:
-            raise ConfigError(config.source, "learning.model.learn", "model learning is implemented for fixed-base "
-                                                                     "robots only: the walker's pinned-stance model "
-                                                                     "and its orbit do not take learned parameters yet",
-                              "remove learning.model for a walker config")
         walker = WalkerExperiment(config, shared)
         check_start_standing(walker)
         return walker

@@ -24,10 +24,11 @@ from fel.walker.feedback import WalkerFeedback
 from fel.walker.landing import touchdown_lead
 from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
 from fel.walker.lqr_checks import checked_lqr, found_orbit
+from fel.walker.model_plans import ModelPlanner, walker_bodies
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
-from fel.walker.replan import PlanSetting, SlopePlanner
+from fel.walker.replan import PlanSetting, SeedPlans, SlopePlanner
 from fel.walker.rollout import WalkerRollout
 
 log = logging.getLogger(__name__)
@@ -75,7 +76,7 @@ class WalkerActuation(ExperimentBase):
     stabilizer: WalkerFeedback
     orbit: Orbit | None
     lqr: PeriodicLQR | None
-    planner: SlopePlanner | None
+    planner: SeedPlans | None
     _base: tuple[int, int, int]
     _hips: dict[str, tuple[int, ...]]
     angle_names: tuple[str, ...]
@@ -163,19 +164,19 @@ class WalkerActuation(ExperimentBase):
         self._orbit_legs = theta[:n - 1].copy()
         start = self.primitive.settle(theta[None], g[None])
         legs = self.primitive.cycle(theta[None], g[None], start).q[0, :, :n - 1]
+        motion = LegMotion(legs, self.period)
+        lead = 0.0
+        if self.walker.switch == "touchdown":  # the orbit and the LQR switch at the gait's touchdown
+            try:
+                lead = touchdown_lead(self.pinned, motion, self.walker.first_stance, self.primitive.steps)
+            except WalkerModelError as exc:
+                raise ConfigError(source, "walker.contact.switch", str(exc), "design the leg gait to land in "
+                                  "the last control step of each step, or use 'switch: clock'") from exc
+        blend = self._post_impact_blend()
         if self._shared is not None and np.array_equal(self._shared[0], legs):  # found once per run, not per worker
             self.lqr = self._shared[1]
             self.orbit = self.lqr.orbit
         else:
-            motion = LegMotion(legs, self.period)
-            lead = 0.0
-            if self.walker.switch == "touchdown":  # the orbit and the LQR switch at the gait's touchdown
-                try:
-                    lead = touchdown_lead(self.pinned, motion, self.walker.first_stance, self.primitive.steps)
-                except WalkerModelError as exc:
-                    raise ConfigError(source, "walker.contact.switch", str(exc), "design the leg gait to land in "
-                                      "the last control step of each step, or use 'switch: clock'") from exc
-            blend = self._post_impact_blend()
             self.orbit = orbit = found_orbit(source, lambda: zero_dynamics_orbit(
                 self.pinned, self.model_plant, motion, self.walker.first_stance, self.primitive.steps, lead=lead,
                 blend=blend))
@@ -193,9 +194,22 @@ class WalkerActuation(ExperimentBase):
                                   self.config.control.substeps)
             self.stabilizer = self.planner = SlopePlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
                                                           cfg.identify_slope, self.dt)
+        if self.config.learning.model.learn:  # per-seed plans, re-planned on the model each seed learns
+            self._build_model_planner(motion, lead, blend)
         log.info("zero-dynamics orbit: torso %.4f .. %.4f rad, closed-loop monodromy radius %.3g (open loop %.3g)",
                  self.orbit.th[:, -1].min(), self.orbit.th[:, -1].max(), self.lqr.spectral_radius,
                  self.lqr.open_loop_radius)
+
+    def _build_model_planner(self, motion: LegMotion, lead: float, blend: float) -> None:
+        """``learning.model.learn``: the model planner (fel.walker.model_plans), its plans built as the first."""
+        source, cfg, model = self.config.source, self.walker.stabilizer, self.config.learning.model
+        setting = PlanSetting(self.robot.model, self._make_pinned, self._make_plant, motion, self.walker.first_stance,
+                              self.primitive.steps, np.array(cfg.q), cfg.r, self.config.control.substeps, lead=lead,
+                              blend=blend, actuation=self._lqr_actuation)
+        assert self.orbit is not None and self.lqr is not None
+        self.stabilizer = self.planner = ModelPlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
+                                                      self.robot, model, walker_bodies(model, self.robot, source),
+                                                      self.dt, self.torso)
 
     def _post_impact_blend(self) -> float:
         """[s] the orbit's post-impact correction (fel.walker.landing.post_impact_correction): with the touchdown

@@ -51,12 +51,13 @@ from fel.walker.feedback import PDFeedback, WalkerFeedback
 from fel.walker.feedforward import start_ramp, walker_feedforward, with_leg_correction
 from fel.walker.ground import ContactFailures, with_push
 from fel.walker.lqr import PeriodicLQR
+from fel.walker.model_plans import ModelPlanner, check_walker_model_learning
 from fel.walker.motion import WalkerMotion
 from fel.walker.mujoco_ground import MujocoGround
 from fel.walker.orbit import Orbit
 from fel.walker.pinned_batch import PinnedBatches
 from fel.walker.plant import world_model, world_urdf_text
-from fel.walker.replan import SlopePlanner
+from fel.walker.replan import SeedPlans
 from fel.walker.rollout import LOGS, SAVED_EXTRAS, WalkerRollout
 from fel.walker.sizing import check_gait_height, sized_walker
 from fel.walker.stats import StepStats
@@ -120,8 +121,10 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         check_gait_height(self)  # the gait's hip above walker.fall.min_hip_height (fel.walker.sizing), before the orbit
         self.orbit: Orbit | None = None
         self.lqr: PeriodicLQR | None = None
-        self.planner: SlopePlanner | None = None
+        self.planner: SeedPlans | None = None
         self.cone = None if walker.stabilizer.friction_limit is None else ConeLimiter(walker.stabilizer.friction_limit)
+        if config.learning.model.learn:  # refused before the orbit search, naming the key
+            check_walker_model_learning(config.learning.model, walker.stabilizer, source)
         if walker.stabilizer.kind == "lqr":
             if walker.start_ramp > 0.0:
                 raise ConfigError(source, "walker.start_ramp", "the lqr walker starts on its orbit, the torso's "
@@ -227,9 +230,10 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
 
     def start_rollout(self, theta, g, status: SeedStatus, learner: Learner, cycles) -> WalkerRollout:
         n_seeds, nv, n_steps = len(status.seeds), self.robot.nv, self.primitive.steps
-        for per_seed in (self.planner, self.cone):
-            if per_seed is not None:
-                per_seed.start(n_seeds)
+        if self.planner is not None:
+            self.planner.start(n_seeds, cycles)
+        if self.cone is not None:
+            self.cone.start(n_seeds)
         pstate = self.primitive.settle(theta, g)
         q, v = np.zeros((n_seeds, nv)), np.zeros((n_seeds, nv))
         foot = np.zeros((n_seeds, 2))
@@ -276,6 +280,8 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             log_array.fill(np.nan)
         rollout.jac_log.fill(0.0)
         rollout.error_log.fill(0.0)
+        if isinstance(self.planner, ModelPlanner):
+            self.planner.begin_cycle(self.primitive.steps)
 
     def control_step(self, rollout: WalkerRollout, theta, g, cycle, k) -> StepSignal:
         pinned, status, logs = self.pinned, rollout.status, rollout.logs
@@ -319,8 +325,11 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         for log_array in logs.values():  # seeds that have fallen: nothing to record
             log_array[~active, k] = np.nan
         tau = with_push(self.walker, u_act @ forces.T, (cycle * self.primitive.steps + k) * self.dt, self.pinned.base_x)
+        foot_before = rollout.foot.copy()
         self._move(rollout, tau, u_act, stance, cycle, k)
-        if self.planner is not None:  # identify the ground's slope from the step just taken
+        if isinstance(self.planner, ModelPlanner):  # the model's data: the step just taken, if it was a pinned stance
+            self._observe_model(rollout, k, foot_before, (th, th_d), u_act, stance, angle_map)
+        elif self.planner is not None:  # identify the ground's slope from the step just taken
             torque, time = u_act @ self.actuator_torque_map.T, (cycle * self.primitive.steps + k + 1) * self.dt
             self.planner.observe_many(np.flatnonzero(status.active).tolist(), (th, th_d),
                                       (q @ angle_map.T, v @ angle_map.T), torque, stance, rollout.foot, time)
@@ -335,6 +344,24 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
                           error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1],
                           target_residual=lambda: self._target_residual(torso, dq_dtheta, k))
+
+    def _observe_model(self, rollout: WalkerRollout, k: int, foot_before: np.ndarray,
+                       start: tuple[np.ndarray, np.ndarray], u_act: np.ndarray, stance: str,
+                       angle_map: np.ndarray) -> None:
+        """The model planner's data of step k (fel.walker.model_plans): the standing seeds whose stance foot stayed
+        where it was (no touchdown in the step) and, with the touchdown switch, on the clock's stance leg."""
+        assert isinstance(self.planner, ModelPlanner)
+        same = (rollout.foot == foot_before).all(axis=1) & rollout.status.active
+        if self.walker.switch == "touchdown":
+            same &= rollout.pinned_leg == self.legs.index(stance)
+        seeds = np.flatnonzero(same).tolist()
+        end = (rollout.q @ angle_map.T, rollout.v @ angle_map.T)
+        self.planner.observe_step(k, seeds, start, end, u_act @ self.actuator_torque_map.T, stance, rollout.foot)
+
+    def learn_model(self, rollout: WalkerRollout, cycle: int) -> None:
+        """``learning.model.learn``: each seed's model from the cycle's steps, and its re-plan if it moved enough."""
+        if isinstance(self.planner, ModelPlanner):
+            self.planner.end_cycle(cycle, rollout.status.active)
 
     def _feedforward(self, rollout: WalkerRollout, feed, order, stance) -> np.ndarray:
         """``u_ff`` (into ``rollout.u_ff``) of every standing seed at ``feed`` and its Jacobian (S, n, n_basis)."""

@@ -42,13 +42,13 @@ import pinocchio as pin
 from fel.config.walker import SlopeIdentification
 from fel.errors import WalkerModelError
 from fel.walker.feedback import WalkerFeedback
-from fel.walker.lqr import PeriodicLQR
+from fel.walker.lqr import Actuation, PeriodicLQR
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import PinnedBatch, chunks, matvec, replicate_model
 from fel.walker.plant import WalkerPlant, gravity_on_slope
 
-__all__ = ["GRID", "Plan", "SlopePlanner"]
+__all__ = ["GRID", "Plan", "PlanSetting", "SeedPlans", "SlopePlanner"]
 
 log = logging.getLogger(__name__)
 
@@ -67,7 +67,7 @@ class Plan:
     slope: float
     pinned: PinnedStance
     plant: WalkerPlant
-    sensitivity: tuple[pin.Model, pin.Data]
+    sensitivity: tuple[pin.Model, pin.Data] | None  # None: a plan of the model planner (no slope identified)
     orbit: Orbit
     lqr: PeriodicLQR
 
@@ -86,9 +86,53 @@ class PlanSetting:
     q: np.ndarray
     r: float
     substeps: int
+    lead: float = 0.0  # [s] the touchdown's lead and the post-impact blend (fel.walker.orbit; the touchdown switch)
+    blend: float = 0.0
+    actuation: Actuation | None = None  # the LQR's actuators (None: the hip-only walker's)
 
 
-class SlopePlanner(WalkerFeedback):
+class SeedPlans(WalkerFeedback):
+    """A plan per seed (:class:`Plan`; seeds on one plan share it): the LQR feedback of each seed's plan and its
+    orbit's torso reference. ``of_seed`` and ``groups`` are what the walker's experiment reads; a subclass says when a
+    seed's plan changes (the slope it finds, :class:`SlopePlanner`; the model it learns,
+    :class:`fel.walker.model_plans.ModelPlanner`)."""
+
+    initial: Plan
+    torso: int  # the torso's index among the angles
+
+    def start(self, n_seeds: int) -> None:
+        """A new batch of ``n_seeds`` walkers, each on the initial plan."""
+        self.of_seed = [self.initial] * n_seeds
+        self._groups: list[tuple[Plan, np.ndarray | slice]] | None = None  # groups(), until a seed re-plans
+
+    def groups(self) -> list[tuple[Plan, np.ndarray | slice]]:
+        """The seeds of each plan in use (a slice of all seeds when they share one); computed again after a re-plan."""
+        if self._groups is None:
+            first = self.of_seed[0] if self.of_seed else self.initial
+            if all(plan is first for plan in self.of_seed):
+                self._groups = [(first, slice(None))]
+            else:
+                out: dict[int, tuple[Plan, list[int]]] = {}
+                for s, plan in enumerate(self.of_seed):
+                    out.setdefault(id(plan), (plan, []))[1].append(s)
+                self._groups = [(plan, np.array(seeds)) for plan, seeds in out.values()]
+        return self._groups
+
+    def feedback(self, th, th_dot, desired, desired_dot, stance, k) -> np.ndarray:
+        groups = self.groups()
+        if len(groups) == 1:
+            return groups[0][0].lqr.feedback(th, th_dot, desired, desired_dot, stance, k)
+        out = np.zeros_like(th)
+        for plan, seeds in groups:
+            out[seeds] = plan.lqr.feedback(th[seeds], th_dot[seeds], desired[seeds], desired_dot[seeds], stance, k)
+        return out
+
+    def torso_reference(self, k: int) -> np.ndarray:
+        """Each seed's torso reference at step k (S,) [rad]: its plan's orbit."""
+        return np.array([plan.orbit.th[k, self.torso] for plan in self.of_seed])
+
+
+class SlopePlanner(SeedPlans):
     """Per-seed plans and the slope identification that switches them (see the module docstring).
 
     Args:
@@ -100,7 +144,7 @@ class SlopePlanner(WalkerFeedback):
 
     def __init__(self, setting: PlanSetting, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, lqr: PeriodicLQR,
                  identification: SlopeIdentification, dt: float):
-        self.setting, self.identification, self.dt = setting, identification, dt
+        self.setting, self.identification, self.dt, self.torso = setting, identification, dt, TORSO
         self.initial = Plan(slope=0.0, pinned=pinned, plant=plant, sensitivity=self.sensitivity_model(setting, 0.0),
                             orbit=orbit, lqr=lqr)
         self.plans: dict[int, Plan] = {self._key(0.0): self.initial}
@@ -140,41 +184,14 @@ class SlopePlanner(WalkerFeedback):
 
     # ---------------------------------------------------------------- per seed
 
-    def start(self, n_seeds: int) -> None:
+    def start(self, n_seeds: int, cycles: int | None = None) -> None:
         """A new batch of ``n_seeds`` walkers, each on the initial plan."""
+        super().start(n_seeds)
         window = self.identification.window_steps
-        self.of_seed = [self.initial] * n_seeds
         self._products = np.zeros((n_seeds, window, 2))  # (c.r, c.c) of the last steps, a ring
         self._count = np.zeros(n_seeds, dtype=int)  # steps recorded under the current plan
         self.history: list[list[list[float]]] = [[] for _ in range(n_seeds)]  # [time, slope] of each re-plan
         self.estimate = np.full(n_seeds, np.nan)  # the latest full-window estimate [rad]
-        self._groups: list[tuple[Plan, np.ndarray | slice]] | None = None  # groups(), until a seed re-plans
-
-    def groups(self) -> list[tuple[Plan, np.ndarray | slice]]:
-        """The seeds of each plan in use (a slice of all seeds when they share one); computed again after a re-plan."""
-        if self._groups is None:
-            first = self.of_seed[0] if self.of_seed else self.initial
-            if all(plan is first for plan in self.of_seed):
-                self._groups = [(first, slice(None))]
-            else:
-                out: dict[int, tuple[Plan, list[int]]] = {}
-                for s, plan in enumerate(self.of_seed):
-                    out.setdefault(id(plan), (plan, []))[1].append(s)
-                self._groups = [(plan, np.array(seeds)) for plan, seeds in out.values()]
-        return self._groups
-
-    def feedback(self, th, th_dot, desired, desired_dot, stance, k) -> np.ndarray:
-        groups = self.groups()
-        if len(groups) == 1:
-            return groups[0][0].lqr.feedback(th, th_dot, desired, desired_dot, stance, k)
-        out = np.zeros_like(th)
-        for plan, seeds in groups:
-            out[seeds] = plan.lqr.feedback(th[seeds], th_dot[seeds], desired[seeds], desired_dot[seeds], stance, k)
-        return out
-
-    def torso_reference(self, k: int) -> np.ndarray:
-        """Each seed's torso reference at step k (S,) [rad]: its plan's orbit."""
-        return np.array([plan.orbit.th[k, TORSO] for plan in self.of_seed])
 
     def observe(self, s: int, start: tuple[np.ndarray, np.ndarray], end: tuple[np.ndarray, np.ndarray],
                 torque: np.ndarray, stance: str, foot: np.ndarray, time: float) -> None:
