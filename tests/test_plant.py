@@ -499,15 +499,6 @@ def test_fel_check_says_which_latency_it_assumed(capsys):
     assert "assumed a latency of 1 control step" in out
 
 
-def test_walkers_refuse_what_their_world_does_not_support(capsys, tmp_path):
-    biped = ROOT / "configs" / "biped.yaml"
-    for override, key in (("plant.latency_steps=1", "plant.latency_steps"), ("plant.noise={q_std: 1e-3}",
-                                                                             "plant.noise"),
-                          ("plant.friction={\"*\": {viscous: 0.1}}", "plant.friction"),
-                          ("plant.changes=[{cycle: 1, payload: {frame: torso, mass: 1}}]", "plant.changes")):
-        fails_cleanly(capsys, tmp_path, ["run", str(biped), "--set", override], key, "not supported for walkers yet")
-
-
 def test_a_walkers_world_integrates_the_plants_urdf_and_its_model_stays():
     """With the torso 10 % heavier and a 2 kg payload on it, the walker's world plant carries the extra mass and its
     stabilizer's plant (orbit, LQR) and pinned model do not."""

@@ -24,7 +24,7 @@ import numpy as np
 import pinocchio as pin
 
 from fel.model.coordinates import Coordinates
-from fel.plant.engine import Engine, friction_coefficients
+from fel.plant.engine import Engine, friction_coefficients, friction_torque
 
 
 class PinocchioEngine(Engine):
@@ -55,7 +55,7 @@ class PinocchioEngine(Engine):
         """``tau_friction(v)`` (S, nv) [N m] (zero without friction)."""
         if self._viscous is None:
             return np.zeros_like(v)
-        return self._viscous * v + self._coulomb * np.tanh(v / self._smoothing)
+        return friction_torque(v, self._viscous, self._coulomb, self._smoothing)
 
     def accelerations(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, out: int = 0) -> np.ndarray:
         """Batched ABA: accelerations (S, nv) [rad/s^2] (a view into an internal buffer)."""

@@ -61,11 +61,9 @@ class World:
         self.nv, self.dt, self.substeps = nv, dt, substeps
         self.q = np.zeros((len(seeds), nv))  # the true state
         self.v = np.zeros((len(seeds), nv))
-        self._noisy = plant.q_std > 0 or plant.v_std > 0
-        self._rngs = [np.random.default_rng(np.random.SeedSequence([int(s), NOISE_STREAM])) for s in seeds]
-        self._noise: np.ndarray | None = None
+        self.noise = MeasurementNoise(plant.q_std, plant.v_std, seeds, nv)
+        self.delay = TorqueDelay(plant.latency_steps)
         self._step = 0
-        self._pending: deque[np.ndarray] = deque()
 
     def reset(self, q: np.ndarray, v: np.ndarray) -> None:
         """Put every copy at ``q, v`` (S, nv)."""
@@ -83,33 +81,74 @@ class World:
             self._perturbation = perturbation
             self.engine = self._make_engine(perturbation)
         self._step = 0
-        if self._noisy:
-            scale = np.concatenate([np.full(self.nv, self.plant.q_std), np.full(self.nv, self.plant.v_std)])
-            # one row per step, and one for the state the cycle ends in
-            self._noise = np.stack([rng.standard_normal((steps + 1, 2 * self.nv)) * scale for rng in self._rngs])
+        self.noise.draw(steps)
 
     def measure(self) -> tuple[np.ndarray, np.ndarray]:
         """The measured state of this step, ``(q, v)`` (S, nv). Without noise these are the true state's own arrays
         (they change when the world steps: copy what you keep)."""
-        if self._noise is None:
-            return self.q, self.v
-        noise = self._noise[:, self._step]
-        return self.q + noise[:, :self.nv], self.v + noise[:, self.nv:]
+        return self.noise.measure(self.q, self.v, self._step)
 
     def apply(self, tau: np.ndarray) -> None:
         """Hold the torque commanded at this step (S, nv) [N m]; with latency, the one commanded L steps ago."""
-        latency = self.plant.latency_steps
-        if latency:
-            if not self._pending:
-                self._pending.extend(np.array(tau, dtype=float) for _ in range(latency))
-            self._pending.append(np.array(tau, dtype=float))
-            tau = self._pending.popleft()
-        self.engine.step(self.q, self.v, tau, self.dt, self.substeps)
+        self.engine.step(self.q, self.v, self.delay(tau), self.dt, self.substeps)
         self._step += 1
 
 
-def _friction_arrays(plant: PlantConfig, perturbation: Perturbation, robot: Robot, source: str | None,
-                     key: str = "plant") -> tuple[np.ndarray | None, np.ndarray | None]:
+class MeasurementNoise:
+    """White Gaussian noise on the measured state of S seeds (``plant.noise``; the arms' :class:`World` and the
+    walkers' world share it): ``q_std`` [rad] (or [m] on a prismatic joint) and ``v_std`` [rad/s] on every
+    coordinate, drawn per cycle from each seed's own generator ``default_rng(SeedSequence([seed, NOISE_STREAM]))``.
+
+    Args:
+        q_std, v_std: the standard deviations; seeds: the batch's seeds; nv: coordinates.
+    """
+
+    def __init__(self, q_std: float, v_std: float, seeds: list[int], nv: int):
+        self.nv = nv
+        self.noisy = q_std > 0 or v_std > 0
+        self._scale = np.concatenate([np.full(nv, q_std), np.full(nv, v_std)])
+        self._rngs = [np.random.default_rng(np.random.SeedSequence([int(s), NOISE_STREAM])) for s in seeds]
+        self._noise: np.ndarray | None = None
+
+    def draw(self, steps: int) -> None:
+        """A cycle of ``steps`` control steps starts: its noise, one row per step and one for the state the cycle
+        ends in (nothing is drawn without noise)."""
+        if self.noisy:
+            self._noise = np.stack([rng.standard_normal((steps + 1, 2 * self.nv)) * self._scale for rng in self._rngs])
+
+    def measure(self, q: np.ndarray, v: np.ndarray, step: int) -> tuple[np.ndarray, np.ndarray]:
+        """The measurement of the true state ``q, v`` (S, nv) at ``step`` of the cycle: without noise, ``q`` and
+        ``v`` themselves (not copies)."""
+        if self._noise is None:
+            return q, v
+        noise = self._noise[:, step]
+        return q + noise[:, :self.nv], v + noise[:, self.nv:]
+
+
+class TorqueDelay:
+    """The latency of the torque (``plant.latency_steps = L``): called with the torque commanded at step k, it
+    returns the one commanded at step k - L; before the first command has arrived, that first command (the robot is
+    assumed held there before the run starts). With L = 0 it returns its argument itself."""
+
+    def __init__(self, steps: int):
+        self.steps = int(steps)
+        self._pending: deque[np.ndarray] = deque()
+
+    def __call__(self, tau: np.ndarray) -> np.ndarray:
+        if not self.steps:
+            return tau
+        if not self._pending:
+            self._pending.extend(np.array(tau, dtype=float) for _ in range(self.steps))
+        self._pending.append(np.array(tau, dtype=float))
+        return self._pending.popleft()
+
+
+def friction_arrays(plant: PlantConfig, perturbation: Perturbation, robot: Robot, source: str | None,
+                    key: str = "plant", star: tuple[str, ...] | None = None
+                    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+    """Each joint's ``(viscous, coulomb)`` (nv,) [N m s/rad], [N m] of ``perturbation.friction``, ``"*"`` standing
+    for every joint not named, or only for the joints ``star`` (a walker's: not its base); ``(None, None)`` without
+    friction. A name that is not a movable joint is refused (``<key>.friction.<name>``)."""
     entries = dict(perturbation.friction)
     if not entries:
         return None, None
@@ -120,7 +159,8 @@ def _friction_arrays(plant: PlantConfig, perturbation: Perturbation, robot: Robo
                                                                 f"{did_you_mean(name, robot.joint_names)}",
                               f"valid joints: {', '.join(robot.joint_names)}, or \"*\" for every joint")
     default = entries.get("*", JointFriction())
-    per_joint = [entries.get(name, default) for name in robot.joint_names]
+    per_joint = [entries.get(name, default if star is None or name in star else JointFriction())
+                 for name in robot.joint_names]
     viscous = np.array([f.viscous for f in per_joint])
     coulomb = np.array([f.coulomb for f in per_joint])
     return viscous, coulomb
@@ -129,7 +169,7 @@ def _friction_arrays(plant: PlantConfig, perturbation: Perturbation, robot: Robo
 FRICTION_CHECK_CONFIGURATIONS = 16  # random configurations (besides the neutral one) the friction check looks at
 
 
-def _friction_rates(robot: Robot, slope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def friction_rates(robot: Robot, slope: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The fastest decay rate [1/s] the friction's slope ``D = diag(slope)`` [N m s/rad] gives the joints,
     ``lambda_max(M(q)^-1 D)``, at the neutral configuration and ``FRICTION_CHECK_CONFIGURATIONS`` configurations
     drawn uniformly within +-pi (a fixed generator): ``(rates (P,), configurations (P, nv))``."""
@@ -143,24 +183,24 @@ def _friction_rates(robot: Robot, slope: np.ndarray) -> tuple[np.ndarray, np.nda
     return rates, points
 
 
-def _check_friction_step(plant: PlantConfig, robot: Robot, viscous: np.ndarray, coulomb: np.ndarray, h: float,
+def check_friction_step(plant: PlantConfig, robot: Robot, viscous: np.ndarray, coulomb: np.ndarray, h: float,
                          substeps: int, source: str | None, key: str) -> None:
     """RK4 must integrate the friction's decay: near rest the friction torque is ``D v`` with
     ``D = diag(viscous + coulomb / v_s)``, so ``v`` decays at the rates of ``M^-1 D``, and RK4 at the substep ``h``
     is stable on a real decay ``lambda`` only while ``h lambda < RK4_LIMIT``. Checked at several configurations (the
     mass matrix varies); the refusal gives the smoothing ``v_s`` and the substeps that pass."""
-    rates, points = _friction_rates(robot, viscous + coulomb / plant.friction_smoothing)
+    rates, points = friction_rates(robot, viscous + coulomb / plant.friction_smoothing)
     worst = int(np.argmax(rates))
     if h * rates[worst] < RK4_LIMIT:
         return
     fixes = []
-    if np.any(coulomb > 0) and h * _friction_rates(robot, viscous)[0].max() < RK4_LIMIT:
+    if np.any(coulomb > 0) and h * friction_rates(robot, viscous)[0].max() < RK4_LIMIT:
         low, high = plant.friction_smoothing, plant.friction_smoothing
-        while h * _friction_rates(robot, viscous + coulomb / high)[0].max() >= RK4_LIMIT:
+        while h * friction_rates(robot, viscous + coulomb / high)[0].max() >= RK4_LIMIT:
             low, high = high, 2.0 * high
         for _ in range(40):  # bisection for the smallest smoothing that passes (the rate falls as v_s grows)
             middle = 0.5 * (low + high)
-            if h * _friction_rates(robot, viscous + coulomb / middle)[0].max() < RK4_LIMIT:
+            if h * friction_rates(robot, viscous + coulomb / middle)[0].max() < RK4_LIMIT:
                 high = middle
             else:
                 low = middle
@@ -242,7 +282,7 @@ def _check_joint_kinds(config: ExperimentConfig, robot: Robot, model: Robot, pat
                               "types), or give the model the plant's joint")
 
 
-def _perturbation_key(plant: PlantConfig, perturbation: Perturbation) -> str:
+def perturbation_key(plant: PlantConfig, perturbation: Perturbation) -> str:
     """The config key a perturbation comes from, for messages: ``plant`` or ``plant.changes[i]``."""
     if perturbation is plant.initial:
         return "plant"
@@ -259,12 +299,12 @@ def engine_factory(config: ExperimentConfig, model: Robot, n_copies: int) -> Cal
     h = 1.0 / config.control.rate_hz / substeps
 
     def make(perturbation: Perturbation) -> Engine:
-        key = _perturbation_key(plant, perturbation)
+        key = perturbation_key(plant, perturbation)
         plain = plant.urdf is None and not perturbation.mass_scale and perturbation.payload is None
         robot, text = (model, None) if plain else plant_robot(config, perturbation, model, key)
-        viscous, coulomb = _friction_arrays(plant, perturbation, robot, config.source, key)
+        viscous, coulomb = friction_arrays(plant, perturbation, robot, config.source, key)
         if viscous is not None and coulomb is not None:
-            _check_friction_step(plant, robot, viscous, coulomb, h, substeps, config.source, key)
+            check_friction_step(plant, robot, viscous, coulomb, h, substeps, config.source, key)
         if plant.engine == "mujoco":
             from fel.plant.mujoco_plant import MujocoEngine, require_mujoco  # optional: pip install '.[mujoco]'
 

@@ -26,7 +26,7 @@ from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
 from fel.walker.lqr_checks import checked_lqr, found_orbit
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
-from fel.walker.plant import WalkerPlant
+from fel.walker.plant import Friction, WalkerPlant
 from fel.walker.replan import PlanSetting, SlopePlanner
 from fel.walker.rollout import WalkerRollout
 
@@ -222,8 +222,8 @@ class WalkerActuation(ExperimentBase):
     def _make_pinned(self, model) -> PinnedStance:  # on the controller's model, the world's, or a re-plan's
         return PinnedStance(model, self._base, dict(self._hips), self.feet)
 
-    def _make_plant(self, model, pinned: PinnedStance) -> WalkerPlant:
-        return WalkerPlant(model, pinned, self.feet, self.walker.solver, self.walker.impact)
+    def _make_plant(self, model, pinned: PinnedStance, friction: Friction | None = None) -> WalkerPlant:
+        return WalkerPlant(model, pinned, self.feet, self.walker.solver, self.walker.impact, friction)
 
     def _closed_loop_jacobian(self, rollout: WalkerRollout, delivered: np.ndarray, k: int) -> np.ndarray:
         """``-de_k/dtheta`` (S, n, n_basis) through the LQR's linearized closed loop (``stabilizer.gradient:
@@ -239,11 +239,13 @@ class WalkerActuation(ExperimentBase):
             jac[seeds], sens[seeds] = closed_loop_step(lqr, k, sens[seeds], hips[seeds])
         return jac
 
-    def _limit_feedback(self, rollout: WalkerRollout, u_fb: np.ndarray, stance: str, cone: ConeLimiter) -> np.ndarray:
+    def _limit_feedback(self, rollout: WalkerRollout, u_fb: np.ndarray, stance: str, cone: ConeLimiter,
+                        q: np.ndarray, v: np.ndarray) -> np.ndarray:
+        """``u_fb`` scaled into the cone the controller assumes, at its measured state ``q, v`` (S, nv)."""
         forces, scaled = self._actuator_forces[stance], u_fb.copy()
         tau_ff, tau = ((rollout.u_ff @ self.mapping.T) @ forces.T, ((rollout.u_ff + u_fb) @ self.mapping.T) @ forces.T)
         seeds = np.flatnonzero(rollout.status.active).tolist()
         plants = [self.model_plant if self.planner is None else self.planner.of_seed[s].plant for s in seeds]
-        scale = cone.limit_many(seeds, plants, self.model_plant, stance, rollout.q, rollout.v, tau_ff, tau)
+        scale = cone.limit_many(seeds, plants, self.model_plant, stance, q, v, tau_ff, tau)
         scaled[seeds] *= scale[:, None]
         return scaled

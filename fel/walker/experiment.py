@@ -55,12 +55,12 @@ from fel.walker.motion import WalkerMotion
 from fel.walker.mujoco_ground import MujocoGround
 from fel.walker.orbit import Orbit
 from fel.walker.pinned_batch import PinnedBatches
-from fel.walker.plant import world_model, world_urdf_text
 from fel.walker.replan import SlopePlanner
 from fel.walker.rollout import LOGS, SAVED_EXTRAS, WalkerRollout
 from fel.walker.sizing import check_gait_height, sized_walker
 from fel.walker.stats import StepStats
 from fel.walker.summary import quiet, walker_extras
+from fel.walker.world import WalkerWorld
 
 
 class WalkerExperiment(WalkerActuation, WalkerMotion):
@@ -92,13 +92,13 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         self.walker = walker = sized_walker(source, robot.model, walker)  # feet on their legs, walker.fall sized
         self._build_chains(chains)
         self.pinned_batches = PinnedBatches(self.pinned)  # the feedforward of all standing seeds in single calls
-        # the model's plant (orbit, LQR) and the world's, which may differ (plant.urdf, mass_scale, payload)
+        # the model's plant (orbit, LQR) and the world's, which may differ (the plant: keys, fel.walker.world)
         self.model_plant = self._make_plant(robot.model, self.pinned)
-        world = world_model(config, robot)
+        self.world = WalkerWorld(config, robot, tuple(j for cfg in walker.legs.values() for j in cfg.joints),
+                                 lambda model, friction: self._make_plant(model, self._make_pinned(model), friction),
+                                 self.model_plant)
         self.ground: MujocoGround | None = None  # MuJoCo's ground (plant.engine: mujoco), made for each run's seeds
-        self._world_urdf_text = world_urdf_text(config, robot) if config.plant.engine == "mujoco" else ""
-        self.plant = (self.model_plant if world is robot.model
-                      else self._make_plant(world, self._make_pinned(world)))
+        self.plant = self.world.plant_at(0)
         self.base_z, self.base_pitch = base[1], base[2]
 
         check_walker_joints(config, self.angle_names)
@@ -247,9 +247,11 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             state = self.pinned.state(angles, rates, np.zeros(n), self.walker.first_stance, foot[s])
             q[s], v[s] = state.q, state.v
         pending = None
-        if self.config.plant.engine == "mujoco":  # the walkers on MuJoCo's ground, at the states above
-            self.ground = MujocoGround(self._world_urdf_text, self.robot.joint_names, self.feet, self.walker.friction,
-                                       n_seeds, source=self.config.source)
+        self.world.start(status.seeds)
+        self.plant = self.world.plant_at(0)
+        if self.world.mujoco:  # the walkers on MuJoCo's ground, at the states above
+            self.ground = self.world.ground(self.robot.joint_names, self.feet, self.walker.friction, n_seeds,
+                                            self.config.source)
             self.ground.set_slope(self.plant.slope)
             for s in range(n_seeds):
                 self.ground.reset(s, q[s], v[s])
@@ -276,11 +278,13 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             log_array.fill(np.nan)
         rollout.jac_log.fill(0.0)
         rollout.error_log.fill(0.0)
+        self.plant, self.ground = self.world.begin_cycle(cycle, self.primitive.steps, self.plant, self.ground)
 
     def control_step(self, rollout: WalkerRollout, theta, g, cycle, k) -> StepSignal:
         pinned, status, logs = self.pinned, rollout.status, rollout.logs
         self._ground(cycle, k)
-        active, q, v = status.active, rollout.q, rollout.v
+        active = status.active
+        q, v = self.world.measure(rollout.q, rollout.v, k)  # the controller's measurement (plant.noise)
         stance = self.stance_leg(k)
         if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0) and self.walker.switch == "clock":
             if self.ground is not None:  # (switch: touchdown: the plant switched each seed at its touchdown)
@@ -308,20 +312,22 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         if self.lqr is not None and self.walker.stabilizer.gradient == "closed_loop":
             jac = self._closed_loop_jacobian(rollout, jac, k)
         if self.cone is not None:  # the feedback scaled into the friction cone the controller assumes
-            u_fb = self._limit_feedback(rollout, u_fb, stance, self.cone)
+            u_fb = self._limit_feedback(rollout, u_fb, stance, self.cone, q, v)
         # actuators and generalized force
         u_act = (rollout.u_ff + u_fb) @ self.mapping.T
         forces = self._actuator_forces[stance]
         q_des, v_des = pinned.desired_configuration(q, v, des, des_d, stance)
         error = u_fb * self.error_mask
-        self._log_step(rollout, k, q_des, v_des, u_fb, u_act, forces, error @ angle_map, th, des)
+        self._log_step(rollout, k, (q, v, q_des, v_des), u_fb, u_act, forces, error @ angle_map, th, des)
         rollout.stance_log[:, k] = self.legs.index(stance)
         for log_array in logs.values():  # seeds that have fallen: nothing to record
             log_array[~active, k] = np.nan
-        tau = with_push(self.walker, u_act @ forces.T, (cycle * self.primitive.steps + k) * self.dt, self.pinned.base_x)
+        tau = with_push(self.walker, self.world.delay(u_act @ forces.T), (cycle * self.primitive.steps + k) * self.dt,
+                        self.pinned.base_x)  # the joints' torque as plant.latency_steps delays it, the push not
         self._move(rollout, tau, u_act, stance, cycle, k)
         if self.planner is not None:  # identify the ground's slope from the step just taken
             torque, time = u_act @ self.actuator_torque_map.T, (cycle * self.primitive.steps + k + 1) * self.dt
+            q, v = self.world.measure(rollout.q, rollout.v, k + 1)  # the next step's measurement
             self.planner.observe_many(np.flatnonzero(status.active).tolist(), (th, th_d),
                                       (q @ angle_map.T, v @ angle_map.T), torque, stance, rollout.foot, time)
         # learning signal (the primitives' state moves on with the weights held over this step)
@@ -332,7 +338,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         rollout.state = here.end
         torso, dq_dtheta = pstate.q[:, self.torso], pstate.dq_dtheta
         rollout.dq_log[k] = dq_dtheta
-        return StepSignal(q=q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
+        return StepSignal(q=rollout.q, q_desired=q_des, stance_foot=rollout.stance_log[:, k],
                           error=rollout.error_log[:, k:k + 1], jacobian=lambda: rollout.jac_log[:, k:k + 1],
                           target_residual=lambda: self._target_residual(torso, dq_dtheta, k))
 

@@ -30,10 +30,12 @@ class WalkerMotion(MeasuredMotion):
     base_z: int
     base_pitch: int
 
-    def _log_step(self, rollout: WalkerRollout, k, q_des, v_des, u_fb, u_act, forces, error_q, th, des) -> None:
-        """Record the state the control step starts from and the torques it applies."""
+    def _log_step(self, rollout: WalkerRollout, k, states, u_fb, u_act, forces, error_q, th, des) -> None:
+        """Record the state the control step starts from as the controller measured it, and its desired state
+        (``states``: q, v, q_des, v_des (S, nv)), and the torques it applies."""
         logs, u_ff = rollout.logs, rollout.u_ff
-        logs["q"][:, k], logs["v"][:, k] = rollout.q, rollout.v
+        q, v, q_des, v_des = states
+        logs["q"][:, k], logs["v"][:, k] = q, v
         logs["q_desired"][:, k], logs["v_desired"][:, k] = q_des, v_des
         logs["u_ff"][:, k] = (u_ff @ self.mapping.T) @ forces.T
         logs["u_fb"][:, k] = (u_fb @ self.mapping.T) @ forces.T

@@ -27,6 +27,13 @@ URDF reader, rigid-body algorithms and integrator), with these changes to make i
   cone                   elliptic        ``|f_t| <= mu f_n`` exactly (the pyramid is a linearization)
   =====================  ==============  ===================================================================
 
+- **Joint friction** (``plant.friction``, fel's law ``viscous v + coulomb tanh(v / v_s)`` on the legs' joints): the
+  viscous part is MuJoCo's joint damping (``dof_damping``), which ``implicitfast`` integrates implicitly (the same
+  law, stable at any step); the smoothed Coulomb part is not MuJoCo's ``frictionloss`` (a dry-friction constraint,
+  another law than fel's ground has) but a torque added to ``qfrc_applied`` at every MuJoCo step from that step's
+  velocity: explicit, so its slope ``coulomb / v_s`` must keep ``h lambda_max(M^-1 D) < 2`` at MuJoCo's timestep
+  (checked when the world is built, :mod:`fel.walker.world`).
+
 What the controller gets is what a robot measures: ``q, v`` (MuJoCo's ``qpos``, ``qvel`` in fel's joint order) and
 the feet's switches: a foot touches when the normal force of its contacts exceeds :data:`SWITCH_THRESHOLD_N` (a foot
 switch). Touchdown and lift-off come from those switches (:mod:`fel.walker.measured_motion`). For a straight-legged
@@ -42,8 +49,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from fel.errors import ConfigError
+from fel.plant.engine import friction_torque
 from fel.plant.mujoco_plant import require_mujoco, torque_driven_spec
-from fel.walker.plant import gravity_on_slope
+from fel.walker.plant import Friction, gravity_on_slope
 
 __all__ = ["FOOT_RADIUS", "SETTINGS", "SWITCH_THRESHOLD_N", "GroundStep", "MujocoGround"]
 
@@ -71,13 +79,24 @@ class MujocoGround:
         joint_names: fel's joint order (the robot's ``joint_names``).
         feet: leg -> foot frame name (a URDF link, fixed to its shank), in the legs' order.
         friction: the floor's friction coefficient; n_seeds: S; gravity: |g| [m/s^2].
+        joint_friction: the joints' friction (viscous, coulomb (nv,) in fel's order, v_s) or None (module docstring).
     """
 
     def __init__(self, urdf_text: str, joint_names: list[str], feet: dict[str, str], friction: float, n_seeds: int,
-                 gravity: float = 9.81, source: str | None = None):
+                 gravity: float = 9.81, source: str | None = None, joint_friction: Friction | None = None):
         mj = require_mujoco(source)
         self._mj = mj
+        self._args = (joint_names, feet, friction, n_seeds, gravity, source)
         spec = torque_driven_spec(urdf_text, source)
+        self._coulomb: tuple[np.ndarray, float] | None = None
+        if joint_friction is not None:
+            viscous, coulomb, smoothing = joint_friction
+            by_name = {joint.name: joint for joint in spec.joints}
+            for name, damping in zip(joint_names, viscous):
+                if name in by_name:
+                    by_name[name].damping = np.full_like(np.asarray(by_name[name].damping), damping)
+            if np.any(coulomb):
+                self._coulomb = (np.asarray(coulomb, dtype=float), float(smoothing))
         spec.option.disableflags = int(mj.mjtDisableBit.mjDSBL_LIMIT | mj.mjtDisableBit.mjDSBL_EQUALITY
                                        | mj.mjtDisableBit.mjDSBL_FRICTIONLOSS | mj.mjtDisableBit.mjDSBL_AUTORESET)
         spec.option.integrator = mj.mjtIntegrator.mjINT_IMPLICITFAST
@@ -134,6 +153,20 @@ class MujocoGround:
         for name, geom in zip(self.legs, self._foot_geoms):
             self.model.geom_contype[geom] = 0 if name == leg else 1
 
+    def rebuilt(self, urdf_text: str, joint_friction: Friction | None) -> MujocoGround:
+        """This ground with another walker (``plant.changes``: the same joints, other masses or friction), each
+        seed's MuJoCo state (positions, velocities, time, the solver's warm start), slope and colliding feet carried
+        over."""
+        joint_names, feet, friction, n_seeds, gravity, source = self._args
+        new = MujocoGround(urdf_text, joint_names, feet, friction, n_seeds, gravity, source, joint_friction)
+        new.set_slope(self.slope)
+        new.model.geom_contype[new._foot_geoms] = self.model.geom_contype[self._foot_geoms]
+        for old_data, data in zip(self._datas, new._datas):
+            data.qpos[:], data.qvel[:], data.time = old_data.qpos, old_data.qvel, old_data.time
+            data.qacc_warmstart[:] = old_data.qacc_warmstart
+            self._mj.mj_forward(new.model, data)
+        return new
+
     def reset(self, s: int, q: np.ndarray, v: np.ndarray) -> None:
         """Seed ``s``'s walker at ``q, v`` (fel's order), its contacts found (``mj_forward``)."""
         data = self._datas[s]
@@ -149,6 +182,9 @@ class MujocoGround:
         steps = max(1, round(dt / model.opt.timestep))
         forces = np.zeros((steps, len(self.legs), 2))
         for i in range(steps):
+            if self._coulomb is not None:  # the smoothed Coulomb friction at this MuJoCo step's velocity
+                coulomb, smoothing = self._coulomb
+                data.qfrc_applied[self._vadr] = tau - friction_torque(data.qvel[self._vadr], 0.0, coulomb, smoothing)
             mj.mj_step(model, data)
             forces[i] = self._feet_forces(data)
         q[:], v[:] = data.qpos[self._qadr], data.qvel[self._vadr]

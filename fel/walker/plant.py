@@ -29,22 +29,16 @@ from dataclasses import dataclass
 import numpy as np
 import pinocchio as pin
 
-from fel.config.core import ExperimentConfig
-from fel.errors import ConfigError
-from fel.model.robot import Robot
-from fel.plant.world import plant_robot
+from fel.plant.engine import friction_torque
 from fel.walker.contact import PointContact
 from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance
 from fel.walker.pinned_batch import MAX_COPIES, chunks
 
-__all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "world_model", "world_urdf_text",
-           "gravity_on_slope"]
+__all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "gravity_on_slope"]
 
-# the plant: keys a walker's world does not support yet, and why
-WALKER_UNSUPPORTED = (("latency_steps", "a latency of the torque"), ("noise", "measurement noise"),
-                      ("friction", "joint friction"), ("changes", "changes during a run"),
-                      ("engine", "an engine other than fel's RK4 with the pinned stance foot or MuJoCo"))
+# a joint friction of the plant: (viscous (nv,) [N m s/rad], coulomb (nv,) [N m], smoothing v_s [rad/s])
+Friction = tuple[np.ndarray, np.ndarray, float]
 
 
 @dataclass(frozen=True)
@@ -100,9 +94,12 @@ class WalkerPlant:
         feet: foot frame of each leg.
         solver: contact solver of :class:`~fel.walker.contact.PointContact`.
         impact: ``plastic`` or ``relabel``.
+        friction: the joints' friction ``viscous v + coulomb tanh(v / v_s)`` (:func:`fel.plant.engine.friction_torque`)
+            subtracted from the torque at every RK4 stage, or None (``plant.friction``, :mod:`fel.walker.world`).
     """
 
-    def __init__(self, model: pin.Model, pinned: PinnedStance, feet: dict[str, str], solver: str, impact: str):
+    def __init__(self, model: pin.Model, pinned: PinnedStance, feet: dict[str, str], solver: str, impact: str,
+                 friction: Friction | None = None):
         self.model = model.copy()  # its own: the ground's slope turns this model's gravity, not the controller's
         self.pinned = pinned
         self.contacts = {leg: PointContact(self.model, foot, solver) for leg, foot in feet.items()}
@@ -111,6 +108,14 @@ class WalkerPlant:
         self._gravity = float(np.linalg.norm(model.gravity.linear))
         self.slope = 0.0
         self._batches: dict[tuple[str, int], BatchedContact] = {}
+        self.friction = friction
+
+    def _with_friction(self, accelerate):
+        """``accelerate(q, v, tau)`` with the joints' friction at ``v`` subtracted from ``tau`` (itself without)."""
+        if self.friction is None:
+            return accelerate
+        viscous, coulomb, smoothing = self.friction
+        return lambda q, v, tau: accelerate(q, v, tau - friction_torque(v, viscous, coulomb, smoothing))
 
     def set_slope(self, slope: float) -> None:
         """Stand the walker on ground rising by ``slope`` [rad] toward +x. The plant works in the ground's frame (x
@@ -124,7 +129,8 @@ class WalkerPlant:
         """Advance ``q``, ``v`` (nv,) in place by ``dt`` [s] under the generalized force ``tau`` (nv,) held constant,
         ``substeps`` RK4 steps with the ``stance`` foot pinned."""
         forces = np.empty((substeps, 2))
-        _rk4(self.contacts[stance].accelerate, q, v, tau, dt / substeps, substeps, forces)  # raises when not finite
+        accelerate = self._with_friction(self.contacts[stance].accelerate)
+        _rk4(accelerate, q, v, tau, dt / substeps, substeps, forces)  # raises when not finite
         return _record(forces)
 
     def step_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
@@ -150,7 +156,8 @@ class WalkerPlant:
         """:meth:`step_many` of at most MAX_COPIES seeds through one BatchedContact."""
         x, xd, u = q[seeds], v[seeds], tau[seeds]
         forces = np.empty((len(seeds), substeps, 2))
-        if not _rk4(self.batched_contact(stance, len(seeds)).accelerate, x, xd, u, dt / substeps, substeps, forces):
+        accelerate = self._with_friction(self.batched_contact(stance, len(seeds)).accelerate)
+        if not _rk4(accelerate, x, xd, u, dt / substeps, substeps, forces):
             return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
         q[seeds], v[seeds] = x, xd
         min_normal, max_friction = _extremes(forces)
@@ -237,34 +244,3 @@ def _record(forces: np.ndarray) -> StepRecord:
     min_normal, max_friction = _extremes(forces)
     return StepRecord(force=forces[0].copy(), min_normal=float(min_normal), max_friction=float(max_friction),
                       forces=forces)
-
-
-def world_model(config: ExperimentConfig, model: Robot) -> pin.Model:
-    """The Pinocchio model the walker's world integrates: ``model``'s own, or the plant's URDF (``plant.urdf``)
-    with ``plant.mass_scale`` and ``plant.payload`` written in (:func:`fel.plant.world.plant_robot`). The stabilizer,
-    orbit, pinned-stance feedforward and learner keep ``model``. What a walker's world does not support yet
-    (latency, noise, friction, changes, another engine) is refused, naming the key."""
-    plant = config.plant
-    given = {"latency_steps": plant.latency_steps > 0, "noise": plant.q_std > 0 or plant.v_std > 0,
-             "friction": bool(plant.initial.friction), "changes": bool(plant.changes),
-             "engine": plant.engine not in ("pinocchio", "mujoco")}
-    for key, what in WALKER_UNSUPPORTED:
-        if given[key]:
-            raise ConfigError(config.source, f"plant.{key}", f"{what} is not supported for walkers yet (only "
-                                                             "plant.engine, plant.urdf, plant.mass_scale and "
-                                                             "plant.payload are)",
-                              f"remove plant.{key} from this walker config")
-    initial = plant.initial
-    if plant.urdf is None and not initial.mass_scale and initial.payload is None:
-        return model.model
-    robot, _ = plant_robot(config, initial, model, "plant")
-    return robot.model
-
-
-def world_urdf_text(config: ExperimentConfig, model: Robot) -> str:
-    """The world's walker as URDF text (``plant.engine: mujoco`` builds it from this): ``model``'s own URDF, or the
-    plant's with ``plant.mass_scale`` and ``plant.payload`` written in, as :func:`world_model` reads it."""
-    plant = config.plant
-    if plant.urdf is None and not plant.initial.mass_scale and plant.initial.payload is None:
-        return model.urdf.read_text()
-    return plant_robot(config, plant.initial, model, "plant")[1]
