@@ -284,13 +284,13 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
         pinned, status, logs = self.pinned, rollout.status, rollout.logs
         self._ground(cycle, k)
         active = status.active
-        q, v = self.world.measure(rollout.q, rollout.v, k)  # the controller's measurement (plant.noise)
         stance = self.stance_leg(k)
         if k in (0, self.primitive.steps // 2) and (cycle, k) != (0, 0) and self.walker.switch == "clock":
             if self.ground is not None:  # (switch: touchdown: the plant switched each seed at its touchdown)
                 self._measured_switch(rollout, stance)
             else:
                 self._switch(rollout, stance)
+        q, v = self.world.measure(rollout.q, rollout.v, k)  # what the controller measures (plant.noise)
         # desired angles (the primitives one step at a time), relabeled into roles (stance links, swing links, torso)
         pstate = rollout.state
         at_midpoint = self.config.control.feedforward == "midpoint"

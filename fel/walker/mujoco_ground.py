@@ -93,8 +93,10 @@ class MujocoGround:
             viscous, coulomb, smoothing = joint_friction
             by_name = {joint.name: joint for joint in spec.joints}
             for name, damping in zip(joint_names, viscous):
-                if name in by_name:
-                    by_name[name].damping = np.full_like(np.asarray(by_name[name].damping), damping)
+                if name in by_name:  # the linear coefficient (MuJoCo's damping is a polynomial in the velocity)
+                    coefficients = np.zeros_like(np.asarray(by_name[name].damping, dtype=float))
+                    coefficients.flat[0] = damping
+                    by_name[name].damping = coefficients
             if np.any(coulomb):
                 self._coulomb = (np.asarray(coulomb, dtype=float), float(smoothing))
         spec.option.disableflags = int(mj.mjtDisableBit.mjDSBL_LIMIT | mj.mjtDisableBit.mjDSBL_EQUALITY
