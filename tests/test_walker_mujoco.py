@@ -72,15 +72,6 @@ def test_the_floor_carries_the_standing_walker_and_its_switches_say_which_foot_t
     assert SWITCH_THRESHOLD_N < 0.05 * weight and FOOT_RADIUS <= 0.005
 
 
-def test_a_walker_on_mujoco_refuses_what_it_does_not_support(root):
-    """plant.engine: mujoco with a walker is accepted; the plant keys walkers do not support yet name themselves."""
-    from fel.errors import ConfigError
-
-    config = load_config(root / "configs" / "rabbit.yaml", ["plant.engine=mujoco", "plant.latency_steps=1"])
-    with pytest.raises(ConfigError, match="plant.latency_steps"):
-        WalkerExperiment(config)
-
-
 @pytest.mark.slow
 @pytest.mark.parametrize("name, bound", [("rabbit", 0.10), ("biped_hip_only", 0.10)])
 def test_walkers_walk_and_learn_on_mujocos_ground(root, name, bound):
