@@ -12,7 +12,6 @@ import pytest
 
 from fel.config.core import load_config
 from fel.runs.runner import run_seeds
-from fel.walker.experiment import WalkerExperiment
 from fel.walker.mujoco_ground import DUMMY_MASS, FOOT_RADIUS, SWITCH_THRESHOLD_N, MujocoGround
 
 ROOT = Path(__file__).resolve().parent.parent
