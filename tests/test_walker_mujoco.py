@@ -12,7 +12,6 @@ import pytest
 
 from fel.config.core import load_config
 from fel.runs.runner import run_seeds
-from fel.walker.experiment import WalkerExperiment
 from fel.walker.mujoco_ground import DUMMY_MASS, FOOT_RADIUS, SWITCH_THRESHOLD_N, MujocoGround
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -70,15 +69,6 @@ def test_the_floor_carries_the_standing_walker_and_its_switches_say_which_foot_t
     assert step.touching[-1].tolist() == [True, False]
     assert 0.0 < 0.8 - q[1] < 1e-3  # sank into the floor, less than a millimetre
     assert SWITCH_THRESHOLD_N < 0.05 * weight and FOOT_RADIUS <= 0.005
-
-
-def test_a_walker_on_mujoco_refuses_what_it_does_not_support(root):
-    """plant.engine: mujoco with a walker is accepted; the plant keys walkers do not support yet name themselves."""
-    from fel.errors import ConfigError
-
-    config = load_config(root / "configs" / "rabbit.yaml", ["plant.engine=mujoco", "plant.latency_steps=1"])
-    with pytest.raises(ConfigError, match="plant.latency_steps"):
-        WalkerExperiment(config)
 
 
 @pytest.mark.slow

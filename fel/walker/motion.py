@@ -12,10 +12,13 @@ import numpy as np
 from fel.config.walker import WalkerConfig
 from fel.walker.ground import ContactFailure, contact_failures, coulomb_check, fall_reason, falls, slope_at
 from fel.walker.measured_motion import MeasuredMotion
+from fel.walker.model_plans import ModelPlanner
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import StepBatch, WalkerPlant
+from fel.walker.replan import SeedPlans
 from fel.walker.rollout import WalkerRollout
 from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_height, touchdown_step
+from fel.walker.world import WalkerWorld
 
 
 class WalkerMotion(MeasuredMotion):
@@ -27,13 +30,18 @@ class WalkerMotion(MeasuredMotion):
     pinned: PinnedStance
     plant: WalkerPlant
     mapping: np.ndarray
+    actuator_torque_map: np.ndarray
+    planner: SeedPlans | None
+    world: WalkerWorld
     base_z: int
     base_pitch: int
 
-    def _log_step(self, rollout: WalkerRollout, k, q_des, v_des, u_fb, u_act, forces, error_q, th, des) -> None:
-        """Record the state the control step starts from and the torques it applies."""
+    def _log_step(self, rollout: WalkerRollout, k, states, u_fb, u_act, forces, error_q, th, des) -> None:
+        """Record the state the control step starts from as the controller measured it, and its desired state
+        (``states``: q, v, q_des, v_des (S, nv)), and the torques it applies."""
         logs, u_ff = rollout.logs, rollout.u_ff
-        logs["q"][:, k], logs["v"][:, k] = rollout.q, rollout.v
+        q, v, q_des, v_des = states
+        logs["q"][:, k], logs["v"][:, k] = q, v
         logs["q_desired"][:, k], logs["v_desired"][:, k] = q_des, v_des
         logs["u_ff"][:, k] = (u_ff @ self.mapping.T) @ forces.T
         logs["u_fb"][:, k] = (u_fb @ self.mapping.T) @ forces.T
@@ -42,6 +50,32 @@ class WalkerMotion(MeasuredMotion):
         logs["feedback_angles"][:, k], logs["feedforward_angles"][:, k] = u_fb, u_ff
         logs["actuator_torque"][:, k] = u_act
         logs["q_d"][:, k] = rollout.state.q
+
+    def _observe_step(self, rollout: WalkerRollout, k: int, cycle: int, foot_before: np.ndarray,
+                      start: tuple[np.ndarray, np.ndarray], u_act: np.ndarray, stance: str,
+                      angle_map: np.ndarray) -> None:
+        """The step just taken, from the measured angles and rates ``start`` (S, n) each to the next step's, under the
+        actuators' ``u_act``, for the planner: the slope planner's identification (every standing seed), or the model
+        planner's data (fel.walker.model_plans: the standing seeds whose stance foot stayed where it was, no touchdown
+        in the step, and with the touchdown switch on the clock's stance leg)."""
+        if self.planner is None:
+            return
+        q, v = self.world.measure(rollout.q, rollout.v, k + 1)  # the next step's measurement
+        end, torque = (q @ angle_map.T, v @ angle_map.T), u_act @ self.actuator_torque_map.T
+        if isinstance(self.planner, ModelPlanner):
+            same = (rollout.foot == foot_before).all(axis=1) & rollout.status.active
+            if self.walker.switch == "touchdown":
+                same &= rollout.pinned_leg == self.legs.index(stance)
+            self.planner.observe_step(k, np.flatnonzero(same).tolist(), start, end, torque, stance, rollout.foot)
+        else:  # identify the ground's slope
+            time = (cycle * self.primitive.steps + k + 1) * self.dt
+            self.planner.observe_many(np.flatnonzero(rollout.status.active).tolist(), start, end, torque, stance,
+                                      rollout.foot, time)
+
+    def learn_model(self, rollout: WalkerRollout, cycle: int) -> None:
+        """``learning.model.learn``: each seed's model from the cycle's steps, and its re-plan if it moved enough."""
+        if isinstance(self.planner, ModelPlanner):
+            self.planner.end_cycle(cycle, rollout.status.active)
 
     def _move(self, rollout: WalkerRollout, tau, u_act, stance, cycle, k) -> None:
         """The plant's control step for every standing seed; a seed that falls stops here."""
