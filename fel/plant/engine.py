@@ -39,7 +39,8 @@ def friction_coefficients(viscous: np.ndarray | None, coulomb: np.ndarray | None
             np.asarray(coulomb if coulomb is not None else 0.0, dtype=float) * np.ones(nv))
 
 
-def friction_torque(v: np.ndarray, viscous: np.ndarray, coulomb: np.ndarray, smoothing: float) -> np.ndarray:
+def friction_torque(v: np.ndarray, viscous: np.ndarray | float, coulomb: np.ndarray, smoothing: float
+                    ) -> np.ndarray:
     """Joint friction ``viscous v + coulomb tanh(v / smoothing)`` [N m] at the velocities ``v`` (..., nv) [rad/s]
     (``viscous`` [N m s/rad], ``coulomb`` [N m] (nv,), ``smoothing`` v_s [rad/s]): what fel's engines subtract from
     the torque at every stage of their integrators."""

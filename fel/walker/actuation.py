@@ -80,6 +80,7 @@ class WalkerActuation(ExperimentBase):
     _base: tuple[int, int, int]
     _hips: dict[str, tuple[int, ...]]
     angle_names: tuple[str, ...]
+    torso: int
     _shared: Any
 
     def _build_actuation(self) -> None:

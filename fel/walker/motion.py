@@ -15,7 +15,7 @@ from fel.walker.measured_motion import MeasuredMotion
 from fel.walker.model_plans import ModelPlanner
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import StepBatch, WalkerPlant
-from fel.walker.replan import SeedPlans
+from fel.walker.replan import SeedPlans, SlopePlanner
 from fel.walker.rollout import WalkerRollout
 from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_height, touchdown_step
 from fel.walker.world import WalkerWorld
@@ -67,7 +67,7 @@ class WalkerMotion(MeasuredMotion):
             if self.walker.switch == "touchdown":
                 same &= rollout.pinned_leg == self.legs.index(stance)
             self.planner.observe_step(k, np.flatnonzero(same).tolist(), start, end, torque, stance, rollout.foot)
-        else:  # identify the ground's slope
+        elif isinstance(self.planner, SlopePlanner):  # identify the ground's slope
             time = (cycle * self.primitive.steps + k + 1) * self.dt
             self.planner.observe_many(np.flatnonzero(rollout.status.active).tolist(), start, end, torque, stance,
                                       rollout.foot, time)

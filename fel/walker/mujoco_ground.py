@@ -45,6 +45,7 @@ has no knee to lift it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -59,7 +60,7 @@ DUMMY_MASS = 1e-6  # [kg] on each massless link that carries a base joint
 DUMMY_INERTIA = 1e-9  # [kg m^2]
 FOOT_RADIUS = 0.001  # [m] a point foot, nearly (RABBIT: 1 cm left 1.4x, 2 mm 1.2x the feedback of 1 mm)
 SWITCH_THRESHOLD_N = 5.0  # [N] a foot touches when its normal force is above this
-SETTINGS = {"timestep": 2.5e-4, "solref": (0.002, 3.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)}
+SETTINGS: dict[str, Any] = {"timestep": 2.5e-4, "solref": (0.002, 3.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)}
 
 
 @dataclass(frozen=True)

@@ -100,8 +100,8 @@ class SeedPlans(WalkerFeedback):
     initial: Plan
     torso: int  # the torso's index among the angles
 
-    def start(self, n_seeds: int) -> None:
-        """A new batch of ``n_seeds`` walkers, each on the initial plan."""
+    def start(self, n_seeds: int, cycles: int | None = None) -> None:
+        """A new batch of ``n_seeds`` walkers (for ``cycles`` cycles), each on the initial plan."""
         self.of_seed = [self.initial] * n_seeds
         self._groups: list[tuple[Plan, np.ndarray | slice]] | None = None  # groups(), until a seed re-plans
 
