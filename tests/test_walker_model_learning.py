@@ -33,8 +33,8 @@ def _experiment(overrides):
     return build_experiment(fel.load_config(HIP_ONLY, overrides))
 
 
-def _run_keeping_rows(experiment, cycles):
-    """Run seed 0 for ``cycles`` cycles, keeping every cycle's regressor rows and torques."""
+def _run_keeping_rows(experiment, cycles, seeds=(0,)):
+    """Run ``seeds`` for ``cycles`` cycles, keeping every cycle's regressor rows and torques."""
     planner, kept = experiment.planner, {}
     end_cycle = planner.end_cycle
 
@@ -43,7 +43,7 @@ def _run_keeping_rows(experiment, cycles):
         end_cycle(cycle, active)
 
     planner.end_cycle = keep
-    return experiment.run([0], cycles), kept
+    return experiment.run(list(seeds), cycles), kept
 
 
 def test_a_steps_rows_are_the_pinned_inverse_dynamics(at_root):
@@ -76,9 +76,10 @@ def test_the_loaded_walkers_data_are_its_true_bodys(at_root):
     true body (URDF + 5 kg at the origin, by hand) to 1e-3 of the torques' rms (measured 1.8e-4: the midpoint rule's
     O(dt^2)); the URDF's body leaves 0.2 or more (measured 0.35). Then the model learns that body: after cycle 0
     its mass within 0.05 kg of 55 kg (measured 0.003) and its first moment within 0.02 kg m of 20 kg m, and the seed
-    re-plans on it once (its plan's model is the learned one)."""
+    re-plans on it once (its plan's model is the learned one); a second seed, learning the same body, takes that plan
+    (one orbit search for both)."""
     experiment = _experiment(LEARN + PAYLOAD)
-    _, kept = _run_keeping_rows(experiment, 2)
+    _, kept = _run_keeping_rows(experiment, 2, seeds=(0, 1))
     rows, targets = kept[0]
     used = np.abs(rows[0]).sum(axis=(1, 2)) > 0
     assert used.sum() >= 0.9 * len(used)  # every step of the clock-switched walker is a pinned stance
@@ -95,7 +96,8 @@ def test_the_loaded_walkers_data_are_its_true_bodys(at_root):
     planner = experiment.planner
     learned = planner.models.copies[0].body_parameters()[HIP_BODY]
     assert abs(learned[0] - 55.0) < 0.05 and abs(learned[3] - 20.0) < 0.02, learned[:4]
-    assert planner.replans[0] == [0]
+    assert planner.replans == [[0], [0]] and planner.of_seed[0] is planner.of_seed[1]
+    assert len(planner._built) == 1  # noqa: SLF001 - one orbit search
     plan_model = planner.of_seed[0].pinned.model
     np.testing.assert_array_equal(plan_model.inertias[HIP_BODY + 1].toDynamicParameters(),
                                   planner.planned[0][HIP_BODY])

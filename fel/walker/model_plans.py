@@ -24,7 +24,9 @@ generalized gravity they predict on the plan's orbit, ``Phi^T g(q)`` at :data:`O
 of a walker's torque): when the largest difference exceeds ``REPLAN_CHANGE`` of the largest torque, the seed gets a
 plan of its own on the learned model (the zero-dynamics orbit searched from the old one's start, the periodic LQR about
 it; the feedforward then uses the learned model). A re-plan costs one orbit search and LQR (about 1.5 s for the
-hip-only walker, 9 s for RABBIT); a seed whose orbit is not found keeps its plan (a warning).
+hip-only walker, 9 s for RABBIT); a seed whose orbit is not found keeps its plan (a warning). A re-planning seed whose
+learned model is within ``SHARE_CHANGE`` (the same measure) of the model of a plan already made takes that plan
+instead: seeds that learn the same load share one orbit search, and their feedforward stays one batched call.
 """
 
 from __future__ import annotations
@@ -51,6 +53,7 @@ __all__ = ["ORBIT_SAMPLES", "REPLAN_CHANGE", "ModelPlanner", "walker_bodies"]
 log = logging.getLogger(__name__)
 
 REPLAN_CHANGE = 0.01  # [1] re-plan when the learned model's gravity torque on the orbit moved this much of its largest
+SHARE_CHANGE = 0.001  # [1] a re-planning seed takes another's plan whose model is this close to its own (same measure)
 ORBIT_SAMPLES = 16  # orbit samples the re-plan test compares the models at
 
 
@@ -108,6 +111,7 @@ class ModelPlanner(SeedPlans):
         self.planned = [self.robot.body_parameters() for _ in range(n_seeds)]  # the model each seed's plan is on
         self.replans: list[list[int]] = [[] for _ in range(n_seeds)]  # the cycles after which each seed re-planned
         self.failed_replans = [0] * n_seeds
+        self._built: list[tuple[np.ndarray, Plan]] = []  # the plans re-planned so far and the models they are on
         self._rows: np.ndarray | None = None
 
     def begin_cycle(self, steps: int) -> None:
@@ -141,8 +145,16 @@ class ModelPlanner(SeedPlans):
         self.learner.update(cycle, self._rows, self._targets, active)
         for s in np.flatnonzero(active).tolist():
             learned = self.models.copies[s].body_parameters()
-            if self._gravity_change(self.of_seed[s], self.planned[s], learned) > REPLAN_CHANGE:
+            if self._gravity_change(self.of_seed[s], self.planned[s], learned) <= REPLAN_CHANGE:
+                continue
+            shared = next(((parameters, plan) for parameters, plan in self._built
+                           if self._gravity_change(plan, parameters, learned) <= SHARE_CHANGE), None)
+            if shared is None:
                 self._replan(s, learned, cycle)
+            else:  # another seed's plan, on a model within SHARE_CHANGE of this one's
+                self.planned[s], self.of_seed[s] = shared
+                self._groups = None
+                self.replans[s].append(cycle)
 
     def _gravity_change(self, plan: Plan, planned: np.ndarray, learned: np.ndarray) -> float:
         """The largest difference of ``Phi^T g(q)`` on ``plan``'s orbit between the models of body parameters
@@ -179,6 +191,7 @@ class ModelPlanner(SeedPlans):
             return
         self.of_seed[s] = Plan(slope=0.0, pinned=pinned, plant=plant, sensitivity=None, orbit=orbit, lqr=lqr)
         self.planned[s] = learned
+        self._built.append((learned, self.of_seed[s]))
         self._groups = None
         self.replans[s].append(cycle)
         log.info("seed index %d re-planned on its learned model after cycle %d: orbit torso %.4f .. %.4f rad, "
