@@ -144,3 +144,17 @@ def test_acceptance_hip_only_with_a_5_kg_load_20_seeds(at_root):
     assert not result.diverged.any(), result.divergence_reason
     assert (ratio <= 0.05).all(), ratio
     assert (result.target_error <= 0.02).all(), result.target_error
+
+
+def test_on_mujocos_ground_the_soft_impacts_are_left_out(at_root):
+    """On MuJoCo's ground the landing foot's soft impact spreads over the step after the clock's switch (a residual of
+    thousands of N m where the median step's is 0.5 N m): those steps are dropped as outliers, and with no model error
+    the learned hip body stays within 1 kg of the URDF's 50 kg (measured 50.0-50.3 kg; keeping them it was learned at
+    0.13 kg with its centre of mass 6 m away, and the walker fell)."""
+    pytest.importorskip("mujoco")
+    experiment = _experiment(LEARN + ["plant.engine=mujoco"])
+    experiment.run([0], 2)
+    planner = experiment.planner
+    mass = planner.models.copies[0].body_parameters()[HIP_BODY, 0]
+    assert abs(mass - 50.0) < 1.0, mass
+    assert planner.dropped_steps[0] >= 3  # at least the switches' steps (two per cycle, the first cycle's one)

@@ -13,7 +13,9 @@ The data. Over a control step with the actuators' torques held, the pinned walke
            parameters (fel.model.inertial)
 
 so each step gives n rows ``Phi^T Y`` of the regressor. A step in which a foot landed (its impulse is in the step's
-velocity change) or in which the plant's stance is not the clock's (the touchdown switch's landing step) gives none.
+velocity change) or in which the plant's stance is not the clock's (the touchdown switch's landing step) gives none;
+nor does a step whose residual under the seed's model is an outlier of its cycle (:data:`OUTLIER_RATIO` times the
+median: a soft impact on MuJoCo's ground).
 The per-cycle identification is the arms' (fel.learning.model: normal equations with forgetting, a few
 Levenberg-Marquardt steps on the log-Cholesky parameters, the prior's pull to the URDF), without its low-pass (the
 impacts make the velocities jump at every step: ``learning.model.harmonics`` must be null for a walker) and without
@@ -54,6 +56,7 @@ log = logging.getLogger(__name__)
 
 REPLAN_CHANGE = 0.01  # [1] re-plan when the learned model's gravity torque on the orbit moved this much of its largest
 SHARE_CHANGE = 0.001  # [1] a re-planning seed takes another's plan whose model is this close to its own (same measure)
+OUTLIER_RATIO = 10.0  # [1] a step whose residual under the seed's model is this many times the cycle's median: dropped
 ORBIT_SAMPLES = 16  # orbit samples the re-plan test compares the models at
 
 
@@ -111,6 +114,7 @@ class ModelPlanner(SeedPlans):
         self.planned = [self.robot.body_parameters() for _ in range(n_seeds)]  # the model each seed's plan is on
         self.replans: list[list[int]] = [[] for _ in range(n_seeds)]  # the cycles after which each seed re-planned
         self.failed_replans = [0] * n_seeds
+        self.dropped_steps = [0] * n_seeds  # steps left out as outliers (_drop_outliers), over the run
         self._built: list[tuple[np.ndarray, Plan]] = []  # the plans re-planned so far and the models they are on
         self._rows: np.ndarray | None = None
 
@@ -142,6 +146,7 @@ class ModelPlanner(SeedPlans):
         """Identify each active seed's model from the cycle's steps; re-plan the seeds whose model moved enough."""
         if self._rows is None:
             return
+        self._drop_outliers()
         self.learner.update(cycle, self._rows, self._targets, active)
         for s in np.flatnonzero(active).tolist():
             learned = self.models.copies[s].body_parameters()
@@ -155,6 +160,24 @@ class ModelPlanner(SeedPlans):
                 self.planned[s], self.of_seed[s] = shared
                 self._groups = None
                 self.replans[s].append(cycle)
+
+    def _drop_outliers(self) -> None:
+        """Drop (zero) each seed's steps whose torque residual under its current model (the largest over the angles)
+        is more than :data:`OUTLIER_RATIO` times the median over its cycle's steps: steps the pinned stance does not
+        describe (on MuJoCo's ground a soft impact spreads over the step after the clock's switch: its residual was
+        6000 N m where the median is 0.45)."""
+        assert self._rows is not None
+        learned = self.learner.columns
+        for s in range(len(self.of_seed)):
+            used = np.abs(self._rows[s]).sum(axis=(1, 2)) > 0
+            if not used.any():
+                continue
+            pi = self.models.copies[s].body_parameters().ravel()[learned]
+            residual = np.abs(self._rows[s] @ pi - self._targets[s]).max(axis=1)  # (N,)
+            dropped = used & (residual > OUTLIER_RATIO * np.median(residual[used]))
+            self._rows[s, dropped] = 0.0
+            self._targets[s, dropped] = 0.0
+            self.dropped_steps[s] += int(dropped.sum())
 
     def _gravity_change(self, plan: Plan, planned: np.ndarray, learned: np.ndarray) -> float:
         """The largest difference of ``Phi^T g(q)`` on ``plan``'s orbit between the models of body parameters
@@ -203,4 +226,4 @@ class ModelPlanner(SeedPlans):
         re-planned on its learned model and the re-plans whose orbit was not found."""
         return {"model": [self.learner.summary(s) for s in range(len(self.of_seed))],
                 "model_replans": [list(r) for r in self.replans],
-                "model_failed_replans": list(self.failed_replans)}
+                "model_failed_replans": list(self.failed_replans), "model_dropped_steps": list(self.dropped_steps)}
