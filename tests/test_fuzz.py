@@ -16,7 +16,15 @@ key; fuzz_inputs.urdf_expect); the walker configs (each ``wild`` value on WALKER
 rules, None the default where it is one: fuzz_inputs.walker_expect). Not decided up front, and so allowed besides
 the run's code, only with their own message: the gain check's refusal of a valid URDF's or walker's changed dynamics,
 a mass matrix singular in floating point, and the Fourier estimate of a period from a valid CSV (2 naming its key).
-The sweep grids and tampered sweep folders are not classified yet (any of 0, 1, 2, with the property).
+The sweep grids are classified by the order of fel's checks (tests/support/fuzz_grids.py): --batch 0, an option's
+form (no '=', an empty key or value, a key given twice), keys of which one holds the other (empty parts dropped, so
+'joints..elbow.kd' is 'joints.elbow.kd'), a --set inside a grid key, a point's value or key (``INVALID``,
+``UNKNOWN``, a few grid-only texts) and a destination of the user's: exit 2 naming the first found; else the sweep's
+code from sweep.csv's statuses. The tampered sweep folders (fuzz_sweeps.tamper_expect): a link or an unmarked
+folder at --out, a live lock, an unreadable sweep.json, another grid or batch, a point folder fel did not write
+(--overwrite too) or one not whole or not its point's (resuming): exit 2 naming it; a stale lock, fel's leftover
+staging, a garbled sweep.csv, the user's files in the folder, a point gone (or, with --overwrite, damaged): resumed,
+the sweep's code.
 
 Profiles: ``default`` (derandomized, 126 examples in all, in every pytest run: a smoke test of each property, about
 35 s of CPU) and ``ci`` (3040, still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci``
@@ -34,11 +42,11 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from fel.cli import main
-from tests.support import fuzz_inputs, fuzz_sweeps
+from tests.support import fuzz_grids, fuzz_inputs, fuzz_sweeps
 from tests.support.fuzz_inputs import expect_exit
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -315,30 +323,19 @@ def dask_client():
     patch.undo()
 
 
-GRID_KEYS = ["joints.elbow.kd", "joints.elbow.kp", "joints.shoulder.kd", "learning.step.rule", "learning.step.eta",
-             "primitive.n_basis", "joints.elbow", "learning.step", "joints..elbow.kd", " joints.elbow.kd", "run.seed",
-             "name", "bogus.key", "", "=", "joints.elbow.kd=3"] + PATHS
-grid_values = st.one_of(st.sampled_from(["4", "5.5", "normalized", "gauss_newton", "6", "{kp: 40, kd: 4}", "null",
-                                         "[1, 2]", "'a,b'", "[", "8,", "pi/4", "1e400", "-3", "2**70"]),
-                        wild.map(lambda v: yaml.safe_dump(v, default_flow_style=True).strip()))
-
-
-@st.composite
-def sweep_grids(draw) -> list[str]:
-    """1-2 --grid options of 1-2 values each (at most 4 points) and 0-1 --set."""
-    argv = []
-    for _ in range(draw(st.integers(1, 2))):
-        values = draw(st.lists(grid_values, min_size=1, max_size=2))
-        argv += ["--grid", draw(st.sampled_from(GRID_KEYS)) + "=" + ",".join(values)]
-    if draw(st.booleans()):
-        argv += ["--set", draw(st.sampled_from(PATHS + GRID_KEYS[:6])) + "=" + draw(grid_values)]
-    return argv
+GRID_VALID = fuzz_grids.valid_values(plausible)
+GRID_INVALID = fuzz_grids.invalid_values(INVALID)
 
 
 @examples(8, ci=160)
-@given(grid=sweep_grids(), out_kind=st.sampled_from(["fresh", "nested", "user-folder", "user-file", "empty-folder"]),
+@given(grid=fuzz_grids.sweep_grids(GRID_VALID, GRID_INVALID, UNKNOWN, wild),
+       out_kind=st.sampled_from(["fresh", "nested", "user-folder", "user-file", "empty-folder"]),
        overwrite=st.booleans(), batch=st.sampled_from([None, "1", "0"]))
 def test_generated_sweep_grids(dask_client, grid, out_kind, overwrite, batch):
+    """A classified grid (tests/support/fuzz_grids.py): exit 2 naming the first problem fel checks for (--batch,
+    the options' form, overlapping keys, a --set inside a grid key, a value or key of a point, the destination), or
+    the sweep's own code."""
+    argv, problems = grid
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         config = write_config(work, tiny_arm())
@@ -348,11 +345,12 @@ def test_generated_sweep_grids(dask_client, grid, out_kind, overwrite, batch):
         (work / "empty").mkdir()
         out = {"fresh": work / "out", "nested": work / "a" / "b" / "out", "user-folder": work / "user",
                "user-file": work / "user" / "notes.txt", "empty-folder": work / "empty"}[out_kind]
+        out_problem = {"user-folder": f"error: output folder {out} ", "user-file": f"error: output path {out} "}
+        expect = fuzz_grids.grid_expect(problems, batch, out_problem.get(out_kind))
+        event(expect.why.split(":")[0])
         extra = (["--overwrite"] if overwrite else []) + (["--batch", batch] if batch else [])
         with fuzz_sweeps.placeholder_figures():
-            code = fuzz_sweeps.check_sweep(work, [str(config), *grid, *extra], out, mine)
-        if out_kind in ("user-folder", "user-file"):
-            assert code == 2
+            fuzz_sweeps.check_sweep(work, [str(config), *argv, *extra], out, mine, expect)
 
 
 @pytest.fixture(scope="module")
@@ -370,25 +368,25 @@ def finished_sweep(dask_client, tmp_path_factory):
 
 @examples(6, ci=120)
 @given(kinds=st.lists(st.sampled_from(fuzz_sweeps.TAMPERS), min_size=1, max_size=2, unique=True),
-       fraction=st.floats(0.0, 0.99), command=st.sampled_from(["same", "overwrite", "other-grid", "other-seeds"]))
+       fraction=st.floats(0.0, 0.99),  # resuming and --overwrite most: another sweep is refused whatever its points
+       command=st.sampled_from(["same", "same", "same", "overwrite", "overwrite", "other-grid", "other-seeds"]))
 def test_tampered_sweep_folders(finished_sweep, kinds, fraction, command):
+    """The finished sweep changed by 1-2 ``kinds``, then run again by ``command``: it must resume (or, with
+    --overwrite, run again) or refuse with exit 2 naming the folder or file, as fuzz_sweeps.tamper_expect says."""
     config, finished = finished_sweep
     with tempfile.TemporaryDirectory() as folder:
         work = Path(folder)
         out = work / "sweep"
         shutil.copytree(finished, out, symlinks=True)
         mine: dict[str, bytes] = {}
-        for kind in kinds:
+        for kind, point in fuzz_sweeps.point_targets(kinds):
             with contextlib.suppress(FileNotFoundError, FileExistsError, NotADirectoryError):  # two changes collide
-                fuzz_sweeps.tamper(out, work, kind, fraction, mine)
-        grid = {"same": ["--grid", "joints.elbow.kd=3,4"], "overwrite": ["--grid", "joints.elbow.kd=3,4",
-                                                                            "--overwrite"],
-                "other-grid": ["--grid", "joints.elbow.kd=3,2"], "other-seeds": ["--grid", "joints.elbow.kd=3,4",
-                                                                                  "--batch", "3"]}[command]
+                fuzz_sweeps.tamper(out, work, kind, fraction, mine, point)
+        expect = fuzz_sweeps.tamper_expect(kinds, command, out)
+        event(expect.why.split(":")[0])
         with fuzz_sweeps.placeholder_figures():
-            code = fuzz_sweeps.check_sweep(work, [str(config), *grid], out, fuzz_sweeps.users_files(work, mine))
-        if "live-lock" in kinds or "sweep-is-a-symlink" in kinds:
-            assert code == 2
+            fuzz_sweeps.check_sweep(work, [str(config), *fuzz_sweeps.COMMANDS[command][0]], out,
+                                    fuzz_sweeps.users_files(work, mine), expect)
 
 
 # ---------------------------------------------------------------------------------------------------------- walkers

@@ -152,6 +152,13 @@ def test_basis_stays_finite_for_a_narrow_kernel():
     np.testing.assert_allclose(basis[1, 5], 1.0, rtol=0, atol=1e-14)
 
 
+def test_basis_stays_finite_between_centres_for_a_wide_width():
+    """Halfway between two centres at h = 1e6 every kernel's exp(h (cos - 1)) underflows to 0 (it was 0 / 0 = NaN):
+    the two nearest kernels share the phase equally, the rest are 0 (the exponents shifted by their largest)."""
+    basis = von_mises_basis(np.array([np.pi / 4, 0.3]), 4, 1e6)
+    np.testing.assert_allclose(basis, [[0.5, 0.5, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]], rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("n_basis", [6, 10, 25])
 def test_default_width_spread_equals_centre_spacing(n_basis):
     """``1/sqrt(h)`` equals the spacing ``2 pi / n_basis`` (the default when ``width`` is None)."""

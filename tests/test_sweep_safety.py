@@ -160,6 +160,12 @@ def test_a_set_key_inside_a_grid_key_is_refused(sweep, tmp_path, capsys):
     assert list(tmp_path.iterdir()) == []
 
 
+def _retyped_summary(path):
+    """A summary.json of this point whose feedback per cycle is a number: resuming would not report it."""
+    summary = json.loads(path.read_text())
+    path.write_text(json.dumps({**summary, "feedback_per_cycle": 1}))
+
+
 def _copied_summary(out):
     shutil.copy(out / "points" / "kd=10" / "summary.json", out / "points" / "kd=8" / "summary.json")
 
@@ -172,6 +178,7 @@ def _copied_summary(out):
     (lambda out: (out / "points" / "kd=8" / MARKER).unlink(), "no .fel-run marker"),
     (lambda out: (out / "points" / "kd=8" / "summary.json").write_text('{"sweep": '), "not JSON"),
     (lambda out: (out / "points" / "kd=8" / "summary.json").write_text("[]"), "not this point's"),
+    (lambda out: _retyped_summary(out / "points" / "kd=8" / "summary.json"), "not one fel wrote (TypeError"),
 ])
 def test_a_point_is_done_only_when_whole_and_its_own(sweep, done_sweep, tmp_path, capsys, tamper, fragment):
     out = copy_of(done_sweep, tmp_path)

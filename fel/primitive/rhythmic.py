@@ -35,10 +35,12 @@ from scipy.linalg import expm
 
 
 def von_mises_basis(phase: np.ndarray | float, n_basis: int, width: float) -> np.ndarray:
-    """Normalized von Mises basis ``Psi(phi)``: shape (..., n_basis), each row sums to 1."""
+    """Normalized von Mises basis ``Psi(phi)``: shape (..., n_basis), each row sums to 1. The exponents are shifted
+    by their largest (which the normalization cancels), so a wide ``width`` cannot underflow every kernel to 0."""
     centres = 2.0 * np.pi * np.arange(n_basis) / n_basis
     phase = np.asarray(phase, dtype=float)[..., None]
-    psi = np.exp(width * (np.cos(phase - centres) - 1.0))
+    exponent = width * (np.cos(phase - centres) - 1.0)
+    psi = np.exp(exponent - exponent.max(axis=-1, keepdims=True))
     return psi / psi.sum(axis=-1, keepdims=True)
 
 

@@ -30,6 +30,7 @@ from fel import __version__
 from fel.config.core import ExperimentConfig
 from fel.errors import FelError
 from fel.runs.results import MARKER, alive, check_output_path, is_run_folder, lock_owner
+from fel.sweeps.report import read_point
 
 log = logging.getLogger(__name__)
 
@@ -260,6 +261,10 @@ def point_problem(folder: Path, name: str, seeds: list[int], cycles: int, sha256
         return "its summary.json is not this point's"
     if summary.get("seeds") != seeds or summary.get("cycles") != cycles or sweep.get("config_sha256") != sha256:
         return "its summary.json is of other seeds, cycles or another config"
+    try:  # what the report reads of it: a point taken as done must be one the report can read
+        read_point(name, {}, summary)
+    except ValueError as exc:
+        return f"its summary.json is not one fel wrote ({exc})"
     try:
         with zipfile.ZipFile(folder / "rollouts.npz") as archive:
             whole = "feedback_per_cycle.npy" in archive.namelist()

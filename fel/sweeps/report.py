@@ -58,6 +58,15 @@ def point_rows(name: str, values: dict[str, Any], summary: dict[str, Any]) -> li
     return rows
 
 
+def read_point(name: str, values: dict[str, Any], summary: Any) -> tuple[list[dict[str, Any]], float, list[Any]]:
+    """A point's rows, its wall time [s] and its feedback per cycle (per seed) from its parsed summary.json; a summary
+    that lacks one or holds it in another form raises ValueError saying which."""
+    try:
+        return point_rows(name, values, summary), float(summary["wall_s"]), list(summary["feedback_per_cycle"])
+    except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
+        raise ValueError(f"{type(exc).__name__}: {exc}") from None
+
+
 def _text(value: Any) -> str:
     if value is None:
         return ""

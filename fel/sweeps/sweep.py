@@ -235,12 +235,11 @@ def report(out: Path, points: list[Point], figure: bool = True) -> tuple[list[di
         fix = f"remove {summary_file.parent} (the same command then runs that point again)"
         summary = read_json(summary_file, "summary.json", fix)
         try:
-            point_rows = sweep_report.point_rows(point.name, point.values, summary)
-            per_point.append((point.name, point_rows, float(summary["wall_s"])))
-            curves.append((point.name, list(summary["feedback_per_cycle"])))
-        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as exc:
-            raise FelError(f"{summary_file} is not a summary.json fel wrote ({type(exc).__name__}: {exc}); "
-                           f"{fix}") from None
+            point_rows, wall, feedback = sweep_report.read_point(point.name, point.values, summary)
+        except ValueError as exc:
+            raise FelError(f"{summary_file} is not a summary.json fel wrote ({exc}); {fix}") from None
+        per_point.append((point.name, point_rows, wall))
+        curves.append((point.name, feedback))
         rows += point_rows
     keys = list(points[0].texts) if points else []
     sweep_report.write_csv(out / "sweep.csv", rows, keys)
