@@ -96,11 +96,19 @@ def grid_option(draw, valid: dict, invalid: dict, unknown: list[str], wild):
     return option, (), 3 if form == "dot-key" else 2, "error: --grid"
 
 
+RELATED = [("joints.elbow.kd=3", "joints..elbow.kd=4"), ("learning.step=null", "learning.step.rule=normalized"),
+           ("learning.step.eta=0.5", " learning.step.eta =1"), ("joints.elbow.kd=3,4", "joints.elbow.kd.=5.5"),
+           ("learning.step.rule=gauss_newton", "learning.step={rule: normalized}"),
+           ("joints.elbow.kd=4", "joints.elbow.kp=40")]
+
+
 @st.composite
 def sweep_grids(draw, valid: dict, invalid: dict, unknown: list[str], wild) -> tuple[list[str], list]:
     """1-2 --grid options (at most 4 points) and 0-1 --set: the arguments and their problems, each ``(stage,
     name)`` (see the module; :func:`grid_expect` makes them an Expect)."""
     options = [draw(grid_option(valid, invalid, unknown, wild)) for _ in range(draw(st.integers(1, 2)))]
+    if len(options) == 2 and draw(st.integers(0, 3)) == 0:  # two valid options on related keys (rare if drawn apart)
+        options = [(option, _parts(option.partition("=")[0]), None, None) for option in draw(st.sampled_from(RELATED))]
     problems: list[tuple[int, str]] = [(stage, name) for _, _, stage, name in options if stage is not None]
     if len(options) == 2:
         (a, pa, sa, _), (b, pb, sb, _) = options
