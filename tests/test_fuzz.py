@@ -330,7 +330,7 @@ GRID_INVALID = fuzz_grids.invalid_values(INVALID)
 @examples(8, ci=160)
 @given(grid=fuzz_grids.sweep_grids(GRID_VALID, GRID_INVALID, UNKNOWN, wild),
        out_kind=st.sampled_from(["fresh", "nested", "user-folder", "user-file", "empty-folder"]),
-       overwrite=st.booleans(), batch=st.sampled_from([None, "1", "0"]))
+       overwrite=st.booleans(), batch=st.sampled_from([None, None, "1", "1", "0"]))
 def test_generated_sweep_grids(dask_client, grid, out_kind, overwrite, batch):
     """A classified grid (tests/support/fuzz_grids.py): exit 2 naming the first problem fel checks for (--batch,
     the options' form, overlapping keys, a --set inside a grid key, a value or key of a point, the destination), or

@@ -70,7 +70,7 @@ SPELLINGS = {"joints.elbow.kd": ["joints.elbow.kd", " joints.elbow.kd", "joints.
 def grid_option(draw, valid: dict, invalid: dict, unknown: list[str], wild):
     """One --grid option ``(text, parts, stage, name)``: ``stage`` the first check that refuses it (None: valid),
     ``name`` what that refusal names."""
-    kind = draw(st.sampled_from(["valid", "valid", "valid", "invalid", "unknown", "malformed"]))
+    kind = draw(st.sampled_from(["valid"] * 5 + ["invalid", "unknown", "malformed"]))
     if kind == "valid":
         key = draw(st.sampled_from(sorted(valid)))
         values = draw(st.lists(valid[key], min_size=1, max_size=2))
@@ -119,7 +119,9 @@ def sweep_grids(draw, valid: dict, invalid: dict, unknown: list[str], wild) -> t
                 problems.append((3, "error: --grid"))
     argv = [item for option in options for item in ("--grid", option[0])]
     if draw(st.booleans()):
-        key = draw(st.sampled_from(sorted(valid) + sorted(invalid)))
+        keys = sorted(valid) + sorted(invalid)
+        gridded = [k for k in keys if any(parts and _parts(k)[:len(parts)] == parts for _, parts, _, _ in options)]
+        key = draw(st.sampled_from(gridded if gridded and draw(st.integers(0, 2)) == 0 else keys))  # inside 1 in 3
         broken = key not in valid or draw(st.integers(0, 3)) == 0
         value = draw(st.sampled_from(invalid[key])) if broken and key in invalid else draw(valid[key])
         argv += ["--set", f"{key}={value}"]
