@@ -27,7 +27,7 @@ staging, a garbled sweep.csv, the user's files in the folder, a point gone (or, 
 the sweep's code.
 
 Profiles: ``default`` (derandomized, 126 examples in all, in every pytest run: a smoke test of each property, about
-35 s of CPU) and ``ci`` (3040, still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci``
+35 s of CPU) and ``ci`` (3160, still reproducible; about 7.5 min on 2 cores); pick one with ``FEL_FUZZ_PROFILE=ci``
 (.ci/run sets it for README's test command). Each test names its two counts: ``@examples(default, ci)``.
 """
 
@@ -366,7 +366,7 @@ def finished_sweep(dask_client, tmp_path_factory):
     return config, out
 
 
-@examples(6, ci=120)
+@examples(6, ci=240)
 @given(kinds=st.lists(st.sampled_from(fuzz_sweeps.TAMPERS), min_size=1, max_size=2, unique=True),
        fraction=st.floats(0.0, 0.99),  # resuming and --overwrite most: another sweep is refused whatever its points
        command=st.sampled_from(["same", "same", "same", "overwrite", "overwrite", "other-grid", "other-seeds"]))
