@@ -15,6 +15,9 @@ stage that finds a problem refuses with exit 2 and names it, and only it:
    names the key (``config.yaml: KEY``; 'bogus.key' is named 'bogus', the first part fel does not know).
 5. the destination: a file or a folder of the user's at --out: "error: output path/folder OUT".
 
+Drawn apart, two options rarely share a key and a --set rarely falls inside one: one grid in four of two options is
+a pair on related keys (``RELATED``), and one --set in three is on a gridded key or a key inside one.
+
 A grid without a problem runs: exit 0 if every seed of every point (sweep.csv's status column) is ``ok`` or
 ``still learning``, else 1 (docs/errors.md). ``run.seed`` and ``name`` are valid grid keys (fel does not refuse
 them). The valid gains are a product that the sampled loop at 40 Hz accepts in every combination (elbow kd 0.5-6,
