@@ -35,13 +35,19 @@ from scipy.linalg import expm
 
 
 def von_mises_basis(phase: np.ndarray | float, n_basis: int, width: float) -> np.ndarray:
-    """Normalized von Mises basis ``Psi(phi)``: shape (..., n_basis), each row sums to 1. The exponents are shifted
-    by their largest (which the normalization cancels), so a wide ``width`` cannot underflow every kernel to 0."""
+    """Normalized von Mises basis ``Psi(phi)``: shape (..., n_basis), each row sums to 1. A row whose kernels all but
+    underflow (a wide ``width`` between two centres: their sum below the smallest normal float) is computed with its
+    exponents shifted by their largest, which the normalization cancels; every other row as written (bit for bit)."""
     centres = 2.0 * np.pi * np.arange(n_basis) / n_basis
     phase = np.asarray(phase, dtype=float)[..., None]
     exponent = width * (np.cos(phase - centres) - 1.0)
-    psi = np.exp(exponent - exponent.max(axis=-1, keepdims=True))
-    return psi / psi.sum(axis=-1, keepdims=True)
+    psi = np.exp(exponent)
+    total = psi.sum(axis=-1, keepdims=True)
+    low = total < np.finfo(float).tiny
+    if low.any():
+        psi = np.where(low, np.exp(exponent - exponent.max(axis=-1, keepdims=True)), psi)
+        total = psi.sum(axis=-1, keepdims=True)
+    return psi / total
 
 
 def default_width(n_basis: int) -> float:
