@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from fel.experiment.result import Extras
+from fel.walker.model_plans import ModelPlanner
 
 SETTLE_CYCLES = 3  # the acceptance's "after the first 3 cycles" for the normal-force statistic
 EARLY_TIME = 40.0  # [s] "at least half of the reduction within the first 40 s"
@@ -172,6 +173,9 @@ def walker_extras(experiment, rollout, feedback: np.ndarray, status, cycles: int
     for extra in (experiment.planner, experiment.cone):
         if extra is not None:
             per_seed.update(extra.summary())
+    if isinstance(experiment.planner, ModelPlanner):  # every body's mass per cycle (model_masses.png)
+        arrays["model_mass"] = experiment.planner.learner.history
+        names["model_bodies"] = np.array(experiment.robot.body_links, dtype=str)
     if experiment.orbit is not None and experiment.lqr is not None:  # the torso's reference, found by fel
         names.update(orbit_angles=experiment.orbit.th, orbit_rates=experiment.orbit.th_dot,
                      lqr_gains=experiment.lqr.gains, orbit_hip_torque=experiment.lqr.cycle.nominal_input)
