@@ -113,6 +113,9 @@ def test_with_its_model_learned_the_loaded_walker_learns_its_gait(at_root):
         result = fel.run(fel.load_config(HIP_ONLY, overrides), seeds=[0], cycles=7)
         feedback = result.feedback_per_cycle[0]
         ratios[learn] = feedback[-1] / feedback[:2].mean()
+        if learn:  # every body's mass per cycle, for model_masses.png: the hip's the loaded one from cycle 0 on
+            masses = result.extras.rollouts_per_seed["model_mass"]
+            assert masses.shape == (1, 7, 5) and np.all(np.abs(masses[0, :, HIP_BODY] - 55.0) < 0.05), masses
     assert ratios[True] < 0.10 and ratios[False] > 0.30, ratios
 
 
