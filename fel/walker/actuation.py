@@ -23,7 +23,7 @@ from fel.walker.cone import ConeLimiter
 from fel.walker.feedback import WalkerFeedback
 from fel.walker.landing import touchdown_lead
 from fel.walker.lqr import Actuation, PeriodicLQR, closed_loop_step
-from fel.walker.lqr_checks import checked_lqr, found_orbit
+from fel.walker.lqr_checks import check_latency, checked_lqr, found_orbit
 from fel.walker.model_plans import ModelPlanner, walker_bodies
 from fel.walker.orbit import LegMotion, Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
@@ -186,6 +186,11 @@ class WalkerActuation(ExperimentBase):
                                                                self._lqr_actuation))
         self._shared = (legs, self.lqr)
         self.stabilizer = self.lqr
+        latency = self.config.plant.latency_steps
+        if latency:
+            radius = check_latency(source, self.lqr, latency, self.config.control.rate_hz)
+            log.info("with %d step(s) of torque latency the LQR's closed-loop monodromy radius is %.3g", latency,
+                     radius)
         if cfg.identify_slope is not None and n != 3:
             raise ConfigError(source, "walker.stabilizer.identify_slope", "the slope planner (fel/walker/replan.py) "
                               "is the three-angle hip-only walker's", "remove identify_slope")

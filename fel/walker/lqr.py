@@ -172,6 +172,26 @@ def monodromy(transition: np.ndarray, inputs: np.ndarray, gains: np.ndarray) -> 
     return product
 
 
+def delayed_monodromy(transition: np.ndarray, inputs: np.ndarray, gains: np.ndarray, latency: int) -> np.ndarray:
+    """The closed loop's monodromy over a cycle when the torque computed at step k acts over step k + ``latency``
+    (``plant.latency_steps``): the state ``z_k = (x_k, u_{k-1}, ..., u_{k-L})``, ``x_{k+1} = A_k x_k + B_k u_{k-L}``,
+    ``u_k = -K_k x_k``; (n + L m, n + L m). ``latency`` 0 is :func:`monodromy`."""
+    if latency == 0:
+        return monodromy(transition, inputs, gains)
+    n, m = transition.shape[1], inputs.shape[2]
+    size = n + latency * m
+    product = np.eye(size)
+    for k in range(transition.shape[0]):
+        step = np.zeros((size, size))
+        step[:n, :n] = transition[k]
+        step[:n, n + (latency - 1) * m:] = inputs[k]  # the torque of L steps ago acts now
+        step[n:n + m, :n] = -gains[k]  # the torque computed now
+        for j in range(1, latency):  # the older ones move down the line
+            step[n + j * m:n + (j + 1) * m, n + (j - 1) * m:n + j * m] = np.eye(m)
+        product = step @ product
+    return product
+
+
 class PeriodicLQR(WalkerFeedback):
     """``u_fb = B_theta (-K_k (x - x*_k))`` about the orbit (see the module docstring).
 

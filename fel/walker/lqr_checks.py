@@ -17,10 +17,10 @@ from typing import Any
 import numpy as np
 
 from fel.errors import ConfigError, WalkerModelError
-from fel.walker.lqr import PeriodicLQR
+from fel.walker.lqr import PeriodicLQR, delayed_monodromy
 from fel.walker.orbit import Orbit
 
-__all__ = ["checked_lqr", "found_orbit"]
+__all__ = ["check_latency", "checked_lqr", "found_orbit"]
 
 GAIT_FIX = ("check the leg gait (the legs' joints init, e.g. their imitate CSV): its steps must repeat, the swing foot "
             "clear the ground and land at each step's end, and a torso that falls over under the gait has no orbit; "
@@ -53,3 +53,22 @@ def checked_lqr(source: Any, build: Callable[[], PeriodicLQR]) -> PeriodicLQR:
                           f"closed-loop monodromy spectral radius {lqr.spectral_radius:.4g} >= 1 (open loop "
                           f"{lqr.open_loop_radius:.4g}), so every seed would drift off the orbit", fix)
     return lqr
+
+
+def check_latency(source: Any, lqr: PeriodicLQR, latency: int, rate_hz: float) -> float:
+    """The delayed closed loop's monodromy radius (:func:`fel.walker.lqr.delayed_monodromy`) under ``latency``
+    control steps of torque latency (``plant.latency_steps``); a ConfigError naming that key when it is at least 1
+    (the LQR was designed for the undelayed plant: as the arms' gain check refuses a latency its loop cannot take).
+    A stable delayed loop may still fail at the legs' switches, where the old stance's torque acts on the new one
+    (docs/robustness.md)."""
+    if latency == 0:
+        return lqr.spectral_radius
+    closed = delayed_monodromy(lqr.cycle.transition, lqr.cycle.input, lqr.gains, latency)
+    radius = float(np.abs(np.linalg.eigvals(closed)).max())
+    if not radius < 1.0:
+        raise ConfigError(source, "plant.latency_steps", f"with {latency} control step(s) of torque latency "
+                          f"({1e3 * latency / rate_hz:.3g} ms) the periodic LQR leaves the hybrid walk cycle unstable: "
+                          f"delayed closed-loop monodromy spectral radius {radius:.4g} >= 1 (undelayed "
+                          f"{lqr.spectral_radius:.4g})", "lower plant.latency_steps (or, for a robot whose delay is "
+                          "fixed in time, raise control.rate_hz and the steps with it)")
+    return radius
