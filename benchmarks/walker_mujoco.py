@@ -32,7 +32,9 @@ FEET = {"left": "left_foot", "right": "right_foot"}
 CANDIDATES = {"MuJoCo's defaults": {"timestep": 2e-3, "solref": (0.02, 1.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)},
               "stiff, critically damped": {"timestep": 2.5e-4, "solref": (0.002, 1.0),
                                            "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)},
-              "fel's (overdamped)": dict(ground_module.SETTINGS)}
+              "overdamped, 2 ms (until stop 33)": {"timestep": 2.5e-4, "solref": (0.002, 3.0),
+                                                   "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)},
+              "fel's (overdamped, 1 ms)": dict(ground_module.SETTINGS)}
 
 
 def _stand(settings: dict, height: float) -> tuple[float, float, float, float]:
@@ -71,7 +73,8 @@ def _stand(settings: dict, height: float) -> tuple[float, float, float, float]:
 
 
 def contact_table() -> None:
-    print("(a) MuJoCo's contact on RABBIT's stance foot (2 mm sphere, friction 0.8, elliptic cone, implicitfast)")
+    print(f"(a) MuJoCo's contact on RABBIT's stance foot ({ground_module.FOOT_RADIUS * 1e3:g} mm sphere, friction 0.8, "
+          "elliptic cone, implicitfast)")
     print(f"{'settings':26s} {'timestep':>9s} {'solref':>14s} {'sink mm':>8s} {'rise ms':>8s} {'peak N':>8s} "
           f"{'creep mm':>9s}")
     for name, settings in CANDIDATES.items():

@@ -18,11 +18,14 @@ URDF reader, rigid-body algorithms and integrator), with these changes to make i
   =====================  ==============  ===================================================================
   setting                value           what it does to the contact (measured on RABBIT, docs/robustness.md)
   =====================  ==============  ===================================================================
-  timestep               0.5 ms          10 per control step; solref's time constant must be >= 2 timesteps
-  solref (timeconst, d)  (0.004, 1.0)    a critically damped constraint that settles in ~4 ms: the stance
-                                         foot sinks about 0.2 mm under the walker's weight (0.02 s, MuJoCo's
-                                         default, sinks ~3 mm and lets the landing foot bounce for 20 ms)
-  solimp                 (0.95, 0.99,    near-rigid from the first 1 mm of penetration
+  timestep               0.25 ms         20 per control step; solref's time constant must be >= 2 timesteps
+  solref (timeconst, d)  (0.001, 4.0)    a stiff, overdamped constraint: the standing foot sinks 0.08 mm
+                                         under RABBIT's weight and creeps 1.5 mm over 0.5 s; a landing foot
+                                         does not bounce. RABBIT's feedback floor on this ground is 0.21-0.26
+                                         N m against 0.29-0.31 with (0.002, 3.0), 0.37 with (0.002, 1.5) and
+                                         0.59 with (0.002, 6.0); (0.002, 1.0) chatters (the hip-only walker's
+                                         stance foot loses contact for single steps)
+  solimp                 (0.9, 0.95,     MuJoCo's default impedance ((0.95, 0.99) chattered)
                           0.001)
   cone                   elliptic        ``|f_t| <= mu f_n`` exactly (the pyramid is a linearization)
   =====================  ==============  ===================================================================
@@ -60,7 +63,7 @@ DUMMY_MASS = 1e-6  # [kg] on each massless link that carries a base joint
 DUMMY_INERTIA = 1e-9  # [kg m^2]
 FOOT_RADIUS = 0.001  # [m] a point foot, nearly (RABBIT: 1 cm left 1.4x, 2 mm 1.2x the feedback of 1 mm)
 SWITCH_THRESHOLD_N = 5.0  # [N] a foot touches when its normal force is above this
-SETTINGS: dict[str, Any] = {"timestep": 2.5e-4, "solref": (0.002, 3.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)}
+SETTINGS: dict[str, Any] = {"timestep": 2.5e-4, "solref": (0.001, 4.0), "solimp": (0.9, 0.95, 0.001, 0.5, 2.0)}
 
 
 @dataclass(frozen=True)
