@@ -161,3 +161,10 @@ def test_on_mujocos_ground_the_soft_impacts_are_left_out(at_root):
     mass = planner.models.copies[0].body_parameters()[HIP_BODY, 0]
     assert abs(mass - 50.0) < 1.0, mass
     assert planner.dropped_steps[0] >= 3  # at least the switches' steps (two per cycle, the first cycle's one)
+
+
+def test_fel_check_says_what_the_walkers_model_learns(at_root, capsys):
+    assert main(["check", HIP_ONLY, "--set", "learning.model.learn=true", "--set",
+                 "walker.stabilizer.identify_slope=null"]) == 0
+    out = capsys.readouterr().out
+    assert "model: learns hip, left_leg, right_leg from every step without a touchdown" in out, out

@@ -26,6 +26,7 @@ import pinocchio as pin
 
 from fel.config.walker import DEFAULT_FALL_FRACTION, WalkerConfig
 from fel.errors import ConfigError
+from fel.walker.model_plans import REPLAN_CHANGE, ModelPlanner
 
 __all__ = ["check_feet", "check_gait_height", "gait_hip_heights", "sized_walker", "straight_heights"]
 
@@ -140,4 +141,10 @@ def check_summary(experiment: Any) -> list[str]:
         lines.append(f"stabilizer: lqr about the zero-dynamics orbit (torso {orbit.th[:, -1].min():.4f} .. "
                      f"{orbit.th[:, -1].max():.4f} rad{lead}), closed-loop monodromy radius "
                      f"{lqr.spectral_radius:.3g} (open loop {lqr.open_loop_radius:.3g}); switch: {walker.switch}")
+    planner = experiment.planner
+    if isinstance(planner, ModelPlanner):  # learning.model.learn
+        links = experiment.robot.body_links
+        lines.append(f"model: learns {', '.join(links[b] for b in planner.bodies)} from every step without a "
+                     f"touchdown; a seed re-plans when its model's gravity torque on its orbit moves "
+                     f"{100 * REPLAN_CHANGE:g} %")
     return lines
