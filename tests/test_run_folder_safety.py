@@ -145,8 +145,10 @@ def test_every_seed_diverging_in_its_first_cycle_is_recorded_and_stops_the_run(a
     assert "the run stopped there" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("override", ["primitive.width=1e300", "joints.shoulder.init.imitate.sine.amplitude=1e307"])
+@pytest.mark.parametrize("override", ["primitive.alpha_z=1e300", "joints.shoulder.init.imitate.sine.amplitude=1e307"])
 def test_a_non_finite_primitive_is_that_seeds_divergence(arm, tmp_path, override):
+    """(``primitive.width=1e300`` was a case here: since the von Mises basis shifts an underflowing row's exponents
+    its kernels stay finite at any width, tests/test_primitive.py.)"""
     for rule in ("gauss_newton", "normalized"):
         out = tmp_path / rule
         assert main(["run", arm, *FAST, "--out", str(out), "--set", override,

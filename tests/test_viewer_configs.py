@@ -55,7 +55,13 @@ def _check_page(html_path: Path, run_dir: Path, scene_commands) -> None:
             assert len(track["keys"]) == n_samples
 
 
-@pytest.mark.parametrize("config", CONFIGS, ids=lambda path: path.stem)
+# RABBIT's orbit search and the Panda's 1 kHz run make theirs the two longest (10-13 s each): in the slow run only; the
+# default run's walkers in the viewer are biped and biped_hip_only.
+SLOW_IN_THE_VIEWER = {"rabbit", "panda"}
+
+
+@pytest.mark.parametrize("config", [pytest.param(p, marks=pytest.mark.slow) if p.stem in SLOW_IN_THE_VIEWER else p
+                                    for p in CONFIGS], ids=lambda path: path.stem)
 def test_a_run_of_each_config_opens_in_the_viewer(config, tmp_path, capsys, scene_commands):
     run_dir = tmp_path / "run"
     cycles = _fewest_cycles(config)

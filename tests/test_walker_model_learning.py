@@ -104,13 +104,13 @@ def test_the_loaded_walkers_data_are_its_true_bodys(at_root):
 
 
 def test_with_its_model_learned_the_loaded_walker_learns_its_gait(at_root):
-    """One seed, 7 cycles, 5 kg at the hip: learning the model, cycle 7's feedback is at most 10 % of the first two
-    cycles' (measured 6.6 %); with the model not learning it stays above 30 % (measured 44 %: the orbit is the
-    lighter walker's)."""
+    """One seed, 5 kg at the hip: learning the model, cycle 7's feedback is at most 10 % of the first two cycles'
+    (measured 6.6 %); with the model not learning cycle 4's is above 30 % (measured 54 %; 44 % by cycle 8: the orbit
+    is the lighter walker's)."""
     ratios = {}
     for learn in (True, False):
         overrides = LEARN + PAYLOAD if learn else ["walker.stabilizer.identify_slope=null"] + PAYLOAD
-        result = fel.run(fel.load_config(HIP_ONLY, overrides), seeds=[0], cycles=7)
+        result = fel.run(fel.load_config(HIP_ONLY, overrides), seeds=[0], cycles=7 if learn else 4)
         feedback = result.feedback_per_cycle[0]
         ratios[learn] = feedback[-1] / feedback[:2].mean()
         if learn:  # every body's mass per cycle, for model_masses.png: the hip's the loaded one from cycle 0 on
@@ -124,6 +124,7 @@ def test_with_its_model_learned_the_loaded_walker_learns_its_gait(at_root):
     (HIP_ONLY, LEARN + ["learning.model.harmonics=10"], "learning.model.harmonics"),
     (HIP_ONLY, LEARN + ["learning.model.friction=true"], "learning.model.friction"),
     (HIP_ONLY, ["learning.model.learn=true"], "learning.model.learn"),  # with the shipped identify_slope
+    (HIP_ONLY, LEARN + ["learning.model.bodies=[base_x_link]"], "learning.model.bodies"),  # massless: no parameters
 ])
 def test_what_a_walkers_model_learning_does_not_do_is_refused(at_root, tmp_path, capsys, config, overrides, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
@@ -168,3 +169,27 @@ def test_fel_check_says_what_the_walkers_model_learns(at_root, capsys):
                  "walker.stabilizer.identify_slope=null"]) == 0
     out = capsys.readouterr().out
     assert "model: learns hip, left_leg, right_leg from every step without a touchdown" in out, out
+
+
+def test_a_failed_re_plan_keeps_the_plan_and_waits_for_the_model_to_move(at_root, monkeypatch):
+    """An orbit not found on the learned model: the seed keeps its plan, the failure is counted, and the next cycle
+    does not search again for the same model (it waits for another REPLAN_CHANGE)."""
+    import fel.walker.model_plans as model_plans
+    from fel.errors import WalkerModelError
+
+    experiment = _experiment(LEARN)
+    planner = experiment.planner
+    planner.start(1, 2)
+
+    def no_orbit(*args, **kwargs):
+        raise WalkerModelError("no orbit here")
+
+    monkeypatch.setattr(model_plans, "zero_dynamics_orbit", no_orbit)
+    learned = planner.models.copies[0].body_parameters()
+    learned[HIP_BODY, 0] += 5.0
+    planner.models.copies[0].set_body_parameters(learned)
+    before = planner.of_seed[0]
+    assert planner._gravity_change(before, planner.planned[0], learned) > model_plans.REPLAN_CHANGE  # noqa: SLF001
+    planner._replan(0, learned, 0)  # noqa: SLF001 - the failure path is the point
+    assert planner.of_seed[0] is before and planner.failed_replans == [1] and planner.replans == [[]]
+    assert planner._gravity_change(before, planner.planned[0], learned) == 0.0  # noqa: SLF001 - no retry

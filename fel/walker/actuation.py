@@ -215,7 +215,7 @@ class WalkerActuation(ExperimentBase):
         assert self.orbit is not None and self.lqr is not None
         self.stabilizer = self.planner = ModelPlanner(setting, self.pinned, self.model_plant, self.orbit, self.lqr,
                                                       self.robot, model, walker_bodies(model, self.robot, source),
-                                                      self.dt, self.torso)
+                                                      self.dt, self.torso, self.config.plant.latency_steps)
 
     def _post_impact_blend(self) -> float:
         """[s] the orbit's post-impact correction (fel.walker.landing.post_impact_correction): with the touchdown

@@ -16,6 +16,12 @@ so each step gives n rows ``Phi^T Y`` of the regressor. A step in which a foot l
 velocity change) or in which the plant's stance is not the clock's (the touchdown switch's landing step) gives none;
 nor does a step whose residual under the seed's model is an outlier of its cycle (:data:`OUTLIER_RATIO` times the
 median: a soft impact on MuJoCo's ground).
+
+What the controller is not told stays in the data, as for the arms: ``u`` is the torque it commanded, so under
+``plant.latency_steps`` the motion is paired with the torque of a later step (and across a switch of legs with
+another stance's), a ``walker.push`` is a force the equation does not have (its steps are dropped only when they are
+outliers), a ground slope (``walker.ground``) is absorbed into the bodies' centres of mass, and measurement noise
+enters ``a_m`` divided by dt, biasing the inertias a little low.
 The per-cycle identification is the arms' (fel.learning.model: normal equations with forgetting, a few
 Levenberg-Marquardt steps on the log-Cholesky parameters, the prior's pull to the URDF), without its low-pass (the
 impacts make the velocities jump at every step: ``learning.model.harmonics`` must be null for a walker) and without
@@ -25,7 +31,9 @@ The re-plan. After each cycle a seed's learned model is compared with the model 
 generalized gravity they predict on the plan's orbit, ``Phi^T g(q)`` at :data:`ORBIT_SAMPLES` samples (gravity is most
 of a walker's torque): when the largest difference exceeds ``REPLAN_CHANGE`` of the largest torque, the seed gets a
 plan of its own on the learned model (the zero-dynamics orbit searched from the old one's start, the periodic LQR about
-it; the feedforward then uses the learned model). A re-plan costs one orbit search and LQR (about 1.5 s for the
+it; the feedforward then uses the learned model), when that LQR keeps the hybrid cycle stable (with
+``plant.latency_steps``); a seed whose re-plan fails keeps its plan and tries again after another ``REPLAN_CHANGE``
+of its model. A re-plan costs one orbit search and LQR (about 1.5 s for the
 hip-only walker, 9 s for RABBIT); a seed whose orbit is not found keeps its plan (a warning). A re-planning seed whose
 learned model is within ``SHARE_CHANGE`` (the same measure) of the model of a plan already made takes that plan
 instead: seeds that learn the same load share one orbit search, and their feedforward stays one batched call.
@@ -44,7 +52,7 @@ from fel.control.seed_models import SeedModels
 from fel.errors import ConfigError, WalkerModelError
 from fel.learning.model import ModelLearner, learned_bodies
 from fel.model.robot import Robot
-from fel.walker.lqr import PeriodicLQR
+from fel.walker.lqr import PeriodicLQR, delayed_monodromy
 from fel.walker.orbit import Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
@@ -63,9 +71,17 @@ ORBIT_SAMPLES = 16  # orbit samples the re-plan test compares the models at
 def walker_bodies(config: ModelLearningConfig, robot: Robot, source: str | None) -> np.ndarray:
     """The learned bodies: ``learning.model.bodies``, or every body with mass (the planar base's massless links
     have no parameters to learn)."""
-    if config.bodies is not None:
-        return learned_bodies(config, robot, source)
-    return np.flatnonzero(robot.body_parameters()[:, 0] > 0.0)
+    massive = robot.body_parameters()[:, 0] > 0.0
+    if config.bodies is None:
+        return np.flatnonzero(massive)
+    chosen = learned_bodies(config, robot, source)
+    links = robot.body_links
+    massless = [links[b] for b in chosen.tolist() if not massive[b]]
+    if massless:
+        raise ConfigError(source, "learning.model.bodies", f"{', '.join(massless)} carries no mass in "
+                          f"{robot.urdf.name} (a planar base's virtual link): it has no parameters to learn",
+                          f"name links with mass: {', '.join(links[b] for b in np.flatnonzero(massive).tolist())}")
+    return chosen
 
 
 def check_walker_model_learning(config: ModelLearningConfig, stabilizer: StabilizerConfig, source: str | None
@@ -95,13 +111,14 @@ class ModelPlanner(SeedPlans):
         pinned, plant, orbit, lqr: the plan every seed starts on (the URDF's model).
         robot: the controller's model (every seed's learned model starts as its copy).
         config: ``learning.model``; bodies: the learned bodies (:func:`walker_bodies`); dt: the control period [s];
-        torso: the torso's index among the angles.
+        torso: the torso's index among the angles; latency: ``plant.latency_steps`` (a re-plan's LQR must take it).
     """
 
     def __init__(self, setting: PlanSetting, pinned: PinnedStance, plant: WalkerPlant, orbit: Orbit, lqr: PeriodicLQR,
-                 robot: Robot, config: ModelLearningConfig, bodies: np.ndarray, dt: float, torso: int):
+                 robot: Robot, config: ModelLearningConfig, bodies: np.ndarray, dt: float, torso: int,
+                 latency: int = 0):
         self.setting, self.robot, self.config, self.bodies = setting, robot, config, np.asarray(bodies, dtype=int)
-        self.dt, self.torso = dt, torso
+        self.dt, self.torso, self.latency = dt, torso, latency
         self._data = robot.model.createData()  # the regressor's
         self.initial = Plan(slope=0.0, pinned=pinned, plant=plant, sensitivity=None, orbit=orbit, lqr=lqr)
         self.start(0, 1)
@@ -117,6 +134,7 @@ class ModelPlanner(SeedPlans):
         self.dropped_steps = [0] * n_seeds  # steps left out as outliers (_drop_outliers), over the run
         self._built: list[tuple[np.ndarray, Plan]] = []  # the plans re-planned so far and the models they are on
         self._rows: np.ndarray | None = None
+        self._targets = np.zeros((n_seeds, 0, self.initial.pinned.n_angles))
 
     def begin_cycle(self, steps: int) -> None:
         """A cycle of ``steps`` control steps starts: its regressor rows (S, N, n, P) and torques (S, N, n)."""
@@ -208,8 +226,14 @@ class ModelPlanner(SeedPlans):
                                         guess=(float(old.orbit.start[0]), float(old.orbit.start[1])),
                                         lead=setting.lead, blend=setting.blend)
             lqr = PeriodicLQR(pinned, plant, orbit, setting.q, setting.r, setting.substeps, setting.actuation)
+            radius = float(np.abs(np.linalg.eigvals(delayed_monodromy(lqr.cycle.transition, lqr.cycle.input,
+                                                                      lqr.gains, self.latency))).max())
+            if not radius < 1.0:
+                raise WalkerModelError(f"its LQR leaves the hybrid cycle unstable (closed-loop monodromy radius "
+                                       f"{radius:.4g} with {self.latency} step(s) of latency)")
         except (WalkerModelError, np.linalg.LinAlgError) as exc:
             self.failed_replans[s] += 1
+            self.planned[s] = learned  # tried on this model: the next try waits for another REPLAN_CHANGE
             log.warning("seed index %d, cycle %d: no plan on the learned model (it keeps its plan): %s", s, cycle, exc)
             return
         self.of_seed[s] = Plan(slope=0.0, pinned=pinned, plant=plant, sensitivity=None, orbit=orbit, lqr=lqr)
