@@ -155,6 +155,8 @@ def test_progress_counts_reported_cycles_capped_and_finished_tasks_exactly():
     progress.close()
 
 
+# 19 s (a sweep stopped and resumed in subprocesses): the slow run's, to keep README's pytest under 5 minutes
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_without_recomputing_finished_points(root, tmp_path):
     """Ctrl-C (SIGINT to the sweep's process group) once a point is written; the rerun keeps the finished points'
     folders untouched (same inode and mtime) and runs only the rest. The sweep starts with SIGINT at its default

@@ -68,6 +68,8 @@ def test_a_cluster_sweep_gives_the_local_numbers(root, tmp_path, local_reference
     assert {p.name for p in (out / "points").iterdir()} == POINTS
 
 
+# 14 s (a cluster, a worker killed and replaced): the slow run's, to keep README's pytest under 5 minutes
+@pytest.mark.slow
 def test_a_worker_killed_mid_sweep_loses_nothing(root, tmp_path, local_reference):
     """SIGKILL one of two workers (nanny and all) while it holds tasks past the first point's: the scheduler reruns
     its tasks on the other worker; every point and seed is there once, with the local numbers."""

@@ -5,12 +5,13 @@ the delayed loop stepped by hand, and the refusal of the hip-only walker at 4 st
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
 import fel
 from fel.cli import main
-from fel.errors import ConfigError
 from fel.runs.build import build_experiment
 from fel.walker.lqr import delayed_monodromy, monodromy
 
@@ -42,9 +43,8 @@ def test_a_latency_the_lqr_cannot_take_is_refused(root, monkeypatch, tmp_path, c
     monkeypatch.chdir(root)
     config = "configs/biped_hip_only.yaml"
     build_experiment(fel.load_config(config, ["plant.latency_steps=3"]))  # radius 0.176: built
-    with pytest.raises(ConfigError, match=r"plant\.latency_steps.*4 control step.*radius"):
-        build_experiment(fel.load_config(config, ["plant.latency_steps=4"]))
     assert main(["run", config, "--seeds", "1", "--cycles", "2", "--no-progress", "--set", "plant.latency_steps=4",
                  "--out", str(tmp_path / "run")]) == 2
-    assert "plant.latency_steps" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert re.search(r"plant\.latency_steps: with 4 control step\(s\) of torque latency .* radius 1\.46", err), err
     assert list(tmp_path.iterdir()) == []
