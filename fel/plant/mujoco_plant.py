@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import logging
 import math
+import os
 import threading
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -49,6 +50,10 @@ from fel.model.robot import Robot
 from fel.plant.engine import Engine, friction_coefficients
 
 IMPORT_ERROR: BaseException | None = None  # why an installed MuJoCo failed to import (not: it is not installed)
+# fel never renders with MuJoCo: without a GL backend its import does not load glfw, whose library probe starts a
+# `python -c` child that printed a BrokenPipeError traceback when a run was stopped (SIGTERM) during the import
+# (tests/test_signals.py); a MUJOCO_GL the user set is kept.
+os.environ.setdefault("MUJOCO_GL", "disable")
 try:
     import mujoco
 except ModuleNotFoundError as missing:  # the optional extra: pip install '.[mujoco]'
