@@ -161,6 +161,8 @@ def test_closed_loop_jacobian_predicts_the_feedback_change(walker, orbit, lqr):
     assert largest > 0.4  # [N m]: a change worth predicting
 
 
+# 15 s (a run with two workers and one with a halved LQR): the slow run's, to keep README's pytest under 5 minutes
+@pytest.mark.slow
 def test_the_orbit_is_found_once_per_run_and_its_workers_take_it(walker, monkeypatch):
     """A run's workers get the parent's orbit and LQR (ExperimentBase.shared_state) instead of searching again. The
     search is not called when they are given (checked in this process), and the workers give the same numbers, bit

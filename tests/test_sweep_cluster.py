@@ -57,6 +57,9 @@ def _exit_code(rows: list[dict]) -> int:
     return 0 if all(row["status"] in PASSING for row in rows) else 1
 
 
+# 25 s with its local reference (a Dask scheduler and workers as processes): the slow run's, to keep README's pytest
+# under 5 minutes
+@pytest.mark.slow
 def test_a_cluster_sweep_gives_the_local_numbers(root, tmp_path, local_reference):
     with dask_cluster(tmp_path) as cluster:
         out = tmp_path / "sweep"
