@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -18,6 +20,7 @@ def test_ruff():
     assert result.returncode == 0, result.stdout + result.stderr
 
 
+@pytest.mark.slow  # 24 s on a cold cache; CI also runs mypy as a step of its own
 def test_mypy():
     result = _run("mypy")  # the files and options of [tool.mypy]
     assert result.returncode == 0, result.stdout + result.stderr

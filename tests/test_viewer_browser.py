@@ -17,6 +17,10 @@ import pytest
 
 from fel import viewer
 
+# Headless Chromium pages (about 30 s of CPU): in the slow run, which .ci/run gives them alone after the other slow
+# tests (README's pytest stays under 5 minutes on a machine that has Chromium).
+pytestmark = pytest.mark.slow
+
 WINDOW = (800, 600)
 MIN_ROBOT_PIXELS = 800  # a drawn arm covers ~2000 warm pixels of 800 x 600; a blank page none
 MIN_CHANGED_FRACTION = 0.005  # later in the animation the arm has moved: ~2.5 % of the pixels changed when measured
