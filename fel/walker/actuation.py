@@ -254,7 +254,7 @@ class WalkerActuation(ExperimentBase):
         assert self.lqr is not None and sens is not None
         groups = [(self.lqr, slice(None))] if self.planner is None else [
             (plan.lqr, seeds) for plan, seeds in self.planner.groups()]
-        jac, hips = np.zeros_like(delivered), np.einsum("aj,sjb->sab", self.mapping, delivered)
+        jac, hips = np.zeros_like(delivered), self.mapping @ delivered  # (m, n) @ (S, n, n_basis)
         for lqr, seeds in groups:
             jac[seeds], sens[seeds] = closed_loop_step(lqr, k, sens[seeds], hips[seeds])
         return jac

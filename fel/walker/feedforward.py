@@ -109,10 +109,9 @@ def _batched(batch: PinnedBatch, ff: tuple[np.ndarray, np.ndarray, np.ndarray], 
     """The loop of :func:`walker_feedforward` (``full``) for the seeds ``rows`` in single calls of ``batch``
     (B = ``len(rows)`` copies)."""
     th, th_dot, torso = ff[0][rows], ff[1][rows], batch.pinned.torso
-    if zero_dynamics:  # as torso_acceleration: the legs' accelerations with the torso's at zero, the foot at 0
-        legs_only = ff[2][rows]
-        legs_only[:, torso] = 0.0
-        torque, inertia = batch.torque_and_inertia(th, th_dot, legs_only, stance, np.zeros(2), torso)  # foot at 0
-        ff[2][rows, torso] = -torque.sum(axis=1) / inertia.sum(axis=1)
-    torque, d_acc, d_pos, d_vel = batch.inverse_dynamics(th, th_dot, ff[2][rows], stance, foot[rows], torso)
+    if zero_dynamics:  # as torso_acceleration (there with the foot at 0, here where it stands: the same up to rounding)
+        ff[2][rows, torso], (torque, d_acc, d_pos, d_vel) = batch.zero_dynamics_inverse_dynamics(
+            th, th_dot, ff[2][rows], stance, foot[rows], torso)
+    else:
+        torque, d_acc, d_pos, d_vel = batch.inverse_dynamics(th, th_dot, ff[2][rows], stance, foot[rows], torso)
     u_ff[rows], d_ff[0][rows], d_ff[1][rows], d_ff[2][rows] = torque, d_acc, d_pos, d_vel

@@ -214,6 +214,14 @@ class PeriodicLQR(WalkerFeedback):
         self.open_loop_radius = float(np.abs(np.linalg.eigvals(
             monodromy(self.cycle.transition, self.cycle.input, np.zeros_like(self.gains)))).max())
 
+    def closed_loop_maps(self) -> tuple[np.ndarray, np.ndarray]:
+        """``B_theta K_k`` (N, n, 2 n) [N m / rad ...] and ``A_k - B_k K_k`` (N, 2 n, 2 n), made once (for
+        :func:`closed_loop_step`)."""
+        if getattr(self, "_closed_loop_maps", None) is None:
+            self._closed_loop_maps = (self.actuator_torque_map @ self.gains,
+                                      self.cycle.transition - self.cycle.input @ self.gains)
+        return self._closed_loop_maps
+
     def hip_feedback(self, th: np.ndarray, th_dot: np.ndarray, k: int) -> np.ndarray:
         """``du`` (S, m) [N m] on the actuators (the hip-only walker: stance_hip, swing_hip)."""
         x = np.concatenate([th, th_dot], axis=1) - self.reference[k]
@@ -230,6 +238,5 @@ def closed_loop_step(lqr: PeriodicLQR, k: int, sensitivity: np.ndarray, hips: np
     """One control step of the learning's Jacobian through the LQR's linearized closed loop: from ``S_k = dx_k/dtheta``
     (S, 2 n, n_basis) and the actuators' share ``dh_k`` (S, m, n_basis) of the step's feedforward sensitivity,
     ``(-de_k/dtheta = B_theta K_k S_k`` (S, n, n_basis), ``S_{k+1} = (A_k - B_k K_k) S_k + B_k dh_k)``."""
-    gain, a, b = lqr.gains[k], lqr.cycle.transition[k], lqr.cycle.input[k]
-    jacobian = np.einsum("ij,jk,skb->sib", lqr.actuator_torque_map, gain, sensitivity)
-    return jacobian, np.einsum("ij,sjb->sib", a - b @ gain, sensitivity) + np.einsum("ij,sjb->sib", b, hips)
+    feedback_map, closed = lqr.closed_loop_maps()
+    return feedback_map[k] @ sensitivity, closed[k] @ sensitivity + lqr.cycle.input[k] @ hips

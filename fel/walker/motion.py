@@ -17,7 +17,7 @@ from fel.walker.pinned import PinnedStance
 from fel.walker.plant import StepBatch, WalkerPlant
 from fel.walker.replan import SeedPlans, SlopePlanner
 from fel.walker.rollout import WalkerRollout
-from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_height, touchdown_step
+from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_heights, touchdown_step
 from fel.walker.world import WalkerWorld
 
 
@@ -132,9 +132,9 @@ class WalkerMotion(MeasuredMotion):
                          min_normal=step.min_normal[order], max_friction=step.max_friction[order], failed=step.failed)
         problems: dict[int, ContactFailure] = {}
         j, late_step = k % half, k % half < WINDOW
+        heights = swing_heights(self.plant, rollout.q[step.seeds], [legs[rollout.pinned_leg[s]] for s in step.seeds])
         for i, s in enumerate(step.seeds):
-            leg = legs[rollout.pinned_leg[s]]
-            height = swing_height(self.plant, rollout.q[s], leg)
+            leg, height = legs[rollout.pinned_leg[s]], float(heights[i])
             if leg != stance and j >= half // 2:  # landed before the clock's switch: the foot just lifted is the swing
                 continue
             late = leg != stance  # the clock has switched, this foot has not landed yet

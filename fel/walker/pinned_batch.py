@@ -114,9 +114,32 @@ class PinnedBatch:
         q[:, p.base_z] = foot[..., 1] - offset[:, 1]
         return q
 
+    def foot_heights(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        """Each leg's foot height z (B,) [m] at the configurations ``q`` (B, nv) (one ``framesForwardKinematics``; the
+        numbers of :meth:`PinnedStance.foot_position`)."""
+        if q.shape != (self.copies, self.nv):
+            raise ValueError(f"expected configurations of shape ({self.copies}, {self.nv}), got {q.shape}")
+        pin.framesForwardKinematics(self.model, self.data, q.ravel())
+        placements = self.data.oMf
+        return {leg: np.array([placements[f].translation[2] for f in ids]) for leg, ids in self.foot_ids.items()}
+
     def state(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str, foot: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(q, v, a, Phi): the floating states (B, nv) and velocity maps (B, nv, n) of :meth:`PinnedStance.state`."""
+        q, v, phi, drift = self.kinematics(th, th_dot, stance, foot)
+        return q, v, self.acceleration(phi, drift, th_ddot), phi
+
+    def acceleration(self, phi: np.ndarray, drift: np.ndarray, th_ddot: np.ndarray) -> np.ndarray:
+        """``a`` (B, nv) of the angles' accelerations ``th_ddot`` (B, n) with the stance foot at rest: ``Phi th_ddot``
+        less the foot's drift (B, 2) on the base's (x, z) (from :meth:`kinematics`)."""
+        a = matvec(phi, th_ddot)
+        a[:, self.pinned.base_xz] -= drift
+        return a
+
+    def kinematics(self, th: np.ndarray, th_dot: np.ndarray, stance: str, foot: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(q, v, Phi, drift): :meth:`state` without the acceleration, and the stance foot's drift ``dJ/dt v``
+        (B, 2) [m/s^2] that :meth:`acceleration` takes."""
         p, model, data = self.pinned, self.model, self.data
         q = self.configuration(th, stance, foot)
         flat = q.ravel()
@@ -130,9 +153,7 @@ class PinnedBatch:
         pin.forwardKinematics(model, data, flat, v.ravel(), np.zeros(model.nv))
         drift = np.array([pin.getFrameClassicalAcceleration(model, data, f, LWA).linear[PLANE]
                           for f in self.foot_ids[stance]])
-        a = matvec(phi, th_ddot)
-        a[:, p.base_xz] -= drift
-        return q, v, a, phi
+        return q, v, phi, drift
 
     def torque_and_inertia(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
                            foot: np.ndarray, column: int) -> tuple[np.ndarray, np.ndarray]:
@@ -157,7 +178,33 @@ class PinnedBatch:
         if column in self.pinned.stance_columns():
             raise ValueError("the stance columns of df/dtheta (the stance leg's links) are not implemented (see "
                              "fel.walker.pinned)")
-        q, v, a, phi = self.state(th, th_dot, th_ddot, stance, foot)
+        return self._inverse_dynamics(self.state(th, th_dot, th_ddot, stance, foot), column)
+
+    def zero_dynamics_inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
+                                       foot: np.ndarray, column: int
+                                       ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """:meth:`inverse_dynamics` at the ``column`` (the torso's) acceleration that leaves no stance-foot torque
+        (``1^T f = 0``, :func:`fel.walker.orbit.torso_acceleration`; ``th_ddot``'s own in that column is not read):
+        (that acceleration (B,) [rad/s^2], inverse_dynamics' four (B, n)), from one evaluation of the kinematics
+        (the torque with the column's acceleration at zero and ``df/dth_ddot_column`` there, then the whole)."""
+        if column in self.pinned.stance_columns():
+            raise ValueError("the stance columns of df/dtheta (the stance leg's links) are not implemented (see "
+                             "fel.walker.pinned)")
+        q, v, phi, drift = self.kinematics(th, th_dot, stance, foot)
+        flat, phi_t = q.ravel(), np.swapaxes(phi, 1, 2)
+        legs_only = th_ddot.copy()
+        legs_only[:, column] = 0.0
+        tau = pin.rnea(self.model, self.data, flat, v.ravel(), self.acceleration(phi, drift, legs_only).ravel())
+        mass = self.blocks_of(pin.crba(self.model, self.data, flat))  # full symmetric (Pinocchio's Python crba)
+        inertia = matvec(phi_t, matvec(mass, phi[:, :, column]))
+        whole = legs_only
+        whole[:, column] = -matvec(phi_t, tau.reshape(self.copies, self.nv)).sum(axis=1) / inertia.sum(axis=1)
+        state = (q, v, self.acceleration(phi, drift, whole), phi)
+        return whole[:, column].copy(), self._inverse_dynamics(state, column)
+
+    def _inverse_dynamics(self, state: tuple[np.ndarray, ...], column: int) -> tuple[np.ndarray, ...]:
+        """:meth:`inverse_dynamics` at ``state`` = (q, v, a, Phi) of :meth:`state`."""
+        q, v, a, phi = state
         model, data = self.model, self.data
         pin.computeRNEADerivatives(model, data, q.ravel(), v.ravel(), a.ravel())  # also fills data.tau
         phi_t = np.swapaxes(phi, 1, 2)

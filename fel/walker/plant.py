@@ -33,7 +33,7 @@ from fel.plant.engine import friction_torque
 from fel.walker.contact import PointContact
 from fel.walker.contact_batch import BatchedContact
 from fel.walker.pinned import PinnedStance
-from fel.walker.pinned_batch import MAX_COPIES, chunks
+from fel.walker.pinned_batch import MAX_COPIES, PinnedBatches, chunks
 
 __all__ = ["StepBatch", "StepRecord", "SwitchRecord", "WalkerPlant", "gravity_on_slope"]
 
@@ -109,6 +109,7 @@ class WalkerPlant:
         self.slope = 0.0
         self._batches: dict[tuple[str, int], BatchedContact] = {}
         self.friction = friction
+        self.pinned_batches = PinnedBatches(pinned)  # the kinematics of several walkers at once (made when asked)
 
     def _with_friction(self, accelerate):
         """``accelerate(q, v, tau)`` with the joints' friction at ``v`` subtracted from ``tau`` (itself without)."""

@@ -34,10 +34,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from fel.walker.contact import foot_velocity
+from fel.walker.pinned_batch import chunks
 from fel.walker.plant import SwitchRecord, WalkerPlant
 
 __all__ = ["EARLY", "IMPACT_SLIPPED", "LATE", "NO_LIFT_OFF", "SCUFFED", "Touchdown", "locate_touchdown",
-           "swing_height", "touchdown_step"]
+           "swing_height", "swing_heights", "touchdown_step"]
 
 SCUFFED = "scuffed"
 EARLY = "early touchdown"
@@ -54,6 +55,18 @@ def swing_height(plant: WalkerPlant, q: np.ndarray, stance: str) -> float:
     """The swing foot's height above the pinned ``stance`` foot [m] at ``q`` (the ground's normal)."""
     pinned = plant.pinned
     return float(pinned.foot_position(q, pinned.other(stance))[1] - pinned.foot_position(q, stance)[1])
+
+
+def swing_heights(plant: WalkerPlant, q: np.ndarray, stances: list[str]) -> np.ndarray:
+    """:func:`swing_height` of each row of ``q`` (n, nv) with its own pinned foot ``stances[i]``: (n,) [m], in
+    groups of at most MAX_COPIES through the plant's :class:`~fel.walker.pinned_batch.PinnedBatch` (the same
+    numbers)."""
+    heights = np.empty(len(q))
+    for part in chunks(len(q)) if len(q) else ():
+        feet = plant.pinned_batches(part.stop - part.start).foot_heights(q[part])
+        for i, stance in enumerate(stances[part], start=part.start):
+            heights[i] = feet[plant.pinned.other(stance)][i - part.start] - feet[stance][i - part.start]
+    return heights
 
 
 @dataclass(frozen=True)
