@@ -325,12 +325,13 @@ class OnlineGaussNewtonLearner(Learner):
         super().__init__(rule, skip_cycles, n_seeds, cycles)
         self.target_weights = target_weights
         self._curvature: np.ndarray | None = None
-        self._pending: np.ndarray | None = None
+        self._pending_rows: list[np.ndarray] = []  # this cycle's J_k (S, nv, P) and R_k (S, m, P), in step order
+        self._pending_projected: list[np.ndarray] = []  # P J_k and R_k
         self._inverse: np.ndarray | None = None  # eta (H + lambda I)^-1 of the previous cycle, (S, P, P)
 
     def start_cycle(self, cycle: int) -> None:
         super().start_cycle(cycle)
-        self._pending = None
+        self._pending_rows, self._pending_projected = [], []
         if self._curvature is None:
             self._inverse = None
             return
@@ -349,21 +350,30 @@ class OnlineGaussNewtonLearner(Learner):
         shape = jac.shape[3:]
         flat = jac.reshape(n_seeds, -1, int(np.prod(shape)))  # (S, nv, P)
         error = np.where(active[:, None], step.error.reshape(n_seeds, -1), 0.0)  # (S, nv)
-        projected = np.einsum("rq,sqp->srp", self.rule.projection, flat)
-        curvature = np.einsum("srp,src->spc", flat, projected)
-        gradient = np.einsum("srp,sr->sp", flat, error)  # J^T e: the descent direction of 1/2 |e|^2
+        flat_t = np.swapaxes(flat, 1, 2)  # (S, P, nv)
+        gradient = (flat_t @ error[:, :, None])[:, :, 0]  # J^T e: the descent direction of 1/2 |e|^2
+        self._pending_rows.append(flat)  # H's terms, summed at the cycle's end (_cycle_curvature)
+        self._pending_projected.append(self.rule.projection @ flat)
         if self.target_weights is not None and step.target_residual is not None and self.target_weights.any():
             residual, residual_jac = step.target_residual()
             rows = (residual_jac * self.target_weights[None, :, None, None]).reshape(n_seeds, -1, flat.shape[-1])
             rows = np.where(active[:, None, None], rows, 0.0)
             value = np.where(active[:, None], residual * self.target_weights, 0.0)
-            curvature = curvature + np.einsum("smp,smc->spc", rows, rows)
-            gradient = gradient - np.einsum("smp,sm->sp", rows, value)
-        self._pending = curvature if self._pending is None else self._pending + curvature
+            gradient = gradient - (np.swapaxes(rows, 1, 2) @ value[:, :, None])[:, :, 0]
+            self._pending_rows.append(rows)
+            self._pending_projected.append(rows)
         if self.learning and self._inverse is not None:
-            change = np.einsum("spc,sc->sp", self._inverse, gradient) * active[:, None]
+            change = (self._inverse @ gradient[:, :, None])[:, :, 0] * active[:, None]
             theta[:, self.rule.learn_dofs, :] += change.reshape((n_seeds,) + shape)
             self.step_sizes[:, self.cycle] = np.where(active, self.rule.step.eta, 0.0)
 
+    def _cycle_curvature(self) -> np.ndarray | None:
+        """``H = sum_k (J_k^T P J_k + R_k^T R_k)`` (S, P, P) of the cycle's steps, in one stacked product (None if
+        the cycle had no step)."""
+        if not self._pending_rows:
+            return None
+        rows = np.concatenate(self._pending_rows, axis=1)  # (S, rows of every step, P)
+        return np.swapaxes(rows, 1, 2) @ np.concatenate(self._pending_projected, axis=1)
+
     def finish_cycle(self, theta: np.ndarray, outcome: CycleOutcome, active: np.ndarray) -> None:
-        self._curvature = self._pending
+        self._curvature = self._cycle_curvature()
