@@ -40,14 +40,19 @@ class BatchedContact:
 
     def accelerate(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(a (B, nv), force (B, 2)); rows that are not finite are returned as they are (the caller checks)."""
+        a, force = np.empty_like(q), np.empty((self.copies, 2))
+        self.accelerate_into(q, v, tau, a, force)
+        return a, force
+
+    def accelerate_into(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, a: np.ndarray, force: np.ndarray
+                        ) -> None:
+        """:meth:`accelerate` into ``a`` (B, nv) and ``force`` (B, 2)."""
         model, data = self.model, self.data
         single, single_data = self.contact.model, self.contact.data
         pin.forwardKinematics(model, data, q.ravel(), v.ravel(), self._zero)
         pin.computeJointJacobians(model, data)  # uses the kinematics above
-        a, force = np.empty_like(q), np.empty((self.copies, 2))
         for c, (foot, block) in enumerate(zip(self.feet, self.blocks)):
             jacobian = pin.getFrameJacobian(model, data, foot, LWA)[PLANE, block]
             drift = pin.getFrameClassicalAcceleration(model, data, foot, LWA).linear[PLANE].copy()
             a[c] = pin.forwardDynamics(single, single_data, q[c], v[c], tau[c], jacobian, drift, 0.0)
             force[c] = single_data.lambda_c
-        return a, force

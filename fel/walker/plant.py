@@ -137,32 +137,35 @@ class WalkerPlant:
     def step_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
                   substeps: int) -> StepBatch:
         """:meth:`step` for the rows ``seeds`` of ``q``, ``v`` (S, nv) (in place) under ``tau`` (S, nv): their RK4
-        stages together (:class:`~fel.walker.contact_batch.BatchedContact`; the same numbers, and the same minimum
-        and maximum as :meth:`step`'s, NaN aside), in groups of at most
-        :data:`~fel.walker.pinned_batch.MAX_COPIES`. A seed whose contact dynamics fail is in ``failed`` with
-        :meth:`step`'s ``FloatingPointError``: then every seed of its group is stepped again one at a time from where
-        it was, so that the others' records are those of :meth:`step` as well, and the failed one is left where
-        :meth:`step` left it."""
+        stages together (one RK4 on their rows; each stage's dynamics through
+        :class:`~fel.walker.contact_batch.BatchedContact`, in groups of at most
+        :data:`~fel.walker.pinned_batch.MAX_COPIES`: the same numbers, and the same minimum and maximum as
+        :meth:`step`'s, NaN aside). A seed whose contact dynamics fail is in ``failed`` with :meth:`step`'s
+        ``FloatingPointError``: then every seed is stepped again one at a time from where it was, so that the others'
+        records are those of :meth:`step` as well, and the failed one is left where :meth:`step` left it."""
         if len(seeds) < 2 or self.contacts[stance].solver != "kkt":
             return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
-        groups = [self._step_group(q, v, tau, seeds[part], stance, dt, substeps) for part in chunks(len(seeds))]
-        return StepBatch(seeds=[s for g in groups for s in g.seeds],
-                         forces=np.concatenate([g.forces for g in groups]),
-                         min_normal=np.concatenate([g.min_normal for g in groups]),
-                         max_friction=np.concatenate([g.max_friction for g in groups]),
-                         failed={s: e for g in groups for s, e in g.failed.items()})
-
-    def _step_group(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, seeds: list[int], stance: str, dt: float,
-                    substeps: int) -> StepBatch:
-        """:meth:`step_many` of at most MAX_COPIES seeds through one BatchedContact."""
         x, xd, u = q[seeds], v[seeds], tau[seeds]
         forces = np.empty((len(seeds), substeps, 2))
-        accelerate = self._with_friction(self.batched_contact(stance, len(seeds)).accelerate)
-        if not _rk4(accelerate, x, xd, u, dt / substeps, substeps, forces):
+        if not _rk4(self._with_friction(self._batched_accelerate(stance, len(seeds))), x, xd, u, dt / substeps,
+                    substeps, forces):
             return self._one_by_one(q, v, tau, seeds, stance, dt, substeps)
         q[seeds], v[seeds] = x, xd
         min_normal, max_friction = _extremes(forces)
         return StepBatch(seeds=list(seeds), forces=forces, min_normal=min_normal, max_friction=max_friction, failed={})
+
+    def _batched_accelerate(self, stance: str, count: int):
+        """``accelerate(q, v, tau) -> (a, force)`` of ``count`` walkers (rows), through BatchedContacts of at most
+        MAX_COPIES rows each."""
+        parts = [(part, self.batched_contact(stance, part.stop - part.start)) for part in chunks(count)]
+
+        def accelerate(q: np.ndarray, v: np.ndarray, tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            a, force = np.empty_like(q), np.empty((count, 2))
+            for part, batch in parts:
+                batch.accelerate_into(q[part], v[part], tau[part], a[part], force[part])
+            return a, force
+
+        return accelerate
 
     def _one_by_one(self, q, v, tau, seeds, stance, dt, substeps) -> StepBatch:
         records: dict[int, StepRecord] = {}
