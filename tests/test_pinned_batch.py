@@ -120,3 +120,39 @@ def test_chunks_cover_the_seeds_in_order_and_batches_refuse_too_many_copies():
         assert max(part.stop - part.start for part in parts) - min(part.stop - part.start for part in parts) <= 1
     with pytest.raises(ValueError, match="at most"):
         PinnedBatches(_pinned())(MAX_COPIES + 1)
+
+
+@pytest.mark.parametrize("stance", ["left", "right"])
+def test_zero_dynamics_inverse_dynamics_equals_torso_acceleration_then_inverse_dynamics(stance):
+    """The zero-dynamics feedforward from one evaluation of the kinematics, at each seed's foot, against the pinned
+    walker's torso_acceleration (foot at 0) and inverse_dynamics one seed at a time: the same up to the order of the
+    sums (the torso acceleration to rtol 1e-12 and atol 1e-10 rad/s^2; torques and derivatives to rtol 1e-12 and
+    atol 1e-9), and with it the stance foot's torque, 1^T f, below 1e-9 N m."""
+    from fel.walker.orbit import torso_acceleration
+
+    pinned = _pinned()
+    batch = PinnedBatch(pinned, COPIES)
+    rng = np.random.default_rng(17)
+    th, th_dot, th_ddot = _angles(rng)
+    feet = rng.normal(0.0, 0.5, (COPIES, 2))
+    acceleration, got = batch.zero_dynamics_inverse_dynamics(th, th_dot, th_ddot, stance, feet, 2)
+    for c in range(COPIES):
+        want = torso_acceleration(pinned, th[c], th_dot[c], th_ddot[c], stance)
+        np.testing.assert_allclose(acceleration[c], want, rtol=1e-12, atol=1e-10)
+        whole = np.append(th_ddot[c, :2], want)
+        inv = pinned.inverse_dynamics(th[c], th_dot[c], whole, stance, feet[c], 2, full=True)
+        for value, expected in zip(got, (inv.torque, inv.d_acceleration, inv.d_position, inv.d_velocity)):
+            np.testing.assert_allclose(value[c], expected, rtol=1e-12, atol=1e-9)
+        assert abs(got[0][c].sum()) <= 1e-9
+
+
+def test_foot_heights_equal_pinned_stance_foot_positions():
+    """Both feet's heights of every copy from one framesForwardKinematics, against PinnedStance.foot_position (0.0)."""
+    pinned = _pinned()
+    batch = PinnedBatch(pinned, COPIES)
+    q = np.random.default_rng(19).normal(0.0, 0.4, (COPIES, pinned.nv))
+    heights = batch.foot_heights(q)
+    for leg in pinned.legs:
+        assert np.array_equal(heights[leg], [pinned.foot_position(q[c], leg)[1] for c in range(COPIES)])
+    with pytest.raises(ValueError, match="shape"):
+        batch.foot_heights(q[:-1])
