@@ -50,27 +50,31 @@ def batched_derivatives(batch: PinnedBatch, th: np.ndarray, th_dot: np.ndarray, 
     operations of one state at a time (tests/support/walker_reference.py, checked to 0.0)."""
     model, data = batch.model, batch.data
     zero = np.zeros(2)
-    q, v, a, phi = batch.state(th, th_dot, np.zeros_like(th), stance, zero)
+    here = batch.positions(th, stance, zero)  # shared by every evaluation at th (the kinematics' positions)
+    q, phi = here
+    v, drift = batch.velocities(q, phi, th_dot, stance)
+    a = batch.acceleration(phi, drift, np.zeros_like(th))
     phi_t, shape = np.swapaxes(phi, 1, 2), q.shape
     bias = matvec(phi_t, pin.rnea(model, data, q.ravel(), v.ravel(), a.ravel()).reshape(shape))
     mass = phi_t @ batch.blocks_of(pin.crba(model, data, q.ravel())) @ phi
     mass = 0.5 * (mass + np.swapaxes(mass, 1, 2))
     minv = np.linalg.inv(mass)
     acceleration = matvec(minv, u - bias)
-    q, v, a, phi = batch.state(th, th_dot, acceleration, stance, zero)
-    phi_t = np.swapaxes(phi, 1, 2)
+    a = batch.acceleration(phi, drift, acceleration)
     pin.computeRNEADerivatives(model, data, q.ravel(), v.ravel(), a.ravel())
     d_position = phi_t @ batch.blocks_of(data.dtau_dq) @ phi
     d_velocity = phi_t @ batch.blocks_of(data.dtau_dv) @ phi
     step = np.zeros(3)
     step[STANCE] = EPS
 
-    def torque(angles: np.ndarray, rates: np.ndarray) -> np.ndarray:
-        q, v, a, phi = batch.state(angles, rates, acceleration, stance, zero)
+    def torque(angles: np.ndarray | None, rates: np.ndarray) -> np.ndarray:
+        q, phi = here if angles is None else batch.positions(angles, stance, zero)  # None: at th
+        v, drift = batch.velocities(q, phi, rates, stance)
+        a = batch.acceleration(phi, drift, acceleration)
         return matvec(np.swapaxes(phi, 1, 2), pin.rnea(model, data, q.ravel(), v.ravel(), a.ravel()).reshape(shape))
 
     d_position[:, :, STANCE] = (torque(th + step, th_dot) - torque(th - step, th_dot)) / (2 * EPS)
-    d_velocity[:, :, STANCE] = (torque(th, th_dot + step) - torque(th, th_dot - step)) / (2 * EPS)
+    d_velocity[:, :, STANCE] = (torque(None, th_dot + step) - torque(None, th_dot - step)) / (2 * EPS)
     return -minv @ d_position, -minv @ d_velocity, minv
 
 

@@ -139,21 +139,34 @@ class PinnedBatch:
     def kinematics(self, th: np.ndarray, th_dot: np.ndarray, stance: str, foot: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(q, v, Phi, drift): :meth:`state` without the acceleration, and the stance foot's drift ``dJ/dt v``
-        (B, 2) [m/s^2] that :meth:`acceleration` takes."""
+        (B, 2) [m/s^2] that :meth:`acceleration` takes: :meth:`positions`, then :meth:`velocities`."""
+        q, phi = self.positions(th, stance, foot)
+        v, drift = self.velocities(q, phi, th_dot, stance)
+        return q, v, phi, drift
+
+    def positions(self, th: np.ndarray, stance: str, foot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(q, Phi): the configurations (B, nv) and velocity maps (B, nv, n) at the angles ``th`` (B, n), which
+        :meth:`velocities` takes for any rates."""
         p, model, data = self.pinned, self.model, self.data
         q = self.configuration(th, stance, foot)
-        flat = q.ravel()
-        pin.computeJointJacobians(model, data, flat)
+        pin.computeJointJacobians(model, data, q.ravel())
         rest = p.rest
         jac = np.array([pin.getFrameJacobian(model, data, f, LWA)[PLANE, block][:, rest]
                         for f, block in zip(self.foot_ids[stance], self._blocks)])
         phi = np.repeat(p.phi_rest[stance][None], self.copies, axis=0)
         phi[:, p.base_xz] = -jac @ p.rest_inverse[stance]
+        return q, phi
+
+    def velocities(self, q: np.ndarray, phi: np.ndarray, th_dot: np.ndarray, stance: str
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """(v, drift): the velocities (B, nv) ``Phi th_dot`` at :meth:`positions`' ``q`` and ``Phi``, and the stance
+        foot's drift (B, 2) [m/s^2] there (one forwardKinematics: whatever the model's data held before)."""
+        model, data = self.model, self.data
         v = matvec(phi, th_dot)
-        pin.forwardKinematics(model, data, flat, v.ravel(), np.zeros(model.nv))
+        pin.forwardKinematics(model, data, q.ravel(), v.ravel(), np.zeros(model.nv))
         drift = np.array([pin.getFrameClassicalAcceleration(model, data, f, LWA).linear[PLANE]
                           for f in self.foot_ids[stance]])
-        return q, v, phi, drift
+        return v, drift
 
     def torque_and_inertia(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
                            foot: np.ndarray, column: int) -> tuple[np.ndarray, np.ndarray]:
