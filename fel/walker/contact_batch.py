@@ -7,7 +7,11 @@ copy's tree runs the operations of the walker alone, so they are bit-identical);
 dynamics is then Pinocchio's ``forwardDynamics(q, v, tau, J, drift)`` on the walker's own model, as in
 ``PointContact``. (One ``forwardDynamics`` on the B copies would also solve all of them, but its dense constraint
 system ``J M^-1 J^T`` sums in another order: about 4e-15 relative per call, which the learning's later cycles
-magnify to 4e-11 relative where the feedback has fallen 1e4-fold.)
+magnify to 4e-11 relative where the feedback has fallen 1e4-fold. One ``constraintDynamics`` on the B copies, each
+hung from a massless y slide that makes the planar model's 3D point contact regular, solves them exactly too and costs
+about two thirds per walker (``benchmarks/walker_floor.py``), but it also sums in another order: about 1e-15 relative
+per call, which 20 seeds x 20 cycles of RABBIT magnify to 3.6e-8 in the weights (the hip-only walker's: 1.2e-9),
+outside the walkers' rule of 1e-9; so it is not used.)
 
 Shapes: ``q``, ``v``, ``tau`` (B, nv) [m, rad; m/s, rad/s; N, N m]; ``a`` (B, nv), ``force`` (B, 2) = (f_t, f_n) [N].
 """
