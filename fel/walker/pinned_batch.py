@@ -195,7 +195,7 @@ class PinnedBatch:
 
     def zero_dynamics_inverse_dynamics(self, th: np.ndarray, th_dot: np.ndarray, th_ddot: np.ndarray, stance: str,
                                        foot: np.ndarray, column: int
-                                       ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+                                       ) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """:meth:`inverse_dynamics` at the ``column`` (the torso's) acceleration that leaves no stance-foot torque
         (``1^T f = 0``, :func:`fel.walker.orbit.torso_acceleration`; ``th_ddot``'s own in that column is not read):
         (that acceleration (B,) [rad/s^2], inverse_dynamics' four (B, n)), from one evaluation of the kinematics
@@ -215,7 +215,8 @@ class PinnedBatch:
         state = (q, v, self.acceleration(phi, drift, whole), phi)
         return whole[:, column].copy(), self._inverse_dynamics(state, column)
 
-    def _inverse_dynamics(self, state: tuple[np.ndarray, ...], column: int) -> tuple[np.ndarray, ...]:
+    def _inverse_dynamics(self, state: tuple[np.ndarray, ...], column: int
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`inverse_dynamics` at ``state`` = (q, v, a, Phi) of :meth:`state`."""
         q, v, a, phi = state
         model, data = self.model, self.data
