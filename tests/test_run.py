@@ -118,6 +118,30 @@ def test_period_is_estimated_from_a_csv_demonstration(root, tmp_path):
     assert np.abs(cycle.q[0, :, 0] - expected).max() < 0.005  # measured 0.0022: the noise is filtered, not imitated
 
 
+def test_a_csv_demonstration_is_read_and_fitted_once_per_experiment(root, tmp_path, monkeypatch):
+    """initial_weights fits a CSV demonstration once per experiment (it draws nothing from the seed's generator): every
+    seed's weights equal those a fresh experiment gives that seed alone (0.0), and the file is read once."""
+    import fel.primitive.demonstration as demonstration
+
+    t = np.arange(0, 4.0, 0.01)
+    csv = tmp_path / "demo.csv"
+    np.savetxt(csv, np.column_stack([t, 1.5 + 0.4 * np.sin(2 * np.pi * t / 0.8)]), delimiter=",",
+               header="t,shoulder", comments="")
+    config = load_config(root / "configs" / "arm.yaml", [
+        f"joints.shoulder.init={{imitate: {{csv: {{path: {csv}, column: shoulder}}}}}}"])
+    reads = []
+    original = demonstration.read_csv_columns
+    monkeypatch.setattr(demonstration, "read_csv_columns", lambda *args: reads.append(args) or original(*args))
+    experiment = FixedBaseExperiment(config)
+    weights = [experiment.initial_weights(seed) for seed in range(3)]
+    assert len(reads) == 1
+    weights[0][0][0, 0] += 1.0  # the caller owns what it was given: the cached fit is not changed by it
+    assert np.array_equal(experiment.initial_weights(0)[0], FixedBaseExperiment(config).initial_weights(0)[0])
+    for seed in (1, 2):
+        alone = FixedBaseExperiment(config).initial_weights(seed)
+        assert np.array_equal(weights[seed][0], alone[0]) and np.array_equal(weights[seed][1], alone[1])
+
+
 @pytest.mark.parametrize("name", ["arm", "arm_heavy", "ur5", "biped"])
 def test_resolved_config_reads_back_to_the_same_experiment(root, tmp_path, name):
     """config.yaml of a run folder is a config: parsing the resolved dict gives the same resolved dict."""

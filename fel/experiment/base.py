@@ -30,6 +30,7 @@ import numpy as np
 from fel.check.sampled_loop import LoopEstimate
 from fel.check.validation import GainReport
 from fel.config.core import ExperimentConfig
+from fel.config.joints import CsvDemo, JointConfig
 from fel.errors import ConfigError
 from fel.experiment.result import SAVED_ARRAYS, Extras, JointRange, RunResult, SavedCycle
 from fel.learning.learner import CycleOutcome, Learner, StepSignal
@@ -133,6 +134,7 @@ class ExperimentBase(abc.ABC):
         self.loops: list[LoopEstimate] = []
         self.gain_report: GainReport | None = None  # the coupled sampled-loop check (fixed base)
         self.contact_frames: tuple[str, ...] = ()
+        self._csv_imitations: dict[int, tuple[float, np.ndarray]] = {}  # initial_weights' fits of CSV demonstrations
 
     @property
     def steps_per_cycle(self) -> int:
@@ -148,18 +150,31 @@ class ExperimentBase(abc.ABC):
         for i, joint in enumerate(self.config.joints):
             init = joint.init
             if init.kind == "imitate":
-                t, q = sample_demonstration(joint, self.period, self.dt, rng, self.config.source)
-                series = fit_fourier(t, q, self.period, max(1, p.n_basis // 2))
-                times = self.primitive.times
-                q_demo, qd_demo, qdd_demo = series.evaluate(times)
-                g[i] = init.baseline if init.baseline is not None else float(series.constant[0])
-                theta[i] = imitate(p, times, q_demo, qd_demo, qdd_demo, np.array([g[i]]))[0]
+                g[i], theta[i] = self._imitated(i, joint, rng)
             elif init.kind == "random":
                 g[i] = init.baseline
                 theta[i] = p.alpha_z * p.beta_z * init.std * rng.standard_normal(p.n_basis)
             else:
                 g[i] = init.baseline
         return theta, g
+
+    def _imitated(self, i: int, joint: JointConfig, rng: np.random.Generator) -> tuple[float, np.ndarray]:
+        """``(g, theta)`` of primitive DoF ``i`` imitating its demonstration: the least-squares fit of its Fourier
+        series (imitation.py). A CSV demonstration draws nothing from ``rng``, so its fit is the same for every seed
+        and is made once per experiment; a sine's noise is each seed's own."""
+        cache = self._csv_imitations
+        if i in cache:
+            return cache[i]  # the caller copies it into its own arrays
+        p = self.params
+        t, q = sample_demonstration(joint, self.period, self.dt, rng, self.config.source)
+        series = fit_fourier(t, q, self.period, max(1, p.n_basis // 2))
+        times = self.primitive.times
+        q_demo, qd_demo, qdd_demo = series.evaluate(times)
+        g = joint.init.baseline if joint.init.baseline is not None else float(series.constant[0])
+        theta = imitate(p, times, q_demo, qd_demo, qdd_demo, np.array([g]))[0]
+        if isinstance(joint.init.demo, CsvDemo):
+            cache[i] = (g, theta)
+        return g, theta
 
     def cycles_to_save(self, cycles: int) -> set[int]:
         """The cycle indices ``run.save_cycles`` names in a run of ``cycles`` cycles."""
