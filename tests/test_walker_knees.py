@@ -120,6 +120,31 @@ def test_the_touchdown_is_a_root_of_the_swing_height_within_the_step(rabbit):
     np.testing.assert_allclose(t_star - dt, -0.0029, rtol=0, atol=5e-4)  # benchmarks/rabbit_gait.py's design
 
 
+def test_touchdowns_located_together_equal_one_at_a_time(rabbit):
+    """locate_touchdowns on several landing states at once (the landing step's state and torques perturbed, 12 rows
+    that land within the step: two batches of the plant) gives each row locate_touchdown's root and iteration count
+    (0.0); a row without a bracket raises locate_touchdown's error."""
+    from fel.walker.touchdown import locate_touchdown, locate_touchdowns
+
+    pinned, plant, q0, v0, tau, dt = _landing_step(rabbit)
+    rng = np.random.default_rng(37)
+    rows, alone = [], []  # (q, v, torque) that land within the step, and locate_touchdown's root for each
+    while len(rows) < 12:
+        row = (q0 + rng.normal(0.0, 1e-4, len(q0)), v0 + rng.normal(0.0, 1e-2, len(v0)),
+               tau + rng.normal(0.0, 25.0 * len(rows), len(tau)))  # torques up to about 275 N m off
+        try:
+            alone.append(locate_touchdown(plant, *row, "left", dt, 1))
+        except ValueError:  # no bracket: this one does not land within the step
+            continue
+        rows.append(row)
+    q, v, torques = (np.array(column) for column in zip(*rows))
+    roots = locate_touchdowns(plant, q, v, torques, "left", dt, 1)
+    assert roots == alone
+    assert len({iterations for _, iterations in roots}) > 1  # the rows' searches end at different iterations
+    with pytest.raises(ValueError, match="no touchdown bracket"):
+        locate_touchdowns(plant, np.stack([q[0], q0 - 1.0]), v[:2], torques[:2], "left", dt, 1)
+
+
 def test_the_touchdown_impact_stops_the_landing_foot_and_the_old_one_lifts_off(rabbit):
     """At t*: the plastic impulse M (v+ - v-) = J^T p (rtol 1e-9, atol 1e-9 N s), the landing foot at rest after it
     (atol 1e-12 m/s), p_n > 0 inside the cone mu = 0.8, the old stance foot moving up (> 0.1 m/s: it lifts off with

@@ -17,7 +17,16 @@ from fel.walker.pinned import PinnedStance
 from fel.walker.plant import StepBatch, WalkerPlant
 from fel.walker.replan import SeedPlans, SlopePlanner
 from fel.walker.rollout import WalkerRollout
-from fel.walker.touchdown import EARLY, LATE, SCUFFED, WINDOW, impact_problem, swing_heights, touchdown_step
+from fel.walker.touchdown import (
+    EARLY,
+    LATE,
+    SCUFFED,
+    WINDOW,
+    impact_problem,
+    locate_touchdowns,
+    swing_heights,
+    touchdown_step,
+)
 from fel.walker.world import WalkerWorld
 
 
@@ -133,6 +142,7 @@ class WalkerMotion(MeasuredMotion):
         problems: dict[int, ContactFailure] = {}
         j, late_step = k % half, k % half < WINDOW
         heights = swing_heights(self.plant, rollout.q[step.seeds], [legs[rollout.pinned_leg[s]] for s in step.seeds])
+        landings: list[tuple[int, int, str, bool]] = []  # (row in step, seed, pinned leg, clock switched first)
         for i, s in enumerate(step.seeds):
             leg, height = legs[rollout.pinned_leg[s]], float(heights[i])
             if leg != stance and j >= half // 2:  # landed before the clock's switch: the foot just lifted is the swing
@@ -155,28 +165,56 @@ class WalkerMotion(MeasuredMotion):
                 problems[s] = self._touchdown_failure(EARLY, f"more than {WINDOW} control step(s) before the gait "
                                                       f"clock's switch ({where})", step.forces[i])
                 continue
+            landings.append((i, s, leg, late))
+        roots = self._touchdown_roots(landings, q0, v0, tau)
+        for (i, s, leg, late), root in zip(landings, roots):
             touchdown = touchdown_step(self.plant, rollout.q[s], rollout.v[s], q0[s], v0[s], tau[s], leg, dt,
-                                       substeps)
-            landing = self.pinned.other(leg)
-            rollout.stats.close_step(s, self.pinned.foot_position(q0[s], leg))
-            rollout.foot[s] = self.pinned.foot_position(rollout.q[s], landing)
-            rollout.stats.record_switch(s, touchdown.switch, rollout.foot[s])
-            rollout.pinned_leg[s] = legs.index(landing)
-            boundary = ((k + WINDOW) // half) * half if not late else k - j
-            rollout.touchdowns[s].append(((k - boundary) * dt + touchdown.time, float(touchdown.impulse[1]),
-                                          float(touchdown.lift_off_velocity[1]), touchdown.iterations))
-            after = np.concatenate([touchdown.forces_before, touchdown.forces_after])
-            step.forces[i] = touchdown.forces_before
-            with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.where(after[:, 1] > 0, np.abs(after[:, 0]) / after[:, 1], np.inf)
-            step.min_normal[i], step.max_friction[i] = np.nanmin(after[:, 1]), np.nanmax(ratio)
-            problem = impact_problem(touchdown, self.walker.friction)
-            failure = coulomb_check(touchdown.forces_after, self.walker.friction)
-            if problem is not None:
-                problems[s] = self._touchdown_failure(problem[0], problem[1], touchdown.forces_after[0])
-            elif failure is not None:
-                problems[s] = failure
+                                       substeps, root)
+            self._land(rollout, step, problems, (i, s, leg, late), touchdown, (q0[s], k))
         return step, problems
+
+    def _touchdown_roots(self, landings: list[tuple[int, int, str, bool]], q0: np.ndarray, v0: np.ndarray,
+                         tau: np.ndarray) -> list[tuple[float, int] | None]:
+        """``(t*, iterations)`` of each landing seed's touchdown in this step, the seeds on the same pinned leg located
+        together (:func:`~fel.walker.touchdown.locate_touchdowns`); None where touchdown_step is to locate it alone
+        (a batched step's dynamics failed)."""
+        roots: list[tuple[float, int] | None] = [None] * len(landings)
+        for leg in self.legs:
+            picked = [n for n, landing in enumerate(landings) if landing[2] == leg]
+            seeds = [landings[n][1] for n in picked]
+            found = locate_touchdowns(self.plant, q0[seeds], v0[seeds], tau[seeds], leg, self.dt,
+                                      self.config.control.substeps) if seeds else None
+            for n, root in zip(picked, found or []):
+                roots[n] = root
+        return roots
+
+    def _land(self, rollout: WalkerRollout, step: StepBatch, problems: dict[int, ContactFailure],
+              landing_row: tuple[int, int, str, bool], touchdown, start: tuple[np.ndarray, int]) -> None:
+        """A seed's located touchdown (``landing_row``: its row in ``step``, the seed, its pinned leg and whether the
+        clock switched first): its switch, records and stops, as _touchdown_move's loop had them."""
+        i, s, leg, late = landing_row
+        q0, k = start
+        legs, half, dt = self.legs, self.primitive.steps // 2, self.dt
+        j = k % half
+        landing = self.pinned.other(leg)
+        rollout.stats.close_step(s, self.pinned.foot_position(q0, leg))
+        rollout.foot[s] = self.pinned.foot_position(rollout.q[s], landing)
+        rollout.stats.record_switch(s, touchdown.switch, rollout.foot[s])
+        rollout.pinned_leg[s] = legs.index(landing)
+        boundary = ((k + WINDOW) // half) * half if not late else k - j
+        rollout.touchdowns[s].append(((k - boundary) * dt + touchdown.time, float(touchdown.impulse[1]),
+                                      float(touchdown.lift_off_velocity[1]), touchdown.iterations))
+        after = np.concatenate([touchdown.forces_before, touchdown.forces_after])
+        step.forces[i] = touchdown.forces_before
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = np.where(after[:, 1] > 0, np.abs(after[:, 0]) / after[:, 1], np.inf)
+        step.min_normal[i], step.max_friction[i] = np.nanmin(after[:, 1]), np.nanmax(ratio)
+        problem = impact_problem(touchdown, self.walker.friction)
+        failure = coulomb_check(touchdown.forces_after, self.walker.friction)
+        if problem is not None:
+            problems[s] = self._touchdown_failure(problem[0], problem[1], touchdown.forces_after[0])
+        elif failure is not None:
+            problems[s] = failure
 
     @staticmethod
     def _touchdown_failure(kind: str, reason: str, force: np.ndarray) -> ContactFailure:

@@ -154,6 +154,15 @@ class WalkerPlant:
         min_normal, max_friction = _extremes(forces)
         return StepBatch(seeds=list(seeds), forces=forces, min_normal=min_normal, max_friction=max_friction, failed={})
 
+    def advance_many(self, q: np.ndarray, v: np.ndarray, tau: np.ndarray, stance: str, durations: np.ndarray,
+                     substeps: int) -> bool:
+        """Every row of ``q``, ``v`` (n, nv) in place over its own ``durations`` (n,) [s] under ``tau`` (n, nv) held,
+        ``substeps`` RK4 steps each, the ``stance`` foot pinned (solver kkt): :meth:`step` of each row, the same
+        numbers, in one RK4 on the rows. False (the rows partly integrated) if a stage's dynamics were not finite."""
+        forces = np.empty((len(q), substeps, 2))
+        h = (np.asarray(durations, dtype=float) / substeps)[:, None]  # row i's step, as step's dt / substeps
+        return _rk4(self._with_friction(self._batched_accelerate(stance, len(q))), q, v, tau, h, substeps, forces)
+
     def _batched_accelerate(self, stance: str, count: int):
         """``accelerate(q, v, tau) -> (a, force)`` of ``count`` walkers (rows), through BatchedContacts of at most
         MAX_COPIES rows each."""
@@ -213,11 +222,11 @@ class WalkerPlant:
         return jump
 
 
-def _rk4(accelerate, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float, substeps: int,
+def _rk4(accelerate, q: np.ndarray, v: np.ndarray, tau: np.ndarray, h: float | np.ndarray, substeps: int,
          forces: np.ndarray) -> bool:
-    """``substeps`` RK4 steps of ``h`` [s] of ``q``, ``v`` (in place; (nv,) or (B, nv)) under ``accelerate(q, v,
-    tau) -> (a, force)``, each substep's first-stage force into ``forces[..., i, :]``. False (and ``q``, ``v`` left
-    after the last whole substep) as soon as a substep's accelerations are not all finite."""
+    """``substeps`` RK4 steps of ``h`` [s] (or each row's, (B, 1)) of ``q``, ``v`` (in place; (nv,) or (B, nv)) under
+    ``accelerate(q, v, tau) -> (a, force)``, each substep's first-stage force into ``forces[..., i, :]``. False (and
+    ``q``, ``v`` left after the last whole substep) as soon as a substep's accelerations are not all finite."""
     for i in range(substeps):
         a1, forces[..., i, :] = accelerate(q, v, tau)
         q2, v2 = q + 0.5 * h * v, v + 0.5 * h * a1

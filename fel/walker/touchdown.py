@@ -38,6 +38,7 @@ from fel.walker.pinned_batch import chunks
 from fel.walker.plant import SwitchRecord, WalkerPlant
 
 __all__ = ["EARLY", "IMPACT_SLIPPED", "LATE", "NO_LIFT_OFF", "SCUFFED", "Touchdown", "locate_touchdown",
+           "locate_touchdowns",
            "swing_height", "swing_heights", "touchdown_step"]
 
 SCUFFED = "scuffed"
@@ -118,12 +119,63 @@ def locate_touchdown(plant: WalkerPlant, q0: np.ndarray, v0: np.ndarray, tau: np
     return hi, MAX_ITERATIONS
 
 
+def locate_touchdowns(plant: WalkerPlant, q0: np.ndarray, v0: np.ndarray, tau: np.ndarray, stance: str, dt: float,
+                      substeps: int) -> list[tuple[float, int]] | None:
+    """:func:`locate_touchdown` of every row of ``q0``, ``v0``, ``tau`` (n, nv), all with the ``stance`` foot pinned,
+    in lockstep: each iteration integrates the rows still searching in one batched RK4
+    (:meth:`WalkerPlant.advance_many`) and each row keeps its own regula falsi, so the roots and iteration counts are
+    locate_touchdown's. None if a batched step's dynamics were not finite (the caller then locates one row at a time,
+    which raises as locate_touchdown does); a row without a bracket raises locate_touchdown's ValueError."""
+    n, stances = len(q0), [stance] * len(q0)
+
+    def heights(t: np.ndarray, rows: np.ndarray) -> np.ndarray | None:
+        q, v = q0[rows].copy(), v0[rows].copy()
+        if not plant.advance_many(q, v, tau[rows].copy(), stance, t, substeps):
+            return None
+        return swing_heights(plant, q, stances[:len(rows)])
+
+    lo, hi, every = np.zeros(n), np.full(n, dt), np.arange(n)
+    h_lo, h_hi = swing_heights(plant, q0, stances), heights(hi, every)
+    if h_hi is None:
+        return None
+    for i in range(n):
+        if not h_lo[i] > 0.0 >= h_hi[i]:
+            raise ValueError(f"no touchdown bracket: H(0) = {h_lo[i]:.3g} m, H(dt) = {h_hi[i]:.3g} m")
+    side, roots = np.zeros(n, dtype=int), [(dt, MAX_ITERATIONS)] * n
+    searching = every
+    for iteration in range(1, MAX_ITERATIONS + 1):
+        r = searching
+        t = (lo[r] * h_hi[r] - hi[r] * h_lo[r]) / (h_hi[r] - h_lo[r])  # regula falsi, row by row
+        h = heights(t, r)
+        if h is None:
+            return None
+        done = (np.abs(h) <= TOLERANCE_M) | (hi[r] - lo[r] <= TOLERANCE_S)
+        for row, root in zip(r[done], t[done]):
+            roots[row] = (float(root), iteration)
+        above, below = ~done & (h > 0.0), ~done & ~(h > 0.0)
+        up, down = r[above], r[below]
+        lo[up], h_lo[up] = t[above], h[above]
+        h_hi[up[side[up] == 1]] *= 0.5  # Illinois: halve the end that stayed
+        side[up] = 1
+        hi[down], h_hi[down] = t[below], h[below]
+        h_lo[down[side[down] == -1]] *= 0.5
+        side[down] = -1
+        searching = r[~done]
+        if not len(searching):
+            return roots
+    for row in searching:
+        roots[row] = (float(hi[row]), MAX_ITERATIONS)
+    return roots
+
+
 def touchdown_step(plant: WalkerPlant, q: np.ndarray, v: np.ndarray, q0: np.ndarray, v0: np.ndarray,
-                   tau: np.ndarray, stance: str, dt: float, substeps: int) -> Touchdown:
+                   tau: np.ndarray, stance: str, dt: float, substeps: int,
+                   root: tuple[float, int] | None = None) -> Touchdown:
     """The control step from ``q0``, ``v0`` (nv,) with its touchdown: ``q``, ``v`` (nv,) are set in place to the state
-    at the step's end (after the impact at ``t*`` and the rest of the step on the landing foot)."""
+    at the step's end (after the impact at ``t*`` and the rest of the step on the landing foot). ``root``: ``(t*,
+    iterations)`` already located (:func:`locate_touchdowns`), else located here."""
     landing = plant.pinned.other(stance)
-    t_star, iterations = locate_touchdown(plant, q0, v0, tau, stance, dt, substeps)
+    t_star, iterations = root if root is not None else locate_touchdown(plant, q0, v0, tau, stance, dt, substeps)
     q[:], v[:] = q0, v0
     before = plant.step(q, v, tau, stance, t_star, substeps)
     contact = plant.contacts[landing]
