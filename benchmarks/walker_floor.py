@@ -29,22 +29,13 @@ import pinocchio as pin
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
+from benchmarks.walker_plant_floor import per_call  # noqa: E402
 from fel.api import run  # noqa: E402
 from fel.config.core import load_config  # noqa: E402
 from fel.runs.build import build_experiment  # noqa: E402
 from fel.walker.contact import LWA, PLANE  # noqa: E402
 
-
-def per_call(function, repeats: int = 1000) -> float:
-    """Microseconds per call of ``function`` (best of 5 rounds)."""
-    function()
-    best = np.inf
-    for _ in range(5):
-        start = time.perf_counter()
-        for _ in range(repeats):
-            function()
-        best = min(best, (time.perf_counter() - start) / repeats)
-    return best * 1e6
+REPEATS = 1000  # calls per timing round (per_call: the best of 5 rounds)
 
 
 def seed_step(path: Path, cycles: int, seeds: int) -> float:
@@ -124,15 +115,16 @@ def walker_calls(experiment, copies: int) -> tuple[list[tuple[str, float, int]],
          copies, 1),
         ("swing height: framesForwardKinematics", lambda: pin.framesForwardKinematics(fm, fd, flat_q), copies, 1),
     ]
-    costs = [(label, per_call(call) / walkers, count) for label, call, walkers, count in rows]
-    stage = per_call(lambda: plant_batch.accelerate(q, v, tau)) / copies
+    costs = [(label, per_call(call, REPEATS) / walkers, count) for label, call, walkers, count in rows]
+    stage = per_call(lambda: plant_batch.accelerate(q, v, tau), REPEATS) / copies
     slid = slid_contact(single, plant_batch.contact.foot_id, copies)
     padded = [np.zeros((copies, single.nv + 1)) for _ in range(3)]
     for target, source in zip(padded, (q, v, tau)):
         target[:, 1:] = source
     settings = pin.ProximalSettings(1e-12, 0.0, 1)
     constraint = per_call(lambda: pin.constraintDynamics(slid[0], slid[1], padded[0].ravel(), padded[1].ravel(),
-                                                         padded[2].ravel(), slid[2], slid[3], settings)) / copies
+                                                         padded[2].ravel(), slid[2], slid[3], settings),
+                          REPEATS) / copies
     return costs, stage, constraint
 
 

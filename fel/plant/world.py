@@ -184,7 +184,7 @@ def friction_rates(robot: Robot, slope: np.ndarray) -> tuple[np.ndarray, np.ndar
 
 
 def check_friction_step(plant: PlantConfig, robot: Robot, viscous: np.ndarray, coulomb: np.ndarray, h: float,
-                         substeps: int, source: str | None, key: str) -> None:
+                        substeps: int, source: str | None, key: str) -> None:
     """RK4 must integrate the friction's decay: near rest the friction torque is ``D v`` with
     ``D = diag(viscous + coulomb / v_s)``, so ``v`` decays at the rates of ``M^-1 D``, and RK4 at the substep ``h``
     is stable on a real decay ``lambda`` only while ``h lambda < RK4_LIMIT``. Checked at several configurations (the
@@ -213,6 +213,12 @@ def check_friction_step(plant: PlantConfig, robot: Robot, viscous: np.ndarray, c
                       f"N m s/rad) makes the joints' velocity decay at {rates[worst]:.4g} 1/s (lambda_max(M^-1 D) at "
                       f"q = {np.round(points[worst], 3).tolist()}): too fast for RK4 at a substep of {h:.4g} s "
                       f"(h lambda = {h * rates[worst]:.3g} >= {RK4_LIMIT})", ", or ".join(fixes))
+
+
+def is_model_robot(plant: PlantConfig, perturbation: Perturbation) -> bool:
+    """Whether the world's robot under ``perturbation`` is the model's own (no ``plant.urdf``, ``mass_scale`` or
+    ``payload``): then :func:`plant_robot` is not needed (friction aside, which acts in the engine)."""
+    return plant.urdf is None and not perturbation.mass_scale and perturbation.payload is None
 
 
 def plant_robot(config: ExperimentConfig, perturbation: Perturbation, model: Robot, key: str) -> tuple[Robot, str]:
@@ -300,7 +306,7 @@ def engine_factory(config: ExperimentConfig, model: Robot, n_copies: int) -> Cal
 
     def make(perturbation: Perturbation) -> Engine:
         key = perturbation_key(plant, perturbation)
-        plain = plant.urdf is None and not perturbation.mass_scale and perturbation.payload is None
+        plain = is_model_robot(plant, perturbation)
         robot, text = (model, None) if plain else plant_robot(config, perturbation, model, key)
         viscous, coulomb = friction_arrays(plant, perturbation, robot, config.source, key)
         if viscous is not None and coulomb is not None:

@@ -330,7 +330,7 @@ class WalkerExperiment(WalkerActuation, WalkerMotion):
             log_array[~active, k] = np.nan
         tau = with_push(self.walker, self.world.delay(u_act @ forces.T), (cycle * self.primitive.steps + k) * self.dt,
                         self.pinned.base_x)  # the joints' torque as plant.latency_steps delays it, the push not
-        foot_before = rollout.foot.copy()
+        foot_before = rollout.foot.copy() if self.planner is not None else rollout.foot  # the planner's data only
         self._move(rollout, tau, u_act, stance, cycle, k)
         self._observe_step(rollout, k, cycle, foot_before, (th, th_d), u_act, stance, angle_map)
         # learning signal (the primitives' state moves on with the weights held over this step)

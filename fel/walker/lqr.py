@@ -214,6 +214,14 @@ class PeriodicLQR(WalkerFeedback):
         self.open_loop_radius = float(np.abs(np.linalg.eigvals(
             monodromy(self.cycle.transition, self.cycle.input, np.zeros_like(self.gains)))).max())
 
+    def delayed_radius(self, latency: int) -> float:
+        """The closed loop's monodromy spectral radius when the torque acts ``latency`` control steps late
+        (:func:`delayed_monodromy`; 0: :attr:`spectral_radius`)."""
+        if latency == 0:
+            return self.spectral_radius
+        return float(np.abs(np.linalg.eigvals(delayed_monodromy(self.cycle.transition, self.cycle.input, self.gains,
+                                                                latency))).max())
+
     def closed_loop_maps(self) -> tuple[np.ndarray, np.ndarray]:
         """``B_theta K_k`` (N, n, 2 n) [N m / rad ...] and ``A_k - B_k K_k`` (N, 2 n, 2 n), made once (for
         :func:`closed_loop_step`)."""

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from fel.errors import ConfigError, WalkerModelError
-from fel.walker.lqr import PeriodicLQR, delayed_monodromy
+from fel.walker.lqr import PeriodicLQR
 from fel.walker.orbit import Orbit
 
 __all__ = ["check_latency", "checked_lqr", "found_orbit"]
@@ -61,11 +61,8 @@ def check_latency(source: Any, lqr: PeriodicLQR, latency: int, rate_hz: float) -
     (the LQR was designed for the undelayed plant: as the arms' gain check refuses a latency its loop cannot take).
     A stable delayed loop may still fail at the legs' switches, where the old stance's torque acts on the new one
     (docs/robustness.md)."""
-    if latency == 0:
-        return lqr.spectral_radius
-    closed = delayed_monodromy(lqr.cycle.transition, lqr.cycle.input, lqr.gains, latency)
-    radius = float(np.abs(np.linalg.eigvals(closed)).max())
-    if not radius < 1.0:
+    radius = lqr.delayed_radius(latency)
+    if latency and not radius < 1.0:
         raise ConfigError(source, "plant.latency_steps", f"with {latency} control step(s) of torque latency "
                           f"({1e3 * latency / rate_hz:.3g} ms) the periodic LQR leaves the hybrid walk cycle unstable: "
                           f"delayed closed-loop monodromy spectral radius {radius:.4g} >= 1 (undelayed "

@@ -52,7 +52,7 @@ from fel.control.seed_models import SeedModels
 from fel.errors import ConfigError, WalkerModelError
 from fel.learning.model import ModelLearner, learned_bodies
 from fel.model.robot import Robot
-from fel.walker.lqr import PeriodicLQR, delayed_monodromy
+from fel.walker.lqr import PeriodicLQR
 from fel.walker.orbit import Orbit, zero_dynamics_orbit
 from fel.walker.pinned import PinnedStance
 from fel.walker.plant import WalkerPlant
@@ -226,8 +226,7 @@ class ModelPlanner(SeedPlans):
                                         guess=(float(old.orbit.start[0]), float(old.orbit.start[1])),
                                         lead=setting.lead, blend=setting.blend)
             lqr = PeriodicLQR(pinned, plant, orbit, setting.q, setting.r, setting.substeps, setting.actuation)
-            radius = float(np.abs(np.linalg.eigvals(delayed_monodromy(lqr.cycle.transition, lqr.cycle.input,
-                                                                      lqr.gains, self.latency))).max())
+            radius = lqr.delayed_radius(self.latency)
             if not radius < 1.0:
                 raise WalkerModelError(f"its LQR leaves the hybrid cycle unstable (closed-loop monodromy radius "
                                        f"{radius:.4g} with {self.latency} step(s) of latency)")

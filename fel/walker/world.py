@@ -41,6 +41,7 @@ from fel.plant.world import (
     check_friction_step,
     friction_arrays,
     friction_rates,
+    is_model_robot,
     perturbation_key,
     plant_robot,
 )
@@ -91,7 +92,7 @@ class WalkerWorld:
     def _build(self, config, robot, legs, perturbation, make_plant, model_plant) -> _Walker:
         plant, source = config.plant, config.source
         key = perturbation_key(plant, perturbation)
-        plain = plant.urdf is None and not perturbation.mass_scale and perturbation.payload is None
+        plain = is_model_robot(plant, perturbation)
         world, text = (robot, robot.urdf.read_text()) if plain else plant_robot(config, perturbation, robot, key)
         viscous, coulomb = friction_arrays(plant, perturbation, world, source, key, star=legs)
         arrays = friction_coefficients(viscous, coulomb, world.nv)
